@@ -6,10 +6,10 @@
     fenics-sph info deck.k [--strict] [--json FILE]
     fenics-sph --version
 
-``run`` works under ``mpiexec -n N`` too (every rank runs its copy of the SPH part, DOLFINx
-distributes the solid parts, rank 0 prints and writes). A deck that cannot be read or
-simulated prints its ``file:line: *KEYWORD: ...`` message and exits with code 2; a run that goes
-unstable exits with code 3.
+``run`` works under ``mpiexec -n N`` too (the SPH particles are distributed over the ranks,
+DOLFINx distributes the solid and shell parts, rank 0 prints and writes the tables). A deck
+that cannot be read or simulated prints its ``file:line: *KEYWORD: ...`` message and exits
+with code 2; a run that goes unstable exits with code 3.
 """
 
 from __future__ import annotations

@@ -271,6 +271,19 @@ def _crossings(shell: ShellPart, x_old: np.ndarray, x_new: np.ndarray) -> int:
     return int(hit.any(axis=1).sum())
 
 
+def _all_x(sph) -> np.ndarray:
+    """(n_global, 3) positions of every particle by global id, on every rank (collective).
+
+    The particles are distributed under mpiexec; the crossing and gap probes test all of
+    them against each rank's own triangles.
+    """
+    n = sph.n_owned
+    pieces = COMM.allgather((sph.ps.gid[:n], sph.x))
+    gid = np.concatenate([p[0] for p in pieces])
+    x = np.concatenate([p[1] for p in pieces])
+    return x[np.argsort(gid)]
+
+
 def test_bird_strike_first_steps(built):
     """The first BIRD_STEPS steps: stable, energy balanced, the bird hits the wing and no
     particle passes through the shell."""
@@ -280,19 +293,20 @@ def test_bird_strike_first_steps(built):
     # when does the bird reach the shell faces? ray along +x (its velocity) from each particle
     v0 = 125000.0  # mm/s, *INITIAL_VELOCITY_GENERATION VX
     assert np.allclose(sph.v[:, 0], v0) and np.abs(sph.v[:, 1:]).max() == 0.0
-    gap = _ray_gap(shell, sph.x) - 0.5 * 25.0 - 0.5 * shell.thickness  # ITHK: half spacing
+    gap = _ray_gap(shell, _all_x(sph)) - 0.5 * 25.0 - 0.5 * shell.thickness  # ITHK: half spacing
     gap = COMM.allreduce(gap, op=MPI.MIN)
     t_reach = gap / v0
     dt0 = info.dt_estimate
     assert 0.0 < t_reach < BIRD_STEPS * dt0, "the bird must reach the wing within the run"
-    state = {"x": sph.x.copy(), "cross": 0, "ratio": [], "fmax": 0.0}
+    state = {"x": _all_x(sph), "cross": 0, "ratio": [], "fmax": 0.0}
     e_kin0 = sim.kinetic_energy()
 
     def probe(s):
         if s.step_count % 10:
             return
-        state["cross"] += _crossings(shell, state["x"], sph.x)
-        state["x"] = sph.x.copy()
+        x = _all_x(sph)
+        state["cross"] += _crossings(shell, state["x"], x)
+        state["x"] = x
         state["ratio"].append(s.energies()["energy_ratio"])
 
     sim.add_callback(probe)
@@ -303,11 +317,13 @@ def test_bird_strike_first_steps(built):
     e = summary.energies
     ratios = np.array(state["ratio"])
     if COMM.rank == 0:
-        print(f"\nbird: {summary.steps} steps to t = {summary.time:.4g} s (reach at "
-              f"{t_reach:.3g} s), energy ratio {ratios.min():.5f}..{ratios.max():.5f}, "
-              f"kinetic {e['kinetic']:.5g} of {e_kin0:.5g}, internal {e['internal']:.4g}, "
-              f"contact {e['contact']:.4g}, viscous {e['viscous']:.4g}, crossings {crossings}, "
-              f"{wall:.1f} s wall with the probe")
+        print(
+            f"\nbird: {summary.steps} steps to t = {summary.time:.4g} s (reach at "
+            f"{t_reach:.3g} s), energy ratio {ratios.min():.5f}..{ratios.max():.5f}, "
+            f"kinetic {e['kinetic']:.5g} of {e_kin0:.5g}, internal {e['internal']:.4g}, "
+            f"contact {e['contact']:.4g}, viscous {e['viscous']:.4g}, crossings {crossings}, "
+            f"{wall:.1f} s wall with the probe"
+        )
     assert summary.steps == BIRD_STEPS
     assert np.isfinite(sph.x).all() and np.isfinite(shell.x).all()
     # the bird did hit: the shell took energy (internal + kinetic of the shell)

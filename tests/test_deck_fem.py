@@ -76,7 +76,8 @@ def test_shipped_deck_builds_the_counts_and_masses_of_its_text():
     deck = read_deck(DECK)
     sim, info = build_simulation(deck, comm=COMM)
     sph, plate = sim.parts
-    assert info.n_particles == sph.n_owned == len(sph_cards) == 552
+    assert info.n_particles == COMM.allreduce(sph.n_owned) == len(sph_cards) == 552
+    assert COMM.size == 1 or sph.n_owned < 552  # the particles are distributed too
     assert info.total_mass == pytest.approx(masses.sum(), rel=1e-12)
     assert info.n_elements == n_hex == 24 * 24 * 3
     (fe,) = info.fe_parts
@@ -97,7 +98,8 @@ def test_shipped_deck_builds_the_counts_and_masses_of_its_text():
     assert (contact.soft, contact.scale, contact.vdc, contact.fs) == (1, 0.3, 0.1, 0.1)
     assert info.not_simulated == []
     # the first step: TSSFAC 0.8 x the smaller of the particles' and the hexahedra's steps
-    assert info.dt_estimate == pytest.approx(0.8 * min(sph.stable_dt(), fe.stable_dt), 1e-12)
+    dt_sph = COMM.allreduce(sph.stable_dt(), op=MPI.MIN)
+    assert info.dt_estimate == pytest.approx(0.8 * min(dt_sph, fe.stable_dt), 1e-12)
 
 
 def _coarse(tmp: Path | None, *, clamped: bool, end_time: float):
@@ -156,7 +158,7 @@ def test_without_clamps_the_contact_conserves_the_total_momentum():
     sim, _, res, _ = _coarse(None, clamped=False, end_time=0.01)
     sph, plate = sim.parts
     assert res.steps > 50
-    p0 = -250.0 * float(sph.m.sum())
+    p0 = -250.0 * COMM.allreduce(float(sph.m.sum()))
     p = sim.momentum()
     assert COMM.allreduce(float(np.abs(plate.v).max()), op=MPI.MAX) > 1.0  # the plate moves
     assert p[2] == pytest.approx(p0, rel=1e-11)
@@ -390,8 +392,9 @@ def test_wedges_and_quadratic_tetrahedra_are_refused_with_the_element():
     text = _cube_deck("*SECTION_SOLID\n         7        16\n", ten)
     text = text.replace("*ELEMENT_SOLID\n", "*ELEMENT_SOLID (ten nodes format)\n")
     deck = parse_deck(text, source="t.k")
-    with pytest.raises(KeywordError,
-                       match=r"t\.k:8: \*SECTION_SOLID: field ELFORM: ELFORM 16 \(quadratic"):
+    with pytest.raises(
+        KeywordError, match=r"t\.k:8: \*SECTION_SOLID: field ELFORM: ELFORM 16 \(quadratic"
+    ):
         build_simulation(deck, comm=COMM)
 
 

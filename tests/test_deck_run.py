@@ -44,15 +44,28 @@ def _shared(path: Path) -> Path:
     return MPI.COMM_WORLD.bcast(path, root=0)
 
 
+def _total(value: float | int) -> float:
+    """Sum over the ranks (a deck's particles are distributed under mpiexec)."""
+    return MPI.COMM_WORLD.allreduce(value, op=MPI.SUM)
+
+
+def _deck_rows(deck, part) -> np.ndarray:
+    """Rows of the deck's *ELEMENT_SPH cards of the particles this rank owns (by node id)."""
+    nid = deck.sph.nid
+    order = np.argsort(nid)
+    return order[np.searchsorted(nid, part.ps.gid[: part.n_owned], sorter=order)]
+
+
 def test_taylor_deck_builds_the_particles_materials_and_wall_of_the_deck():
     deck = _read(TAYLOR)
     sim, info = build_simulation(deck, comm=MPI.COMM_WORLD)
     (part,) = sim.parts
-    assert part.n_owned == info.n_particles == TAYLOR_N
+    assert _total(part.n_owned) == info.n_particles == TAYLOR_N
+    assert MPI.COMM_WORLD.size == 1 or part.n_owned < TAYLOR_N  # distributed under mpiexec
     total = TAYLOR_N * TAYLOR_M
-    assert float(part.m.sum()) == pytest.approx(total, rel=RTOL)
+    assert _total(float(part.m.sum())) == pytest.approx(total, rel=RTOL)
     assert info.total_mass == pytest.approx(float(deck.sph.mass.sum()), rel=RTOL)
-    np.testing.assert_allclose(part.v, np.broadcast_to((0.0, 0.0, TAYLOR_V), (TAYLOR_N, 3)))
+    np.testing.assert_allclose(part.v, np.broadcast_to((0.0, 0.0, TAYLOR_V), part.v.shape))
     assert info.initial_kinetic_energy == pytest.approx(0.5 * total * TAYLOR_V**2, rel=RTOL)
     # h0 = CSLH (m / rho)^(1/3) and rho = RO (V0 = 0 read as 1)
     np.testing.assert_allclose(part.ps.h, 1.2 * (TAYLOR_M / TAYLOR_RHO) ** (1 / 3), rtol=RTOL)
@@ -100,10 +113,12 @@ def test_taylor_deck_short_run_is_stable_and_conserves_energy(tmp_path):
     total = TAYLOR_N * TAYLOR_M
     assert res.time == pytest.approx(t_end, rel=1e-12)
     assert h["kinetic"][0] == pytest.approx(0.5 * total * TAYLOR_V**2, rel=RTOL)
-    assert part.active.all() and part.total_mass() == pytest.approx(total, rel=RTOL)
+    assert MPI.COMM_WORLD.allreduce(bool(part.active.all()), op=MPI.LAND)
+    assert part.total_mass() == pytest.approx(total, rel=RTOL)
     assert res.energies["energy_ratio"] == pytest.approx(1.0, abs=0.05)
     # the wall has worked and no particle is behind it
-    assert res.energies["wall"] > 0.0 and float(part.x[:, 2].min()) >= -1e-9
+    z_min = MPI.COMM_WORLD.allreduce(float(part.x[:, 2].min(initial=np.inf)), op=MPI.MIN)
+    assert res.energies["wall"] > 0.0 and z_min >= -1e-9
     assert h["kinetic"][-1] < 0.9 * h["kinetic"][0]
     if MPI.COMM_WORLD.rank == 0:
         final = read_csv(out / "particles_final.csv")
@@ -116,11 +131,13 @@ def test_lasso_2d_deck_runs_to_its_end_time(tmp_path):
     out = _shared(tmp_path)
     sim, info = build_simulation(deck, comm=MPI.COMM_WORLD, output_dir=out)
     (part,) = sim.parts
-    assert info.dim == 2 and part.x.shape == (25, 2)
-    assert float(part.m.sum()) == pytest.approx(LASSO_MASS, rel=1e-12)
+    assert info.dim == 2 and part.x.shape[1] == 2 and _total(part.n_owned) == 25
+    assert _total(float(part.m.sum())) == pytest.approx(LASSO_MASS, rel=1e-12)
     ke0 = 0.5 * LASSO_MASS * 50.0**2
     assert info.initial_kinetic_energy == pytest.approx(ke0, rel=1e-12)
-    np.testing.assert_allclose(part.ps.h, 1.3 * np.sqrt(deck.sph.mass / 0.00271), rtol=RTOL)
+    mass = deck.sph.mass[_deck_rows(deck, part)]
+    np.testing.assert_allclose(part.ps.h[: part.n_owned], 1.3 * np.sqrt(mass / 0.00271),
+                               rtol=RTOL)  # fmt: skip
     assert isinstance(part.materials[101].strength, PlasticKinematic)
     assert info.end_time == 0.035
     res = sim.run(info.end_time)
@@ -128,12 +145,16 @@ def test_lasso_2d_deck_runs_to_its_end_time(tmp_path):
     assert res.time == pytest.approx(0.035, rel=1e-12)
     assert e["energy_ratio"] == pytest.approx(1.0, abs=0.05)
     assert e["kinetic"] + e["internal"] + e["wall"] == pytest.approx(ke0, rel=0.05)
-    assert float(part.x[:, 0].min()) >= -1e-9  # wall at x = 0
+    x_min = MPI.COMM_WORLD.allreduce(float(part.x[:, 0].min(initial=np.inf)), op=MPI.MIN)
+    assert x_min >= -1e-9  # wall at x = 0
     # rho c v = 0.00271 x 6138 x 50 = 830 MPa > SIGY = 117 MPa: the patch yields
-    assert float(part.ps.eps_p.max()) > 0.0
+    eps_max = float(part.ps.eps_p[: part.n_owned].max(initial=0.0))
+    assert MPI.COMM_WORLD.allreduce(eps_max, op=MPI.MAX) > 0.0
     if MPI.COMM_WORLD.rank == 0:
         # D3PLOT DT 0.004: states at 0, 0.004, ..., 0.032 and the final one
-        assert len(list(out.glob("particles_sph_*.vtu"))) == 8 + 1 + 1
+        # (one .vtu a state, or under mpiexec one .pvtu of one .vtu piece a rank)
+        states = {f.name.split("_")[2][:6] for f in out.glob("particles_sph_*vtu")}
+        assert len(states) == 8 + 1 + 1
         # GLSTAT DT 4e-4: rows at least that far apart (but less than a step more), and the last
         g = read_csv(out / "glstat.csv")
         gap = np.diff(g["t"][:-1])
@@ -196,10 +217,12 @@ def test_small_deck_maps_velocities_gravity_and_a_subset_wall():
     assert info.formulation is Formulation.AVERAGED
     # node 3 (0, 1, 0) and node 4 (1, 1, 0): v = (1, 0, 0) + 2 e_z x r
     expected = np.array([[0.0, 0.0, 0.0], [0.0, 5.0, 0.0], [-1.0, 0.0, 0.0], [-1.0, 2.0, 0.0]])
-    np.testing.assert_allclose(part.v, expected, atol=1e-14)
+    rows = part.ps.gid[: part.n_owned] - 1  # node ids 1..4; a share of them on each rank
+    assert _total(rows.size) == 4
+    np.testing.assert_allclose(part.v, expected[rows], atol=1e-14)
     (wall,) = sim.walls
     assert isinstance(wall, SubsetWall)
-    np.testing.assert_array_equal(wall.slaves["sph"], [False, False, True, True])
+    np.testing.assert_array_equal(wall.slaves["sph"], np.array([False, False, True, True])[rows])
     np.testing.assert_allclose(part.ps.h, 1.5 * 1.0, rtol=RTOL)
 
 

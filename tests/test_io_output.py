@@ -197,6 +197,21 @@ def test_write_csv_gathers_in_gid_order(tmp_path):
         write_csv(path, {"rho": np.ones(2)}, comm=COMM, ids=np.array([0, 0]))
 
 
+def test_write_csv_sorts_by_an_id_column_in_place(tmp_path):
+    """``sort_by``: rows in the order of a column that keeps its name (particles_final.csv)."""
+    d = global_data(3)
+    mine = owned_gids()  # each rank's ids, shuffled
+    path = shared_dir(tmp_path) / "by_id.csv"
+    out = write_csv(path, {"rho": d["rho"][mine], "id": mine}, comm=COMM, sort_by="id")
+    COMM.Barrier()
+    table = read_csv(out)
+    assert list(table) == ["rho", "id"]
+    assert np.array_equal(table["id"], np.arange(N))
+    assert np.array_equal(table["rho"], d["rho"])
+    with pytest.raises(ValueError, match="no column named 'gid'"):
+        write_csv(path, {"rho": d["rho"][mine]}, comm=COMM, sort_by="gid")
+
+
 def energy_rows():
     # Per-rank contributions; sums over ranks are exact (binary fractions).
     return [

@@ -53,7 +53,8 @@ class ShellFacesContact(NodesToSurfaceContact):
     """Penalty contact of SPH particles (slave nodes) with both faces of a shell part.
 
     Args:
-        slave: the SPH part (replicated on every rank, 3D).
+        slave: the SPH part (3D; on COMM_SELF, replicated, or distributed over the shell's
+            communicator).
         shell: the shell part (:class:`fenics_sph.fem.shell.ShellPart`).
         **options: as :class:`fenics_sph.coupling.contact.NodesToSurfaceContact`.
 

@@ -640,8 +640,9 @@ def _merge_key(ctx: _Context, pid: int) -> tuple[Any, ...]:
     part = ctx.deck.parts[pid]
     mat = _ply_material(ctx.deck, part.mid, part)
     laminate = isinstance(mat, (*_PLY_MATERIALS, km.MatElastic)) or bool(
-        ctx.deck.shells.layers and any(ctx.deck.shells.layers[k]
-                                       for k in np.flatnonzero(ctx.deck.shells.pid == pid)))
+        ctx.deck.shells.layers
+        and any(ctx.deck.shells.layers[k] for k in np.flatnonzero(ctx.deck.shells.pid == pid))
+    )
     return (min(max(sec.nip, 1), 5), round(sec.shrf, 9), "laminate" if laminate else part.mid)
 
 
@@ -996,13 +997,32 @@ class _SlaveSubset:
     """The particles of an SPH part a contact's slave set names (the others are inactive to it).
 
     Offers what :class:`~fenics_sph.coupling.NodesToSurfaceContact` reads of its slave; the
-    arrays are the part's own (views), ``active`` is the part's mask and the slave mask.
+    arrays are the part's own (views), ``active`` is the part's mask and the slave mask. The
+    slave mask (n_owned,) bool is registered with the part, so it migrates with the particles
+    of a distributed part, as do the arrays the contact registers through this view.
     """
 
     def __init__(self, part: Any, mask: npt.NDArray[np.bool_]) -> None:
         self._part = part
         self._mask = mask
         self.ps = part.ps
+        part.register_particle_arrays(self, ("_mask",))
+
+    @property
+    def distributed(self) -> bool:
+        return bool(getattr(self._part, "distributed", False))
+
+    @property
+    def comm(self) -> MPI.Comm:
+        return self._part.comm
+
+    @property
+    def dim(self) -> int:
+        return int(self._part.dim)
+
+    def register_particle_arrays(self, owner: Any, names: tuple[str, ...]) -> None:
+        """Per-particle arrays of the contact that move with the part's particles."""
+        self._part.register_particle_arrays(owner, names)
 
     @property
     def x(self) -> np.ndarray:
@@ -1063,11 +1083,12 @@ def build_contacts(
         if sph is None or sph.dim != 3:
             log.issue(c, kw, f"{name}: needs 3D SPH slave particles: not simulated")
             continue
-        nid, spid = deck.sph.nid, deck.sph.pid
+        # the slave mask of the particles this rank owns (a distributed part's share)
+        nid, spid = sph.ps.gid[: sph.n_owned], sph.ps.part[: sph.n_owned]
         if c.sstyp == 4:
             ids = _node_set(deck, c.ssid, c, "ssid")
             mask = np.isin(nid, ids)
-            if np.setdiff1d(ids, nid).size:
+            if np.setdiff1d(ids, deck.sph.nid).size:
                 log.issue(c, kw, f"{name}: the slave node set {c.ssid} holds FE nodes: only its "
                           "particles are slaves (FE slave nodes are not simulated)")  # fmt: skip
         elif c.sstyp == 5:
@@ -1079,7 +1100,9 @@ def build_contacts(
                           "4 node set, 5 all): not simulated")  # fmt: skip
                 continue
             mask = np.isin(spid, pids)
-        if not mask.any():
+        any_slave = sph.comm.allreduce(bool(mask.any()), op=MPI.LOR)
+        all_slaves = sph.comm.allreduce(bool(mask.all()), op=MPI.LAND)
+        if not any_slave:
             log.issue(c, kw, f"{name}: no SPH particle is a slave: not simulated")
             continue
         masters = _part_ids(deck, c.mstyp, c.msid, c, "msid")
@@ -1100,7 +1123,7 @@ def build_contacts(
         if c.vc:
             log.note(c, kw, f"{name}: VC (viscous friction limit) ignored")
         thickness = c.sst * c.sfst if c.sst > 0.0 else None
-        slave = sph if mask.all() else _SlaveSubset(sph, mask)
+        slave = sph if all_slaves else _SlaveSubset(sph, mask)
         done: set[int] = set()
         for mpid in masters:
             master = by_pid.get(mpid)
@@ -1132,7 +1155,8 @@ class PartSums:
     """Per-part kinetic, internal and hourglass energies, mass and momentum (LS-DYNA matsum).
 
     A driver recorder: ``open`` at the start of output, ``record`` with every glstat row,
-    ``close`` at the end. SPH parts not distributed over the run's ranks count from rank 0.
+    ``close`` at the end. Each rank adds what it owns (a distributed SPH part's particles,
+    the owned FE nodes); SPH parts not distributed over the run's ranks count from rank 0.
 
     Args:
         parts: The run's parts (an SPH part with ``ps.part`` ids, :class:`DeckSolidPart` s).
@@ -1148,7 +1172,9 @@ class PartSums:
                 pids += [int(i) for i in np.unique(p.ps.part[: p.n_owned])]
             else:
                 pids.append(int(p.pid))
-        self.pids = np.array(sorted(pids), dtype=np.int64)
+        # a distributed SPH part's ranks may own particles of some of its parts only
+        every = sorted({i for ids in comm.allgather(pids) for i in ids})
+        self.pids = np.array(every, dtype=np.int64)
         self._hist: PartHistory | None = None
 
     def open(self, directory: Any) -> None:

@@ -39,7 +39,12 @@ The mapping (LS-DYNA Keyword User's Manual):
   ``strict=True``), as are the other contact types.
 * Output: ``glstat.csv`` (every ``*DATABASE_GLSTAT`` DT), ``matsum.csv`` (per part, with every
   glstat row), ParaView states every ``*DATABASE_BINARY_D3PLOT`` DT, ``particles_final.csv``
-  and ``nodes_final.csv``.
+  (rows in particle id order) and ``nodes_final.csv``.
+* MPI: the particles are distributed over the run's communicator (every rank reads the deck and
+  keeps its RCB domain's share); per-particle data the builder attaches after that (the slave
+  masks of walls and contacts) is registered with the part, so it migrates with the particles,
+  and the part sums and output are reduced over the ranks: a run gives the same results on any
+  number of ranks (to round-off).
 
 Units are the deck's: nothing is converted.
 """
@@ -507,6 +512,8 @@ class SubsetWall:
 
     The slaves are chosen at t = 0 as in LS-DYNA. The driver asks :meth:`apply_to` for the
     ``apply`` of :class:`~fenics_sph.coupling.walls.RigidWall` restricted to a part's slaves.
+    The mask of a distributed SPH part is registered with it (:meth:`follow`), so it migrates
+    and is reordered with the particles: the entry of ``slaves`` is replaced when they move.
 
     Attributes:
         wall: The wall.
@@ -531,10 +538,32 @@ class SubsetWall:
 
         return apply
 
+    def follow(self, part: Any) -> None:
+        """Let the slave mask of ``part`` (an SPH part) move with its particles."""
+        name = getattr(part, "name", "")
+        if name in self.slaves:
+            part.register_particle_arrays(_MaskEntry(self.slaves, name), ("mask",))
+
+
+class _MaskEntry:
+    """One entry of a dict of per-row masks as the attribute ``mask`` (for migration)."""
+
+    def __init__(self, masks: dict[str, npt.NDArray[np.bool_]], key: str) -> None:
+        self._masks = masks
+        self._key = key
+
+    @property
+    def mask(self) -> npt.NDArray[np.bool_]:
+        return self._masks[self._key]
+
+    @mask.setter
+    def mask(self, value: npt.NDArray[np.bool_]) -> None:
+        self._masks[self._key] = value
+
 
 @dataclass(frozen=True)
 class _NodeGroup:
-    """Nodes a wall may act on: one part's owned rows."""
+    """Nodes a wall may act on: one part's owned rows (a distributed SPH part's own share)."""
 
     name: str
     x: FloatArray  # (n, 3) reference positions
@@ -761,9 +790,29 @@ class _SPHBuild:
     x3: FloatArray
     nid: np.ndarray
 
+    def owned_group(self) -> _NodeGroup:
+        """The particles this rank owns, at their deck coordinates (x, y, z even in 2D)."""
+        gid = self.part.ps.gid[: self.part.n_owned]
+        order = np.argsort(self.nid, kind="stable")
+        rows = order[np.searchsorted(self.nid, gid, sorter=order)]
+        return _NodeGroup(self.part.name, self.x3[rows], gid)
 
-def _build_sph(deck: km.Deck, log: _Log, t_end: float) -> _SPHBuild:
-    """The one SPH part of the deck's particles (not distributed: COMM_SELF)."""
+    def count(self) -> tuple[int, float]:
+        """Number and mass of the particles over the ranks of the part (collective)."""
+        part = self.part
+        local = (part.n_owned, float(part.m.sum()))
+        if not part.distributed:
+            return local
+        n, m = zip(*part.comm.allgather(local), strict=True)
+        return int(sum(n)), float(math.fsum(m))
+
+
+def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBuild:
+    """The one SPH part of the deck's particles, distributed over ``comm`` (collective).
+
+    Every rank builds the whole particle set from the deck; the part keeps this rank's share
+    (RCB domains, :mod:`fenics_sph.sph.distributed`) when ``comm`` has more than one rank.
+    """
     csph = deck.control_sph
     sph = deck.sph
     dim = _DIMS.get(csph.idim)
@@ -870,7 +919,7 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float) -> _SPHBuild:
         sph_part = SPHPart(
             ps, materials, kernel=kernel, formulation=formulation, viscosity=viscosity,
             smoothing=smoothing, symmetry_planes=tuple(planes), maxv=maxv, box=box, name="sph",
-            comm=MPI.COMM_SELF,
+            comm=comm,
         )  # fmt: skip
     except ValueError as err:
         raise KeywordError(str(err), file=deck.source, keyword="ELEMENT_SPH") from None
@@ -892,9 +941,10 @@ def build_simulation(
 
     Args:
         deck: A deck from :func:`fenics_sph.io.keyword.read_deck` (read on every rank).
-        comm: The run's communicator. The SPH part is not distributed: every rank holds a copy
-            on COMM_SELF and the driver counts it once (output by rank 0); DOLFINx distributes
-            the solid parts over ``comm``.
+        comm: The run's communicator. The SPH part's particles are distributed over it (each
+            rank owns the particles of its RCB domain; they migrate as they move), as DOLFINx
+            distributes the solid and shell parts; results do not depend on the number of
+            ranks (to round-off).
         output_dir: Where to write ParaView states, glstat.csv, matsum.csv, energies.png,
             particles_final.csv and nodes_final.csv; None writes nothing.
         end_time: Overrides ENDTIM.
@@ -932,7 +982,7 @@ def build_simulation(
             "simulate",
             file=deck.source,
         )
-    built = _build_sph(deck, log, t_end) if len(deck.sph) else None
+    built = _build_sph(deck, log, t_end, comm) if len(deck.sph) else None
     dim = built.dim if built is not None else 3
     fe_parts, fe_infos = build_fe_parts(deck, comm=comm, log=log, end_time=t_end)
     if fe_parts and dim != 3:
@@ -945,9 +995,13 @@ def build_simulation(
             "no part can be simulated: " + "; ".join(str(i) for i in log.issues),
             file=deck.source,
         )
-    groups = [_NodeGroup("sph", built.x3, built.nid)] if built is not None else []
+    groups = [built.owned_group()] if built is not None else []
     groups += [_NodeGroup(p.name, p.x0[: p.n_owned], p.node_ids[: p.n_owned]) for p in fe_parts]
     walls = _walls(deck, groups, dim, t_end, log, comm)
+    if sph_part is not None:
+        for w in walls:
+            if isinstance(w, SubsetWall):
+                w.follow(sph_part)
     gravity = _gravity(deck, dim, log)
     contacts = build_contacts(deck, sph_part, fe_parts, log=log, end_time=t_end)
     ts = deck.control_timestep
@@ -975,7 +1029,7 @@ def build_simulation(
         )  # fmt: skip
     except ValueError as err:  # TSSFAC out of (0, 1]
         raise _fail(ts if ts.keyword else None, deck, str(err), "tssfac") from None
-    dt_parts = [sph_part.stable_dt()] if sph_part is not None else []
+    dt_parts = [comm.allreduce(sph_part.stable_dt(), op=MPI.MIN)] if sph_part is not None else []
     dt_parts += [i.stable_dt for i in fe_infos]
     info = BuildInfo(
         deck=deck.source, title=deck.title.strip(), dim=dim, end_time=t_end,
@@ -992,7 +1046,6 @@ def build_simulation(
         info.formulation = built.formulation
         info.viscosity = built.viscosity
         info.parts = built.infos
-        info.n_particles = built.part.n_owned
-        info.total_mass = float(built.part.m.sum())
+        info.n_particles, info.total_mass = built.count()
         info.n_symmetry_planes = built.planes
     return sim, info

@@ -446,11 +446,13 @@ def write_csv(
     *,
     comm: MPI.Comm,
     ids: npt.ArrayLike | None = None,
+    sort_by: str | None = None,
 ) -> Path:
     """Gather per-particle (or per-node) columns to rank 0 and write them as one CSV (collective).
 
-    Rows are sorted by ``ids`` when given (and ``gid`` is the first column), so the file is the
-    same for any number of ranks; without ids rows are in rank order. Array columns are split:
+    Rows are sorted by ``ids`` when given (and ``gid`` is the first column), or by the integer
+    column ``sort_by`` (the column keeps its name and place), so the file is the same for any
+    number of ranks; without either rows are in rank order. Array columns are split:
     (n, k <= 3) into ``name_x, name_y, name_z``, other (n, k) into ``name_0 ..``, and (n, 3, 3)
     into ``name_xx, name_xy, .., name_zz``.
 
@@ -459,6 +461,8 @@ def write_csv(
         columns: name -> (n,), (n, k) or (n, 3, 3) arrays of this rank's entries.
         comm: communicator.
         ids: optional (n,) integer global ids; must be unique over all ranks.
+        sort_by: optional name of a (n,) integer column of ids unique over all ranks (not
+            with ``ids``).
 
     Returns:
         The path written.
@@ -473,13 +477,17 @@ def write_csv(
     try:
         arrays = {k: np.asarray(v) for k, v in columns.items()}
         lengths = {a.shape[0] if a.ndim else -1 for a in arrays.values()}
-        if ids is not None:
-            gid = np.asarray(ids).reshape(-1)
+        if ids is not None and sort_by is not None:
+            raise ValueError("give ids or sort_by, not both")
+        if sort_by is not None and sort_by not in arrays:
+            raise ValueError(f"sort_by: no column named {sort_by!r}")
+        if ids is not None or sort_by is not None:
+            gid = np.asarray(ids if sort_by is None else arrays[sort_by]).reshape(-1)
             if gid.dtype.kind not in "iu":
                 raise ValueError(f"ids must be integers, got dtype {gid.dtype}")
             gid = gid.astype(np.int64)
             lengths.add(gid.size)
-            if "gid" in arrays:
+            if ids is not None and "gid" in arrays:
                 raise ValueError("both ids and a column named 'gid' were given")
         if len(lengths) > 1:
             raise ValueError(f"columns (and ids) have different lengths: {sorted(lengths)}")
@@ -508,8 +516,10 @@ def write_csv(
             if all_ids.size and np.any(np.diff(all_ids) == 0):
                 dup = all_ids[1:][np.diff(all_ids) == 0]
                 error = f"write_csv: ids repeat over the ranks, e.g. {dup[:5].tolist()}"
-            cols = [all_ids] + [c[order] for c in cols]
-            header = ["gid", *header]
+            cols = [c[order] for c in cols]
+            if sort_by is None:
+                cols = [all_ids, *cols]
+                header = ["gid", *header]
         if error is None:
             try:
                 out.parent.mkdir(parents=True, exist_ok=True)

@@ -869,6 +869,6 @@ class _SPHWriter:
             path = self.directory / (
                 "particles_final.csv" if part.name == "sph" else f"particles_final_{part.name}.csv"
             )
-            write_csv(path, cols, comm=self._pcomm)
+            write_csv(path, cols, comm=self._pcomm, sort_by="id")  # the same file on any ranks
             files[path.stem] = str(path)
         return files
