@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 
@@ -63,9 +62,15 @@ def oracle(dim, x, h, v, m, rho, form, active, nl, no):
     return lg, cm
 
 
+def scratch(tasks: int, no: int, width: int):
+    """The kernels' spill (zero) and row sums for ``tasks`` row ranges (any thread count)."""
+    return np.zeros((tasks, no if tasks > 1 else 0, width)), np.empty((no, width))
+
+
+@pytest.mark.parametrize("tasks", [1, 3])
 @pytest.mark.parametrize("dim", [1, 2, 3])
 @pytest.mark.parametrize("forms", [(0,), (1,), (2,), (3,), (0, 1, 2, 3)])
-def test_half_list_gradient_matches_the_pair_oracle(dim, forms):
+def test_half_list_gradient_matches_the_pair_oracle(dim, forms, tasks):
     x, h, v, m, rho, no, active = cloud(dim)
     n = x.shape[0]
     rng = np.random.default_rng(7)
@@ -80,12 +85,12 @@ def test_half_list_gradient_matches_the_pair_oracle(dim, forms):
     l_ref, c_ref = oracle(dim, x, h, v, m, rho, form, active, nl, no)
     off, idx = K.half_lists(nl.offsets, nl.indices, no)
     assert idx.size < nl.indices.size  # each owned pair once
-    buf = np.zeros((numba.get_num_threads(), no, 15))
+    buf, sums = scratch(tasks, no, 15)
     l_half = np.zeros((no, 3, 3))
     c_half = np.zeros((n, 3, 3))
     ns = K.velocity_gradient_half(CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, form,
-                                  active, off, idx, no, bool(np.any(form & 2)), buf, l_half,
-                                  c_half)  # fmt: skip
+                                  active, off, idx, no, bool(np.any(form & 2)), buf, sums,
+                                  l_half, c_half)  # fmt: skip
     assert ns == 0
     scale = np.abs(l_ref).max()
     assert scale > 0.0
@@ -93,3 +98,96 @@ def test_half_list_gradient_matches_the_pair_oracle(dim, forms):
     assert np.abs(c_half[:no] - c_ref).max() <= 1e-12 * max(np.abs(c_ref).max(), 1.0)
     assert not np.any(buf)  # the scratch is left zero for the next step
     assert not np.any(l_half[~active[:no]])
+
+
+def force_oracle(dim, x, h, v, m, rho, cs, a_sym, cmat, form, active, nl, no, alpha, beta):
+    """a_i = sum_j m_j (A_i C_i f_ij d + A_j C_j f_ji d - Pi_ij fbar_ij d), pair by pair.
+
+    Over the full list of i: d = x_i - x_j, f_ij as in :func:`oracle` with i's smoothing
+    length (h_i, or the mean for averaged i) and f_ji with j's, fbar their mean, Pi_ij
+    Monaghan's viscosity with mu = hbar min(u . d, 0) / (r^2 + 0.01 hbar^2), u = v_i - v_j.
+    Also the viscous heating sum_j m_j Pi_ij fbar (u . d) / 2 and max_j |mu_ij|.
+    """
+    acc = np.zeros((no, dim))
+    evisc = np.zeros(no)
+    mu_max = np.zeros(no)
+    for i in range(no):
+        if not active[i]:
+            continue
+        for j in nl.indices[nl.offsets[i] : nl.offsets[i + 1]]:
+            if not active[j]:
+                continue
+            d = x[i] - x[j]
+            r = np.linalg.norm(d)
+            if r == 0.0:
+                continue
+            hav = 0.5 * (h[i] + h[j])
+            f = []
+            for k in (i, j):
+                hb = hav if form[k] & 1 else h[k]
+                q = r / hb
+                f.append(CUBIC_SPLINE.dtheta(q, dim) / hb ** (dim + 1) / r if q < 2.0 else 0.0)
+            if f[0] == 0.0 and f[1] == 0.0:
+                continue  # a list entry in the skin, beyond both supports
+            gi = cmat[i, :dim, :dim] @ (f[0] * d)
+            gj = cmat[j, :dim, :dim] @ (f[1] * d)
+            u = v[i] - v[j]
+            mu = hav * min(u @ d, 0.0) / (r * r + 0.01 * hav * hav)
+            pi = 2.0 * (-alpha * 0.5 * (cs[i] + cs[j]) * mu + beta * mu * mu) / (rho[i] + rho[j])
+            fbar = 0.5 * (f[0] + f[1])
+            acc[i] += m[j] * (a_sym[i] @ gi + a_sym[j] @ gj - pi * fbar * d)
+            evisc[i] += m[j] * 0.5 * pi * fbar * (u @ d)
+            mu_max[i] = max(mu_max[i], -mu)
+    return acc, evisc, mu_max
+
+
+@pytest.mark.parametrize("tasks", [1, 2, 5])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("shuffle", [False, True])
+def test_half_list_forces_match_the_pair_oracle(dim, tasks, shuffle):
+    """Every formulation mixed, ghosts, inactive particles; rows shared out over 1, 2 or 5 tasks
+    (the spill between them: particle order shuffled, pairs cross every range boundary)."""
+    x, h, v, m, rho, no, active = cloud(dim, seed=11)
+    n = x.shape[0]
+    rng = np.random.default_rng(5)
+    if shuffle:
+        perm = np.concatenate([rng.permutation(no), np.arange(no, n)])
+        x, h, v, m, rho, active = (a[perm] for a in (x, h, v, m, rho, active))
+    form = rng.choice(np.array([0, 1, 2, 3], dtype=np.int8), size=n)
+    cs = 10.0 * (1.0 + rng.random(n))
+    s = rng.standard_normal((n, 3, 3)) * 1e3
+    s[:, dim:, :] = 0.0
+    s[:, :, dim:] = 0.0
+    p = 1e3 * rng.standard_normal(n)
+    nl = build_neighbours(x, np.full(n, h.max()), support=CUBIC_SPLINE.support,
+                          mode=NeighbourMode.SYMMETRIC, n_query=no, skin=0.05)  # fmt: skip
+    pk = np.empty((n, K.PK_WIDTH))
+    K.pack(x, v, 0.0, m, h, rho, cs, s, p, n, pk)
+    off, idx = K.half_lists(nl.offsets, nl.indices, no)
+    # C from the (oracle-tested) gradient pass; ghosts' C from their own rows as SPHPart
+    # exchanges them
+    cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+    K.velocity_gradient_half(CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, form, active,
+                             off, idx, no, True, *scratch(1, no, 15), np.zeros((no, 3, 3)),
+                             cmat)  # fmt: skip
+    cmat[no:] = cmat[rng.integers(0, no, n - no)]
+    cmat[no:][(form[no:] & 2) == 0] = np.eye(3)
+    alpha, beta = 1.0, 2.0
+    spill, sums = scratch(tasks, no, 6)
+    acc, edot, evisc, mu_max = np.zeros((no, dim)), np.zeros(no), np.zeros(no), np.zeros(no)
+    K.forces(CUBIC_SPLINE.theta, CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, cmat,
+             form, active, off, idx, no, alpha, beta, 0.01, np.zeros((n, 3, 3)), 0.0,
+             np.ones(n), spill, sums, acc, edot, evisc, mu_max)  # fmt: skip
+    sym = 0.5 * (s + s.transpose(0, 2, 1))
+    a_sym = (sym - p[:, None, None] * np.eye(3)) / rho[:, None, None] ** 2
+    a_ref, ev_ref, mu_ref = force_oracle(dim, x[:, :dim], h, v[:, :dim], m, rho, cs,
+                                         a_sym[:, :dim, :dim], cmat, form, active, nl, no,
+                                         alpha, beta)  # fmt: skip
+    scale = np.abs(a_ref).max()
+    assert scale > 0.0 and np.abs(ev_ref).max() > 0.0
+    assert np.abs(acc - a_ref).max() <= 1e-11 * scale
+    assert np.abs(evisc - ev_ref).max() <= 1e-11 * np.abs(ev_ref).max()
+    assert np.abs(edot - evisc).max() == 0.0  # no artificial stress
+    assert np.abs(mu_max - mu_ref).max() <= 1e-12 * mu_ref.max()
+    assert not np.any(spill)  # the scratch is left zero for the next step
+    assert not np.any(acc[~active[:no]])
