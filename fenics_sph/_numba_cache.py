@@ -5,7 +5,9 @@ from __future__ import annotations
 import hashlib
 from typing import Any
 
-__all__ = ["pin_dispatcher_uuid"]
+import numba
+
+__all__ = ["jit_on_first_call", "pin_dispatcher_uuid"]
 
 
 def pin_dispatcher_uuid(fn: Any) -> None:
@@ -35,3 +37,44 @@ def pin_dispatcher_uuid(fn: Any) -> None:
         return
 
 
+
+
+class _FirstCallKernel:
+    """A kernel compiled for one signature at its first call (see :func:`jit_on_first_call`)."""
+
+    def __init__(self, py_func: Any, signature: Any, options: dict[str, Any]) -> None:
+        self.py_func = py_func
+        self.signature = signature
+        self._options = options
+        self._dispatcher: Any = None
+        self.__doc__ = py_func.__doc__
+        self.__name__ = py_func.__name__
+        self.__qualname__ = py_func.__qualname__
+        self.__module__ = py_func.__module__
+        self.__wrapped__ = py_func
+
+    @property
+    def dispatcher(self) -> Any:
+        """The Numba dispatcher, compiled (or loaded from the cache) on first access."""
+        if self._dispatcher is None:
+            self._dispatcher = numba.njit(self.signature, **self._options)(self.py_func)
+        return self._dispatcher
+
+    def __call__(self, *args: Any) -> Any:
+        return self.dispatcher(*args)
+
+
+def jit_on_first_call(signature: Any, **options: Any) -> Any:
+    """``numba.njit(signature, **options)``, but compiled at the first call, not at import.
+
+    A fixed signature makes a kernel that takes jitted functions compile once: with the
+    strength update and EOS typed as first-class ``FunctionType`` s instead of dispatchers,
+    every material shares one machine code (typed by dispatcher, each material compiled the
+    whole fused kernel again). An eager ``njit(signature)`` would compile at import, so a
+    brick-only run would wait for the shell kernel; this defers it to the first use.
+    """
+
+    def wrap(py_func: Any) -> _FirstCallKernel:
+        return _FirstCallKernel(py_func, signature, options)
+
+    return wrap

@@ -20,7 +20,9 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import pin_dispatcher_uuid
+from fenics_sph._numba_cache import jit_on_first_call, pin_dispatcher_uuid
+from fenics_sph.materials.eos import PRESSURE_SIGNATURE
+from fenics_sph.materials.strength import UPDATE_SIGNATURE
 
 # Flanagan-Belytschko node permutations (0-based) for the closed-form B-matrix, nodes in FB order
 # (bottom face 1-2-3-4 counter-clockwise seen from the top face 5-6-7-8).
@@ -76,6 +78,32 @@ def no_eos(rho: float, e: float, props: np.ndarray) -> tuple[float, float]:
 
 
 pin_dispatcher_uuid(no_eos)  # a fixed identity, so the fused kernels taking it are cached
+
+
+# Eager signatures of the fused kernels, with the strength update and the EOS as first-class
+# functions: typed by dispatcher, every material (and every read-only view) compiled the whole
+# kernel again, about a CPU-minute each, and a clean CI run compiled hex1_step three times.
+_T = numba.types
+_F8 = _T.float64
+_I8 = _T.int64
+_C1 = _T.Array(_F8, 1, "C")
+_C2 = _T.Array(_F8, 2, "C")
+_C3 = _T.Array(_F8, 3, "C")
+_N1 = _T.Array(_I8, 1, "C")
+_CELLS = _T.Array(_T.int32, 2, "C")
+_MATERIAL = (
+    _T.FunctionType(UPDATE_SIGNATURE), _C1, _T.boolean, _T.FunctionType(PRESSURE_SIGNATURE), _C1,
+    _F8, _F8, _F8,
+)  # fmt: skip
+HEX1_SIGNATURE = _T.UniTuple(_F8, 4)(
+    *_MATERIAL, _F8, _C2, _C2, _F8, _CELLS, _C1, _F8, _C3, _C1, _C1, _C2, _C3, _C1, _C1, _I8,
+    _F8, _F8, _F8, _C3, _N1, _C1, _N1,
+)  # fmt: skip
+FULL_SIGNATURE = _T.UniTuple(_F8, 3)(
+    *_MATERIAL, _C2, _C2, _F8, _CELLS, _C3, _C1, _C2, _F8, _T.boolean, _C3, _C1, _C1, _C2, _C1,
+    _C1, _F8, _F8, _C3, _N1, _T.Array(_I8, 2, "C"), _C1, _N1,
+)  # fmt: skip
+_STEP_OPTIONS = {"parallel": True, "cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
 
 
 def chunks() -> int:
@@ -459,7 +487,7 @@ def _element_dt(length, c, trd, q1, q2):
     return dte if dte > 0.0 else 0.0
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy", fastmath=_FASTMATH)
+@jit_on_first_call(HEX1_SIGNATURE, **_STEP_OPTIONS)
 def hex1_step(
     update, props, use_eos, eos, eprops, pc, bulk, shear, young, x, v, dt, cells, vol0, rho0,
     s, p, e, hist, qhg, csound, rate, hg_kind, qm, q1, q2, fbuf, err, dtmin, dtcell,
@@ -689,7 +717,7 @@ def hex1_step(
     return e_int, e_pl, e_hg, e_visc
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy", fastmath=_FASTMATH)
+@jit_on_first_call(FULL_SIGNATURE, **_STEP_OPTIONS)
 def full_step(
     update, props, use_eos, eos, eprops, pc, bulk, shear, x, v, dt, cells, dndxi, wq, vol0,
     rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,

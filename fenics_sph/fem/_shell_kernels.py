@@ -18,8 +18,24 @@ import math
 import numba
 import numpy as np
 
+from fenics_sph._numba_cache import jit_on_first_call
+from fenics_sph.materials.strength import UPDATE_SIGNATURE
+
 #: Fast-math flags without ``nnan``/``ninf``: the kernels must still see NaN areas.
 _FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+
+# An eager signature, the strength update a first-class function (see fem._kernels): one
+# compilation for every material and mesh.
+_T = numba.types
+_F8 = _T.float64
+_C1 = _T.Array(_F8, 1, "C")
+_C2 = _T.Array(_F8, 2, "C")
+_C3 = _T.Array(_F8, 3, "C")
+SHELL_SIGNATURE = _T.UniTuple(_F8, 4)(
+    _T.FunctionType(UPDATE_SIGNATURE), _C1, _F8, _F8, _F8, _F8, _F8, _C2, _C2, _C2, _F8,
+    _T.Array(_T.int32, 2, "C"), _F8, _C1, _C1, _F8, _C3, _C1, _C2, _C2, _C2, _F8, _F8, _C2, _C3,
+    _C3, _T.Array(_T.int64, 1, "C"),
+)  # fmt: skip
 
 #: Through-thickness Gauss points and weights on [-1, 1] (LS-DYNA NIP = 1..5, Gauss rule).
 _GAUSS = {
@@ -251,7 +267,7 @@ def plane_stress_update(
     return pn, x, dwp
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
+@jit_on_first_call(SHELL_SIGNATURE, parallel=True, cache=True, error_model="numpy")
 def shell_step(
     update, props, bulk, shear, young, nu, kappa, x, v, om, dt, cells, thick, zeta, wz, rho0,
     s, p, hist, qs, qhg, qm, pressure, fp_old, fbuf, mbuf, err,

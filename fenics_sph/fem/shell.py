@@ -395,7 +395,7 @@ class ShellPart:
             nrm = self._geometry(self.x0, cells)[2]
             flip = nrm @ hint < 0.0
             cells[flip] = cells[flip][:, ::-1]
-        self._cells = np.ascontiguousarray(cells)
+        self._cells = np.array(cells, dtype=np.int32, order="C")  # writable (kernel signature)
 
         # --- state ---------------------------------------------------------------------------
         nc = self._n_cells

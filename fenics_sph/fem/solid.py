@@ -291,6 +291,7 @@ class SolidPart:
             self._dndxi, self._wq = _reference_gradients(bcell, 2 if self._is_hex else 1)
             nq = self._wq.shape[0]
             self._vol0 = self._point_volumes(self.x0)
+        self._vol0_1 = np.ascontiguousarray(self._vol0[:, 0])  # one-point hexes: (nc,)
         self._lcells = (
             np.ascontiguousarray(self._cells[:, TENSOR_TO_FB]) if self._is_hex else self._cells
         )
@@ -612,7 +613,7 @@ class SolidPart:
                 HourglassType.STIFFNESS: _kernels.HG_STIFFNESS,
             }[hg.type]
             e_int, e_pl, e_hg, e_visc = _kernels.hex1_step(
-                *mat, self._young, self._x, self._v, dt, self._kcells, self._vol0[:, 0],
+                *mat, self._young, self._x, self._v, dt, self._kcells, self._vol0_1,
                 self.rho0, self._s, self._p, self._e, self._hist, self._qhg, self._c,
                 self._rate, kind, hg.qm, self._q1, self._q2, fbuf, self._err, self._dtmin,
                 self._dtcell,
