@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
@@ -62,15 +63,9 @@ def oracle(dim, x, h, v, m, rho, form, active, nl, no):
     return lg, cm
 
 
-def scratch(tasks: int, no: int, width: int):
-    """The kernels' spill (zero) and row sums for ``tasks`` row ranges (any thread count)."""
-    return np.zeros((tasks, no if tasks > 1 else 0, width)), np.empty((no, width))
-
-
-@pytest.mark.parametrize("tasks", [1, 3])
 @pytest.mark.parametrize("dim", [1, 2, 3])
 @pytest.mark.parametrize("forms", [(0,), (1,), (2,), (3,), (0, 1, 2, 3)])
-def test_half_list_gradient_matches_the_pair_oracle(dim, forms, tasks):
+def test_half_list_gradient_matches_the_pair_oracle(dim, forms):
     x, h, v, m, rho, no, active = cloud(dim)
     n = x.shape[0]
     rng = np.random.default_rng(7)
@@ -85,12 +80,12 @@ def test_half_list_gradient_matches_the_pair_oracle(dim, forms, tasks):
     l_ref, c_ref = oracle(dim, x, h, v, m, rho, form, active, nl, no)
     off, idx = K.half_lists(nl.offsets, nl.indices, no)
     assert idx.size < nl.indices.size  # each owned pair once
-    buf, sums = scratch(tasks, no, 15)
+    buf = np.zeros((numba.get_num_threads(), no, 15))
     l_half = np.zeros((no, 3, 3))
     c_half = np.zeros((n, 3, 3))
     ns = K.velocity_gradient_half(CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, form,
-                                  active, off, idx, no, bool(np.any(form & 2)), buf, sums,
-                                  l_half, c_half)  # fmt: skip
+                                  active, off, idx, no, bool(np.any(form & 2)), buf, l_half,
+                                  c_half)  # fmt: skip
     assert ns == 0
     scale = np.abs(l_ref).max()
     assert scale > 0.0
@@ -141,12 +136,11 @@ def force_oracle(dim, x, h, v, m, rho, cs, a_sym, cmat, form, active, nl, no, al
     return acc, evisc, mu_max
 
 
-@pytest.mark.parametrize("tasks", [1, 2, 5])
 @pytest.mark.parametrize("dim", [1, 2, 3])
 @pytest.mark.parametrize("shuffle", [False, True])
-def test_half_list_forces_match_the_pair_oracle(dim, tasks, shuffle):
-    """Every formulation mixed, ghosts, inactive particles; rows shared out over 1, 2 or 5 tasks
-    (the spill between them: particle order shuffled, pairs cross every range boundary)."""
+def test_half_list_forces_match_the_pair_oracle(dim, shuffle):
+    """Every formulation mixed, ghosts, inactive particles, on every thread Numba has (pairs
+    of one thread's particles cross into the others' buffers; shuffled: everywhere)."""
     x, h, v, m, rho, no, active = cloud(dim, seed=11)
     n = x.shape[0]
     rng = np.random.default_rng(5)
@@ -168,16 +162,16 @@ def test_half_list_forces_match_the_pair_oracle(dim, tasks, shuffle):
     # exchanges them
     cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
     K.velocity_gradient_half(CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, form, active,
-                             off, idx, no, True, *scratch(1, no, 15), np.zeros((no, 3, 3)),
-                             cmat)  # fmt: skip
+                             off, idx, no, True, np.zeros((numba.get_num_threads(), no, 15)),
+                             np.zeros((no, 3, 3)), cmat)  # fmt: skip
     cmat[no:] = cmat[rng.integers(0, no, n - no)]
     cmat[no:][(form[no:] & 2) == 0] = np.eye(3)
     alpha, beta = 1.0, 2.0
-    spill, sums = scratch(tasks, no, 6)
+    spill = np.zeros((numba.get_num_threads(), no, 6))
     acc, edot, evisc, mu_max = np.zeros((no, dim)), np.zeros(no), np.zeros(no), np.zeros(no)
     K.forces(CUBIC_SPLINE.theta, CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, cmat,
              form, active, off, idx, no, alpha, beta, 0.01, np.zeros((n, 3, 3)), 0.0,
-             np.ones(n), spill, sums, acc, edot, evisc, mu_max)  # fmt: skip
+             np.ones(n), spill, acc, edot, evisc, mu_max)  # fmt: skip
     sym = 0.5 * (s + s.transpose(0, 2, 1))
     a_sym = (sym - p[:, None, None] * np.eye(3)) / rho[:, None, None] ** 2
     a_ref, ev_ref, mu_ref = force_oracle(dim, x[:, :dim], h, v[:, :dim], m, rho, cs,

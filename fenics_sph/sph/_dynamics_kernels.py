@@ -141,17 +141,10 @@ def pack(x, v, shift, m, h, rho, cs, s, p, n, pk):
         pk[i, PK_A + 5] = 0.5 * (s[i, 0, 2] + s[i, 2, 0]) * ir2
 
 
-@numba.njit(inline="always")
-def _thread_range(n: int, t: int, nt: int) -> tuple[int, int]:
-    """Rows [c0, c1) of the owned particles that task t of nt owns (contiguous, balanced)."""
-    return n * t // nt, n * (t + 1) // nt
-
-
-@numba.njit(inline="always", fastmath=True)
-def _velocity_gradient_body(
-    dtheta, dim, support, pk, form, active, offsets, indices, n_owned, need_b, spill, acc,
-    lgrad, cmat,
-):  # fmt: skip
+@numba.njit(parallel=True, fastmath=True, cache=True)
+def velocity_gradient_half(
+    dtheta, dim, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
+):
     """Velocity gradient L_i (and renormalisation matrices C_i) of the owned particles.
 
     L_i = sum_j (m_j / rho_i) (v_j - v_i) (x) C_i g_ij over half lists, each pair's kernel
@@ -162,15 +155,6 @@ def _velocity_gradient_body(
     gather, the mean h for averaged particles). Ghost neighbours (j >= n_owned) receive
     nothing.
 
-    Threads: task t of ``nt = spill.shape[0]`` owns the contiguous rows [c0, c1) of ``acc``;
-    a pair's share for a row j >= c1 of a later task goes to ``spill[t, j]`` and is added in
-    a second pass by j's owner, which only reads the spill rows task t touched. Particles
-    stored in spatial order (lattices, the neighbour search's cell order) spill a few rows
-    per task boundary, so there is no per-thread copy of the whole sums to clear and reduce.
-    ``dim`` is a compile-time constant (the body is inlined into one kernel per dimension,
-    :func:`velocity_gradient_half` picks it): the 1D and 2D kernels do no work for the padded
-    components.
-
     Args:
         dtheta: jitted kernel derivative dtheta(q, d).
         pk: (n, PK_WIDTH) packed particles (owned and ghosts), see :func:`pack`.
@@ -178,242 +162,177 @@ def _velocity_gradient_body(
         active: (n,) bool.
         offsets, indices: half lists of the owned particles (:func:`half_lists`).
         need_b: whether any particle is renormalised (else the B sums are skipped).
-        spill: (n_tasks, n_owned, 15) float64 scratch (n_tasks = the threads; (1, 0, 15) for
-            one), zero on entry and left zero on exit.
-        acc: (n_owned, 15) float64 scratch (raw L sums and B sums).
+        buf: (n_threads, n_owned, 15) float64 scratch, zero on entry and left zero on exit.
         lgrad: (n_owned, 3, 3) output, L_ab = d v_a / d x_b (zero rows/cols beyond dim).
         cmat: (n, 3, 3) output for the owned rows: C_i (identity when not renormalised).
 
     Returns:
         The number of renormalised particles whose B matrix was singular (C set to identity).
     """
-    nt = spill.shape[0]
-    reach = np.zeros(nt, np.int64)
-    for t in numba.prange(nt):
-        c0, c1 = _thread_range(n_owned, t, nt)
-        for i in range(c0, c1):
-            for c in range(15):
-                acc[i, c] = 0.0
-        jmax = c1
-        sp = spill[t]
-        for i in range(c0, c1):
-            if not active[i]:
+    for i in numba.prange(n_owned):
+        if not active[i]:
+            continue
+        tid = numba.get_thread_id()
+        r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = 0.0
+        b00 = b01 = b02 = b11 = b12 = b22 = 0.0
+        fi = form[i]
+        avg_i = (fi & AVERAGED) != 0
+        xi0 = pk[i, 0]
+        xi1 = pk[i, 1]
+        xi2 = pk[i, 2]
+        vi0 = pk[i, PK_V]
+        vi1 = pk[i, PK_V + 1]
+        vi2 = pk[i, PK_V + 2]
+        hi = pk[i, PK_H]
+        mi = pk[i, PK_M]
+        ihi = 1.0 / hi
+        ihd1_i = _ihd1(hi, dim)
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if not active[j]:
                 continue
-            r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = 0.0
-            b00 = b01 = b02 = b11 = b12 = b22 = 0.0
-            avg_i = (form[i] & AVERAGED) != 0
-            xi0 = pk[i, 0]
-            xi1 = pk[i, 1]
-            xi2 = pk[i, 2]
-            vi0 = pk[i, PK_V]
-            vi1 = pk[i, PK_V + 1]
-            vi2 = pk[i, PK_V + 2]
-            hi = pk[i, PK_H]
-            mi = pk[i, PK_M]
-            ihi = 1.0 / hi
-            ihd1_i = _ihd1(hi, dim)
-            for k in range(offsets[i], offsets[i + 1]):
-                j = indices[k]
-                if not active[j]:
-                    continue
-                d0 = xi0 - pk[j, 0]
-                d1 = xi1 - pk[j, 1] if dim > 1 else 0.0
-                d2 = xi2 - pk[j, 2] if dim > 2 else 0.0
-                r2 = d0 * d0 + d1 * d1 + d2 * d2
-                if r2 == 0.0:
-                    continue
-                r = math.sqrt(r2)
-                ir = 1.0 / r
-                hj = pk[j, PK_H]
-                hav = 0.5 * (hi + hj)
-                if avg_i:
-                    hb = hav
-                    q = r / hav
-                    fij = dtheta(q, dim) * _ihd1(hav, dim) * ir if q < support else 0.0
-                else:
-                    hb = hi
-                    q = r * ihi
-                    fij = dtheta(q, dim) * ihd1_i * ir if q < support else 0.0
-                hbj = hav if (form[j] & AVERAGED) != 0 else hj
-                if hbj == hb:
-                    fji = fij
-                else:
-                    q = r / hbj
-                    fji = dtheta(q, dim) * _ihd1(hbj, dim) * ir if q < support else 0.0
-                if fij == 0.0 and fji == 0.0:
-                    continue
-                u0 = pk[j, PK_V] - vi0
-                u1 = pk[j, PK_V + 1] - vi1 if dim > 1 else 0.0
-                u2 = pk[j, PK_V + 2] - vi2 if dim > 2 else 0.0
-                o00 = u0 * d0
-                o01 = u0 * d1
-                o02 = u0 * d2
-                o10 = u1 * d0
-                o11 = u1 * d1
-                o12 = u1 * d2
-                o20 = u2 * d0
-                o21 = u2 * d1
-                o22 = u2 * d2
-                wi = pk[j, PK_M] * fij
-                r00 += wi * o00
-                r11 += wi * o11
-                r22 += wi * o22
-                if dim > 1:
-                    r01 += wi * o01
-                    r10 += wi * o10
-                if dim > 2:
-                    r02 += wi * o02
-                    r12 += wi * o12
-                    r20 += wi * o20
-                    r21 += wi * o21
+            d0 = xi0 - pk[j, 0]
+            d1 = xi1 - pk[j, 1]
+            d2 = xi2 - pk[j, 2]
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 == 0.0:
+                continue
+            r = math.sqrt(r2)
+            ir = 1.0 / r
+            hj = pk[j, PK_H]
+            hav = 0.5 * (hi + hj)
+            if avg_i:
+                hb = hav
+                q = r / hav
+                fij = dtheta(q, dim) * _ihd1(hav, dim) * ir if q < support else 0.0
+            else:
+                hb = hi
+                q = r * ihi
+                fij = dtheta(q, dim) * ihd1_i * ir if q < support else 0.0
+            hbj = hav if (form[j] & AVERAGED) != 0 else hj
+            if hbj == hb:
+                fji = fij
+            else:
+                q = r / hbj
+                fji = dtheta(q, dim) * _ihd1(hbj, dim) * ir if q < support else 0.0
+            if fij == 0.0 and fji == 0.0:
+                continue
+            u0 = pk[j, PK_V] - vi0
+            u1 = pk[j, PK_V + 1] - vi1
+            u2 = pk[j, PK_V + 2] - vi2
+            o00 = u0 * d0
+            o01 = u0 * d1
+            o02 = u0 * d2
+            o10 = u1 * d0
+            o11 = u1 * d1
+            o12 = u1 * d2
+            o20 = u2 * d0
+            o21 = u2 * d1
+            o22 = u2 * d2
+            wi = pk[j, PK_M] * fij
+            r00 += wi * o00
+            r01 += wi * o01
+            r02 += wi * o02
+            r10 += wi * o10
+            r11 += wi * o11
+            r12 += wi * o12
+            r20 += wi * o20
+            r21 += wi * o21
+            r22 += wi * o22
+            owned_j = j < n_owned
+            wj = mi * fji
+            if owned_j:
+                bj = buf[tid, j]
+                bj[0] += wj * o00
+                bj[1] += wj * o01
+                bj[2] += wj * o02
+                bj[3] += wj * o10
+                bj[4] += wj * o11
+                bj[5] += wj * o12
+                bj[6] += wj * o20
+                bj[7] += wj * o21
+                bj[8] += wj * o22
+            if need_b:
                 c00 = d0 * d0
                 c01 = d0 * d1
                 c02 = d0 * d2
                 c11 = d1 * d1
                 c12 = d1 * d2
                 c22 = d2 * d2
-                if need_b:
-                    b00 -= wi * c00
-                    b01 -= wi * c01
-                    b02 -= wi * c02
-                    b11 -= wi * c11
-                    b12 -= wi * c12
-                    b22 -= wi * c22
-                if j < n_owned:
-                    if j < c1:
-                        bj = acc[j]
-                    else:
-                        bj = sp[j]
-                        jmax = max(jmax, j + 1)
-                    wj = mi * fji
-                    bj[0] += wj * o00
-                    bj[4] += wj * o11
-                    bj[8] += wj * o22
-                    if dim > 1:
-                        bj[1] += wj * o01
-                        bj[3] += wj * o10
-                    if dim > 2:
-                        bj[2] += wj * o02
-                        bj[5] += wj * o12
-                        bj[6] += wj * o20
-                        bj[7] += wj * o21
-                    if need_b:
-                        bj[9] -= wj * c00
-                        bj[10] -= wj * c01
-                        bj[11] -= wj * c02
-                        bj[12] -= wj * c11
-                        bj[13] -= wj * c12
-                        bj[14] -= wj * c22
-            bi = acc[i]
-            bi[0] += r00
-            bi[1] += r01
-            bi[2] += r02
-            bi[3] += r10
-            bi[4] += r11
-            bi[5] += r12
-            bi[6] += r20
-            bi[7] += r21
-            bi[8] += r22
-            bi[9] += b00
-            bi[10] += b01
-            bi[11] += b02
-            bi[12] += b11
-            bi[13] += b12
-            bi[14] += b22
-        reach[t] = jmax
+                b00 -= wi * c00
+                b01 -= wi * c01
+                b02 -= wi * c02
+                b11 -= wi * c11
+                b12 -= wi * c12
+                b22 -= wi * c22
+                if owned_j:
+                    bj = buf[tid, j]
+                    bj[9] -= wj * c00
+                    bj[10] -= wj * c01
+                    bj[11] -= wj * c02
+                    bj[12] -= wj * c11
+                    bj[13] -= wj * c12
+                    bj[14] -= wj * c22
+        bi = buf[tid, i]
+        bi[0] += r00
+        bi[1] += r01
+        bi[2] += r02
+        bi[3] += r10
+        bi[4] += r11
+        bi[5] += r12
+        bi[6] += r20
+        bi[7] += r21
+        bi[8] += r22
+        bi[9] += b00
+        bi[10] += b01
+        bi[11] += b02
+        bi[12] += b11
+        bi[13] += b12
+        bi[14] += b22
+    nt = buf.shape[0]
     nsing = 0
-    for t in numba.prange(nt):
-        c0, c1 = _thread_range(n_owned, t, nt)
-        for tp in range(t):  # earlier tasks spill into later rows only
-            lo = max(c0, _thread_range(n_owned, tp, nt)[1])
-            hi = min(c1, reach[tp])
-            for i in range(lo, hi):
-                for c in range(15):
-                    acc[i, c] += spill[tp, i, c]
-                    spill[tp, i, c] = 0.0
-        for i in range(c0, c1):
-            a_i = acc[i]
+    for i in numba.prange(n_owned):
+        acc = buf[0, i]  # the threads' sums gathered in thread 0's row, zeroed after use
+        for t in range(1, nt):
+            for c in range(15):
+                acc[c] += buf[t, i, c]
+                buf[t, i, c] = 0.0
+        for a in range(3):
+            for c in range(3):
+                cmat[i, a, c] = 1.0 if a == c else 0.0
+        irho = 1.0 / pk[i, PK_RHO]
+        if not active[i]:
             for a in range(3):
                 for c in range(3):
-                    cmat[i, a, c] = 1.0 if a == c else 0.0
-            if not active[i]:
-                for a in range(3):
-                    for c in range(3):
-                        lgrad[i, a, c] = 0.0
-                continue
-            irho = 1.0 / pk[i, PK_RHO]
-            if (form[i] & RENORMALIZED) != 0:
-                b = np.empty((3, 3))
-                b[0, 0] = a_i[9] * irho
-                b[0, 1] = b[1, 0] = a_i[10] * irho
-                b[0, 2] = b[2, 0] = a_i[11] * irho
-                b[1, 1] = a_i[12] * irho
-                b[1, 2] = b[2, 1] = a_i[13] * irho
-                b[2, 2] = a_i[14] * irho
-                if not invert_transpose(b, dim, cmat[i]):
-                    nsing += 1
-                cm = cmat[i]
-                # L = raw B^{-1} = raw C^T
-                for a in range(3):
-                    ra0 = a_i[3 * a]
-                    ra1 = a_i[3 * a + 1]
-                    ra2 = a_i[3 * a + 2]
-                    for e in range(3):
-                        lgrad[i, a, e] = (ra0 * cm[e, 0] + ra1 * cm[e, 1] + ra2 * cm[e, 2]) * irho
-            else:
-                for a in range(3):
-                    for e in range(3):
-                        lgrad[i, a, e] = a_i[3 * a + e] * irho
+                    lgrad[i, a, c] = 0.0
+            for c in range(15):
+                acc[c] = 0.0
+            continue
+        if (form[i] & RENORMALIZED) != 0:
+            b = np.empty((3, 3))
+            b[0, 0] = acc[9] * irho
+            b[0, 1] = b[1, 0] = acc[10] * irho
+            b[0, 2] = b[2, 0] = acc[11] * irho
+            b[1, 1] = acc[12] * irho
+            b[1, 2] = b[2, 1] = acc[13] * irho
+            b[2, 2] = acc[14] * irho
+            if not invert_transpose(b, dim, cmat[i]):
+                nsing += 1
+            c = cmat[i]
+            # L = raw B^{-1} = raw C^T
+            for a in range(3):
+                ra0 = acc[3 * a]
+                ra1 = acc[3 * a + 1]
+                ra2 = acc[3 * a + 2]
+                for e in range(3):
+                    lgrad[i, a, e] = (ra0 * c[e, 0] + ra1 * c[e, 1] + ra2 * c[e, 2]) * irho
+        else:
+            for a in range(3):
+                for e in range(3):
+                    lgrad[i, a, e] = acc[3 * a + e] * irho
+        for c in range(15):
+            acc[c] = 0.0
     return nsing
-
-
-@numba.njit(parallel=True, fastmath=True, cache=True)
-def _velocity_gradient_1d(
-    dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, spill, acc, lgrad,
-    cmat
-):  # fmt: skip
-    return _velocity_gradient_body(
-        dtheta, 1, support, pk, form, active, offsets, indices, n_owned, need_b, spill, acc,
-        lgrad, cmat
-    )  # fmt: skip
-
-
-@numba.njit(parallel=True, fastmath=True, cache=True)
-def _velocity_gradient_2d(
-    dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, spill, acc, lgrad,
-    cmat
-):  # fmt: skip
-    return _velocity_gradient_body(
-        dtheta, 2, support, pk, form, active, offsets, indices, n_owned, need_b, spill, acc,
-        lgrad, cmat
-    )  # fmt: skip
-
-
-@numba.njit(parallel=True, fastmath=True, cache=True)
-def _velocity_gradient_3d(
-    dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, spill, acc, lgrad,
-    cmat
-):  # fmt: skip
-    return _velocity_gradient_body(
-        dtheta, 3, support, pk, form, active, offsets, indices, n_owned, need_b, spill, acc,
-        lgrad, cmat
-    )  # fmt: skip
-
-
-def velocity_gradient_half(
-    dtheta, dim, support, pk, form, active, offsets, indices, n_owned, need_b, spill, acc,
-    lgrad, cmat
-):  # fmt: skip
-    """Velocity gradient L_i and renormalisation matrices C_i over half lists.
-
-    The kernel of dimension ``dim`` (see :func:`_velocity_gradient_body` for the arguments and
-    the threading); returns the number of singular renormalisation matrices.
-    """
-    kernel = (_velocity_gradient_1d, _velocity_gradient_2d, _velocity_gradient_3d)[dim - 1]
-    return kernel(
-        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, spill, acc,
-        lgrad, cmat
-    )  # fmt: skip
 
 
 @numba.njit(parallel=True, cache=True)
@@ -444,19 +363,36 @@ def half_lists(offsets, indices, n_owned):
     return off, idx
 
 
-@numba.njit(inline="always", fastmath=True)
-def _forces_body(
-    theta, dtheta, dim, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-    eps_visc, rstress, as_n, as_dp, spill, sums, acc, edot, evisc, mu_max,
-):  # fmt: skip
+@numba.njit(parallel=True, fastmath=True, cache=True)
+def forces(
+    theta,
+    dtheta,
+    dim,
+    support,
+    pk,
+    cmat,
+    form,
+    active,
+    offsets,
+    indices,
+    n_owned,
+    alpha,
+    beta,
+    eps_visc,
+    rstress,
+    as_n,
+    as_dp,
+    buf,
+    acc,
+    edot,
+    evisc,
+    mu_max,
+):
     """Accelerations and the artificial-viscosity/stress heating rates of the owned particles.
 
     Every pair is visited once (half lists, see :func:`half_lists`): the pair term is
     antisymmetric, so i gets + m_j X_ij and an owned j gets - m_i X_ij (Newton's third law, the
-    reason momentum is exact). Rows are shared out over tasks as in
-    :func:`velocity_gradient_half` (contiguous ranges, shares of later tasks' rows spilled and
-    added by their owners); ``dim`` is a compile-time constant (one kernel per dimension, as
-    for :func:`velocity_gradient_half`).
+    reason momentum is exact), through per-thread buffers that are summed at the end.
 
     Args:
         theta, dtheta: jitted kernel functions.
@@ -467,9 +403,8 @@ def _forces_body(
             regularisation.
         rstress: (n, 3, 3) Monaghan artificial stress R (zeros when disabled), as_n its
             exponent, as_dp: (n,) initial particle spacing (the reference W(dp, h)).
-        spill: (n_tasks, n_owned, 6) scratch ((1, 0, 6) for one thread), zero on entry and
-            left zero on exit. sums: (n_owned, 6) scratch (acceleration, heating, viscous
-            heating, mu max).
+        buf: (n_threads, n_owned, 6) scratch (acceleration, heating, viscous heating, mu max),
+            zero on entry and left zero on exit.
         acc: (n_owned, dim) output accelerations (gravity not included).
         edot: (n_owned,) output heating rate per unit mass from viscosity and artificial stress.
         evisc: (n_owned,) output heating rate per unit mass from the viscosity alone.
@@ -477,246 +412,181 @@ def _forces_body(
     """
     use_as = as_n > 0.0
     use_av = alpha > 0.0 or beta > 0.0
-    nt = spill.shape[0]
-    reach = np.zeros(nt, np.int64)
-    for t in numba.prange(nt):
-        c0, c1 = _thread_range(n_owned, t, nt)
-        for i in range(c0, c1):
-            for c in range(6):
-                sums[i, c] = 0.0
-        jmax = c1
-        sp = spill[t]
-        for i in range(c0, c1):
-            if not active[i]:
+    nt = buf.shape[0]
+    # buf arrives zeroed (the reduction below zeroes what it reads): one parallel region less
+    for i in numba.prange(n_owned):
+        if not active[i]:
+            continue
+        tid = numba.get_thread_id()
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        ed = 0.0
+        ev = 0.0
+        mumax = 0.0
+        fi = form[i]
+        avg_i = (fi & AVERAGED) != 0
+        ren_i = (fi & RENORMALIZED) != 0
+        ai00 = pk[i, PK_A]
+        ai11 = pk[i, PK_A + 1]
+        ai22 = pk[i, PK_A + 2]
+        ai01 = pk[i, PK_A + 3]
+        ai12 = pk[i, PK_A + 4]
+        ai02 = pk[i, PK_A + 5]
+        xi0 = pk[i, 0]
+        xi1 = pk[i, 1]
+        xi2 = pk[i, 2]
+        vi0 = pk[i, PK_V]
+        vi1 = pk[i, PK_V + 1]
+        vi2 = pk[i, PK_V + 2]
+        hi = pk[i, PK_H]
+        ihi = 1.0 / hi
+        ihd1_i = _ihd1(hi, dim)
+        csi = pk[i, PK_CS]
+        rhoi = pk[i, PK_RHO]
+        mi = pk[i, PK_M]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if not active[j]:
                 continue
-            a0 = 0.0
-            a1 = 0.0
-            a2 = 0.0
-            ed = 0.0
-            ev = 0.0
-            mumax = 0.0
-            fi = form[i]
-            avg_i = (fi & AVERAGED) != 0
-            ren_i = (fi & RENORMALIZED) != 0
-            ai00 = pk[i, PK_A]
-            ai11 = pk[i, PK_A + 1]
-            ai22 = pk[i, PK_A + 2]
-            ai01 = pk[i, PK_A + 3]
-            ai12 = pk[i, PK_A + 4]
-            ai02 = pk[i, PK_A + 5]
-            xi0 = pk[i, 0]
-            xi1 = pk[i, 1]
-            xi2 = pk[i, 2]
-            vi0 = pk[i, PK_V]
-            vi1 = pk[i, PK_V + 1]
-            vi2 = pk[i, PK_V + 2]
-            hi = pk[i, PK_H]
-            ihi = 1.0 / hi
-            ihd1_i = _ihd1(hi, dim)
-            csi = pk[i, PK_CS]
-            rhoi = pk[i, PK_RHO]
-            mi = pk[i, PK_M]
-            for k in range(offsets[i], offsets[i + 1]):
-                j = indices[k]
-                if not active[j]:
-                    continue
-                d0 = xi0 - pk[j, 0]
-                d1 = xi1 - pk[j, 1] if dim > 1 else 0.0
-                d2 = xi2 - pk[j, 2] if dim > 2 else 0.0
-                r2 = d0 * d0 + d1 * d1 + d2 * d2
-                if r2 == 0.0:
-                    continue
-                r = math.sqrt(r2)
-                ir = 1.0 / r
-                hj = pk[j, PK_H]
-                hav = 0.5 * (hi + hj)
-                # i's side: f_ij = dtheta(r / hbar) / hbar^(d+1) / r
-                if avg_i:
-                    hb = hav
-                    fij = dtheta(r / hav, dim) * _ihd1(hav, dim) * ir
-                else:
-                    hb = hi
-                    fij = dtheta(r * ihi, dim) * ihd1_i * ir
-                # j's side (gradient w.r.t. x_j of W(x_j - x_i, hbar_ji) = -f_ji * d)
-                fj = form[j]
-                hbj = hav if (fj & AVERAGED) != 0 else hj
-                if hbj == hb:
-                    fji = fij
-                else:
-                    fji = dtheta(r / hbj, dim) * _ihd1(hbj, dim) * ir
-                if fij == 0.0 and fji == 0.0:
-                    continue
-                # G_ij = C_i g_ij, g_ij = fij d
-                if ren_i:
-                    gi0 = fij * (cmat[i, 0, 0] * d0 + cmat[i, 0, 1] * d1 + cmat[i, 0, 2] * d2)
-                    gi1 = fij * (cmat[i, 1, 0] * d0 + cmat[i, 1, 1] * d1 + cmat[i, 1, 2] * d2)
-                    gi2 = fij * (cmat[i, 2, 0] * d0 + cmat[i, 2, 1] * d1 + cmat[i, 2, 2] * d2)
-                else:
-                    gi0 = fij * d0
-                    gi1 = fij * d1
-                    gi2 = fij * d2
-                # -G_ji = C_j (fji d)
-                if (fj & RENORMALIZED) != 0:
-                    gj0 = fji * (cmat[j, 0, 0] * d0 + cmat[j, 0, 1] * d1 + cmat[j, 0, 2] * d2)
-                    gj1 = fji * (cmat[j, 1, 0] * d0 + cmat[j, 1, 1] * d1 + cmat[j, 1, 2] * d2)
-                    gj2 = fji * (cmat[j, 2, 0] * d0 + cmat[j, 2, 1] * d1 + cmat[j, 2, 2] * d2)
-                else:
-                    gj0 = fji * d0
-                    gj1 = fji * d1
-                    gj2 = fji * d2
-                if dim < 3:
-                    gi2 = gj2 = 0.0
-                if dim < 2:
-                    gi1 = gj1 = 0.0
-                aj00 = pk[j, PK_A]
-                aj11 = pk[j, PK_A + 1]
-                aj22 = pk[j, PK_A + 2]
-                aj01 = pk[j, PK_A + 3]
-                aj12 = pk[j, PK_A + 4]
-                aj02 = pk[j, PK_A + 5]
-                # X_ij = A_i G_ij - A_j G_ji (antisymmetric in i, j)
-                x0 = ai00 * gi0 + ai01 * gi1 + ai02 * gi2 + aj00 * gj0 + aj01 * gj1 + aj02 * gj2
-                x1 = ai01 * gi0 + ai11 * gi1 + ai12 * gi2 + aj01 * gj0 + aj11 * gj1 + aj12 * gj2
-                x2 = ai02 * gi0 + ai12 * gi1 + ai22 * gi2 + aj02 * gj0 + aj12 * gj1 + aj22 * gj2
-                # symmetric kernel gradient for the dissipative terms: gbar = (g_ij - g_ji) / 2
-                fbar = 0.5 * (fij + fji)
-                u0 = vi0 - pk[j, PK_V]
-                u1 = vi1 - pk[j, PK_V + 1] if dim > 1 else 0.0
-                u2 = vi2 - pk[j, PK_V + 2] if dim > 2 else 0.0
-                ux = u0 * d0 + u1 * d1 + u2 * d2
-                evp = 0.0
-                edp = 0.0
-                mu = 0.0
-                if use_av:
-                    # branch-free (mu = 0 for receding pairs): approach is a coin toss per pair
-                    # and a mispredicted branch cost more than the arithmetic
-                    mu = hav * min(ux, 0.0) / (r2 + eps_visc * hav * hav)
-                    cbar = 0.5 * (csi + pk[j, PK_CS])
-                    pi_ij = 2.0 * (-alpha * cbar * mu + beta * mu * mu) / (rhoi + pk[j, PK_RHO])
-                    tv = pi_ij * fbar
-                    x0 -= tv * d0
-                    x1 -= tv * d1
-                    x2 -= tv * d2
-                    evp = 0.5 * tv * ux
-                if use_as:
-                    wdp = theta(as_dp[i] / hav, dim)
-                    if wdp > 0.0:
-                        ff = theta(r / hav, dim) / wdp
-                        ff = ff**as_n
-                        r00 = rstress[i, 0, 0] + rstress[j, 0, 0]
-                        r01 = rstress[i, 0, 1] + rstress[j, 0, 1]
-                        r02 = rstress[i, 0, 2] + rstress[j, 0, 2]
-                        r11 = rstress[i, 1, 1] + rstress[j, 1, 1]
-                        r12 = rstress[i, 1, 2] + rstress[j, 1, 2]
-                        r22 = rstress[i, 2, 2] + rstress[j, 2, 2]
-                        t0 = ff * fbar * (r00 * d0 + r01 * d1 + r02 * d2)
-                        t1 = ff * fbar * (r01 * d0 + r11 * d1 + r12 * d2)
-                        t2 = ff * fbar * (r02 * d0 + r12 * d1 + r22 * d2)
-                        x0 += t0
-                        x1 += t1
-                        x2 += t2
-                        edp = -0.5 * (u0 * t0 + u1 * t1 + u2 * t2)
-                mj = pk[j, PK_M]
-                a0 += mj * x0
-                a1 += mj * x1
-                a2 += mj * x2
-                ev += mj * evp
-                ed += mj * edp
-                mumax = max(mumax, -mu)
-                if j < n_owned:
-                    if j < c1:
-                        bj = sums[j]
-                    else:
-                        bj = sp[j]
-                        jmax = max(jmax, j + 1)
-                    bj[0] -= mi * x0
-                    if dim > 1:
-                        bj[1] -= mi * x1
-                    if dim > 2:
-                        bj[2] -= mi * x2
-                    bj[3] += mi * edp
-                    bj[4] += mi * evp
-                    bj[5] = max(bj[5], -mu)
-            bi = sums[i]
-            bi[0] += a0
-            bi[1] += a1
-            bi[2] += a2
-            bi[3] += ed
-            bi[4] += ev
-            bi[5] = max(bi[5], mumax)
-        reach[t] = jmax
-    for t in numba.prange(nt):
-        c0, c1 = _thread_range(n_owned, t, nt)
-        for tp in range(t):  # earlier tasks spill into later rows only
-            lo = max(c0, _thread_range(n_owned, tp, nt)[1])
-            hi = min(c1, reach[tp])
-            for i in range(lo, hi):
-                for c in range(5):
-                    sums[i, c] += spill[tp, i, c]
-                    spill[tp, i, c] = 0.0
-                sums[i, 5] = max(sums[i, 5], spill[tp, i, 5])
-                spill[tp, i, 5] = 0.0
-        for i in range(c0, c1):
-            if active[i]:
-                for c in range(dim):
-                    acc[i, c] = sums[i, c]
-                edot[i] = sums[i, 3] + sums[i, 4]
-                evisc[i] = sums[i, 4]
-                mu_max[i] = sums[i, 5]
+            d0 = xi0 - pk[j, 0]
+            d1 = xi1 - pk[j, 1]
+            d2 = xi2 - pk[j, 2]
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 == 0.0:
+                continue
+            r = math.sqrt(r2)
+            ir = 1.0 / r
+            hj = pk[j, PK_H]
+            hav = 0.5 * (hi + hj)
+            # i's side: f_ij = dtheta(r / hbar) / hbar^(d+1) / r
+            if avg_i:
+                hb = hav
+                fij = dtheta(r / hav, dim) * _ihd1(hav, dim) * ir
             else:
-                for c in range(dim):
-                    acc[i, c] = 0.0
-                edot[i] = 0.0
-                evisc[i] = 0.0
-                mu_max[i] = 0.0
-
-
-@numba.njit(parallel=True, fastmath=True, cache=True)
-def _forces_1d(
-    theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-    eps_visc, rstress, as_n, as_dp, spill, sums, acc, edot, evisc, mu_max
-):  # fmt: skip
-    _forces_body(
-        theta, dtheta, 1, support, pk, cmat, form, active, offsets, indices, n_owned, alpha,
-        beta, eps_visc, rstress, as_n, as_dp, spill, sums, acc, edot, evisc, mu_max
-    )  # fmt: skip
-
-
-@numba.njit(parallel=True, fastmath=True, cache=True)
-def _forces_2d(
-    theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-    eps_visc, rstress, as_n, as_dp, spill, sums, acc, edot, evisc, mu_max
-):  # fmt: skip
-    _forces_body(
-        theta, dtheta, 2, support, pk, cmat, form, active, offsets, indices, n_owned, alpha,
-        beta, eps_visc, rstress, as_n, as_dp, spill, sums, acc, edot, evisc, mu_max
-    )  # fmt: skip
-
-
-@numba.njit(parallel=True, fastmath=True, cache=True)
-def _forces_3d(
-    theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-    eps_visc, rstress, as_n, as_dp, spill, sums, acc, edot, evisc, mu_max
-):  # fmt: skip
-    _forces_body(
-        theta, dtheta, 3, support, pk, cmat, form, active, offsets, indices, n_owned, alpha,
-        beta, eps_visc, rstress, as_n, as_dp, spill, sums, acc, edot, evisc, mu_max
-    )  # fmt: skip
-
-
-def forces(
-    theta, dtheta, dim, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-    eps_visc, rstress, as_n, as_dp, spill, sums, acc, edot, evisc, mu_max
-):  # fmt: skip
-    """Accelerations, heating rates and max |mu| of the owned particles over half lists.
-
-    The kernel of dimension ``dim`` (see :func:`_forces_body` for the arguments).
-    """
-    kernel = (_forces_1d, _forces_2d, _forces_3d)[dim - 1]
-    kernel(
-        theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha,
-        beta, eps_visc, rstress, as_n, as_dp, spill, sums, acc, edot, evisc, mu_max
-    )  # fmt: skip
+                hb = hi
+                fij = dtheta(r * ihi, dim) * ihd1_i * ir
+            # j's side (gradient w.r.t. x_j of W(x_j - x_i, hbar_ji) = -f_ji * d)
+            fj = form[j]
+            hbj = hav if (fj & AVERAGED) != 0 else hj
+            if hbj == hb:
+                fji = fij
+            else:
+                fji = dtheta(r / hbj, dim) * _ihd1(hbj, dim) * ir
+            if fij == 0.0 and fji == 0.0:
+                continue
+            # G_ij = C_i g_ij, g_ij = fij d
+            if ren_i:
+                gi0 = fij * (cmat[i, 0, 0] * d0 + cmat[i, 0, 1] * d1 + cmat[i, 0, 2] * d2)
+                gi1 = fij * (cmat[i, 1, 0] * d0 + cmat[i, 1, 1] * d1 + cmat[i, 1, 2] * d2)
+                gi2 = fij * (cmat[i, 2, 0] * d0 + cmat[i, 2, 1] * d1 + cmat[i, 2, 2] * d2)
+            else:
+                gi0 = fij * d0
+                gi1 = fij * d1
+                gi2 = fij * d2
+            # -G_ji = C_j (fji d)
+            if (fj & RENORMALIZED) != 0:
+                gj0 = fji * (cmat[j, 0, 0] * d0 + cmat[j, 0, 1] * d1 + cmat[j, 0, 2] * d2)
+                gj1 = fji * (cmat[j, 1, 0] * d0 + cmat[j, 1, 1] * d1 + cmat[j, 1, 2] * d2)
+                gj2 = fji * (cmat[j, 2, 0] * d0 + cmat[j, 2, 1] * d1 + cmat[j, 2, 2] * d2)
+            else:
+                gj0 = fji * d0
+                gj1 = fji * d1
+                gj2 = fji * d2
+            aj00 = pk[j, PK_A]
+            aj11 = pk[j, PK_A + 1]
+            aj22 = pk[j, PK_A + 2]
+            aj01 = pk[j, PK_A + 3]
+            aj12 = pk[j, PK_A + 4]
+            aj02 = pk[j, PK_A + 5]
+            # X_ij = A_i G_ij - A_j G_ji (antisymmetric in i, j)
+            x0 = ai00 * gi0 + ai01 * gi1 + ai02 * gi2 + aj00 * gj0 + aj01 * gj1 + aj02 * gj2
+            x1 = ai01 * gi0 + ai11 * gi1 + ai12 * gi2 + aj01 * gj0 + aj11 * gj1 + aj12 * gj2
+            x2 = ai02 * gi0 + ai12 * gi1 + ai22 * gi2 + aj02 * gj0 + aj12 * gj1 + aj22 * gj2
+            # symmetric kernel gradient for the dissipative terms: gbar = (g_ij - g_ji) / 2
+            fbar = 0.5 * (fij + fji)
+            u0 = vi0 - pk[j, PK_V]
+            u1 = vi1 - pk[j, PK_V + 1]
+            u2 = vi2 - pk[j, PK_V + 2]
+            ux = u0 * d0 + u1 * d1 + u2 * d2
+            evp = 0.0
+            edp = 0.0
+            mu = 0.0
+            if use_av:
+                # branch-free (mu = 0 for receding pairs): approach is a coin toss per pair and
+                # a mispredicted branch cost more than the arithmetic
+                mu = hav * min(ux, 0.0) / (r2 + eps_visc * hav * hav)
+                cbar = 0.5 * (csi + pk[j, PK_CS])
+                pi_ij = 2.0 * (-alpha * cbar * mu + beta * mu * mu) / (rhoi + pk[j, PK_RHO])
+                tv = pi_ij * fbar
+                x0 -= tv * d0
+                x1 -= tv * d1
+                x2 -= tv * d2
+                evp = 0.5 * tv * ux
+            if use_as:
+                wdp = theta(as_dp[i] / hav, dim)
+                if wdp > 0.0:
+                    ff = theta(r / hav, dim) / wdp
+                    ff = ff**as_n
+                    r00 = rstress[i, 0, 0] + rstress[j, 0, 0]
+                    r01 = rstress[i, 0, 1] + rstress[j, 0, 1]
+                    r02 = rstress[i, 0, 2] + rstress[j, 0, 2]
+                    r11 = rstress[i, 1, 1] + rstress[j, 1, 1]
+                    r12 = rstress[i, 1, 2] + rstress[j, 1, 2]
+                    r22 = rstress[i, 2, 2] + rstress[j, 2, 2]
+                    t0 = ff * fbar * (r00 * d0 + r01 * d1 + r02 * d2)
+                    t1 = ff * fbar * (r01 * d0 + r11 * d1 + r12 * d2)
+                    t2 = ff * fbar * (r02 * d0 + r12 * d1 + r22 * d2)
+                    x0 += t0
+                    x1 += t1
+                    x2 += t2
+                    edp = -0.5 * (u0 * t0 + u1 * t1 + u2 * t2)
+            mj = pk[j, PK_M]
+            a0 += mj * x0
+            a1 += mj * x1
+            a2 += mj * x2
+            ev += mj * evp
+            ed += mj * edp
+            mumax = max(mumax, -mu)
+            if j < n_owned:
+                buf[tid, j, 0] -= mi * x0
+                buf[tid, j, 1] -= mi * x1
+                buf[tid, j, 2] -= mi * x2
+                buf[tid, j, 3] += mi * edp
+                buf[tid, j, 4] += mi * evp
+                buf[tid, j, 5] = max(buf[tid, j, 5], -mu)
+        buf[tid, i, 0] += a0
+        buf[tid, i, 1] += a1
+        buf[tid, i, 2] += a2
+        buf[tid, i, 3] += ed
+        buf[tid, i, 4] += ev
+        buf[tid, i, 5] = max(buf[tid, i, 5], mumax)
+    for i in numba.prange(n_owned):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        se = 0.0
+        sv = 0.0
+        sm = 0.0
+        for t in range(nt):
+            s0 += buf[t, i, 0]
+            s1 += buf[t, i, 1]
+            s2 += buf[t, i, 2]
+            se += buf[t, i, 3]
+            sv += buf[t, i, 4]
+            sm = max(sm, buf[t, i, 5])
+            for c in range(6):
+                buf[t, i, c] = 0.0
+        if not active[i]:
+            s0 = s1 = s2 = se = sv = sm = 0.0
+        acc[i, 0] = s0
+        if dim > 1:
+            acc[i, 1] = s1
+        if dim > 2:
+            acc[i, 2] = s2
+        edot[i] = se + sv
+        evisc[i] = sv
+        mu_max[i] = sm
 
 
 @numba.njit(parallel=True, fastmath=True, cache=True)

@@ -256,7 +256,8 @@ class SPHPart:
         self._cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
         self._rstress = np.zeros((n, 3, 3))
         self._pk = np.empty((n, _k.PK_WIDTH))
-        self._scratch_arrays: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._fbuf = np.empty((0, 0, 6))
+        self._gbuf = np.empty((0, 0, 15))
         self._half: tuple[np.ndarray, np.ndarray] = (np.zeros(1, np.int64), np.zeros(0, np.int32))
         self._ghosts = MirrorGhosts(np.zeros(0, np.int64), np.zeros((0, 3, 3)), np.zeros((0, 3)))
         self._form_all = self.form
@@ -376,11 +377,13 @@ class SPHPart:
         # is biased by 1/2 dx.H.dx a step (an energy drift of first order in dt)
         pk = self._packed(ps.n)
         _k.pack(ps.x, ps.v, -0.5 * dt_prev, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, ps.n, pk)
-        spill, sums = self._pair_scratch(15)
+        nt = numba.get_num_threads()
+        if self._gbuf.shape[:2] != (nt, n):
+            self._gbuf = np.zeros((nt, n, 15))
         # half lists: each pair's kernel gradient once (the forces below use the same lists)
         nsing = _k.velocity_gradient_half(
             self.kernel.dtheta, self.dim, support, pk, self._form_all, ps.active, self._half[0],
-            self._half[1], n, bool(np.any(self._form_all[:n] & _k.RENORMALIZED)), spill, sums,
+            self._half[1], n, bool(np.any(self._form_all[:n] & _k.RENORMALIZED)), self._gbuf,
             self._lgrad, self._cmat,
         )  # fmt: skip
         self.n_singular = int(nsing)
@@ -396,33 +399,18 @@ class SPHPart:
             as_n = 0.0
         visc = self.viscosity
         _k.pack(ps.x, ps.v, 0.0, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, ps.n, pk)
-        spill, sums = self._pair_scratch(6)
+        if self._fbuf.shape[:2] != (nt, n):
+            self._fbuf = np.zeros((nt, n, 6))
         _k.forces(
             self.kernel.theta, self.kernel.dtheta, self.dim, support, pk, self._cmat,
             self._form_all, ps.active, self._half[0], self._half[1], n, visc.alpha, visc.beta,
-            visc.eps, self._rstress, as_n, self._dp_all, spill, sums, self._acc, self._edot,
+            visc.eps, self._rstress, as_n, self._dp_all, self._fbuf, self._acc, self._edot,
             self._evisc, self._mu_max,
         )  # fmt: skip
         np.multiply(ps.m[:n, None], self._acc, out=self.f)
         self._check(t)
 
     # -- internals ---------------------------------------------------------------------------
-    def _pair_scratch(self, width: int) -> tuple[np.ndarray, np.ndarray]:
-        """The pair loops' spill (threads, n, width), zero between calls, and row sums (n, width).
-
-        One thread spills nothing (a (1, 0, width) spill); see :func:`_k.forces`.
-        """
-        nt = numba.get_num_threads()
-        n = self._n
-        shape = (nt, n if nt > 1 else 0, width)
-        spill, sums = self._scratch_arrays.get(width, (np.empty(0), np.empty(0)))
-        if spill.shape != shape:
-            spill = np.zeros(shape)
-        if sums.shape != (n, width):
-            sums = np.empty((n, width))
-        self._scratch_arrays[width] = (spill, sums)
-        return spill, sums
-
     def _packed(self, n_all: int) -> np.ndarray:
         if self._pk.shape[0] != n_all:
             self._pk = np.empty((n_all, _k.PK_WIDTH))
