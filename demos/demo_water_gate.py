@@ -70,25 +70,39 @@
 # most twice; the outflow under the opening gate unloads it, and the water's added mass makes
 # it open far more slowly than its dry first period (68 ms) suggests.
 #
-# ## Known limitation: the coarse run does not reach 0.4 s
+# ## Stability: the whole experiment at the default resolution
 #
-# At the default dx = 5 mm the jet under the opening gate is one or two particles high. Between
-# t = 0.12 and 0.21 s the particles squeezed under the tip reach 10-20 kPa (the hydrostatic
-# head is 1.4 kPa), and within one or two steps the light corner nodes of the tip element
-# (1.7e-5 kg against 1.25e-4 kg particles) are kicked to tens of m/s, the energy ratio jumps
-# from 1.003 to above 5 and the element inverts (an ``InstabilityError``, with the last good
-# state written). Measured, running to 0.4 s: SLSFAC = 0.1 stopped at 0.124 s, with contact
-# damping ``--vdc 0.2`` at 0.207 s, ``--soft 1`` at 0.070 s; ``--tssfac 0.5`` had the same
-# energy jump at 0.146 s (the element survived it), so it is not a time-step limit; its cause
-# (a contact event at the tip corner, most likely) is not found yet. The default therefore
-# stops at t = 0.1 s, the first opening, where the energy balance holds to 0.3 %. Finer
-# particles (``--dx 2.5e-3``, with ``--gate-layers 4 --gate-cells 32``) are the way to the whole
-# experiment; they were not run to 0.4 s on the (shared) development host.
+# The coarse run used to blow up between t = 0.07 and 0.21 s (0.107 s with the defaults): in
+# one step the contact energy jumped from 1e-6 J to 0.123 J, ``k t^2 / 2`` of one particle (a
+# particle given the whole contact thickness t as its penetration; real ones are 1-40 um deep), the
+# gate's corner nodes (1.7e-5 kg) were kicked to 58 m/s, and the tip element inverted. Below
+# the tip's upstream corner, where the jet runs, the corner edge is the nearest point of both
+# the upstream and the bottom face. The tie went to the lower-numbered face, the upstream one;
+# in a thin wedge along its plane (the bent element is slightly warped, its z = 0 and z = W
+# nodes 3.5 um apart; at an acute edge the wedge is wide) a particle outside the gate is a few
+# micrometres behind that plane, and the negative plane distance counted as a penetration of
+# at least t. The time step was not the cause: the gate's mesh (with its clamp) has
+# ``2 / omega_max`` = 1.63e-5 s, the element estimate gives 1.64e-5 s (TSSFAC 0.9: 1.47e-5 s),
+# penalty springs of twice the demo's stiffness on every upstream node lower it by 5 %, and
+# TSSFAC = 0.5 had the same jump. :class:`~fenics_sph.coupling.NodesToSurfaceContact` now gives
+# such a tie to the face the particle is farthest in front of and measures the gap to the edge
+# (``tests/test_contact.py::test_outside_an_acute_edge``).
+#
+# Measured with ``--t-end 0.4`` at the default resolution (29748 steps, 5 CPU-minutes on the
+# development host): the energy ratio stays in [1.0004, 1.0034] from t = 0.02 s on (energy
+# balance error 0.18 % of the gravity work), the deepest penetration is 1.6 % of the contact
+# thickness, no particle passes the gate. The tip opens to 0.0374 m at t = 0.113 s (vertical
+# 0.011 m; the experiment: about 0.04 m and 0.012 m at 0.15-0.2 s; the quasi-static estimate
+# 0.037 m), closes to 0.023 m at 0.24 s and is at 0.026 m at 0.4 s (the experiment: 0.024 m).
+# It opens earlier than the measured gate, and the column drains slowly (0.105 m high at 0.4 s)
+# through an opening one or two particles high; whether a finer set
+# (``--dx 2.5e-3 --gate-layers 4 --gate-cells 32``) moves the peak to the measured time was not
+# run.
 #
 # Run ``python demos/demo_water_gate.py`` (coarse: dx = 5 mm, about a minute, to t = 0.1 s: the
-# first opening), ``--t-end 0.4 --dx 2.5e-3 --gate-layers 4 --gate-cells 32`` for the whole
-# experiment at a finer resolution, ``mpiexec -n 2 python demos/demo_water_gate.py`` in parallel
-# (the gate is distributed, the water replicated).
+# first opening), ``--t-end 0.4`` for the whole experiment (four times as long),
+# ``mpiexec -n 2 python demos/demo_water_gate.py`` in parallel (the gate is distributed, the
+# water replicated).
 
 # +
 import argparse

@@ -5,8 +5,10 @@ conserved to round-off, no particle centre passes the face (penetration below th
 thickness) and the glstat energy balance closes within 2 %. A small cube of particles resting
 on a fixed block under gravity carries its weight through the contact (1 %); a sliding one
 stops after ``v^2 / (2 mu g)`` (Coulomb). The bucket-grid search equals brute force and an exact
-NumPy oracle of the closest point on planar segments. The distributed block (``mpiexec -n 2``)
-gives the answer of a block on every rank's COMM_SELF to 1e-10.
+NumPy oracle of the closest point on planar segments. Points beside a face, level with its
+neighbour, or outside an acute edge of a sheared brick touch with the exact distance to the
+brick, and a particle thrown into such an edge bounces off it with its energy. The distributed
+block (``mpiexec -n 2``) gives the answer of a block on every rank's COMM_SELF to 1e-10.
 """
 
 from __future__ import annotations
@@ -250,3 +252,115 @@ def test_ranks_agree(impact):
     fmax = np.abs(ref["fz"]).max()
     assert np.abs(impact["fz"] - ref["fz"]).max() < 1e-10 * fmax
     assert math.isclose(impact["vz"], ref["vz"], rel_tol=1e-10)
+
+
+def _sheared_brick(comm, shear, width=0.005):
+    """One hexahedron ``width`` x 10 x 10 mm, x += shear * y: acute edges at (0, 0) and the
+    opposite one."""
+    msh = dolfinx.mesh.create_box(comm, [[0.0, 0.0, 0.0], [width, 0.01, 0.01]], [1, 1, 1],
+                                  dolfinx.mesh.CellType.hexahedron)  # fmt: skip
+    msh.geometry.x[:, 0] += shear * msh.geometry.x[:, 1]
+    return SolidPart(msh, Elastic(1100.0, e=12.0e6, pr=0.4), name="brick")
+
+
+def _acute_wedges(shear, radii, width=0.005):
+    """Points outside the acute edges of :func:`_sheared_brick`, at the given distances from
+    them, in the two wedges of their normal cones that lie behind one face's plane
+    (``(p - c) . n < 0`` for that face although ``p`` is outside); (k, 3) points, (k,) radii."""
+    b = np.array([abs(shear), 1.0]) / math.hypot(shear, 1.0)  # along the acute edge's face
+    ang_b = math.atan2(-b[1], -b[0]) % (2 * math.pi)  # the face's extension beyond the edge
+    ang_nl = math.atan2(b[0], -b[1]) % (2 * math.pi)  # outward normal of the sheared face
+    fans = [np.linspace(ang_b, 1.5 * math.pi, 7)[1:-1], np.linspace(ang_nl, math.pi, 7)[1:-1]]
+    ang, rad = np.meshgrid(np.concatenate(fans), radii, indexing="ij")
+    ang, rad = ang.ravel(), rad.ravel()
+    p = np.c_[rad * np.cos(ang), rad * np.sin(ang)]
+    if shear < 0.0:  # the acute edges are then at (width, 0) and (-0.01 shear, 0.01)
+        p[:, 0] = -p[:, 0] + width
+    centre = np.array([0.5 * (width + shear * 0.01), 0.005])
+    p = np.vstack([p, 2.0 * centre - p])  # and at the opposite acute edge
+    return np.c_[p, np.full(p.shape[0], 0.005)], np.r_[rad, rad]
+
+
+@pytest.mark.parametrize("shear", [0.3, -0.3, 2e-3])
+def test_outside_an_acute_edge(shear):
+    """(h) Points outside an acute edge of a sheared brick (or a right edge off by a fraction of
+    a degree, as a bending one-point hexahedron has it), in the part of the edge's normal cone
+    that lies behind one face's plane, touch with penetration ``t - r`` (r the distance to the
+    edge, the exact distance to the brick) along the line from the edge, and not at all beyond
+    r = t. The tie between the two faces (the edge is the closest point of both) used to go to
+    the lower-numbered face, and a negative signed distance to its plane counted as a
+    penetration of at least the thickness: a particle passing the gate tip of
+    ``demo_water_gate.py`` 1-2 thicknesses away got ``k t`` (100 N against 1.7e-5 kg corner
+    nodes) out of nothing."""
+    t = 1.0e-3
+    brick = _sheared_brick(MPI.COMM_WORLD, shear)
+    near, r_near = _acute_wedges(shear, [0.2 * t, 0.5 * t, 0.8 * t])
+    far, _ = _acute_wedges(shear, [1.05 * t, 1.5 * t, 1.95 * t])
+    pts = np.vstack([near, far])
+    ps = box([0.0, 0.0, 1.0], [0.1 * pts.shape[0], 0.1, 1.1], dx=0.1, density=1.0)
+    part = SPHPart(ps, Material(Elastic(1.0, e=1.0, pr=NU)), comm=MPI.COMM_SELF)
+    part.x[:] = pts
+    part.v[:] = 0.0
+    part.f[:] = 0.0
+    contact = NodesToSurfaceContact(part, brick, thickness=t)
+    contact.apply(0.0, 1e-6)
+    n = near.shape[0]
+    assert contact.n_contacts == n
+    assert contact.max_penetration == pytest.approx(t - r_near.min(), rel=1e-9)
+    f = part.f
+    assert (f[n:] == 0.0).all()
+    c0 = [0.0, 0.0] if shear > 0.0 else [0.005, 0.0]
+    c1 = [0.005 + 0.01 * shear, 0.01] if shear > 0.0 else [0.01 * shear, 0.01]
+    edge = np.where(pts[:n, 1:2] < 0.005, [*c0, 0.005], [*c1, 0.005])
+    out = (pts[:n] - edge) / r_near[:, None]
+    fn = np.linalg.norm(f[:n], axis=1)
+    assert np.abs(np.einsum("ij,ij->i", f[:n], out) / fn - 1.0).max() < 1e-9  # from the edge
+    # the penalty stiffness SLSFAC K A^2 / V of one of the two faces at the edge
+    k = fn / (t - r_near)
+    bulk = 12.0e6 / (3.0 * (1.0 - 2.0 * 0.4))
+    vol = 0.005 * 0.01 * 0.01
+    k_faces = [0.1 * bulk * (0.005 * 0.01) ** 2 / vol,
+               0.1 * bulk * (0.01 * math.hypot(shear, 1.0) * 0.01) ** 2 / vol]  # fmt: skip
+    assert np.isclose(k[:, None], k_faces, rtol=1e-9).any(axis=1).all()
+
+
+def test_particle_into_an_acute_edge():
+    """(i) An SPH particle thrown at 2 m/s into the acute edge of a free one-point brick, first
+    through the wedge of (h), bounces off the edge: the glstat energy stays within 3 % of its
+    kinetic energy while in contact and 0.5 % after, and the brick's nodes stay slow. The two
+    faces at the edge have equal areas (equal penalty stiffness), so the potential is continuous
+    where the contact passes from one to the other. The old tie-break gave the particle a
+    penetration of the full thickness in the wedge (a force ``k t`` = 2 N on 3.2e-5 kg)."""
+    shear, t, speed = 0.3, 1.0e-3, 2.0
+    width = 0.01 * math.hypot(shear, 1.0)
+    brick = _sheared_brick(MPI.COMM_WORLD, shear, width)
+    b = np.array([shear, 1.0, 0.0]) / math.hypot(shear, 1.0)
+    nrm = np.array([-b[1], b[0], 0.0])  # outward normal of the sheared face
+    ps = box([0.0, 0.0, 0.0], [2 * t, 2 * t, 2 * t], dx=2 * t, density=4000.0)
+    # 0.4 t behind the sheared face's plane, 4 t below the edge along it: in the wedge, moving
+    # at the edge (it reaches the contact 1.4 t on; it would hit the bottom face at 0.8 t)
+    direction = 4.0 * b + 0.4 * nrm
+    ps.x[:] = [0.0, 0.0, 0.005] - 4.0 * t * b - 0.4 * t * nrm
+    ps.v[:] = speed * direction / np.linalg.norm(direction)
+    part = SPHPart(ps, Material(Elastic(4000.0, e=1.0e6, pr=NU)), formulation=Formulation.AVERAGED,
+                   comm=MPI.COMM_SELF)  # fmt: skip
+    # SLSFAC = 0.01 and a heavy particle: the bounce takes 40 steps (at SLSFAC = 0.1 and water's
+    # density 5: the leapfrog's error on a contact that starts and ends within a period is then
+    # 20 %, whatever the geometry)
+    contact = NodesToSurfaceContact(part, brick, thickness=t, penalty_scale=0.01)
+    # TSSFAC = 0.5: a lone free one-point brick's uniform dilatation has 2 / omega = 0.65 L / c
+    # (measured 4.3e-5 s against V / A_max / c = 6.5e-5 s; in meshes the two agree)
+    sim = Simulation([part, brick], comm=MPI.COMM_WORLD, contacts=[contact], tssfac=0.5,
+                     progress=False)  # fmt: skip
+    e0 = 0.5 * float(part.m.sum()) * speed**2
+    pen: list[float] = []
+    sim.add_callback(lambda s: pen.append(contact.max_penetration))
+    sim.run(8.0 * t / speed)
+    total = np.asarray(sim.history["total"])
+    assert 0.0 < max(pen) < 0.5 * t
+    assert float(part.v[0] @ direction) < 0.0  # bounced back
+    # the leapfrog's energy error while in contact, (omega dt)^2 / 8 = 0.7 %, then closed again
+    assert np.abs(total / e0 - 1.0).max() < 0.03
+    assert abs(total[-1] / e0 - 1.0) < 0.005
+    v_brick = MPI.COMM_WORLD.allreduce(float(np.abs(brick.v).max(initial=0.0)), op=MPI.MAX)
+    assert v_brick < 0.5 * speed  # its momentum allows 0.22 m/s on average

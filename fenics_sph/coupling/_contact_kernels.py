@@ -201,7 +201,18 @@ def project(p, xs, fnodes, f, w, cp, nrm):  # pragma: no cover - jitted
 
 @numba.njit(cache=True)
 def _nearest(p, xs, fnodes, lo, hi, start, items, origin, h, dims, radius, w, cp, nrm):
-    """Nearest segment within ``radius`` among the grid candidates of p (boxes lo, hi), or -1."""
+    """Nearest segment within ``radius`` among the grid candidates of p (boxes lo, hi), or -1.
+
+    Returns (segment, squared distance, interior flag). Segments equally near (to round-off)
+    share their closest point, an edge or a vertex; the tie goes to a segment the point
+    projects into, then to the one whose outward normal it lies farthest in front of (largest
+    ``(p - cp) . n``), then to the lower index (the same segment on every rank). Beside a convex
+    edge the point is outside the body exactly when it is in front of at least one of the
+    faces there, so the largest of their signed plane distances has the sign of the point's
+    signed distance to the surface; at an acute edge (a sheared brick) the other face's can be
+    negative for a point outside, and counting it as a penetration would give a particle near
+    the edge a full-thickness penetration out of nothing.
+    """
     cell = 0
     for c in range(3):
         i = math.floor((p[c] - origin[c]) / h)
@@ -211,6 +222,7 @@ def _nearest(p, xs, fnodes, lo, hi, start, items, origin, h, dims, radius, w, cp
     best = radius * radius
     fbest = -1
     inside_best = False
+    s_best = -math.inf
     wt = np.empty(4)
     ct = np.empty(3)
     nt = np.empty(3)
@@ -220,18 +232,22 @@ def _nearest(p, xs, fnodes, lo, hi, start, items, origin, h, dims, radius, w, cp
                 or p[2] < lo[f, 2] or p[2] > hi[f, 2]):  # fmt: skip
             continue
         d2, inside = project(p, xs, fnodes, f, wt, ct, nt)
-        # Ties (to round-off) go to a segment the point projects into, then to the lower index
-        # (the same segment on every rank): a point beside a face, level with the face's
-        # neighbour, is as far from both (their common edge), and only the face it projects
-        # into gives it the right side.
+        s = (p[0] - ct[0]) * nt[0] + (p[1] - ct[1]) * nt[1] + (p[2] - ct[2]) * nt[2]
         tol = 1e-12 * best
-        if d2 < best - tol or (
-            d2 <= best + tol and fbest >= 0
-            and ((inside and not inside_best) or (inside == inside_best and f < fbest))
-        ):  # fmt: skip
+        take = d2 < best - tol
+        if not take and d2 <= best + tol and fbest >= 0:
+            if inside != inside_best:
+                take = inside
+            elif inside:
+                take = f < fbest
+            else:
+                stol = 1e-12 * math.sqrt(best)
+                take = s > s_best + stol or (s >= s_best - stol and f < fbest)
+        if take:
             best = d2
             fbest = f
             inside_best = inside
+            s_best = s
             for k in range(4):
                 w[k] = wt[k]
             for c in range(3):
@@ -280,7 +296,9 @@ def contact_forces(
     """Penalty forces on the slave particles (gather form: each particle writes its own rows).
 
     Gap ``g = dist - t_i`` with ``dist`` the signed distance along the segment normal at the
-    closest point (the distance to the closest edge point outside the segment), penetration
+    closest point (beside the segment: the distance to the closest edge point, signed by the
+    side of the segment's plane the point is on, the tie-break of ``_nearest`` making that the
+    outer side wherever a face in front of it meets the edge), penetration
     ``d = -g > 0``; normal force ``F_n = max(k d - c v_n, 0)`` with ``c = 2 VDC sqrt(k m*)``;
     Coulomb friction by an elastic tangential spring (stiffness k) capped at ``mu F_n``,
     ``mu = FD + (FS - FD) exp(-DC |v_t|)``. Outputs per particle: segment ``cfac`` (-1 none),
@@ -313,11 +331,16 @@ def contact_forces(
         for c in range(3):
             s += (xp[i, c] - cp[c]) * nrm[c]
         dist = math.sqrt(d2)
-        if inside or s < 0.0:  # s = 0 outside the segment: in its plane, beside it
-            dist = s
+        if inside:
+            dist = s  # = +-sqrt(d2): the signed distance along the segment's normal
         elif dist > 0.0:
+            # closest point on an edge or a vertex: the gap is the distance to it, along the
+            # line to it, with the sign of the signed plane distance the tie-break in _nearest
+            # maximised (s = 0: in the plane of the face, beside it, is outside)
+            sign = -1.0 if s < 0.0 else 1.0
             for c in range(3):
-                nrm[c] = (xp[i, c] - cp[c]) / dist
+                nrm[c] = sign * (xp[i, c] - cp[c]) / dist
+            dist *= sign
         d = t - dist
         if d <= 0.0 or d > 2.0 * t:
             ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0

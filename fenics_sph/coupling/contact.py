@@ -4,7 +4,11 @@ The SPH particles are the slave nodes; the exterior facets of a :class:`SolidPar
 quads of hexahedra, triangles of tetrahedra, outward normals) are the master segments. A
 particle ``i`` of contact thickness ``t_i`` (ITHK = 1: half its spacing, ``(m_i/rho_i)^(1/3)/2``)
 penetrates by ``d = t_i - g`` where ``g`` is its signed distance to the closest segment along
-the normal at the closest point. The penalty force ``F = k d n`` acts on the particle; the
+the normal at the closest point; where that point is on an edge or a vertex (the particle is
+beside the segment), ``g = +-|x_i - x_c|`` along the line to it, outside when the particle is in
+front of one of the faces meeting there (the segments equally near are tied; the tie goes to
+the one the particle is farthest in front of: right at a convex edge, acute ones included).
+The penalty force ``F = k d n`` acts on the particle; the
 reaction ``-N_a(xi) F`` goes to the segment's nodes with the shape functions at the closest
 point, so linear momentum balances to round-off. Penalty stiffness (LS-DYNA SOFT):
 
