@@ -154,6 +154,32 @@ def test_rcb_balances_weights() -> None:
 
 
 @multi_rank
+def test_rcb_keeps_its_cut_axes_while_extents_are_comparable() -> None:
+    """A ball stretched a little along y after a balance along x: afresh the cut flips to y and
+    about half the points change rank; with the previous tree it stays along x and the points
+    stay where they were (the stretch is symmetric), until y is twice as long."""
+    rng = np.random.default_rng(3 + WORLD.rank)
+    p = rng.standard_normal((3000, 3))
+    p /= np.linalg.norm(p, axis=1)[:, None]
+    x = p * rng.random((3000, 1)) ** (1.0 / 3.0) * np.array([1.02, 1.0, 0.98])
+    w = np.ones(3000)
+    tree = rcb(x, w, WORLD)
+    assert tree.axis[0] == 0
+    y = x * np.array([1.0, 1.1, 1.0])
+    fresh = rcb(y, w, WORLD)
+    kept = rcb(y, w, WORLD, previous=tree)
+    assert fresh.axis[0] == 1 and kept.axis[0] == 0
+    moved = WORLD.allreduce(int(np.count_nonzero(kept.owners(y) != tree.owners(x))), op=MPI.SUM)
+    flipped = WORLD.allreduce(int(np.count_nonzero(fresh.owners(y) != tree.owners(x))), op=MPI.SUM)
+    total = 3000 * WORLD.size
+    assert moved <= 0.02 * total and flipped >= 0.3 * total
+    wr = WORLD.allreduce(np.bincount(kept.owners(y), minlength=WORLD.size), op=MPI.SUM)
+    assert np.abs(wr - total / WORLD.size).max() <= 2  # still balanced
+    far = rcb(x * np.array([1.0, 2.2, 1.0]), w, WORLD, previous=tree)
+    assert far.axis[0] == 1
+
+
+@multi_rank
 def test_migration_keeps_every_particle(tmp_path: Path) -> None:
     """Dam break with a deactivating box: every global id once on one rank after every step."""
     from fenics_sph.io.history import read_csv

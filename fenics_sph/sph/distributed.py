@@ -66,9 +66,22 @@ class RCBTree:
 
 
 def rcb(
-    x: np.ndarray, w: np.ndarray, comm: MPI.Comm, *, nbins: int = 256, rounds: int = 3
+    x: np.ndarray,
+    w: np.ndarray,
+    comm: MPI.Comm,
+    *,
+    nbins: int = 256,
+    rounds: int = 3,
+    previous: RCBTree | None = None,
+    keep_axis: float = 0.5,
 ) -> RCBTree:
     """Weighted recursive coordinate bisection of the points of all ranks (collective).
+
+    Each node is cut across the longest extent of its points, except that with ``previous``
+    (the tree of the last balance, same communicator) a node keeps its old cut axis while the
+    extent along it is at least ``keep_axis`` times the longest. Without that hysteresis a
+    body of about equal extents (a sphere) flips its cut axis at nearly every rebalance and
+    sends about half its particles to another rank each time.
 
     Args:
         x: (n, dim) float64 this rank's points.
@@ -77,6 +90,8 @@ def rcb(
         nbins: histogram bins a refinement round.
         rounds: refinement rounds; the cut is placed within (extent / nbins^rounds) of the
             weighted quantile.
+        previous: the last tree, whose cut axes are kept (see above); None chooses afresh.
+        keep_axis: the hysteresis factor in (0, 1].
 
     Returns:
         The tree; rank r's domain is the box ``lo[r], hi[r]``.
@@ -111,6 +126,12 @@ def rcb(
         comm.Allreduce(hi, ghi, op=MPI.MAX)
         ext = np.where(np.isfinite(ghi - glo), ghi - glo, -1.0)
         ax = np.argmax(ext, axis=1).astype(np.int64)
+        if previous is not None:
+            # node numbers depend only on the rank ranges: node k is the same in both trees
+            for sl, k in enumerate(split):
+                old = int(previous.axis[k]) if k < previous.axis.shape[0] else -1
+                if old >= 0 and ext[sl, old] >= keep_axis * ext[sl, ax[sl]]:
+                    ax[sl] = old
         a = np.array([glo[s, ax[s]] for s in range(ns)])
         b = np.array([ghi[s, ax[s]] for s in range(ns)])
         empty = ~(np.isfinite(a) & np.isfinite(b))

@@ -649,7 +649,7 @@ class SPHPart:
         uneven = mean > 0.0 and float(loads.max()) > self.rebalance * mean
         due = self._steps - self._balanced_at >= self.rebalance_every
         if self._tree is None or uneven or due:
-            self._tree = _dist.rcb(ps.x[:n], w, comm)
+            self._tree = _dist.rcb(ps.x[:n], w, comm, previous=self._tree)
             self._balanced_at = self._steps
             self.n_rebalances += 1
         dest = self._tree.owners(ps.x[:n])
