@@ -80,6 +80,16 @@ def impact() -> dict:
     return _impact(MPI.COMM_WORLD)
 
 
+def _probes(pts, master, t):
+    """Resting particles at ``pts`` (a replicated part) and their contact with ``master``."""
+    ps = box([0.0, 0.0, 1.0], [0.1 * pts.shape[0], 0.1, 1.1], dx=0.1, density=1.0)
+    part = SPHPart(ps, Material(Elastic(1.0, e=1.0, pr=NU)), comm=MPI.COMM_SELF)
+    part.x[:] = pts
+    part.v[:] = 0.0
+    part.f[:] = 0.0
+    return part, NodesToSurfaceContact(part, master, thickness=t)
+
+
 def test_impact_momentum(impact):
     """(a) Particles + FE nodes: linear momentum conserved to 1e-10 through the impact."""
     assert impact["fz"].max() > 0.0 and impact["vz"] > 0.0  # it hit and rebounded
@@ -221,12 +231,7 @@ def test_beside_a_face_level_with_its_neighbour():
                            indexing="ij")  # fmt: skip
     d, y, zf = d.ravel(), y.ravel(), zf.ravel()
     pts = np.vstack([np.c_[1.0 + d, y, zf], np.c_[-d, y, zf]])  # beside x = 1 and x = 0
-    ps = box([0.0, 0.0, 1.0], [0.1 * pts.shape[0], 0.1, 1.1], dx=0.1, density=1.0)
-    part = SPHPart(ps, Material(Elastic(1.0, e=1.0, pr=NU)), comm=MPI.COMM_SELF)
-    part.x[:] = pts
-    part.v[:] = 0.0
-    part.f[:] = 0.0
-    contact = NodesToSurfaceContact(part, block, thickness=t)
+    part, contact = _probes(pts, block, t)
     contact.apply(0.0, 1e-3)
     pen = np.maximum(t - np.r_[d, d], 0.0)
     touching = pen > 0.0
@@ -297,12 +302,7 @@ def test_outside_an_acute_edge(shear):
     near, r_near = _acute_wedges(shear, [0.2 * t, 0.5 * t, 0.8 * t])
     far, _ = _acute_wedges(shear, [1.05 * t, 1.5 * t, 1.95 * t])
     pts = np.vstack([near, far])
-    ps = box([0.0, 0.0, 1.0], [0.1 * pts.shape[0], 0.1, 1.1], dx=0.1, density=1.0)
-    part = SPHPart(ps, Material(Elastic(1.0, e=1.0, pr=NU)), comm=MPI.COMM_SELF)
-    part.x[:] = pts
-    part.v[:] = 0.0
-    part.f[:] = 0.0
-    contact = NodesToSurfaceContact(part, brick, thickness=t)
+    part, contact = _probes(pts, brick, t)
     contact.apply(0.0, 1e-6)
     n = near.shape[0]
     assert contact.n_contacts == n
