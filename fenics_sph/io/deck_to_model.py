@@ -34,9 +34,9 @@ The mapping (LS-DYNA Keyword User's Manual):
   TSSFAC, DTINIT; ``*CONTROL_BULK_VISCOSITY`` Q1, Q2 (Monaghan's beta, alpha);
   ``*DATABASE_BINARY_D3PLOT`` DT (ParaView states), ``*DATABASE_GLSTAT`` DT (energy rows).
 
-* FE parts, their boundary conditions and the contacts: see :mod:`fenics_sph.io.deck_fem`.
-  Shell parts and rigid parts are read and reported as not simulated (an error with
-  ``strict=True``), as are the other contact types.
+* FE parts (bricks and shells), their boundary conditions and the contacts: see
+  :mod:`fenics_sph.io.deck_fem`. Rigid parts (``*MAT_RIGID``) are read and reported as not
+  simulated (an error with ``strict=True``), as are the other contact types.
 * Output: ``glstat.csv`` (every ``*DATABASE_GLSTAT`` DT), ``matsum.csv`` (per part, with every
   glstat row), ParaView states every ``*DATABASE_BINARY_D3PLOT`` DT, ``particles_final.csv``
   (rows in particle id order) and ``nodes_final.csv``.
