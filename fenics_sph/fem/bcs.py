@@ -138,8 +138,9 @@ class RigidWallPlanar:
     def apply(self, t: float, x: np.ndarray, v: np.ndarray, m: np.ndarray, n_owned: int) -> float:
         """Remove the inward normal velocity of penetrating nodes; return the owned impulse."""
         idx = np.arange(x.shape[0]) if self.nodes is None else self.nodes
-        gap = (x[idx] - self.point) @ self.normal
-        vn = v[idx] @ self.normal
+        # einsum, not @: a BLAS call leaves its threads spinning against the Numba kernels
+        gap = np.einsum("ij,j->i", x[idx] - self.point, self.normal)
+        vn = np.einsum("ij,j->i", v[idx], self.normal)
         hit = (gap <= 0.0) & (vn < 0.0)
         sel = idx[hit]
         vn_hit = vn[hit]

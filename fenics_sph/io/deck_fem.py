@@ -1216,7 +1216,7 @@ class PartSums:
                 vals["kinetic"][j] += 0.5 * float(np.einsum("i,ij,ij->", m, v, v))
                 vals["internal"][j] += float(e["internal"])
                 vals["hourglass"][j] += float(e["hourglass"])
-                mom[j] += m @ v
+                mom[j] += np.einsum("i,ij->j", m, v)  # no BLAS (its threads spin)
         self._hist.record(sim.t, sim.step_count, momentum=mom, **vals)
 
     def close(self) -> dict[str, str]:

@@ -359,8 +359,8 @@ class SPHPart:
         out: dict[int, dict[str, float]] = {}
         for pid, idx in self._part_idx.items():
             idx = idx[ps.active[idx]]
-            ke = 0.5 * float(np.dot(ps.m[idx], np.einsum("ij,ij->i", ps.v[idx], ps.v[idx])))
-            out[pid] = {"kinetic": ke, "internal": float(np.dot(ps.m[idx], ps.e[idx]))}
+            ke = 0.5 * float(np.einsum("i,ij,ij->", ps.m[idx], ps.v[idx], ps.v[idx]))
+            out[pid] = {"kinetic": ke, "internal": float(np.einsum("i,i->", ps.m[idx], ps.e[idx]))}
         return out
 
     def compute_forces(self, t: float, dt_prev: float) -> None:
@@ -710,7 +710,8 @@ class SPHPart:
                 bool(getattr(mat.eos, "energy_dependent", True)),
             )  # fmt: skip
         ps.eps_p[:n] = self.hist[:, 0]
-        self.viscous_energy += dt * float(np.dot(ps.m[:n][act], self._evisc[act]))
+        # not np.dot: BLAS threads spin after the call and halve the next Numba kernel's cores
+        self.viscous_energy += dt * _k.masked_dot(ps.m, self._evisc, act, n)
         self._deactivate()
 
     def _update_eos(self) -> None:
