@@ -305,7 +305,11 @@ def _tait(rho: float, e: float, props: np.ndarray) -> tuple[float, float]:
     pb = props[3]
     b = rho0 * c0 * c0 / gamma
     r = rho / rho0
-    rg1 = r ** (gamma - 1.0)
+    if gamma == 7.0:  # the usual water exponent: products, not pow (a quarter of the SPH update)
+        r2 = r * r
+        rg1 = r2 * r2 * r2
+    else:
+        rg1 = r ** (gamma - 1.0)
     p = b * (rg1 * r - 1.0) + pb
     # dp/de = 0 (barotropic): c^2 = dp/drho = c0^2 (rho/rho0)^(gamma - 1)
     return p, _floored_sqrt(c0 * c0 * rg1, props[4])

@@ -819,7 +819,13 @@ def advance_state(
             new = rho[i]
         rmid = 0.5 * (old + new)
         if evolve_h[i]:
-            hn = h[i] * (old / new) ** inv_d
+            ratio = old / new
+            if dim == 1:
+                hn = h[i] * ratio
+            elif dim == 2:
+                hn = h[i] * math.sqrt(ratio)
+            else:
+                hn = h[i] * ratio**inv_d
             lo = hmin[i] * h0[i]
             hi = hmax[i] * h0[i]
             h[i] = lo if hn < lo else (hi if hn > hi else hn)
