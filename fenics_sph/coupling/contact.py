@@ -179,13 +179,7 @@ class NodesToSurfaceContact:
         self._pad = 2.0 * tmax + self.skin
         self._setup_surface()
         self._ft = np.zeros((n, 3))
-        self._cfac = np.full(n, -1, dtype=np.int32)
-        self._cw = np.zeros((n, 4))
-        self._cforce = np.zeros((n, 3))
-        self._estore = np.zeros(n)
-        self._ediss = np.zeros(n)
-        self._omega2 = np.zeros(n)
-        self._pen = np.zeros(n)
+        self._size_step_arrays(n)
         self._rs = np.zeros_like(self.surface_x)
         self._xs_build = np.full_like(self.surface_x, np.inf)
         self._dt_soft = 0.0
@@ -387,13 +381,17 @@ class NodesToSurfaceContact:
         """Per-step arrays sized to the particles this rank owns now (they migrate)."""
         n = self.slave.x.shape[0]
         if self._cfac.shape[0] != n:
-            self._cfac = np.full(n, -1, dtype=np.int32)
-            self._cw = np.zeros((n, 4))
-            self._cforce = np.zeros((n, 3))
-            self._estore = np.zeros(n)
-            self._ediss = np.zeros(n)
-            self._omega2 = np.zeros(n)
-            self._pen = np.zeros(n)
+            self._size_step_arrays(n)
+
+    def _size_step_arrays(self, n: int) -> None:
+        """The per-particle outputs of a contact pass, for n particles."""
+        self._cfac = np.full(n, -1, dtype=np.int32)
+        self._cw = np.zeros((n, 4))
+        self._cforce = np.zeros((n, 3))
+        self._estore = np.zeros(n)
+        self._ediss = np.zeros(n)
+        self._omega2 = np.zeros(n)
+        self._pen = np.zeros(n)
 
     def _estimate_dt(self) -> float:
         local = float(self.master.stable_dt())

@@ -487,6 +487,49 @@ def _element_dt(length, c, trd, q1, q2):
     return dte if dte > 0.0 else 0.0
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _material_point(
+    update, props, use_eos, eos, eprops, pc, bulk, shear, sk, dk, wk, dt, rk, trd, p, e, csound,
+    hist_k, k,
+):  # fmt: skip
+    """Advance integration point ``k`` over dt: deviator, pressure, energy and sound speed.
+
+    The strength model's ``update`` advances ``sk`` (Jaumann, in place); the pressure follows
+    ``p' = -K tr d`` or, with ``use_eos``, ``p(rho, e)`` with the energy predicted from the old
+    pressure, limited below by ``pc``; the specific internal energy advances with the
+    trapezoidal stress power ``((s_old + s_new) / 2 : d - (p_old + p_new) / 2 tr d) / rho``.
+
+    Returns:
+        (stress work, plastic work) per unit volume over the step.
+    """
+    s00 = sk[0, 0]
+    s11 = sk[1, 1]
+    s22 = sk[2, 2]
+    s01 = sk[0, 1] + sk[1, 0]
+    s02 = sk[0, 2] + sk[2, 0]
+    s12 = sk[1, 2] + sk[2, 1]
+    p_old = p[k]
+    dwp = update(sk, dk, wk, dt, rk, e[k], props, hist_k)
+    sd = 0.5 * (
+        (s00 + sk[0, 0]) * dk[0, 0] + (s11 + sk[1, 1]) * dk[1, 1]
+        + (s22 + sk[2, 2]) * dk[2, 2] + (s01 + sk[0, 1] + sk[1, 0]) * dk[0, 1]
+        + (s02 + sk[0, 2] + sk[2, 0]) * dk[0, 2]
+        + (s12 + sk[1, 2] + sk[2, 1]) * dk[1, 2]
+    )  # fmt: skip
+    if use_eos:
+        p_new, cb = eos(rk, e[k] + dt * (sd - p_old * trd) / rk, eprops)
+        c2 = cb * cb + 4.0 / 3.0 * shear / rk
+    else:
+        p_new = p_old - bulk * trd * dt
+        c2 = (bulk + 4.0 / 3.0 * shear) / rk
+    p_new = max(p_new, pc)
+    dw = dt * (sd - 0.5 * (p_old + p_new) * trd)
+    p[k] = p_new
+    e[k] += dw / rk
+    csound[k] = math.sqrt(c2)
+    return dw, dwp
+
+
 @jit_on_first_call(HEX1_SIGNATURE, **_STEP_OPTIONS)
 def hex1_step(
     update, props, use_eos, eos, eprops, pc, bulk, shear, young, x, v, dt, cells, vol0, rho0,
@@ -620,31 +663,9 @@ def hex1_step(
                 rk = rho0 * vol0[c] / vol
                 sk = s[c]
                 if dt > 0.0:
-                    s00 = sk[0, 0]
-                    s11 = sk[1, 1]
-                    s22 = sk[2, 2]
-                    s01 = sk[0, 1] + sk[1, 0]
-                    s02 = sk[0, 2] + sk[2, 0]
-                    s12 = sk[1, 2] + sk[2, 1]
-                    p_old = p[c]
-                    dwp = update(sk, dk, wk, dt, rk, e[c], props, hist[c])
-                    sd = 0.5 * (
-                        (s00 + sk[0, 0]) * dk[0, 0] + (s11 + sk[1, 1]) * dk[1, 1]
-                        + (s22 + sk[2, 2]) * dk[2, 2] + (s01 + sk[0, 1] + sk[1, 0]) * dk[0, 1]
-                        + (s02 + sk[0, 2] + sk[2, 0]) * dk[0, 2]
-                        + (s12 + sk[1, 2] + sk[2, 1]) * dk[1, 2]
-                    )  # fmt: skip
-                    if use_eos:
-                        p_new, cb_eos = eos(rk, e[c] + dt * (sd - p_old * trd) / rk, eprops)
-                        c2 = cb_eos * cb_eos + 4.0 / 3.0 * shear / rk
-                    else:
-                        p_new = p_old - bulk * trd * dt
-                        c2 = (bulk + 4.0 / 3.0 * shear) / rk
-                    p_new = max(p_new, pc)
-                    dw = dt * (sd - 0.5 * (p_old + p_new) * trd)
-                    p[c] = p_new
-                    e[c] += dw / rk
-                    csound[c] = math.sqrt(c2)
+                    dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
+                                              shear, sk, dk, wk, dt, rk, trd, p, e, csound,
+                                              hist[c], c)  # fmt: skip
                     e_int += dw * volm
                     e_pl += dwp * volm
                 rate[c] = trd
@@ -878,31 +899,9 @@ def full_step(
                 rk = rho0 * vol0[c, q] / (detc[q] * wq[q])
                 sk = s[k]
                 if dt > 0.0:
-                    s00 = sk[0, 0]
-                    s11 = sk[1, 1]
-                    s22 = sk[2, 2]
-                    s01 = sk[0, 1] + sk[1, 0]
-                    s02 = sk[0, 2] + sk[2, 0]
-                    s12 = sk[1, 2] + sk[2, 1]
-                    p_old = p[k]
-                    dwp = update(sk, dk, wqs[q], dt, rk, e[k], props, hist[k])
-                    sd = 0.5 * (
-                        (s00 + sk[0, 0]) * dk[0, 0] + (s11 + sk[1, 1]) * dk[1, 1]
-                        + (s22 + sk[2, 2]) * dk[2, 2] + (s01 + sk[0, 1] + sk[1, 0]) * dk[0, 1]
-                        + (s02 + sk[0, 2] + sk[2, 0]) * dk[0, 2]
-                        + (s12 + sk[1, 2] + sk[2, 1]) * dk[1, 2]
-                    )  # fmt: skip
-                    if use_eos:
-                        p_new, cb = eos(rk, e[k] + dt * (sd - p_old * trd) / rk, eprops)
-                        c2 = cb * cb + 4.0 / 3.0 * shear / rk
-                    else:
-                        p_new = p_old - bulk * trd * dt
-                        c2 = (bulk + 4.0 / 3.0 * shear) / rk
-                    p_new = max(p_new, pc)
-                    dw = dt * (sd - 0.5 * (p_old + p_new) * trd)
-                    p[k] = p_new
-                    e[k] += dw / rk
-                    csound[k] = math.sqrt(c2)
+                    dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
+                                              shear, sk, dk, wqs[q], dt, rk, trd, p, e, csound,
+                                              hist[k], k)  # fmt: skip
                     e_int += dw * dvm[q]
                     e_pl += dwp * dvm[q]
                 rate[k] = trd
