@@ -3,14 +3,15 @@
     python benchmarks/fe_step.py [--sizes 20 40] [--steps 30] [--repeats 5] [--json FILE]
     NUMBA_NUM_THREADS=1 mpiexec -n 2 python benchmarks/fe_step.py
 
-For n^3 hexahedra: ms per step of ``compute_forces``, ``stable_dt`` (as the driver calls them)
-and the central-difference update for the one-point (ELFORM 1, stiffness hourglass) and fully
-integrated (2 x 2 x 2) elements with an elastic material; element updates per second, in total
-and per core (ranks x Numba threads; ranks alone for dolfinx's single-threaded assembly); and
-the time of
-``dolfinx.fem.assemble_vector`` of the total-Lagrangian Neo-Hooke residual at quadrature degree
-2 (the same 8 Gauss points). Each figure is the best of ``--repeats`` means over ``--steps``
-steps (this host's timings are noisy); the load average is printed before and after.
+For n^3 hexahedra: ms per step of ``compute_forces``, ``stable_dt`` with its reduction over the
+ranks and the central-difference update of the owned nodes (the ghosts are refreshed by the
+next ``compute_forces``), as :class:`fenics_sph.Simulation` calls them, for the one-point
+(ELFORM 1, stiffness hourglass) and fully integrated (2 x 2 x 2) elements with an elastic
+material; element updates per second, in total and per core (ranks x Numba threads; ranks
+alone for dolfinx's single-threaded assembly); and the time of ``dolfinx.fem.assemble_vector``
+of the total-Lagrangian Neo-Hooke residual at quadrature degree 2 (the same 8 Gauss points).
+Each figure is the best of ``--repeats`` means over ``--steps`` steps (this host's timings are
+noisy); the load average is printed before and after.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import fenics_sph  # noqa: F401  (loads MPI before dolfinx)
 from fenics_sph.fem import ElementFormulation, NeoHookean, SolidPart
 from fenics_sph.fem.reference import neo_hooke_form
 from fenics_sph.materials import Elastic
+from fenics_sph.simulation import _drift, _kick
 
 
 def _time(fn, steps, comm, repeats):
@@ -69,16 +71,16 @@ def main() -> None:
                             ("full_2x2x2", ElementFormulation.FULL)):  # fmt: skip
             part = SolidPart(msh, mat, element=form)
             part.set_velocity(lambda x: np.stack([x[1], -x[0], 0.5 * x[2]]))
-            dt = 0.9 * part.stable_dt()
-            inv_m = 1.0 / part.m[:, None]
+            dt = 0.9 * comm.allreduce(part.stable_dt(), op=MPI.MIN)
             state = {"t": 0.0}
 
-            def step(part=part, dt=dt, inv_m=inv_m, state=state):
+            def step(part=part, dt=dt, state=state):
                 part.compute_forces(state["t"], dt)
-                part.stable_dt()  # the driver asks for it every step
-                part.v += dt * part.f * inv_m
-                part.constrain(state["t"], part.v)
-                part.x += dt * part.v
+                # the driver asks for it every step and reduces it over the ranks
+                comm.allreduce(part.stable_dt(), op=MPI.MIN)
+                _kick(part.v, part.f, part.m, dt, part.n_owned)  # the driver's update
+                part.constrain(state["t"], part.v[: part.n_owned])
+                _drift(part.x, part.v, dt, part.n_owned)
                 state["t"] += dt
 
             times[label] = _time(step, args.steps, comm, args.repeats)
@@ -129,8 +131,9 @@ def shells(sizes, steps, repeats, json_path) -> None:
 
     For n x n Belytschko-Tsay quadrilaterals and 2 n^2 C0 triangles (elastic, 2 points through
     the thickness, a bending velocity field): ms per step of ``compute_forces``, ``stable_dt``
-    and the central-difference update of translations and rotations, element updates per second
-    per core. The figures are added to the ``--json`` file of :func:`main`.
+    (reduced) and the driver's central-difference update of translations and rotations,
+    element updates per second per core. The figures are added to the ``--json`` file of
+    :func:`main`.
     """
     from fenics_sph.fem.shell import ShellPart, shell_rectangle
 
@@ -145,17 +148,16 @@ def shells(sizes, steps, repeats, json_path) -> None:
             ncells = comm.allreduce(part.n_cells, op=MPI.SUM)
             part.set_velocity(lambda x: np.stack([0 * x[0], 0 * x[0], np.sin(3 * x[0] + x[1])]))
             dt = 0.9 * comm.allreduce(part.stable_dt(), op=MPI.MIN)
-            inv_m = 1.0 / part.m[:, None]
-            inv_i = 1.0 / part.inertia[:, None]
             state = {"t": 0.0}
 
-            def step(part=part, dt=dt, inv_m=inv_m, inv_i=inv_i, state=state):
+            def step(part=part, dt=dt, state=state):
                 part.compute_forces(state["t"], dt)
-                part.stable_dt()  # the driver asks for it every step
-                part.v += dt * part.f * inv_m
-                part.omega += dt * part.moment * inv_i
-                part.constrain(state["t"], part.v)
-                part.x += dt * part.v
+                comm.allreduce(part.stable_dt(), op=MPI.MIN)  # as the driver does
+                no = part.n_owned
+                _kick(part.v, part.f, part.m, dt, no)
+                _kick(part.omega, part.moment, part.inertia, dt, no)
+                part.constrain(state["t"], part.v[:no])
+                _drift(part.x, part.v, dt, no)
                 state["t"] += dt
 
             t = _time(step, steps, comm, repeats)

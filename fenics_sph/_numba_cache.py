@@ -6,8 +6,19 @@ import hashlib
 from typing import Any
 
 import numba
+import numpy as np
+import numpy.typing as npt
+from llvmlite import ir
+from numba.core import cgutils
+from numba.experimental import function_type
+from numba.extending import intrinsic
 
-__all__ = ["jit_on_first_call", "pin_dispatcher_uuid"]
+__all__ = [
+    "function_address",
+    "function_from_address",
+    "jit_on_first_call",
+    "pin_dispatcher_uuid",
+]
 
 
 def pin_dispatcher_uuid(fn: Any) -> None:
@@ -37,6 +48,53 @@ def pin_dispatcher_uuid(fn: Any) -> None:
         return
 
 
+def function_address(fn: Any, signature: Any) -> npt.NDArray[np.int64]:
+    """The machine addresses of a jitted function, for :func:`function_from_address`.
+
+    A kernel that takes a first-class ``FunctionType`` argument pays its unboxing at every call:
+    Numba types the dispatcher, unpickles the signature twice and looks the compiled function
+    up in Python, about 40 us per function (78 us for a strength update and an EOS, measured
+    beside 0.8 us for a kernel of arrays only; a step of a 4000-cell brick part is 0.8 ms). A
+    part resolves the addresses once instead and passes them as integers.
+
+    Args:
+        fn: a jitted function (dispatcher) or ``cfunc`` compiled, or compilable, for
+            ``signature``; it must stay alive as long as the addresses are used.
+        signature: the Numba signature of the first-class function type.
+
+    Returns:
+        (2,) int64: the C-ABI wrapper address and the Numba-ABI entry point (0 for a cfunc:
+        calls then go through the wrapper).
+    """
+    c_addr = function_type._get_wrapper_address(fn, signature)
+    jit_addr = function_type._get_jit_address(fn, signature)
+    return np.array([c_addr, jit_addr], dtype=np.int64)
+
+
+def function_from_address(signature: Any) -> Any:
+    """An intrinsic ``as_function(c_addr, jit_addr)`` giving a ``FunctionType(signature)`` value.
+
+    Inside jitted code the value is called like the function whose addresses
+    :func:`function_address` gave (through the Numba-ABI entry point when it is not 0, as Numba
+    calls a dispatcher passed as a first-class function), without the per-call unboxing.
+    """
+    fn_type = numba.types.FunctionType(signature)
+
+    @intrinsic
+    def as_function(typingctx: Any, c_addr: Any, jit_addr: Any) -> Any:
+        del typingctx, c_addr, jit_addr
+
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            voidptr = context.get_value_type(numba.types.voidptr)
+            value = cgutils.create_struct_proxy(fn_type)(context, builder)
+            value.c_addr = builder.inttoptr(args[0], voidptr)
+            value.py_addr = ir.Constant(voidptr, None)  # no Python object behind it
+            value.jit_addr = builder.inttoptr(args[1], voidptr)
+            return value._getvalue()
+
+        return fn_type(numba.types.int64, numba.types.int64), codegen
+
+    return as_function
 
 
 class _FirstCallKernel:

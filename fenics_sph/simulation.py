@@ -61,6 +61,24 @@ def _power(v, m, g, n):  # pragma: no cover - jitted
     return acc
 
 
+@numba.njit(cache=True)
+def _kick(v, f, m, kick, n):  # pragma: no cover - jitted
+    """v[:n] += kick f[:n] / m[:n] in place (the expression of NumPy's, bit for bit)."""
+    dim = v.shape[1]
+    for i in range(n):
+        for c in range(dim):
+            v[i, c] += kick * f[i, c] / m[i]
+
+
+@numba.njit(cache=True)
+def _drift(x, v, dt, n):  # pragma: no cover - jitted
+    """x[:n] += dt v[:n] in place."""
+    dim = x.shape[1]
+    for i in range(n):
+        for c in range(dim):
+            x[i, c] += dt * v[i, c]
+
+
 @dataclass(frozen=True)
 class Output:
     """Where and how often a run writes its results.
@@ -198,6 +216,7 @@ class Simulation:
         self._writers: list[Any] = []
         self._series = SeriesIndex("simulation.pvd", comm=self.comm)  # replaced by output
         self._next_out = 0.0
+        self._fusable: dict[int, bool] = {}  # part id -> sums fuse into one allreduce
 
     # -- reductions --------------------------------------------------------------------------
     def _part_sum(self, part: Any, value: float) -> float:
@@ -210,19 +229,48 @@ class Simulation:
             return float(self.comm.bcast(value, root=0)) if self.comm.size > 1 else value
         return float(pcomm.allreduce(value, op=MPI.SUM))
 
+    def _part_sums(self, items: Sequence[tuple[Any, float]]) -> list[float]:
+        """:meth:`_part_sum` of each ``(part, value)``, one allreduce for all parts on our ranks.
+
+        A step that records energies reduced one scalar per part and energy (seven collectives
+        for a brick part, each a pickled message): the values of the parts distributed over
+        the run's ranks travel in one buffer instead. Every rank must pass the same parts.
+        """
+        fused = [self._on_run_ranks(part) for part, _ in items]
+        local = np.array([v for (_, v), f in zip(items, fused, strict=True) if f], dtype=float)
+        if local.size and self.comm.size > 1:
+            self.comm.Allreduce(MPI.IN_PLACE, local, op=MPI.SUM)
+        sums = iter(local.tolist())
+        return [
+            next(sums) if f else self._part_sum(part, value)
+            for (part, value), f in zip(items, fused, strict=True)
+        ]
+
+    def _on_run_ranks(self, part: Any) -> bool:
+        """Whether the part is distributed over exactly the run's ranks (its sums fuse)."""
+        key = id(part)
+        if key not in self._fusable:
+            pcomm = getattr(part, "comm", None)
+            same = pcomm is not None and pcomm.size > 1
+            same = same and MPI.Comm.Compare(pcomm, self.comm) in (MPI.IDENT, MPI.CONGRUENT)
+            self._fusable[key] = bool(same)
+        return self._fusable[key]
+
     def _owned(self, part: Any) -> slice:
         return slice(0, int(part.n_owned))
 
     def kinetic_energy(self) -> float:
         """Kinetic energy at t^n, from v^n = v^{n-1/2} + dt^{n-1/2} / 2 * f^n / m."""
-        total = 0.0
+        items = []
         half = 0.5 * self._dt_prev
         for part in self.parts:
             n = int(part.n_owned)
-            total += self._part_sum(part, _kinetic(part.v, part.f, part.m, half, n))
+            items.append((part, _kinetic(part.v, part.f, part.m, half, n)))
             if getattr(part, "omega", None) is not None:  # rotational dofs (shells)
-                rot = _kinetic(part.omega, part.moment, part.inertia, half, n)
-                total += self._part_sum(part, rot)
+                items.append((part, _kinetic(part.omega, part.moment, part.inertia, half, n)))
+        total = 0.0
+        for value in self._part_sums(items):
+            total += value
         return total
 
     def momentum(self) -> np.ndarray:
@@ -242,9 +290,14 @@ class Simulation:
         """The glstat-like energies at the last completed step."""
         out = {"kinetic": self._ke, "internal": 0.0, "hourglass": 0.0, "viscous": 0.0,
                "plastic": 0.0, "contact": 0.0}  # fmt: skip
+        keys = []
+        items = []
         for part in self.parts:
             for key, val in part.energies().items():
-                out[key] = out.get(key, 0.0) + self._part_sum(part, float(val))
+                keys.append(key)
+                items.append((part, float(val)))
+        for key, val in zip(keys, self._part_sums(items), strict=True):
+            out[key] = out.get(key, 0.0) + val
         for c in self.contacts:
             if hasattr(c, "energy"):
                 out["contact"] += float(c.energy())
@@ -304,9 +357,9 @@ class Simulation:
         v_old = [np.array(p.v[self._owned(p)], copy=True) for p in self.parts] if self.walls else []
         for part in self.parts:
             s = self._owned(part)
-            part.v[s] += kick * part.f[s] / part.m[s, None]
+            _kick(part.v, part.f, part.m, kick, s.stop)
             if getattr(part, "omega", None) is not None:  # shells: I d(omega)/dt = moment
-                part.omega[s] += kick * part.moment[s] / part.inertia[s, None]
+                _kick(part.omega, part.moment, part.inertia, kick, s.stop)
             part.constrain(self.t, part.v[s])
         for k, wall in enumerate(self.walls):
             wf = np.zeros(self.dim)
@@ -330,8 +383,7 @@ class Simulation:
         # work of gravity over the drift: m g . (x^{n+1} - x^n)
         self.external_work += dt_new * self._gravity_power()
         for part in self.parts:
-            s = self._owned(part)
-            part.x[s] += dt_new * part.v[s]
+            _drift(part.x, part.v, dt_new, int(part.n_owned))
         self.t += dt_new
         self.step_count += 1
         self._dt_prev = dt_new

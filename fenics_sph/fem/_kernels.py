@@ -21,8 +21,8 @@ import numba
 import numpy as np
 
 from fenics_sph._numba_cache import jit_on_first_call, pin_dispatcher_uuid
-from fenics_sph.materials.eos import PRESSURE_SIGNATURE
-from fenics_sph.materials.strength import UPDATE_SIGNATURE
+from fenics_sph.materials.eos import pressure_from_address
+from fenics_sph.materials.strength import update_from_address
 
 # Flanagan-Belytschko node permutations (0-based) for the closed-form B-matrix, nodes in FB order
 # (bottom face 1-2-3-4 counter-clockwise seen from the top face 5-6-7-8).
@@ -83,6 +83,8 @@ pin_dispatcher_uuid(no_eos)  # a fixed identity, so the fused kernels taking it 
 # Eager signatures of the fused kernels, with the strength update and the EOS as first-class
 # functions: typed by dispatcher, every material (and every read-only view) compiled the whole
 # kernel again, about a CPU-minute each, and a clean CI run compiled hex1_step three times.
+# They come in as (2,) int64 addresses (``_numba_cache.function_address``), made functions
+# again inside: a FunctionType argument cost 78 us of unboxing a call, a tenth of a step.
 _T = numba.types
 _F8 = _T.float64
 _I8 = _T.int64
@@ -91,10 +93,7 @@ _C2 = _T.Array(_F8, 2, "C")
 _C3 = _T.Array(_F8, 3, "C")
 _N1 = _T.Array(_I8, 1, "C")
 _CELLS = _T.Array(_T.int32, 2, "C")
-_MATERIAL = (
-    _T.FunctionType(UPDATE_SIGNATURE), _C1, _T.boolean, _T.FunctionType(PRESSURE_SIGNATURE), _C1,
-    _F8, _F8, _F8,
-)  # fmt: skip
+_MATERIAL = (_N1, _C1, _T.boolean, _N1, _C1, _F8, _F8, _F8)
 HEX1_SIGNATURE = _T.UniTuple(_F8, 4)(
     *_MATERIAL, _F8, _C2, _C2, _F8, _CELLS, _C1, _F8, _C3, _C1, _C1, _C2, _C3, _C1, _C1, _I8,
     _F8, _F8, _F8, _C3, _N1, _C1, _N1,
@@ -532,8 +531,8 @@ def _material_point(
 
 @jit_on_first_call(HEX1_SIGNATURE, **_STEP_OPTIONS)
 def hex1_step(
-    update, props, use_eos, eos, eprops, pc, bulk, shear, young, x, v, dt, cells, vol0, rho0,
-    s, p, e, hist, qhg, csound, rate, hg_kind, qm, q1, q2, fbuf, err, dtmin, dtcell,
+    update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells, vol0,
+    rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm, q1, q2, fbuf, err, dtmin, dtcell,
 ):  # fmt: skip
     """One fused pass of one-point hexahedra (LS-DYNA ELFORM 1): kinematics, material, forces.
 
@@ -562,9 +561,11 @@ def hex1_step(
     range of cells; with one buffer it may be the part's force array itself.
 
     Args:
-        update, props: strength model (jitted pointwise function and its parameters).
-        use_eos, eos, eprops, pc: EOS flag, jitted ``eos(rho, e, props) -> (p, c)``, parameters,
-            pressure cutoff. bulk, shear, young: K, G, E (sound speed, bulk law, hourglass).
+        update_addr, props: strength model: (2,) int64 addresses of its jitted pointwise
+            ``update`` (``_numba_cache.function_address``) and its parameters.
+        use_eos, eos_addr, eprops, pc: EOS flag, addresses of the jitted ``eos(rho, e, props) -> (p,
+            c)``, parameters, pressure cutoff.
+        bulk, shear, young: K, G, E (sound speed, bulk law, hourglass).
         x, v: (n, 3) positions x^n and velocities v^(n-1/2). dt: the step.
         cells: (nc, 8) int32 FB-ordered. vol0: (nc,) reference volumes. rho0: reference density.
         s: (nc, 3, 3), p, e: (nc,), hist: (nc, nh): point state, updated in place.
@@ -579,6 +580,8 @@ def hex1_step(
     Returns:
         (internal energy, plastic work, hourglass work, bulk viscosity work) increments.
     """
+    update = update_from_address(update_addr[0], update_addr[1])
+    eos = pressure_from_address(eos_addr[0], eos_addr[1])
     nc = cells.shape[0]
     nt = fbuf.shape[0]
     e_int = 0.0
@@ -740,8 +743,8 @@ def hex1_step(
 
 @jit_on_first_call(FULL_SIGNATURE, **_STEP_OPTIONS)
 def full_step(
-    update, props, use_eos, eos, eprops, pc, bulk, shear, x, v, dt, cells, dndxi, wq, vol0,
-    rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,
+    update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi, wq,
+    vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,
 ):  # fmt: skip
     """One fused pass of fully integrated elements: kinematics, material points, forces.
 
@@ -759,7 +762,8 @@ def full_step(
     sound speed and the smallest ``tr d`` of the points) to ``dtmin``, ``dtcell``.
 
     Args:
-        update, props, use_eos, eos, eprops, pc, bulk, shear: material (see :func:`hex1_step`).
+        update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear: material (see
+            :func:`hex1_step`).
         x, v: (n, 3). dt: the step. cells: (nc, nn) int32 (DOLFINx/basix order).
         dndxi: (nq, nn, 3) reference gradients. wq: (nq,) weights. vol0: (nc, nq) reference
             point volumes. rho0: reference density. selective: flag.
@@ -772,6 +776,8 @@ def full_step(
     Returns:
         (internal energy, plastic work, bulk viscosity work) increments.
     """
+    update = update_from_address(update_addr[0], update_addr[1])
+    eos = pressure_from_address(eos_addr[0], eos_addr[1])
     nc = cells.shape[0]
     nn = cells.shape[1]
     nq = wq.shape[0]

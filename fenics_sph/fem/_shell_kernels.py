@@ -19,20 +19,21 @@ import numba
 import numpy as np
 
 from fenics_sph._numba_cache import jit_on_first_call
-from fenics_sph.materials.strength import UPDATE_SIGNATURE
+from fenics_sph.materials.strength import update_from_address
 
 #: Fast-math flags without ``nnan``/``ninf``: the kernels must still see NaN areas.
 _FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
 
 # An eager signature, the strength update a first-class function (see fem._kernels): one
-# compilation for every material and mesh.
+# compilation for every material and mesh. It comes in as (2,) int64 addresses
+# (``_numba_cache.function_address``): a FunctionType argument costs ~40 us a call to unbox.
 _T = numba.types
 _F8 = _T.float64
 _C1 = _T.Array(_F8, 1, "C")
 _C2 = _T.Array(_F8, 2, "C")
 _C3 = _T.Array(_F8, 3, "C")
 SHELL_SIGNATURE = _T.UniTuple(_F8, 4)(
-    _T.FunctionType(UPDATE_SIGNATURE), _C1, _F8, _F8, _F8, _F8, _F8, _C2, _C2, _C2, _F8,
+    _T.Array(_T.int64, 1, "C"), _C1, _F8, _F8, _F8, _F8, _F8, _C2, _C2, _C2, _F8,
     _T.Array(_T.int32, 2, "C"), _F8, _C1, _C1, _F8, _C3, _C1, _C2, _C2, _C2, _F8, _F8, _C2, _C3,
     _C3, _T.Array(_T.int64, 1, "C"),
 )  # fmt: skip
@@ -269,7 +270,7 @@ def plane_stress_update(
 
 @jit_on_first_call(SHELL_SIGNATURE, parallel=True, cache=True, error_model="numpy")
 def shell_step(
-    update, props, bulk, shear, young, nu, kappa, x, v, om, dt, cells, thick, zeta, wz, rho0,
+    update_addr, props, bulk, shear, young, nu, kappa, x, v, om, dt, cells, thick, zeta, wz, rho0,
     s, p, hist, qs, qhg, qm, pressure, fp_old, fbuf, mbuf, err,
 ):  # fmt: skip
     """One fused pass of Belytschko-Tsay shells (LS-DYNA ELFORM 2) or C0 triangles.
@@ -304,7 +305,9 @@ def shell_step(
     5. A pressure ``p`` on the face (positive against ``e3``) gives ``-p A e3 / nn`` on each node.
 
     Args:
-        update, props: strength model. bulk, shear, young, nu: K, G, E, nu. kappa: shear factor.
+        update_addr, props: strength model: (2,) int64 addresses of its jitted ``update``
+            (``_numba_cache.function_address``), parameters. bulk, shear, young, nu: K, G, E,
+            nu. kappa: shear factor.
         x, v, om: (n, 3) positions x^n, velocities and angular velocities at t^{n-1/2}.
         dt: the step (0: forces only). cells: (nc, nn) int32 cyclic. thick: thickness.
         zeta, wz: (nip,) Gauss points and weights. rho0: density.
@@ -317,6 +320,7 @@ def shell_step(
     Returns:
         (internal energy, plastic work, hourglass work, pressure work) increments.
     """
+    update = update_from_address(update_addr[0], update_addr[1])
     nt = fbuf.shape[0]
     out = np.zeros((nt, 4))
     for t in numba.prange(nt):

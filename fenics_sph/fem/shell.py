@@ -57,11 +57,13 @@ import numpy as np
 import numpy.typing as npt
 import ufl
 
+from fenics_sph._numba_cache import function_address
 from fenics_sph.fem import _shell_kernels as _sk
 from fenics_sph.fem._writer import FEPartWriter
 from fenics_sph.fem.bcs import FixedNodes, Gravity, NodalForce, PrescribedVelocity, evaluate
 from fenics_sph.fem.errors import InstabilityError
 from fenics_sph.fem.mass import lumped_mass
+from fenics_sph.materials.strength import UPDATE_SIGNATURE
 
 __all__ = [
     "ShellFaces",
@@ -445,6 +447,8 @@ class ShellPart:
         self.material = strength
         self.rho0 = float(strength.rho0)
         self._update = strength.update
+        # the kernel takes it as addresses, resolved once (self._update keeps it alive)
+        self._update_addr = function_address(self._update, UPDATE_SIGNATURE)
         self._props = np.ascontiguousarray(strength.props(), dtype=np.float64)
         g = float(strength.shear_modulus())
         k = float(strength.bulk_modulus())
@@ -631,7 +635,7 @@ class ShellPart:
         with dolfinx.common.Timer("~SPH: shell internal force"), _threads(self._n_cells) as nt:
             fbuf, mbuf = self._buffers(nt)
             e_int, e_pl, e_hg, w_p = _sk.shell_step(
-                self._update, self._props, self._bulk, self._shear, self.young, self.poisson,
+                self._update_addr, self._props, self._bulk, self._shear, self.young, self.poisson,
                 self.kappa, self._x, self._v, self._om, dt, self._cells, self.thickness,
                 self._zeta, self._wz, self.rho0, self._s, self._p, self._hist, self._qs,
                 self._qhg, self.qm, pressure, self._fp_old, fbuf, mbuf, self._err,
@@ -697,7 +701,8 @@ class ShellPart:
         Args:
             t: time.
             v: (n, 3) velocities, or a view of the owned rows of :attr:`v` (a driver's
-                ``part.v[:n_owned]``): the conditions then act on the whole of :attr:`v`.
+                ``part.v[:n_owned]``): the conditions then act on the whole of :attr:`v`, and
+                its ghost rows are refreshed at the next :meth:`compute_forces` (not here).
         """
         if v is not self._v and np.shares_memory(v, self._v):
             self._sync_ghosts = self.comm.size > 1
@@ -706,7 +711,8 @@ class ShellPart:
             bc.apply(t, self._x, v)
         for bc in self.rotation_bcs:
             bc.apply(t, self._x, self._om)
-        if np.shares_memory(v, self._v):
+        if np.shares_memory(v, self._v) and not self._sync_ghosts:
+            # (compute_forces refreshes the ghosts of a driver that moves the owned rows only)
             self.velocity.x.scatter_forward()
             self.angular_velocity.x.scatter_forward()
 

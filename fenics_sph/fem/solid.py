@@ -51,6 +51,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph._numba_cache import function_address
 from fenics_sph.fem import _kernels
 from fenics_sph.fem._writer import FEPartWriter
 from fenics_sph.fem.bcs import (
@@ -67,6 +68,8 @@ from fenics_sph.fem.errors import InstabilityError
 from fenics_sph.fem.hyperelastic import NeoHookean
 from fenics_sph.fem.mass import lumped_mass
 from fenics_sph.fem.timestep import characteristic_lengths, element_time_steps
+from fenics_sph.materials.eos import PRESSURE_SIGNATURE
+from fenics_sph.materials.strength import UPDATE_SIGNATURE
 
 __all__ = ["ElementFormulation", "HourglassControl", "HourglassType", "SolidPart"]
 
@@ -140,12 +143,18 @@ class HourglassControl:
 SERIAL_CELLS = 4096
 
 
-@contextlib.contextmanager
-def _threads(n_cells: int) -> Iterator[None]:
+_AS_IS: contextlib.AbstractContextManager[None] = contextlib.nullcontext()
+
+
+def _threads(n_cells: int) -> contextlib.AbstractContextManager[None]:
     """Run the enclosed kernels on one Numba thread when the part is small."""
     if n_cells >= SERIAL_CELLS or numba.get_num_threads() == 1:
-        yield
-        return
+        return _AS_IS  # (a generator context manager costs 5 us, twice a step)
+    return _one_thread()
+
+
+@contextlib.contextmanager
+def _one_thread() -> Iterator[None]:
     n_old = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
@@ -309,6 +318,7 @@ class SolidPart:
         self._c = np.full(npts, self._c0)
         self._rate = np.zeros(npts)
         self._err = np.full(1, -1, dtype=np.int64)
+        self._gbad = np.full(1, -1, dtype=np.int64)  # the collective check's buffer
         if self._tl:  # element force blocks and their nodal gather (total Lagrangian only)
             self._fe = np.zeros((nc, self._kcells.shape[1], 3))
             self._ptr, self._nelem, self._nlocal = _node_csr(self._kcells, n)
@@ -378,6 +388,12 @@ class SolidPart:
             nh = int(getattr(strength, "n_hist", 1))
             init = getattr(strength, "init_hist", None)
             self._init_hist = init if init is not None else (lambda n: np.zeros((n, max(nh, 1))))
+        # the fused kernels take the material's jitted functions as addresses, resolved once
+        # (self._update and self._eos keep the functions alive)
+        self._update_addr = np.zeros(2, dtype=np.int64)
+        self._eos_addr = function_address(self._eos, PRESSURE_SIGNATURE)
+        if not self._tl:
+            self._update_addr = function_address(self._update, UPDATE_SIGNATURE)
         g, k = self._shear, self._bulk
         self._young = 9.0 * k * g / (3.0 * k + g) if g > 0.0 else 0.0
         self._c0 = math.sqrt((k + 4.0 / 3.0 * g) / self.rho0)
@@ -603,8 +619,8 @@ class SolidPart:
         if self._dtmin.shape[0] != nt:
             self._dtmin = np.empty(nt)
             self._dtcell = np.empty(nt, dtype=np.int64)
-        mat = (self._update, self._props, self._use_eos, self._eos, self._eprops, self._pc,
-               self._bulk, self._shear)  # fmt: skip
+        mat = (self._update_addr, self._props, self._use_eos, self._eos_addr, self._eprops,
+               self._pc, self._bulk, self._shear)  # fmt: skip
         if self.element == ElementFormulation.ONE_POINT:
             hg = self.hourglass
             kind = {
@@ -640,8 +656,9 @@ class SolidPart:
             nq = self.n_points
             nan = np.flatnonzero(~np.isfinite(self._s.reshape(-1, nq * 9)).all(axis=1))
             bad = int(nan[0]) if nan.size else 0
-        gbad = self._cell_offset + bad if bad >= 0 else -1
-        gbad = self.comm.allreduce(gbad, op=MPI.MAX)
+        self._gbad[0] = self._cell_offset + bad if bad >= 0 else -1
+        self.comm.Allreduce(MPI.IN_PLACE, self._gbad, op=MPI.MAX)  # a buffer: no pickling
+        gbad = int(self._gbad[0])
         if gbad < 0:
             return
         orig = -1
@@ -659,7 +676,8 @@ class SolidPart:
         Args:
             t: time.
             v: (n, 3) velocities, or a view of the owned rows of :attr:`v` (a driver's
-                ``part.v[:n_owned]``): the conditions then act on the whole of :attr:`v`.
+                ``part.v[:n_owned]``): the conditions then act on the whole of :attr:`v`, and
+                its ghost rows are refreshed at the next :meth:`compute_forces` (not here).
         """
         if v is not self._v and np.shares_memory(v, self._v):
             # a driver that advances the owned rows only (the same call on every rank)
@@ -670,7 +688,9 @@ class SolidPart:
                 self.wall_impulse += bc.apply(t, self._x, v, self._m, self.n_owned)
             else:
                 bc.apply(t, self._x, v)
-        if np.shares_memory(v, self._v):
+        if np.shares_memory(v, self._v) and not self._sync_ghosts:
+            # (a driver that moves the owned rows only gets its ghosts refreshed at the start of
+            # compute_forces, after its walls have acted: a scatter here would be sent again)
             self.velocity.x.scatter_forward()
 
     def stable_dt(self) -> float:

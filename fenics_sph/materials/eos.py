@@ -35,7 +35,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import pin_dispatcher_uuid
+from fenics_sph._numba_cache import function_from_address, pin_dispatcher_uuid
 
 __all__ = [
     "GRUNEISEN_DMIN",
@@ -449,6 +449,9 @@ _A1 = numba.types.Array(numba.types.float64, 1, "C")
 PRESSURE_SIGNATURE = numba.types.UniTuple(numba.types.float64, 2)(
     numba.types.float64, numba.types.float64, _A1
 )
+#: ``pressure_from_address(c_addr, jit_addr)`` in jitted code: an EOS ``pressure`` passed as its
+#: (2,) int64 addresses (``_numba_cache.function_address``), which a call does not unbox.
+pressure_from_address = function_from_address(PRESSURE_SIGNATURE)
 
 
 @numba.njit(

@@ -35,7 +35,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import pin_dispatcher_uuid
+from fenics_sph._numba_cache import function_from_address, pin_dispatcher_uuid
 from fenics_sph.materials.eos import LinearPolynomial
 
 __all__ = [
@@ -942,6 +942,9 @@ _AB = _T.Array(_T.boolean, 1, "C")
 #: Signature of every strength ``update``; as a first-class function type it lets the vectorised
 #: kernels be compiled once, eagerly, and cached on disk (a dispatcher argument would not be).
 UPDATE_SIGNATURE = _T.float64(_A2, _A2, _A2, _T.float64, _T.float64, _T.float64, _A1, _A1)
+#: ``update_from_address(c_addr, jit_addr)`` in jitted code: a strength ``update`` passed as its
+#: (2,) int64 addresses (``_numba_cache.function_address``), which a call does not unbox.
+update_from_address = function_from_address(UPDATE_SIGNATURE)
 _FN = _T.FunctionType(UPDATE_SIGNATURE)
 
 
