@@ -80,7 +80,7 @@ def test_half_list_gradient_matches_the_pair_oracle(dim, forms):
     l_ref, c_ref = oracle(dim, x, h, v, m, rho, form, active, nl, no)
     off, idx = K.half_lists(nl.offsets, nl.indices, no)
     assert idx.size < nl.indices.size  # each owned pair once
-    buf = np.zeros((numba.get_num_threads(), no, 15))
+    buf = np.zeros((numba.get_num_threads(), no, K.vgrad_width(dim)))
     l_half = np.zeros((no, 3, 3))
     c_half = np.zeros((n, 3, 3))
     ns = K.velocity_gradient_half(CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, form,
@@ -162,12 +162,13 @@ def test_half_list_forces_match_the_pair_oracle(dim, shuffle):
     # exchanges them
     cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
     K.velocity_gradient_half(CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, form, active,
-                             off, idx, no, True, np.zeros((numba.get_num_threads(), no, 15)),
+                             off, idx, no, True,
+                             np.zeros((numba.get_num_threads(), no, K.vgrad_width(dim))),
                              np.zeros((no, 3, 3)), cmat)  # fmt: skip
     cmat[no:] = cmat[rng.integers(0, no, n - no)]
     cmat[no:][(form[no:] & 2) == 0] = np.eye(3)
     alpha, beta = 1.0, 2.0
-    spill = np.zeros((numba.get_num_threads(), no, 6))
+    spill = np.zeros((numba.get_num_threads(), no, K.forces_width(dim)))
     acc, edot, evisc, mu_max = np.zeros((no, dim)), np.zeros(no), np.zeros(no), np.zeros(no)
     K.forces(CUBIC_SPLINE.theta, CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, cmat,
              form, active, off, idx, no, alpha, beta, 0.01, np.zeros((n, 3, 3)), 0.0,

@@ -27,8 +27,8 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph.materials.eos import PRESSURE_SIGNATURE
-from fenics_sph.materials.strength import UPDATE_SIGNATURE
+from fenics_sph.materials.eos import pressure_from_address
+from fenics_sph.materials.strength import update_from_address
 
 AVERAGED = 1
 RENORMALIZED = 2
@@ -141,7 +141,202 @@ def pack(x, v, shift, m, h, rho, cs, s, p, n, pk):
         pk[i, PK_A + 5] = 0.5 * (s[i, 0, 2] + s[i, 2, 0]) * ir2
 
 
-@numba.njit(parallel=True, fastmath=True, cache=True)
+def vgrad_width(dim: int) -> int:
+    """Scratch slots per row of the velocity-gradient pass: L's dim^2, then B's upper triangle."""
+    return dim * dim + dim * (dim + 1) // 2
+
+
+def _make_velocity_gradient(DIM: int):
+    """The velocity-gradient pass for one dimension (the padded components fold away below 3D).
+
+    Scratch layout per row: raw_ab at a * DIM + b, then B_00, B_01, (B_02,) B_11, (B_12, B_22).
+    """
+    NB = vgrad_width(DIM)
+    B00 = DIM * DIM
+    B01 = B00 + 1
+    B02 = B00 + 2
+    B11 = B00 + DIM
+    B12 = B00 + DIM + 1
+    B22 = B00 + 2 * DIM - 1
+
+    @numba.njit(parallel=True, fastmath=True, cache=True)
+    def kernel(
+        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
+    ):  # pragma: no cover - jitted
+        for i in numba.prange(n_owned):
+            if not active[i]:
+                continue
+            tid = numba.get_thread_id()
+            r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = 0.0
+            b00 = b01 = b02 = b11 = b12 = b22 = 0.0
+            fi = form[i]
+            avg_i = (fi & AVERAGED) != 0
+            xi0 = pk[i, 0]
+            xi1 = pk[i, 1]
+            xi2 = pk[i, 2]
+            vi0 = pk[i, PK_V]
+            vi1 = pk[i, PK_V + 1]
+            vi2 = pk[i, PK_V + 2]
+            hi = pk[i, PK_H]
+            mi = pk[i, PK_M]
+            ihi = 1.0 / hi
+            ihd1_i = _ihd1(hi, DIM)
+            for k in range(offsets[i], offsets[i + 1]):
+                j = indices[k]
+                if not active[j]:
+                    continue
+                d0 = xi0 - pk[j, 0]
+                d1 = xi1 - pk[j, 1] if DIM > 1 else 0.0
+                d2 = xi2 - pk[j, 2] if DIM > 2 else 0.0
+                r2 = d0 * d0 + d1 * d1 + d2 * d2
+                if r2 == 0.0:
+                    continue
+                r = math.sqrt(r2)
+                ir = 1.0 / r
+                hj = pk[j, PK_H]
+                hav = 0.5 * (hi + hj)
+                if avg_i:
+                    hb = hav
+                    q = r / hav
+                    fij = dtheta(q, DIM) * _ihd1(hav, DIM) * ir if q < support else 0.0
+                else:
+                    hb = hi
+                    q = r * ihi
+                    fij = dtheta(q, DIM) * ihd1_i * ir if q < support else 0.0
+                hbj = hav if (form[j] & AVERAGED) != 0 else hj
+                if hbj == hb:
+                    fji = fij
+                else:
+                    q = r / hbj
+                    fji = dtheta(q, DIM) * _ihd1(hbj, DIM) * ir if q < support else 0.0
+                if fij == 0.0 and fji == 0.0:
+                    continue
+                u0 = pk[j, PK_V] - vi0
+                u1 = pk[j, PK_V + 1] - vi1 if DIM > 1 else 0.0
+                u2 = pk[j, PK_V + 2] - vi2 if DIM > 2 else 0.0
+                # u (x) d once for both sides (the zero products fold away below 3D)
+                o00 = u0 * d0
+                o01 = u0 * d1
+                o02 = u0 * d2
+                o10 = u1 * d0
+                o11 = u1 * d1
+                o12 = u1 * d2
+                o20 = u2 * d0
+                o21 = u2 * d1
+                o22 = u2 * d2
+                wi = pk[j, PK_M] * fij
+                wj = mi * fji
+                owned_j = j < n_owned
+                r00 += wi * o00
+                r01 += wi * o01
+                r02 += wi * o02
+                r10 += wi * o10
+                r11 += wi * o11
+                r12 += wi * o12
+                r20 += wi * o20
+                r21 += wi * o21
+                r22 += wi * o22
+                # buf[tid, j, c], not a row view: a view per pair costs a reference count
+                if owned_j:
+                    buf[tid, j, 0] += wj * o00
+                    if DIM > 1:
+                        buf[tid, j, 1] += wj * o01
+                        buf[tid, j, DIM] += wj * o10
+                        buf[tid, j, DIM + 1] += wj * o11
+                    if DIM > 2:
+                        buf[tid, j, 2] += wj * o02
+                        buf[tid, j, 5] += wj * o12
+                        buf[tid, j, 6] += wj * o20
+                        buf[tid, j, 7] += wj * o21
+                        buf[tid, j, 8] += wj * o22
+                if need_b:
+                    c00 = d0 * d0
+                    c01 = d0 * d1
+                    c02 = d0 * d2
+                    c11 = d1 * d1
+                    c12 = d1 * d2
+                    c22 = d2 * d2
+                    b00 -= wi * c00
+                    b01 -= wi * c01
+                    b02 -= wi * c02
+                    b11 -= wi * c11
+                    b12 -= wi * c12
+                    b22 -= wi * c22
+                    if owned_j:
+                        buf[tid, j, B00] -= wj * c00
+                        if DIM > 1:
+                            buf[tid, j, B01] -= wj * c01
+                            buf[tid, j, B11] -= wj * c11
+                        if DIM > 2:
+                            buf[tid, j, B02] -= wj * c02
+                            buf[tid, j, B12] -= wj * c12
+                            buf[tid, j, B22] -= wj * c22
+            buf[tid, i, 0] += r00
+            buf[tid, i, B00] += b00
+            if DIM > 1:
+                buf[tid, i, 1] += r01
+                buf[tid, i, DIM] += r10
+                buf[tid, i, DIM + 1] += r11
+                buf[tid, i, B01] += b01
+                buf[tid, i, B11] += b11
+            if DIM > 2:
+                buf[tid, i, 2] += r02
+                buf[tid, i, 5] += r12
+                buf[tid, i, 6] += r20
+                buf[tid, i, 7] += r21
+                buf[tid, i, 8] += r22
+                buf[tid, i, B02] += b02
+                buf[tid, i, B12] += b12
+                buf[tid, i, B22] += b22
+        nt = buf.shape[0]
+        nsing = 0
+        for i in numba.prange(n_owned):
+            # the threads' sums gathered in thread 0's row, every row zeroed after use
+            for t in range(1, nt):
+                for c in range(NB):
+                    buf[0, i, c] += buf[t, i, c]
+                    buf[t, i, c] = 0.0
+            act = active[i]
+            ren = act and (form[i] & RENORMALIZED) != 0
+            if ren:
+                irho = 1.0 / pk[i, PK_RHO]
+                b = np.zeros((3, 3))
+                b[0, 0] = buf[0, i, B00] * irho
+                if DIM > 1:
+                    b[0, 1] = b[1, 0] = buf[0, i, B01] * irho
+                    b[1, 1] = buf[0, i, B11] * irho
+                if DIM > 2:
+                    b[0, 2] = b[2, 0] = buf[0, i, B02] * irho
+                    b[1, 2] = b[2, 1] = buf[0, i, B12] * irho
+                    b[2, 2] = buf[0, i, B22] * irho
+                if not invert_transpose(b, DIM, cmat[i]):  # identity when singular
+                    nsing += 1
+            else:
+                for a in range(3):
+                    for c in range(3):
+                        cmat[i, a, c] = 1.0 if a == c else 0.0
+            irho = 1.0 / pk[i, PK_RHO] if act else 0.0
+            # L = raw C^T (= raw B^{-1}), zero beyond DIM and for inactive particles
+            for a in range(3):
+                for e in range(3):
+                    val = 0.0
+                    if a < DIM and e < DIM:
+                        if ren:
+                            for f in range(DIM):
+                                val += buf[0, i, a * DIM + f] * cmat[i, e, f]
+                        else:
+                            val = buf[0, i, a * DIM + e]
+                    lgrad[i, a, e] = val * irho
+            for c in range(NB):
+                buf[0, i, c] = 0.0
+        return nsing
+
+    return kernel
+
+
+_VELOCITY_GRADIENT = {dim: _make_velocity_gradient(dim) for dim in (1, 2, 3)}
+
+
 def velocity_gradient_half(
     dtheta, dim, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
 ):
@@ -153,186 +348,30 @@ def velocity_gradient_half(
     ``-m_j f_ij d (x) d`` / ``-m_i f_ji d (x) d`` to their (symmetric) renormalisation
     matrices, where ``f_ij = dtheta(r / hbar_ij) / hbar_ij^(d+1) / r`` (hbar_ij = h_i for
     gather, the mean h for averaged particles). Ghost neighbours (j >= n_owned) receive
-    nothing.
+    nothing. One compiled kernel per dimension: below 3D the padded components cost nothing.
 
     Args:
         dtheta: jitted kernel derivative dtheta(q, d).
+        dim: the space dimension (1, 2, 3).
         pk: (n, PK_WIDTH) packed particles (owned and ghosts), see :func:`pack`.
         form: (n,) int8 formulation flags (AVERAGED, RENORMALIZED bits).
         active: (n,) bool.
         offsets, indices: half lists of the owned particles (:func:`half_lists`).
         need_b: whether any particle is renormalised (else the B sums are skipped).
-        buf: (n_threads, n_owned, 15) float64 scratch, zero on entry and left zero on exit.
+        buf: (n_threads, n_owned, >= vgrad_width(dim)) float64 scratch, zero on entry and left
+            zero on exit.
         lgrad: (n_owned, 3, 3) output, L_ab = d v_a / d x_b (zero rows/cols beyond dim).
         cmat: (n, 3, 3) output for the owned rows: C_i (identity when not renormalised).
 
     Returns:
         The number of renormalised particles whose B matrix was singular (C set to identity).
     """
-    for i in numba.prange(n_owned):
-        if not active[i]:
-            continue
-        tid = numba.get_thread_id()
-        r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = 0.0
-        b00 = b01 = b02 = b11 = b12 = b22 = 0.0
-        fi = form[i]
-        avg_i = (fi & AVERAGED) != 0
-        xi0 = pk[i, 0]
-        xi1 = pk[i, 1]
-        xi2 = pk[i, 2]
-        vi0 = pk[i, PK_V]
-        vi1 = pk[i, PK_V + 1]
-        vi2 = pk[i, PK_V + 2]
-        hi = pk[i, PK_H]
-        mi = pk[i, PK_M]
-        ihi = 1.0 / hi
-        ihd1_i = _ihd1(hi, dim)
-        for k in range(offsets[i], offsets[i + 1]):
-            j = indices[k]
-            if not active[j]:
-                continue
-            d0 = xi0 - pk[j, 0]
-            d1 = xi1 - pk[j, 1]
-            d2 = xi2 - pk[j, 2]
-            r2 = d0 * d0 + d1 * d1 + d2 * d2
-            if r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
-            ir = 1.0 / r
-            hj = pk[j, PK_H]
-            hav = 0.5 * (hi + hj)
-            if avg_i:
-                hb = hav
-                q = r / hav
-                fij = dtheta(q, dim) * _ihd1(hav, dim) * ir if q < support else 0.0
-            else:
-                hb = hi
-                q = r * ihi
-                fij = dtheta(q, dim) * ihd1_i * ir if q < support else 0.0
-            hbj = hav if (form[j] & AVERAGED) != 0 else hj
-            if hbj == hb:
-                fji = fij
-            else:
-                q = r / hbj
-                fji = dtheta(q, dim) * _ihd1(hbj, dim) * ir if q < support else 0.0
-            if fij == 0.0 and fji == 0.0:
-                continue
-            u0 = pk[j, PK_V] - vi0
-            u1 = pk[j, PK_V + 1] - vi1
-            u2 = pk[j, PK_V + 2] - vi2
-            o00 = u0 * d0
-            o01 = u0 * d1
-            o02 = u0 * d2
-            o10 = u1 * d0
-            o11 = u1 * d1
-            o12 = u1 * d2
-            o20 = u2 * d0
-            o21 = u2 * d1
-            o22 = u2 * d2
-            wi = pk[j, PK_M] * fij
-            r00 += wi * o00
-            r01 += wi * o01
-            r02 += wi * o02
-            r10 += wi * o10
-            r11 += wi * o11
-            r12 += wi * o12
-            r20 += wi * o20
-            r21 += wi * o21
-            r22 += wi * o22
-            owned_j = j < n_owned
-            wj = mi * fji
-            if owned_j:
-                bj = buf[tid, j]
-                bj[0] += wj * o00
-                bj[1] += wj * o01
-                bj[2] += wj * o02
-                bj[3] += wj * o10
-                bj[4] += wj * o11
-                bj[5] += wj * o12
-                bj[6] += wj * o20
-                bj[7] += wj * o21
-                bj[8] += wj * o22
-            if need_b:
-                c00 = d0 * d0
-                c01 = d0 * d1
-                c02 = d0 * d2
-                c11 = d1 * d1
-                c12 = d1 * d2
-                c22 = d2 * d2
-                b00 -= wi * c00
-                b01 -= wi * c01
-                b02 -= wi * c02
-                b11 -= wi * c11
-                b12 -= wi * c12
-                b22 -= wi * c22
-                if owned_j:
-                    bj = buf[tid, j]
-                    bj[9] -= wj * c00
-                    bj[10] -= wj * c01
-                    bj[11] -= wj * c02
-                    bj[12] -= wj * c11
-                    bj[13] -= wj * c12
-                    bj[14] -= wj * c22
-        bi = buf[tid, i]
-        bi[0] += r00
-        bi[1] += r01
-        bi[2] += r02
-        bi[3] += r10
-        bi[4] += r11
-        bi[5] += r12
-        bi[6] += r20
-        bi[7] += r21
-        bi[8] += r22
-        bi[9] += b00
-        bi[10] += b01
-        bi[11] += b02
-        bi[12] += b11
-        bi[13] += b12
-        bi[14] += b22
-    nt = buf.shape[0]
-    nsing = 0
-    for i in numba.prange(n_owned):
-        acc = buf[0, i]  # the threads' sums gathered in thread 0's row, zeroed after use
-        for t in range(1, nt):
-            for c in range(15):
-                acc[c] += buf[t, i, c]
-                buf[t, i, c] = 0.0
-        for a in range(3):
-            for c in range(3):
-                cmat[i, a, c] = 1.0 if a == c else 0.0
-        irho = 1.0 / pk[i, PK_RHO]
-        if not active[i]:
-            for a in range(3):
-                for c in range(3):
-                    lgrad[i, a, c] = 0.0
-            for c in range(15):
-                acc[c] = 0.0
-            continue
-        if (form[i] & RENORMALIZED) != 0:
-            b = np.empty((3, 3))
-            b[0, 0] = acc[9] * irho
-            b[0, 1] = b[1, 0] = acc[10] * irho
-            b[0, 2] = b[2, 0] = acc[11] * irho
-            b[1, 1] = acc[12] * irho
-            b[1, 2] = b[2, 1] = acc[13] * irho
-            b[2, 2] = acc[14] * irho
-            if not invert_transpose(b, dim, cmat[i]):
-                nsing += 1
-            c = cmat[i]
-            # L = raw B^{-1} = raw C^T
-            for a in range(3):
-                ra0 = acc[3 * a]
-                ra1 = acc[3 * a + 1]
-                ra2 = acc[3 * a + 2]
-                for e in range(3):
-                    lgrad[i, a, e] = (ra0 * c[e, 0] + ra1 * c[e, 1] + ra2 * c[e, 2]) * irho
-        else:
-            for a in range(3):
-                for e in range(3):
-                    lgrad[i, a, e] = acc[3 * a + e] * irho
-        for c in range(15):
-            acc[c] = 0.0
-    return nsing
+    if buf.shape[2] < vgrad_width(dim):
+        raise ValueError(f"velocity_gradient_half: {dim}D needs {vgrad_width(dim)} scratch "
+                         f"slots a row, got {buf.shape[2]}")  # fmt: skip
+    return _VELOCITY_GRADIENT[dim](
+        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
+    )
 
 
 @numba.njit(parallel=True, cache=True)
@@ -363,31 +402,219 @@ def half_lists(offsets, indices, n_owned):
     return off, idx
 
 
-@numba.njit(parallel=True, fastmath=True, cache=True)
+def forces_width(dim: int) -> int:
+    """Scratch slots per row of the force pass: acceleration, heating, viscous heating, mu max."""
+    return dim + 3
+
+
+def _make_forces(DIM: int):
+    """The force pass for one dimension (the padded components fold away below 3D)."""
+    ED = DIM
+    EV = DIM + 1
+    MU = DIM + 2
+    NB = forces_width(DIM)
+
+    @numba.njit(parallel=True, fastmath=True, cache=True)
+    def kernel(
+        theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
+        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max,
+    ):  # pragma: no cover - jitted  # fmt: skip
+        use_as = as_n > 0.0
+        use_av = alpha > 0.0 or beta > 0.0
+        nt = buf.shape[0]
+        # buf arrives zeroed (the reduction below zeroes what it reads): one parallel region less
+        for i in numba.prange(n_owned):
+            if not active[i]:
+                continue
+            tid = numba.get_thread_id()
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            ed = 0.0
+            ev = 0.0
+            mumax = 0.0
+            fi = form[i]
+            avg_i = (fi & AVERAGED) != 0
+            ren_i = (fi & RENORMALIZED) != 0
+            ai00 = pk[i, PK_A]
+            ai11 = pk[i, PK_A + 1]
+            ai22 = pk[i, PK_A + 2]
+            ai01 = pk[i, PK_A + 3]
+            ai12 = pk[i, PK_A + 4]
+            ai02 = pk[i, PK_A + 5]
+            xi0 = pk[i, 0]
+            xi1 = pk[i, 1]
+            xi2 = pk[i, 2]
+            vi0 = pk[i, PK_V]
+            vi1 = pk[i, PK_V + 1]
+            vi2 = pk[i, PK_V + 2]
+            hi = pk[i, PK_H]
+            ihi = 1.0 / hi
+            ihd1_i = _ihd1(hi, DIM)
+            csi = pk[i, PK_CS]
+            rhoi = pk[i, PK_RHO]
+            mi = pk[i, PK_M]
+            for k in range(offsets[i], offsets[i + 1]):
+                j = indices[k]
+                if not active[j]:
+                    continue
+                d0 = xi0 - pk[j, 0]
+                d1 = xi1 - pk[j, 1] if DIM > 1 else 0.0
+                d2 = xi2 - pk[j, 2] if DIM > 2 else 0.0
+                r2 = d0 * d0 + d1 * d1 + d2 * d2
+                if r2 == 0.0:
+                    continue
+                r = math.sqrt(r2)
+                ir = 1.0 / r
+                hj = pk[j, PK_H]
+                hav = 0.5 * (hi + hj)
+                # i's side: f_ij = dtheta(r / hbar) / hbar^(d+1) / r
+                if avg_i:
+                    hb = hav
+                    fij = dtheta(r / hav, DIM) * _ihd1(hav, DIM) * ir
+                else:
+                    hb = hi
+                    fij = dtheta(r * ihi, DIM) * ihd1_i * ir
+                # j's side (gradient w.r.t. x_j of W(x_j - x_i, hbar_ji) = -f_ji * d)
+                fj = form[j]
+                hbj = hav if (fj & AVERAGED) != 0 else hj
+                if hbj == hb:
+                    fji = fij
+                else:
+                    fji = dtheta(r / hbj, DIM) * _ihd1(hbj, DIM) * ir
+                if fij == 0.0 and fji == 0.0:
+                    continue
+                # G_ij = C_i g_ij, g_ij = fij d
+                if ren_i:
+                    gi0 = fij * (cmat[i, 0, 0] * d0 + cmat[i, 0, 1] * d1 + cmat[i, 0, 2] * d2)
+                    gi1 = fij * (cmat[i, 1, 0] * d0 + cmat[i, 1, 1] * d1 + cmat[i, 1, 2] * d2)
+                    gi2 = fij * (cmat[i, 2, 0] * d0 + cmat[i, 2, 1] * d1 + cmat[i, 2, 2] * d2)
+                else:
+                    gi0 = fij * d0
+                    gi1 = fij * d1
+                    gi2 = fij * d2
+                # -G_ji = C_j (fji d)
+                if (fj & RENORMALIZED) != 0:
+                    gj0 = fji * (cmat[j, 0, 0] * d0 + cmat[j, 0, 1] * d1 + cmat[j, 0, 2] * d2)
+                    gj1 = fji * (cmat[j, 1, 0] * d0 + cmat[j, 1, 1] * d1 + cmat[j, 1, 2] * d2)
+                    gj2 = fji * (cmat[j, 2, 0] * d0 + cmat[j, 2, 1] * d1 + cmat[j, 2, 2] * d2)
+                else:
+                    gj0 = fji * d0
+                    gj1 = fji * d1
+                    gj2 = fji * d2
+                aj00 = pk[j, PK_A]
+                aj11 = pk[j, PK_A + 1]
+                aj22 = pk[j, PK_A + 2]
+                aj01 = pk[j, PK_A + 3]
+                aj12 = pk[j, PK_A + 4]
+                aj02 = pk[j, PK_A + 5]
+                # X_ij = A_i G_ij - A_j G_ji (antisymmetric in i, j)
+                x0 = ai00 * gi0 + ai01 * gi1 + ai02 * gi2 + aj00 * gj0 + aj01 * gj1 + aj02 * gj2
+                x1 = ai01 * gi0 + ai11 * gi1 + ai12 * gi2 + aj01 * gj0 + aj11 * gj1 + aj12 * gj2
+                x2 = ai02 * gi0 + ai12 * gi1 + ai22 * gi2 + aj02 * gj0 + aj12 * gj1 + aj22 * gj2
+                # symmetric kernel gradient for the dissipative terms: gbar = (g_ij - g_ji) / 2
+                fbar = 0.5 * (fij + fji)
+                u0 = vi0 - pk[j, PK_V]
+                u1 = vi1 - pk[j, PK_V + 1] if DIM > 1 else 0.0
+                u2 = vi2 - pk[j, PK_V + 2] if DIM > 2 else 0.0
+                ux = u0 * d0 + u1 * d1 + u2 * d2
+                evp = 0.0
+                edp = 0.0
+                mu = 0.0
+                if use_av:
+                    # branch-free (mu = 0 for receding pairs): approach is a coin toss per pair
+                    # and a mispredicted branch cost more than the arithmetic
+                    mu = hav * min(ux, 0.0) / (r2 + eps_visc * hav * hav)
+                    cbar = 0.5 * (csi + pk[j, PK_CS])
+                    pi_ij = 2.0 * (-alpha * cbar * mu + beta * mu * mu) / (rhoi + pk[j, PK_RHO])
+                    tv = pi_ij * fbar
+                    x0 -= tv * d0
+                    x1 -= tv * d1
+                    x2 -= tv * d2
+                    evp = 0.5 * tv * ux
+                if use_as:
+                    wdp = theta(as_dp[i] / hav, DIM)
+                    if wdp > 0.0:
+                        ff = theta(r / hav, DIM) / wdp
+                        ff = ff**as_n
+                        r00 = rstress[i, 0, 0] + rstress[j, 0, 0]
+                        r01 = rstress[i, 0, 1] + rstress[j, 0, 1]
+                        r02 = rstress[i, 0, 2] + rstress[j, 0, 2]
+                        r11 = rstress[i, 1, 1] + rstress[j, 1, 1]
+                        r12 = rstress[i, 1, 2] + rstress[j, 1, 2]
+                        r22 = rstress[i, 2, 2] + rstress[j, 2, 2]
+                        t0 = ff * fbar * (r00 * d0 + r01 * d1 + r02 * d2)
+                        t1 = ff * fbar * (r01 * d0 + r11 * d1 + r12 * d2)
+                        t2 = ff * fbar * (r02 * d0 + r12 * d1 + r22 * d2)
+                        x0 += t0
+                        x1 += t1
+                        x2 += t2
+                        edp = -0.5 * (u0 * t0 + u1 * t1 + u2 * t2)
+                mj = pk[j, PK_M]
+                a0 += mj * x0
+                if DIM > 1:
+                    a1 += mj * x1
+                if DIM > 2:
+                    a2 += mj * x2
+                ev += mj * evp
+                ed += mj * edp
+                mumax = max(mumax, -mu)
+                if j < n_owned:  # buf[tid, j, c], not a row view (a reference count a pair)
+                    buf[tid, j, 0] -= mi * x0
+                    if DIM > 1:
+                        buf[tid, j, 1] -= mi * x1
+                    if DIM > 2:
+                        buf[tid, j, 2] -= mi * x2
+                    buf[tid, j, ED] += mi * edp
+                    buf[tid, j, EV] += mi * evp
+                    buf[tid, j, MU] = max(buf[tid, j, MU], -mu)
+            buf[tid, i, 0] += a0
+            if DIM > 1:
+                buf[tid, i, 1] += a1
+            if DIM > 2:
+                buf[tid, i, 2] += a2
+            buf[tid, i, ED] += ed
+            buf[tid, i, EV] += ev
+            buf[tid, i, MU] = max(buf[tid, i, MU], mumax)
+        for i in numba.prange(n_owned):
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            se = 0.0
+            sv = 0.0
+            sm = 0.0
+            for t in range(nt):
+                s0 += buf[t, i, 0]
+                if DIM > 1:
+                    s1 += buf[t, i, 1]
+                if DIM > 2:
+                    s2 += buf[t, i, 2]
+                se += buf[t, i, ED]
+                sv += buf[t, i, EV]
+                sm = max(sm, buf[t, i, MU])
+                for c in range(NB):
+                    buf[t, i, c] = 0.0
+            if not active[i]:
+                s0 = s1 = s2 = se = sv = sm = 0.0
+            acc[i, 0] = s0
+            if DIM > 1:
+                acc[i, 1] = s1
+            if DIM > 2:
+                acc[i, 2] = s2
+            edot[i] = se + sv
+            evisc[i] = sv
+            mu_max[i] = sm
+
+    return kernel
+
+
+_FORCES = {dim: _make_forces(dim) for dim in (1, 2, 3)}
+
+
 def forces(
-    theta,
-    dtheta,
-    dim,
-    support,
-    pk,
-    cmat,
-    form,
-    active,
-    offsets,
-    indices,
-    n_owned,
-    alpha,
-    beta,
-    eps_visc,
-    rstress,
-    as_n,
-    as_dp,
-    buf,
-    acc,
-    edot,
-    evisc,
-    mu_max,
-):
+    theta, dtheta, dim, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
+    eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max,
+):  # fmt: skip
     """Accelerations and the artificial-viscosity/stress heating rates of the owned particles.
 
     Every pair is visited once (half lists, see :func:`half_lists`): the pair term is
@@ -396,6 +623,7 @@ def forces(
 
     Args:
         theta, dtheta: jitted kernel functions.
+        dim: the space dimension (1, 2, 3).
         pk: (n, PK_WIDTH) packed particles (owned and ghosts), see :func:`pack`.
         cmat: (n, 3, 3) renormalisation matrices C (identity when not renormalised).
         offsets, indices: half lists of the owned particles.
@@ -403,190 +631,20 @@ def forces(
             regularisation.
         rstress: (n, 3, 3) Monaghan artificial stress R (zeros when disabled), as_n its
             exponent, as_dp: (n,) initial particle spacing (the reference W(dp, h)).
-        buf: (n_threads, n_owned, 6) scratch (acceleration, heating, viscous heating, mu max),
-            zero on entry and left zero on exit.
+        buf: (n_threads, n_owned, >= forces_width(dim)) scratch (acceleration, heating,
+            viscous heating, mu max), zero on entry and left zero on exit.
         acc: (n_owned, dim) output accelerations (gravity not included).
         edot: (n_owned,) output heating rate per unit mass from viscosity and artificial stress.
         evisc: (n_owned,) output heating rate per unit mass from the viscosity alone.
         mu_max: (n_owned,) output max |mu_ij| (for the viscous time-step criterion).
     """
-    use_as = as_n > 0.0
-    use_av = alpha > 0.0 or beta > 0.0
-    nt = buf.shape[0]
-    # buf arrives zeroed (the reduction below zeroes what it reads): one parallel region less
-    for i in numba.prange(n_owned):
-        if not active[i]:
-            continue
-        tid = numba.get_thread_id()
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
-        ed = 0.0
-        ev = 0.0
-        mumax = 0.0
-        fi = form[i]
-        avg_i = (fi & AVERAGED) != 0
-        ren_i = (fi & RENORMALIZED) != 0
-        ai00 = pk[i, PK_A]
-        ai11 = pk[i, PK_A + 1]
-        ai22 = pk[i, PK_A + 2]
-        ai01 = pk[i, PK_A + 3]
-        ai12 = pk[i, PK_A + 4]
-        ai02 = pk[i, PK_A + 5]
-        xi0 = pk[i, 0]
-        xi1 = pk[i, 1]
-        xi2 = pk[i, 2]
-        vi0 = pk[i, PK_V]
-        vi1 = pk[i, PK_V + 1]
-        vi2 = pk[i, PK_V + 2]
-        hi = pk[i, PK_H]
-        ihi = 1.0 / hi
-        ihd1_i = _ihd1(hi, dim)
-        csi = pk[i, PK_CS]
-        rhoi = pk[i, PK_RHO]
-        mi = pk[i, PK_M]
-        for k in range(offsets[i], offsets[i + 1]):
-            j = indices[k]
-            if not active[j]:
-                continue
-            d0 = xi0 - pk[j, 0]
-            d1 = xi1 - pk[j, 1]
-            d2 = xi2 - pk[j, 2]
-            r2 = d0 * d0 + d1 * d1 + d2 * d2
-            if r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
-            ir = 1.0 / r
-            hj = pk[j, PK_H]
-            hav = 0.5 * (hi + hj)
-            # i's side: f_ij = dtheta(r / hbar) / hbar^(d+1) / r
-            if avg_i:
-                hb = hav
-                fij = dtheta(r / hav, dim) * _ihd1(hav, dim) * ir
-            else:
-                hb = hi
-                fij = dtheta(r * ihi, dim) * ihd1_i * ir
-            # j's side (gradient w.r.t. x_j of W(x_j - x_i, hbar_ji) = -f_ji * d)
-            fj = form[j]
-            hbj = hav if (fj & AVERAGED) != 0 else hj
-            if hbj == hb:
-                fji = fij
-            else:
-                fji = dtheta(r / hbj, dim) * _ihd1(hbj, dim) * ir
-            if fij == 0.0 and fji == 0.0:
-                continue
-            # G_ij = C_i g_ij, g_ij = fij d
-            if ren_i:
-                gi0 = fij * (cmat[i, 0, 0] * d0 + cmat[i, 0, 1] * d1 + cmat[i, 0, 2] * d2)
-                gi1 = fij * (cmat[i, 1, 0] * d0 + cmat[i, 1, 1] * d1 + cmat[i, 1, 2] * d2)
-                gi2 = fij * (cmat[i, 2, 0] * d0 + cmat[i, 2, 1] * d1 + cmat[i, 2, 2] * d2)
-            else:
-                gi0 = fij * d0
-                gi1 = fij * d1
-                gi2 = fij * d2
-            # -G_ji = C_j (fji d)
-            if (fj & RENORMALIZED) != 0:
-                gj0 = fji * (cmat[j, 0, 0] * d0 + cmat[j, 0, 1] * d1 + cmat[j, 0, 2] * d2)
-                gj1 = fji * (cmat[j, 1, 0] * d0 + cmat[j, 1, 1] * d1 + cmat[j, 1, 2] * d2)
-                gj2 = fji * (cmat[j, 2, 0] * d0 + cmat[j, 2, 1] * d1 + cmat[j, 2, 2] * d2)
-            else:
-                gj0 = fji * d0
-                gj1 = fji * d1
-                gj2 = fji * d2
-            aj00 = pk[j, PK_A]
-            aj11 = pk[j, PK_A + 1]
-            aj22 = pk[j, PK_A + 2]
-            aj01 = pk[j, PK_A + 3]
-            aj12 = pk[j, PK_A + 4]
-            aj02 = pk[j, PK_A + 5]
-            # X_ij = A_i G_ij - A_j G_ji (antisymmetric in i, j)
-            x0 = ai00 * gi0 + ai01 * gi1 + ai02 * gi2 + aj00 * gj0 + aj01 * gj1 + aj02 * gj2
-            x1 = ai01 * gi0 + ai11 * gi1 + ai12 * gi2 + aj01 * gj0 + aj11 * gj1 + aj12 * gj2
-            x2 = ai02 * gi0 + ai12 * gi1 + ai22 * gi2 + aj02 * gj0 + aj12 * gj1 + aj22 * gj2
-            # symmetric kernel gradient for the dissipative terms: gbar = (g_ij - g_ji) / 2
-            fbar = 0.5 * (fij + fji)
-            u0 = vi0 - pk[j, PK_V]
-            u1 = vi1 - pk[j, PK_V + 1]
-            u2 = vi2 - pk[j, PK_V + 2]
-            ux = u0 * d0 + u1 * d1 + u2 * d2
-            evp = 0.0
-            edp = 0.0
-            mu = 0.0
-            if use_av:
-                # branch-free (mu = 0 for receding pairs): approach is a coin toss per pair and
-                # a mispredicted branch cost more than the arithmetic
-                mu = hav * min(ux, 0.0) / (r2 + eps_visc * hav * hav)
-                cbar = 0.5 * (csi + pk[j, PK_CS])
-                pi_ij = 2.0 * (-alpha * cbar * mu + beta * mu * mu) / (rhoi + pk[j, PK_RHO])
-                tv = pi_ij * fbar
-                x0 -= tv * d0
-                x1 -= tv * d1
-                x2 -= tv * d2
-                evp = 0.5 * tv * ux
-            if use_as:
-                wdp = theta(as_dp[i] / hav, dim)
-                if wdp > 0.0:
-                    ff = theta(r / hav, dim) / wdp
-                    ff = ff**as_n
-                    r00 = rstress[i, 0, 0] + rstress[j, 0, 0]
-                    r01 = rstress[i, 0, 1] + rstress[j, 0, 1]
-                    r02 = rstress[i, 0, 2] + rstress[j, 0, 2]
-                    r11 = rstress[i, 1, 1] + rstress[j, 1, 1]
-                    r12 = rstress[i, 1, 2] + rstress[j, 1, 2]
-                    r22 = rstress[i, 2, 2] + rstress[j, 2, 2]
-                    t0 = ff * fbar * (r00 * d0 + r01 * d1 + r02 * d2)
-                    t1 = ff * fbar * (r01 * d0 + r11 * d1 + r12 * d2)
-                    t2 = ff * fbar * (r02 * d0 + r12 * d1 + r22 * d2)
-                    x0 += t0
-                    x1 += t1
-                    x2 += t2
-                    edp = -0.5 * (u0 * t0 + u1 * t1 + u2 * t2)
-            mj = pk[j, PK_M]
-            a0 += mj * x0
-            a1 += mj * x1
-            a2 += mj * x2
-            ev += mj * evp
-            ed += mj * edp
-            mumax = max(mumax, -mu)
-            if j < n_owned:
-                buf[tid, j, 0] -= mi * x0
-                buf[tid, j, 1] -= mi * x1
-                buf[tid, j, 2] -= mi * x2
-                buf[tid, j, 3] += mi * edp
-                buf[tid, j, 4] += mi * evp
-                buf[tid, j, 5] = max(buf[tid, j, 5], -mu)
-        buf[tid, i, 0] += a0
-        buf[tid, i, 1] += a1
-        buf[tid, i, 2] += a2
-        buf[tid, i, 3] += ed
-        buf[tid, i, 4] += ev
-        buf[tid, i, 5] = max(buf[tid, i, 5], mumax)
-    for i in numba.prange(n_owned):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        se = 0.0
-        sv = 0.0
-        sm = 0.0
-        for t in range(nt):
-            s0 += buf[t, i, 0]
-            s1 += buf[t, i, 1]
-            s2 += buf[t, i, 2]
-            se += buf[t, i, 3]
-            sv += buf[t, i, 4]
-            sm = max(sm, buf[t, i, 5])
-            for c in range(6):
-                buf[t, i, c] = 0.0
-        if not active[i]:
-            s0 = s1 = s2 = se = sv = sm = 0.0
-        acc[i, 0] = s0
-        if dim > 1:
-            acc[i, 1] = s1
-        if dim > 2:
-            acc[i, 2] = s2
-        edot[i] = se + sv
-        evisc[i] = sv
-        mu_max[i] = sm
+    if buf.shape[2] < forces_width(dim):
+        raise ValueError(f"forces: {dim}D needs {forces_width(dim)} scratch slots a row, "
+                         f"got {buf.shape[2]}")  # fmt: skip
+    _FORCES[dim](
+        theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
+        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max,
+    )  # fmt: skip
 
 
 @numba.njit(parallel=True, fastmath=True, cache=True)
@@ -684,60 +742,103 @@ def artificial_stress(s, p, rho, eps, dim, n, out):
                         out[i, a, b] += rk * vecs[a, k] * vecs[b, k]
 
 
-@numba.njit(cache=True)
+# The per-step scans over the particles (time step, checks, the Verlet test) run in blocks in
+# parallel: serial, they were a tenth of a 2D step on 2 threads. Each block keeps the first
+# index it finds, so the result is the serial one.
+_N_BLOCKS = 64
+
+
+@numba.njit(inline="always")
+def _block(b, n):
+    return b * n // _N_BLOCKS, (b + 1) * n // _N_BLOCKS
+
+
+@numba.njit(parallel=True, cache=True)
 def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim):
     """min_i h_i / (c_i + |v_i| + 1.2 (alpha c_i + beta mu_max_i)) over active owned particles.
 
     LS-DYNA's SPH criterion h / (c + |v|), with Monaghan's (1992) viscous term added; c is the
     longitudinal wave speed sqrt(c_eos^2 + 4/3 G / rho) (shear: (n,) elastic shear moduli).
+    Returns (dt, the first particle attaining it) or (inf, -1).
     """
-    best = np.full(n_owned, np.inf)
-    for i in numba.prange(n_owned):
-        if not active[i]:
-            continue
-        vv = 0.0
-        for c in range(dim):
-            vv += v[i, c] * v[i, c]
-        c = math.sqrt(cs[i] * cs[i] + 4.0 / 3.0 * shear[i] / rho[i])
-        sig = c + math.sqrt(vv) + 1.2 * (alpha * c + beta * mu_max[i])
-        if sig > 0.0:
-            best[i] = h[i] / sig
+    bdt = np.full(_N_BLOCKS, np.inf)
+    bidx = np.full(_N_BLOCKS, -1, np.int64)
+    for b in numba.prange(_N_BLOCKS):
+        lo, hi = _block(b, n_owned)
+        best = np.inf
+        ib = -1
+        for i in range(lo, hi):
+            if not active[i]:
+                continue
+            vv = 0.0
+            for c in range(dim):
+                vv += v[i, c] * v[i, c]
+            c = math.sqrt(cs[i] * cs[i] + 4.0 / 3.0 * shear[i] / rho[i])
+            sig = c + math.sqrt(vv) + 1.2 * (alpha * c + beta * mu_max[i])
+            if sig > 0.0 and h[i] / sig < best:
+                best = h[i] / sig
+                ib = i
+        bdt[b] = best
+        bidx[b] = ib
     out = np.inf
     imin = -1
-    for i in range(n_owned):
-        if best[i] < out:
-            out = best[i]
-            imin = i
+    for b in range(_N_BLOCKS):
+        if bdt[b] < out:
+            out = bdt[b]
+            imin = bidx[b]
     return out, imin
 
 
-@numba.njit(cache=True)
-def first_bad(x, v, rho, e, active, n_owned):
-    """Index of the first active owned particle with non-finite state or rho <= 0, else -1."""
+@numba.njit(parallel=True, cache=True)
+def first_bad(x, v, rho, e, f, active, n_owned):
+    """First active owned particles with a bad state and with a non-finite force (-1: none).
+
+    A bad state is a non-finite x, v, rho or e, or rho <= 0. Returns (state index, force index).
+    """
     dim = x.shape[1]
-    for i in range(n_owned):
-        if not active[i]:
-            continue
-        ok = rho[i] > 0.0 and math.isfinite(rho[i]) and math.isfinite(e[i])
-        for c in range(dim):
-            ok = ok and math.isfinite(x[i, c]) and math.isfinite(v[i, c])
-        if not ok:
-            return i
-    return -1
+    bad_s = np.full(_N_BLOCKS, -1, np.int64)
+    bad_f = np.full(_N_BLOCKS, -1, np.int64)
+    for b in numba.prange(_N_BLOCKS):
+        lo, hi = _block(b, n_owned)
+        for i in range(lo, hi):
+            if not active[i]:
+                continue
+            if bad_s[b] < 0:
+                ok = rho[i] > 0.0 and math.isfinite(rho[i]) and math.isfinite(e[i])
+                for c in range(dim):
+                    ok = ok and math.isfinite(x[i, c]) and math.isfinite(v[i, c])
+                if not ok:
+                    bad_s[b] = i
+            if bad_f[b] < 0:
+                for c in range(f.shape[1]):
+                    if not math.isfinite(f[i, c]):
+                        bad_f[b] = i
+            if bad_s[b] >= 0 and bad_f[b] >= 0:
+                break
+    i_s = -1
+    i_f = -1
+    for b in range(_N_BLOCKS):
+        if i_s < 0:
+            i_s = bad_s[b]
+        if i_f < 0:
+            i_f = bad_f[b]
+    return i_s, i_f
 
 
-# An eager signature with the strength and EOS functions as first-class FunctionTypes (as
-# strength.update_stress_all_work has): with dispatcher-typed arguments the disk cache never hit
-# (every process compiled a new overload into the index) and the index's pickled dispatcher
-# weakrefs died ("ReferenceError: underlying object has vanished" on saving).
+# An eager signature with the strength and EOS functions given by their addresses (as the FE
+# kernels take them): with dispatcher-typed arguments the disk cache never hit (every process
+# compiled a new overload into the index) and the index's pickled dispatcher weakrefs died
+# ("ReferenceError: underlying object has vanished" on saving); as first-class FunctionTypes
+# every call paid about 40 us a function to unbox them.
 _T = numba.types
 _C1 = _T.Array(_T.float64, 1, "C")
 _C2 = _T.Array(_T.float64, 2, "C")
 _C3 = _T.Array(_T.float64, 3, "C")
 _A1 = _T.Array(_T.float64, 1, "A")
 _B1 = _T.Array(_T.boolean, 1, "A")
+_N1 = _T.Array(_T.int64, 1, "C")
 _ADVANCE_SIGNATURE = _T.float64(
-    _T.FunctionType(UPDATE_SIGNATURE), _T.FunctionType(PRESSURE_SIGNATURE), _C1, _C1,
+    _N1, _N1, _C1, _C1,
     _T.float64, _B1, _T.int64, _T.float64, _C3, _A1, _A1, _A1, _A1, _A1, _A1, _A1, _B1,
     _T.boolean, _C3, _C3, _C3, _A1, _A1, _A1, _C2, _A1, _T.boolean,
 )  # fmt: skip
@@ -745,8 +846,8 @@ _ADVANCE_SIGNATURE = _T.float64(
 
 @numba.njit(_ADVANCE_SIGNATURE, parallel=True, fastmath=True, cache=True)
 def advance_state(
-    update_fn,
-    eos_fn,
+    update_addr,
+    eos_addr,
     sprops,
     eprops,
     pc,
@@ -782,7 +883,8 @@ def advance_state(
     of the EOS at t^{n+1}; then p (cut off at pc) and the sound speed.
 
     Args:
-        update_fn, eos_fn: the part's jitted strength update and EOS pressure.
+        update_addr, eos_addr: (2,) int64 addresses (``_numba_cache.function_address``) of the
+            part's jitted strength update and EOS pressure.
         sprops, eprops: their parameters; pc: the pressure cutoff.
         mask: (n_owned,) bool, the part's active particles.
         lgrad: (n_owned, 3, 3) velocity gradients; edot: (n_owned,) heating rates.
@@ -797,6 +899,8 @@ def advance_state(
         The plastic work dissipated over the step (sum of the update's work per volume times
         the particle volume m / rho_mid).
     """
+    update_fn = update_from_address(update_addr[0], update_addr[1])
+    eos_fn = pressure_from_address(eos_addr[0], eos_addr[1])
     n = mask.shape[0]
     work = 0.0
     inv_d = 1.0 / dim
@@ -865,41 +969,29 @@ def advance_state(
     return work
 
 
-@numba.njit(cache=True)
+@numba.njit(parallel=True, cache=True)
 def max_displacement2(x, x_ref, n):
     """max_i |x_i - x_ref_i|^2 over the first n rows (the Verlet-skin test)."""
-    best = np.zeros(n)
+    best = np.zeros(_N_BLOCKS)
     dim = x.shape[1]
-    for i in numba.prange(n):
-        acc = 0.0
-        for c in range(dim):
-            dc = x[i, c] - x_ref[i, c]
-            acc += dc * dc
-        best[i] = acc
-    out = 0.0
-    for i in range(n):
-        out = max(out, best[i])
-    return out
+    for b in numba.prange(_N_BLOCKS):
+        lo, hi = _block(b, n)
+        out = 0.0
+        for i in range(lo, hi):
+            acc = 0.0
+            for c in range(dim):
+                dc = x[i, c] - x_ref[i, c]
+                acc += dc * dc
+            out = max(out, acc)
+        best[b] = out
+    return best.max()
 
 
-@numba.njit(cache=True)
-def first_bad_force(f, active, n_owned):
-    """Index of the first active owned particle with a non-finite force, else -1."""
-    dim = f.shape[1]
-    for i in range(n_owned):
-        if not active[i]:
-            continue
-        for c in range(dim):
-            if not math.isfinite(f[i, c]):
-                return i
-    return -1
-
-
-@numba.njit(cache=True)
+@numba.njit(parallel=True, cache=True)
 def masked_dot(a, b, active, n):
     """Sum over active i < n of a_i b_i."""
     acc = 0.0
-    for i in range(n):
+    for i in numba.prange(n):
         if active[i]:
             acc += a[i] * b[i]
     return acc

@@ -37,8 +37,10 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph._numba_cache import function_address
 from fenics_sph.errors import InstabilityError
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
+from fenics_sph.materials.strength import UPDATE_SIGNATURE
 from fenics_sph.sph import _dynamics_kernels as _k
 from fenics_sph.sph import distributed as _dist
 from fenics_sph.sph.approximation import Formulation, formulation_spec
@@ -278,6 +280,13 @@ class SPHPart:
         self._sprops = {pid: m.strength.props() for pid, m in self.materials.items()}
         self._eprops = {pid: m.eos.props() for pid, m in self.materials.items()}
         self._pc = {pid: float(m.pressure_cutoff) for pid, m in self.materials.items()}
+        # the material functions as addresses, resolved once (a first-class function argument
+        # costs a kernel call about 40 us to unbox); the materials keep the functions alive
+        self._faddr = {
+            pid: (function_address(m.strength.update, UPDATE_SIGNATURE),
+                  function_address(m.eos.pressure, PRESSURE_SIGNATURE))
+            for pid, m in self.materials.items()
+        }  # fmt: skip
         self._dwp = np.zeros(n)
         self._update_eos()
 
@@ -379,7 +388,7 @@ class SPHPart:
         _k.pack(ps.x, ps.v, -0.5 * dt_prev, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, ps.n, pk)
         nt = numba.get_num_threads()
         if self._gbuf.shape[:2] != (nt, n):
-            self._gbuf = np.zeros((nt, n, 15))
+            self._gbuf = np.zeros((nt, n, _k.vgrad_width(self.dim)))
         # half lists: each pair's kernel gradient once (the forces below use the same lists)
         nsing = _k.velocity_gradient_half(
             self.kernel.dtheta, self.dim, support, pk, self._form_all, ps.active, self._half[0],
@@ -400,7 +409,7 @@ class SPHPart:
         visc = self.viscosity
         _k.pack(ps.x, ps.v, 0.0, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, ps.n, pk)
         if self._fbuf.shape[:2] != (nt, n):
-            self._fbuf = np.zeros((nt, n, 6))
+            self._fbuf = np.zeros((nt, n, _k.forces_width(self.dim)))
         _k.forces(
             self.kernel.theta, self.kernel.dtheta, self.dim, support, pk, self._cmat,
             self._form_all, ps.active, self._half[0], self._half[1], n, visc.alpha, visc.beta,
@@ -700,10 +709,10 @@ class SPHPart:
             )  # fmt: skip
         for pid, mask in self._part_mask.items():
             mat = self.materials[pid]
-            st = mat.strength
             mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
+            upd, eos = self._faddr[pid]
             self.plastic_work += _k.advance_state(
-                st.update, mat.eos.pressure, self._sprops[pid], self._eprops[pid],
+                upd, eos, self._sprops[pid], self._eprops[pid],
                 self._pc[pid], mask_act, self.dim, dt, self._lgrad, self._edot, rho_prev,
                 ps.rho, ps.h, ps.h0, self.hmin, self.hmax, self._evolve_h, continuity, ps.s,
                 self._d, self._w, ps.e, ps.p, ps.cs, self.hist, ps.m,
@@ -743,9 +752,8 @@ class SPHPart:
 
     def _check(self, t: float) -> None:
         ps = self.ps
-        i = _k.first_bad(ps.x, ps.v, ps.rho, ps.e, ps.active, self._n)
-        if i < 0:
-            i = _k.first_bad_force(self.f, ps.active, self._n)
+        i_state, i_force = _k.first_bad(ps.x, ps.v, ps.rho, ps.e, self.f, ps.active, self._n)
+        i = i_state if i_state >= 0 else i_force
         info = None
         if i >= 0:
             what = f"density {ps.rho[i]:.6g}" if not ps.rho[i] > 0.0 else "a non-finite state"

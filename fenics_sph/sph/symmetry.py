@@ -89,6 +89,22 @@ class MirrorGhosts:
 
 
 @numba.njit(cache=True)
+def _near_plane(xs, radius, p0, nrm, dim):
+    """Indices of the points xs (m, dim) within ``radius`` of the plane (the mirror pass's test)."""
+    m = xs.shape[0]
+    out = np.empty(m, dtype=np.int64)
+    count = 0
+    for k in range(m):
+        dist = 0.0
+        for c in range(dim):
+            dist += (xs[k, c] - p0[c]) * nrm[c]
+        if dist < radius[k]:
+            out[count] = k
+            count += 1
+    return out[:count].copy()
+
+
+@numba.njit(cache=True)
 def _mirror_pass(xs, radius, p0, nrm, dim, q_in, t_in, src_in, keep):
     """Images through one plane of the points xs (m, dim) that lie within ``radius`` of it."""
     m = xs.shape[0]
@@ -144,24 +160,24 @@ def make_mirror_ghosts(
     Planes are taken in turn and each also mirrors the images made by the planes before it,
     so a corner of two planes gets the third (diagonal) image.
     """
-    n, dim = x.shape
+    dim = x.shape[1]
     srcs = [np.zeros(0, dtype=np.int64)]
     qs = [np.zeros((0, 3, 3))]
     ts = [np.zeros((0, 3))]
     xs_all = [np.zeros((0, dim))]
-    ident_q = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-    own_idx = np.arange(n, dtype=np.int64)
+    x = np.ascontiguousarray(x)
     for plane in planes:
         p0, nrm = plane.padded(dim)
-        cand_x = np.concatenate([x, *xs_all])
-        cand_q = np.concatenate([ident_q, *qs])
-        cand_t = np.concatenate([np.zeros((n, 3)), *ts])
-        cand_src = np.concatenate([own_idx, *srcs])
+        # candidates: the owned points near the plane (identity maps; the test is the pass's
+        # own, so no point is lost) and the images of the planes before
+        near = _near_plane(x, radius, p0, nrm, dim)
+        cand_x = np.concatenate([x[near], *xs_all])
+        cand_q = np.concatenate([np.broadcast_to(np.eye(3), (near.size, 3, 3)), *qs])
+        cand_t = np.concatenate([np.zeros((near.size, 3)), *ts])
+        cand_src = np.concatenate([near, *srcs])
         cand_r = radius[cand_src]
         keep = np.empty(cand_x.shape[0], dtype=np.bool_)
-        q, t, src, xg = _mirror_pass(
-            np.ascontiguousarray(cand_x), cand_r, p0, nrm, dim, cand_q, cand_t, cand_src, keep
-        )
+        q, t, src, xg = _mirror_pass(cand_x, cand_r, p0, nrm, dim, cand_q, cand_t, cand_src, keep)
         qs.append(q)
         ts.append(t)
         srcs.append(src)
