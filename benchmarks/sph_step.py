@@ -17,8 +17,6 @@ import math
 import os
 import time
 
-os.environ.setdefault("OMP_WAIT_POLICY", "passive")
-
 from mpi4py import MPI
 
 import numba
@@ -97,7 +95,11 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--json", type=str, default=None)
     args = ap.parse_args()
-    print(f"load average {os.getloadavg()[0]:.2f}, 1 rank")
+    print(
+        f"load average {os.getloadavg()[0]:.2f}, 1 rank, "
+        f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', '')} "
+        f"GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT', '')}"
+    )
     figures: dict[str, tuple[float, str]] = {}
     cases = (
         ("dam_break_2d", dam_break, args.n2d, (0.0, -9.81)),

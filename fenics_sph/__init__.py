@@ -10,6 +10,17 @@ Units are the user's: every input must be in one consistent system (as in LS-DYN
 from __future__ import annotations
 
 import importlib.util as _ilu
+import os as _os
+
+# Numba's OpenMP threads sleep after a parallel region; waking them costs 50-160 us on a VM, and
+# an SPH step runs a dozen regions with short Python gaps between them. With no wait policy given
+# libgomp may fall back to spinning 100 times only (on a 2D dam break of 20k particles on 2
+# threads: 10 ms a step, against 7.7 ms with a bounded spin of 10^4, about 0.1-0.2 ms). A bounded
+# spin keeps the threads awake across a step, yet never spins long enough to starve other work
+# on a busy host as OMP_WAIT_POLICY=active does. The user's OMP_WAIT_POLICY or GOMP_SPINCOUNT
+# wins; libgomp reads them when Numba first starts its threads.
+if "OMP_WAIT_POLICY" not in _os.environ and "GOMP_SPINCOUNT" not in _os.environ:
+    _os.environ["GOMP_SPINCOUNT"] = "10000"
 
 # The dolfinx-solver-real wheel ships its MPI library beside `dolfinx_solver`; importing it (or
 # mpi4py) first makes `libmpi.so.12` loadable before anything imports dolfinx.
