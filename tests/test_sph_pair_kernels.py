@@ -76,7 +76,7 @@ def test_half_list_gradient_matches_the_pair_oracle(dim, forms):
                           n_query=no, skin=0.05)  # fmt: skip
     zero = np.zeros(n)
     pk = np.empty((n, K.PK_WIDTH))
-    K.pack(x, v, 0.0, m, h, rho, zero, np.zeros((n, 3, 3)), zero, n, pk)
+    K.pack(x, v, 0.0, m, h, rho, zero, np.zeros((n, 3, 3)), zero, 0, n, pk)
     l_ref, c_ref = oracle(dim, x, h, v, m, rho, form, active, nl, no)
     off, idx = K.half_lists(nl.offsets, nl.indices, no)
     assert idx.size < nl.indices.size  # each owned pair once
@@ -156,7 +156,7 @@ def test_half_list_forces_match_the_pair_oracle(dim, shuffle):
     nl = build_neighbours(x, np.full(n, h.max()), support=CUBIC_SPLINE.support,
                           mode=NeighbourMode.SYMMETRIC, n_query=no, skin=0.05)  # fmt: skip
     pk = np.empty((n, K.PK_WIDTH))
-    K.pack(x, v, 0.0, m, h, rho, cs, s, p, n, pk)
+    K.pack(x, v, 0.0, m, h, rho, cs, s, p, 0, n, pk)
     off, idx = K.half_lists(nl.offsets, nl.indices, no)
     # C from the (oracle-tested) gradient pass; ghosts' C from their own rows as SPHPart
     # exchanges them

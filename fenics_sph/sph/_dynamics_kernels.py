@@ -116,11 +116,33 @@ PK_A = 10  # A = sigma / rho^2: xx, yy, zz, xy, yz, xz
 PK_WIDTH = 16
 
 
+@numba.njit(inline="always")
+def _pack_state(pk, i, x, h, rho, cs, s, p, dim):
+    """Row i of the packed particles but m and v: position x_i (no shift), h, rho, c, A."""
+    for c in range(dim):
+        pk[i, PK_X + c] = x[i, c]
+    pk[i, PK_H] = h[i]
+    pk[i, PK_RHO] = rho[i]
+    pk[i, PK_CS] = cs[i]
+    ir2 = 1.0 / (rho[i] * rho[i])
+    pk[i, PK_A + 0] = (s[i, 0, 0] - p[i]) * ir2
+    pk[i, PK_A + 1] = (s[i, 1, 1] - p[i]) * ir2
+    pk[i, PK_A + 2] = (s[i, 2, 2] - p[i]) * ir2
+    pk[i, PK_A + 3] = 0.5 * (s[i, 0, 1] + s[i, 1, 0]) * ir2
+    pk[i, PK_A + 4] = 0.5 * (s[i, 1, 2] + s[i, 2, 1]) * ir2
+    pk[i, PK_A + 5] = 0.5 * (s[i, 0, 2] + s[i, 2, 0]) * ir2
+
+
 @numba.njit(parallel=True, cache=True)
-def pack(x, v, shift, m, h, rho, cs, s, p, n, pk):
-    """Fill the packed rows (n, PK_WIDTH): positions x + shift v, then h, m, rho, v, c, A."""
+def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
+    """Fill the packed rows start..n-1 of pk (rows, PK_WIDTH): x + shift v, h, m, rho, v, c, A.
+
+    :func:`advance_state` repacks the rows it updates itself, so after it only the ghost rows
+    need this pass.
+    """
     dim = x.shape[1]
-    for i in numba.prange(n):
+    for i in numba.prange(start, n):
+        _pack_state(pk, i, x, h, rho, cs, s, p, dim)
         for c in range(3):
             if c < dim:
                 pk[i, PK_X + c] = x[i, c] + shift * v[i, c]
@@ -128,17 +150,7 @@ def pack(x, v, shift, m, h, rho, cs, s, p, n, pk):
             else:
                 pk[i, PK_X + c] = 0.0
                 pk[i, PK_V + c] = 0.0
-        pk[i, PK_H] = h[i]
         pk[i, PK_M] = m[i]
-        pk[i, PK_RHO] = rho[i]
-        pk[i, PK_CS] = cs[i]
-        ir2 = 1.0 / (rho[i] * rho[i])
-        pk[i, PK_A + 0] = (s[i, 0, 0] - p[i]) * ir2
-        pk[i, PK_A + 1] = (s[i, 1, 1] - p[i]) * ir2
-        pk[i, PK_A + 2] = (s[i, 2, 2] - p[i]) * ir2
-        pk[i, PK_A + 3] = 0.5 * (s[i, 0, 1] + s[i, 1, 0]) * ir2
-        pk[i, PK_A + 4] = 0.5 * (s[i, 1, 2] + s[i, 2, 1]) * ir2
-        pk[i, PK_A + 5] = 0.5 * (s[i, 0, 2] + s[i, 2, 0]) * ir2
 
 
 def vgrad_width(dim: int) -> int:
@@ -565,9 +577,11 @@ def _make_forces(DIM: int):
                         buf[tid, j, 1] -= mi * x1
                     if DIM > 2:
                         buf[tid, j, 2] -= mi * x2
-                    buf[tid, j, ED] += mi * edp
-                    buf[tid, j, EV] += mi * evp
-                    buf[tid, j, MU] = max(buf[tid, j, MU], -mu)
+                    if use_as:  # (the heating slots only when a term can heat)
+                        buf[tid, j, ED] += mi * edp
+                    if use_av:
+                        buf[tid, j, EV] += mi * evp
+                        buf[tid, j, MU] = max(buf[tid, j, MU], -mu)
             buf[tid, i, 0] += a0
             if DIM > 1:
                 buf[tid, i, 1] += a1
@@ -742,9 +756,8 @@ def artificial_stress(s, p, rho, eps, dim, n, out):
                         out[i, a, b] += rk * vecs[a, k] * vecs[b, k]
 
 
-# The per-step scans over the particles (time step, checks, the Verlet test) run in blocks in
-# parallel: serial, they were a tenth of a 2D step on 2 threads. Each block keeps the first
-# index it finds, so the result is the serial one.
+# Blocks of the particles for the parallel scans (the time step, the state update): each block
+# keeps the first index it finds (so a scan's result is the serial one) and its own scratch.
 _N_BLOCKS = 64
 
 
@@ -789,39 +802,31 @@ def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim)
     return out, imin
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def first_bad(x, v, rho, e, f, active, n_owned):
     """First active owned particles with a bad state and with a non-finite force (-1: none).
 
     A bad state is a non-finite x, v, rho or e, or rho <= 0. Returns (state index, force index).
+    One serial pass: in parallel it paid a thread wake-up for a scan of microseconds.
     """
     dim = x.shape[1]
-    bad_s = np.full(_N_BLOCKS, -1, np.int64)
-    bad_f = np.full(_N_BLOCKS, -1, np.int64)
-    for b in numba.prange(_N_BLOCKS):
-        lo, hi = _block(b, n_owned)
-        for i in range(lo, hi):
-            if not active[i]:
-                continue
-            if bad_s[b] < 0:
-                ok = rho[i] > 0.0 and math.isfinite(rho[i]) and math.isfinite(e[i])
-                for c in range(dim):
-                    ok = ok and math.isfinite(x[i, c]) and math.isfinite(v[i, c])
-                if not ok:
-                    bad_s[b] = i
-            if bad_f[b] < 0:
-                for c in range(f.shape[1]):
-                    if not math.isfinite(f[i, c]):
-                        bad_f[b] = i
-            if bad_s[b] >= 0 and bad_f[b] >= 0:
-                break
     i_s = -1
     i_f = -1
-    for b in range(_N_BLOCKS):
+    for i in range(n_owned):
+        if not active[i]:
+            continue
         if i_s < 0:
-            i_s = bad_s[b]
+            ok = rho[i] > 0.0 and math.isfinite(rho[i]) and math.isfinite(e[i])
+            for c in range(dim):
+                ok = ok and math.isfinite(x[i, c]) and math.isfinite(v[i, c])
+            if not ok:
+                i_s = i
         if i_f < 0:
-            i_f = bad_f[b]
+            for c in range(f.shape[1]):
+                if not math.isfinite(f[i, c]):
+                    i_f = i
+        if i_s >= 0 and i_f >= 0:
+            break
     return i_s, i_f
 
 
@@ -840,7 +845,7 @@ _N1 = _T.Array(_T.int64, 1, "C")
 _ADVANCE_SIGNATURE = _T.float64(
     _N1, _N1, _C1, _C1,
     _T.float64, _B1, _T.int64, _T.float64, _C3, _A1, _A1, _A1, _A1, _A1, _A1, _A1, _B1,
-    _T.boolean, _C3, _C3, _C3, _A1, _A1, _A1, _C2, _A1, _T.boolean,
+    _T.boolean, _C3, _A1, _A1, _A1, _C2, _A1, _T.boolean, _C2, _C2,
 )  # fmt: skip
 
 
@@ -865,14 +870,14 @@ def advance_state(
     evolve_h,
     continuity,
     s,
-    d,
-    w,
     e,
     p,
     cs,
     hist,
     m,
     energy_dependent,
+    x,
+    pk,
 ):
     """Advance the state of the particles where ``mask`` is set over dt (one fused pass).
 
@@ -891,9 +896,10 @@ def advance_state(
         rho_prev: (n_owned,) densities at t^n (may be ``rho`` itself for the continuity update).
         rho, h, e, p, cs: (n,) updated in place; h0, hmin, hmax: smoothing-length bounds;
         evolve_h: (n_owned,) bool.
-        s: (n, 3, 3) deviatoric stress; d, w: (n_owned, 3, 3) written with D and W.
-        hist: (n_owned, n_hist) history; m: (n,) masses.
+        s: (n, 3, 3) deviatoric stress; hist: (n_owned, n_hist) history; m: (n,) masses.
         energy_dependent: whether the EOS depends on e (else p^{n+1} needs no predictor).
+        x: (n, dim) positions; pk: (n, PK_WIDTH) packed rows, whose x, h, rho, c and A the pass
+            rewrites for the updated particles (their m and v rows are left as they are).
 
     Returns:
         The plastic work dissipated over the step (sum of the update's work per volume times
@@ -902,96 +908,106 @@ def advance_state(
     update_fn = update_from_address(update_addr[0], update_addr[1])
     eos_fn = pressure_from_address(eos_addr[0], eos_addr[1])
     n = mask.shape[0]
-    work = 0.0
     inv_d = 1.0 / dim
-    for i in numba.prange(n):
-        if not mask[i]:
-            continue
-        tr = 0.0
-        for a in range(3):
-            tr += lgrad[i, a, a]
-            for b in range(3):
-                la = lgrad[i, a, b]
-                lb = lgrad[i, b, a]
-                d[i, a, b] = 0.5 * (la + lb)
-                w[i, a, b] = 0.5 * (la - lb)
-        old = rho_prev[i]
-        if continuity:
-            new = old * (2.0 - dt * tr) / (2.0 + dt * tr)
-            rho[i] = new
-        else:
-            new = rho[i]
-        rmid = 0.5 * (old + new)
-        if evolve_h[i]:
-            ratio = old / new
-            if dim == 1:
-                hn = h[i] * ratio
-            elif dim == 2:
-                hn = h[i] * math.sqrt(ratio)
+    nh = hist.shape[1]
+    # the update works on a block's own 3 x 3 scratch (s, D, W) and history row: no D and W
+    # arrays through memory, and no array view (a reference count) a particle
+    scratch = np.zeros((_N_BLOCKS, 3, 3, 3))
+    hscratch = np.zeros((_N_BLOCKS, nh))
+    bwork = np.zeros(_N_BLOCKS)
+    for blk in numba.prange(_N_BLOCKS):
+        ss = scratch[blk, 0]
+        dd = scratch[blk, 1]
+        ww = scratch[blk, 2]
+        hh = hscratch[blk]
+        wb = 0.0
+        lo_i, hi_i = _block(blk, n)
+        for i in range(lo_i, hi_i):
+            if not mask[i]:
+                continue
+            tr = 0.0
+            for a in range(3):
+                tr += lgrad[i, a, a]
+                for b in range(3):
+                    la = lgrad[i, a, b]
+                    lb = lgrad[i, b, a]
+                    dd[a, b] = 0.5 * (la + lb)
+                    ww[a, b] = 0.5 * (la - lb)
+            old = rho_prev[i]
+            if continuity:
+                new = old * (2.0 - dt * tr) / (2.0 + dt * tr)
+                rho[i] = new
             else:
-                hn = h[i] * ratio**inv_d
-            lo = hmin[i] * h0[i]
-            hi = hmax[i] * h0[i]
-            h[i] = lo if hn < lo else (hi if hn > hi else hn)
-        s00 = s[i, 0, 0]
-        s01 = s[i, 0, 1]
-        s02 = s[i, 0, 2]
-        s11 = s[i, 1, 1]
-        s12 = s[i, 1, 2]
-        s22 = s[i, 2, 2]
-        dwp = update_fn(s[i], d[i], w[i], dt, rmid, e[i], sprops, hist[i])
-        work += dwp * m[i] / rmid
-        # s_mid : D (D symmetric, s symmetric)
-        sd = 0.5 * (
-            (s00 + s[i, 0, 0]) * d[i, 0, 0]
-            + (s11 + s[i, 1, 1]) * d[i, 1, 1]
-            + (s22 + s[i, 2, 2]) * d[i, 2, 2]
-        ) + (
-            (s01 + s[i, 0, 1]) * d[i, 0, 1]
-            + (s02 + s[i, 0, 2]) * d[i, 0, 2]
-            + (s12 + s[i, 1, 2]) * d[i, 1, 2]
-        )
-        p_old = p[i]
-        e_old = e[i]
-        if energy_dependent:
-            e_pred = e_old + dt * ((sd - p_old * tr) / rmid + edot[i])
-            pp, _c = eos_fn(new, e_pred, eprops)
-            pp = max(pp, pc)
-            e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
-            pn, cn = eos_fn(new, e_new, eprops)
-        else:
-            pn, cn = eos_fn(new, e_old, eprops)
-            pp = max(pn, pc)
-            e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
-        e[i] = e_new
-        p[i] = max(pn, pc)
-        cs[i] = cn
+                new = rho[i]
+            rmid = 0.5 * (old + new)
+            if evolve_h[i]:
+                ratio = old / new
+                if dim == 1:
+                    hn = h[i] * ratio
+                elif dim == 2:
+                    hn = h[i] * math.sqrt(ratio)
+                else:
+                    hn = h[i] * ratio**inv_d
+                lo = hmin[i] * h0[i]
+                hi = hmax[i] * h0[i]
+                h[i] = lo if hn < lo else (hi if hn > hi else hn)
+            for a in range(3):
+                for b in range(3):
+                    ss[a, b] = s[i, a, b]
+            for c in range(nh):
+                hh[c] = hist[i, c]
+            dwp = update_fn(ss, dd, ww, dt, rmid, e[i], sprops, hh)
+            wb += dwp * m[i] / rmid
+            # s_mid : D (D symmetric), then s^{n+1} back in place
+            sd = 0.0
+            for a in range(3):
+                for b in range(3):
+                    sd += 0.5 * (s[i, a, b] + ss[a, b]) * dd[a, b]
+                    s[i, a, b] = ss[a, b]
+            for c in range(nh):
+                hist[i, c] = hh[c]
+            p_old = p[i]
+            e_old = e[i]
+            if energy_dependent:
+                e_pred = e_old + dt * ((sd - p_old * tr) / rmid + edot[i])
+                pp, _c = eos_fn(new, e_pred, eprops)
+                pp = max(pp, pc)
+                e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
+                pn, cn = eos_fn(new, e_new, eprops)
+            else:
+                pn, cn = eos_fn(new, e_old, eprops)
+                pp = max(pn, pc)
+                e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
+            e[i] = e_new
+            p[i] = max(pn, pc)
+            cs[i] = cn
+            _pack_state(pk, i, x, h, rho, cs, s, p, dim)  # for the force pass
+        bwork[blk] = wb
+    work = 0.0
+    for blk in range(_N_BLOCKS):
+        work += bwork[blk]
     return work
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def max_displacement2(x, x_ref, n):
-    """max_i |x_i - x_ref_i|^2 over the first n rows (the Verlet-skin test)."""
-    best = np.zeros(_N_BLOCKS)
+    """max_i |x_i - x_ref_i|^2 over the first n rows (the Verlet-skin test), serially."""
     dim = x.shape[1]
-    for b in numba.prange(_N_BLOCKS):
-        lo, hi = _block(b, n)
-        out = 0.0
-        for i in range(lo, hi):
-            acc = 0.0
-            for c in range(dim):
-                dc = x[i, c] - x_ref[i, c]
-                acc += dc * dc
-            out = max(out, acc)
-        best[b] = out
-    return best.max()
+    out = 0.0
+    for i in range(n):
+        acc = 0.0
+        for c in range(dim):
+            dc = x[i, c] - x_ref[i, c]
+            acc += dc * dc
+        out = max(out, acc)
+    return out
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def masked_dot(a, b, active, n):
     """Sum over active i < n of a_i b_i."""
     acc = 0.0
-    for i in numba.prange(n):
+    for i in range(n):
         if active[i]:
             acc += a[i] * b[i]
     return acc

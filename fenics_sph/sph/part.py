@@ -250,8 +250,6 @@ class SPHPart:
         self.f = np.zeros((n, self.dim))
         self._acc = np.zeros((n, self.dim))
         self._lgrad = np.zeros((n, 3, 3))
-        self._d = np.zeros((n, 3, 3))
-        self._w = np.zeros((n, 3, 3))
         self._edot = np.zeros(n)
         self._evisc = np.zeros(n)
         self._mu_max = np.zeros(n)
@@ -264,6 +262,7 @@ class SPHPart:
         self._ghosts = MirrorGhosts(np.zeros(0, np.int64), np.zeros((0, 3, 3)), np.zeros((0, 3)))
         self._form_all = self.form
         self._dp_all = self._dp
+        self._need_b = bool(np.any(self.form & _k.RENORMALIZED))
         mode = NeighbourMode.GATHER if self._any_gather else NeighbourMode.SYMMETRIC
         self._search = NeighbourSearch(self.dim, support=kernel.support, mode=mode)
         self._skin_frac = skin
@@ -287,7 +286,6 @@ class SPHPart:
                   function_address(m.eos.pressure, PRESSURE_SIGNATURE))
             for pid, m in self.materials.items()
         }  # fmt: skip
-        self._dwp = np.zeros(n)
         self._update_eos()
 
     # -- configuration ---------------------------------------------------------------------------
@@ -385,14 +383,14 @@ class SPHPart:
         # L^{n-1/2} from v^{n-1/2} at x^{n-1/2} = x^n - dt/2 v^{n-1/2}: at x^n the stress power
         # is biased by 1/2 dx.H.dx a step (an energy drift of first order in dt)
         pk = self._packed(ps.n)
-        _k.pack(ps.x, ps.v, -0.5 * dt_prev, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, ps.n, pk)
+        _k.pack(ps.x, ps.v, -0.5 * dt_prev, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, 0, ps.n, pk)
         nt = numba.get_num_threads()
         if self._gbuf.shape[:2] != (nt, n):
             self._gbuf = np.zeros((nt, n, _k.vgrad_width(self.dim)))
         # half lists: each pair's kernel gradient once (the forces below use the same lists)
         nsing = _k.velocity_gradient_half(
             self.kernel.dtheta, self.dim, support, pk, self._form_all, ps.active, self._half[0],
-            self._half[1], n, bool(np.any(self._form_all[:n] & _k.RENORMALIZED)), self._gbuf,
+            self._half[1], n, self._need_b, self._gbuf,
             self._lgrad, self._cmat,
         )  # fmt: skip
         self.n_singular = int(nsing)
@@ -407,7 +405,11 @@ class SPHPart:
         else:
             as_n = 0.0
         visc = self.viscosity
-        _k.pack(ps.x, ps.v, 0.0, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, ps.n, pk)
+        # the state update repacked the particles it advanced: the ghosts are left (all rows
+        # before the first step, and the owned rows out of every part's mask only matter when
+        # inactive, which the pair loops skip)
+        start = n if dt_prev > 0.0 else 0
+        _k.pack(ps.x, ps.v, 0.0, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, start, ps.n, pk)
         if self._fbuf.shape[:2] != (nt, n):
             self._fbuf = np.zeros((nt, n, _k.forces_width(self.dim)))
         _k.forces(
@@ -509,6 +511,7 @@ class SPHPart:
         self._search.skin = self._skin
         self._nlist = self._search.build(self.ps.x, h_all, n_query=n)
         self._half = _k.half_lists(self._nlist.offsets, self._nlist.indices, n)
+        self._need_b = bool(np.any(self.form & _k.RENORMALIZED))  # (the owned rows' flags)
         self._built_x = self.ps.x[:n].copy()
         self._built_h = hs.copy()
         self.n_rebuilds += 1
@@ -685,10 +688,7 @@ class SPHPart:
             self.f = np.zeros((m, self.dim))
             self._acc = np.zeros((m, self.dim))
             self._lgrad = np.zeros((m, 3, 3))
-            self._d = np.zeros((m, 3, 3))
-            self._w = np.zeros((m, 3, 3))
             self._mu_max = np.zeros(m)
-            self._dwp = np.zeros(m)
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in self._part_ids}
         self._part_mask = {pid: ps.part == pid for pid in self._part_ids}
         self.comm_seconds += time.perf_counter() - tic
@@ -715,8 +715,8 @@ class SPHPart:
                 upd, eos, self._sprops[pid], self._eprops[pid],
                 self._pc[pid], mask_act, self.dim, dt, self._lgrad, self._edot, rho_prev,
                 ps.rho, ps.h, ps.h0, self.hmin, self.hmax, self._evolve_h, continuity, ps.s,
-                self._d, self._w, ps.e, ps.p, ps.cs, self.hist, ps.m,
-                bool(getattr(mat.eos, "energy_dependent", True)),
+                ps.e, ps.p, ps.cs, self.hist, ps.m,
+                bool(getattr(mat.eos, "energy_dependent", True)), ps.x, self._pk,
             )  # fmt: skip
         ps.eps_p[:n] = self.hist[:, 0]
         # not np.dot: BLAS threads spin after the call and halve the next Numba kernel's cores
