@@ -30,9 +30,11 @@ from fenics_sph import __version__
 
 __all__ = ["EXIT_DECK_ERROR", "EXIT_UNSTABLE", "main"]
 
-# Spinning OpenMP waits made threaded runs 10x slower on a busy 2-core host (a 25-particle deck:
-# 22 ms a step against 1.6 ms passive); set before Numba starts its threads.
-os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+# OpenMP waits: the package's bounded spin (GOMP_SPINCOUNT, see fenics_sph/__init__.py), not
+# the passive waits this module used to set against OMP_WAIT_POLICY=active's endless spin (which
+# made threaded runs 10x slower on a busy 2-core host). The shipped deck on 2 threads: 2.7-3.0 s
+# bounded against 3.6-3.8 s passive on a quiet host, 4.7-5.6 s against 5.1-5.3 s beside two
+# busy processes.
 
 #: Exit code of a deck that cannot be read or simulated (argparse's usage errors use 2 too).
 EXIT_DECK_ERROR = 2
