@@ -82,7 +82,7 @@ def test_half_list_gradient_matches_the_pair_oracle(dim, forms):
     assert idx.size < nl.indices.size  # each owned pair once
     buf = np.zeros((numba.get_num_threads(), no, K.vgrad_width(dim)))
     l_half = np.zeros((no, 3, 3))
-    c_half = np.zeros((n, 3, 3))
+    c_half = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()  # as SPHPart makes it
     ns = K.velocity_gradient_half(CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, form,
                                   active, off, idx, no, bool(np.any(form & 2)), buf, l_half,
                                   c_half)  # fmt: skip

@@ -153,6 +153,42 @@ def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
         pk[i, PK_M] = m[i]
 
 
+@numba.njit(inline="always")
+def _pair_terms(dtheta, dim, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_i, avg_i):
+    """The geometry and both kernel-gradient factors of the pair (i, j) of the pair loops.
+
+    Returns (live, d0, d1, d2, r2, fij, fji, hav): d = x_i - x_j (zero beyond ``dim``, which
+    the per-dimension kernels pass as a constant), r2 = |d|^2, hav the mean h, f_ij =
+    dtheta(r / hbar_ij) / hbar_ij^(d+1) / r with i's hbar (h_i, or hav when averaged) and f_ji
+    with j's; ``live`` is False for coincident particles and pairs beyond both supports.
+    """
+    d0 = xi0 - pk[j, 0]
+    d1 = xi1 - pk[j, 1] if dim > 1 else 0.0
+    d2 = xi2 - pk[j, 2] if dim > 2 else 0.0
+    r2 = d0 * d0 + d1 * d1 + d2 * d2
+    if r2 == 0.0:
+        return False, d0, d1, d2, r2, 0.0, 0.0, 0.0
+    r = math.sqrt(r2)
+    ir = 1.0 / r
+    hj = pk[j, PK_H]
+    hav = 0.5 * (hi + hj)
+    if avg_i:
+        hb = hav
+        q = r / hav
+        fij = dtheta(q, dim) * _ihd1(hav, dim) * ir if q < support else 0.0
+    else:
+        hb = hi
+        q = r * ihi
+        fij = dtheta(q, dim) * ihd1_i * ir if q < support else 0.0
+    hbj = hav if (form[j] & AVERAGED) != 0 else hj
+    if hbj == hb:
+        fji = fij
+    else:
+        q = r / hbj
+        fji = dtheta(q, dim) * _ihd1(hbj, dim) * ir if q < support else 0.0
+    return not (fij == 0.0 and fji == 0.0), d0, d1, d2, r2, fij, fji, hav
+
+
 def vgrad_width(dim: int) -> int:
     """Scratch slots per row of the velocity-gradient pass: L's dim^2, then B's upper triangle."""
     return dim * dim + dim * (dim + 1) // 2
@@ -197,31 +233,10 @@ def _make_velocity_gradient(DIM: int):
                 j = indices[k]
                 if not active[j]:
                     continue
-                d0 = xi0 - pk[j, 0]
-                d1 = xi1 - pk[j, 1] if DIM > 1 else 0.0
-                d2 = xi2 - pk[j, 2] if DIM > 2 else 0.0
-                r2 = d0 * d0 + d1 * d1 + d2 * d2
-                if r2 == 0.0:
-                    continue
-                r = math.sqrt(r2)
-                ir = 1.0 / r
-                hj = pk[j, PK_H]
-                hav = 0.5 * (hi + hj)
-                if avg_i:
-                    hb = hav
-                    q = r / hav
-                    fij = dtheta(q, DIM) * _ihd1(hav, DIM) * ir if q < support else 0.0
-                else:
-                    hb = hi
-                    q = r * ihi
-                    fij = dtheta(q, DIM) * ihd1_i * ir if q < support else 0.0
-                hbj = hav if (form[j] & AVERAGED) != 0 else hj
-                if hbj == hb:
-                    fji = fij
-                else:
-                    q = r / hbj
-                    fji = dtheta(q, DIM) * _ihd1(hbj, DIM) * ir if q < support else 0.0
-                if fij == 0.0 and fji == 0.0:
+                live, d0, d1, d2, _r2, fij, fji, _hav = _pair_terms(
+                    dtheta, DIM, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_i, avg_i
+                )
+                if not live:
                     continue
                 u0 = pk[j, PK_V] - vi0
                 u1 = pk[j, PK_V + 1] - vi1 if DIM > 1 else 0.0
@@ -323,21 +338,23 @@ def _make_velocity_gradient(DIM: int):
                     b[2, 2] = buf[0, i, B22] * irho
                 if not invert_transpose(b, DIM, cmat[i]):  # identity when singular
                     nsing += 1
-            else:
+            elif need_b:
+                # (without renormalised particles C stays the identity it was made: the owned
+                # rows are never written otherwise)
                 for a in range(3):
                     for c in range(3):
                         cmat[i, a, c] = 1.0 if a == c else 0.0
             irho = 1.0 / pk[i, PK_RHO] if act else 0.0
-            # L = raw C^T (= raw B^{-1}), zero beyond DIM and for inactive particles
-            for a in range(3):
-                for e in range(3):
+            # L = raw C^T (= raw B^{-1}), zero for inactive particles; the rows and columns
+            # beyond DIM stay the zeros they were made
+            for a in range(DIM):
+                for e in range(DIM):
                     val = 0.0
-                    if a < DIM and e < DIM:
-                        if ren:
-                            for f in range(DIM):
-                                val += buf[0, i, a * DIM + f] * cmat[i, e, f]
-                        else:
-                            val = buf[0, i, a * DIM + e]
+                    if ren:
+                        for f in range(DIM):
+                            val += buf[0, i, a * DIM + f] * cmat[i, e, f]
+                    else:
+                        val = buf[0, i, a * DIM + e]
                     lgrad[i, a, e] = val * irho
             for c in range(NB):
                 buf[0, i, c] = 0.0
@@ -372,8 +389,11 @@ def velocity_gradient_half(
         need_b: whether any particle is renormalised (else the B sums are skipped).
         buf: (n_threads, n_owned, >= vgrad_width(dim)) float64 scratch, zero on entry and left
             zero on exit.
-        lgrad: (n_owned, 3, 3) output, L_ab = d v_a / d x_b (zero rows/cols beyond dim).
-        cmat: (n, 3, 3) output for the owned rows: C_i (identity when not renormalised).
+        lgrad: (n_owned, 3, 3) output, L_ab = d v_a / d x_b; the rows and columns beyond dim
+            are not written (the caller keeps them zero).
+        cmat: (n, 3, 3) for the owned rows: C_i of the renormalised particles and the identity
+            of the others; the caller makes it the identity, and with ``need_b`` False it is
+            not written at all.
 
     Returns:
         The number of renormalised particles whose B matrix was singular (C set to identity).
@@ -470,32 +490,12 @@ def _make_forces(DIM: int):
                 j = indices[k]
                 if not active[j]:
                     continue
-                d0 = xi0 - pk[j, 0]
-                d1 = xi1 - pk[j, 1] if DIM > 1 else 0.0
-                d2 = xi2 - pk[j, 2] if DIM > 2 else 0.0
-                r2 = d0 * d0 + d1 * d1 + d2 * d2
-                if r2 == 0.0:
+                live, d0, d1, d2, r2, fij, fji, hav = _pair_terms(
+                    dtheta, DIM, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_i, avg_i
+                )
+                if not live:
                     continue
-                r = math.sqrt(r2)
-                ir = 1.0 / r
-                hj = pk[j, PK_H]
-                hav = 0.5 * (hi + hj)
-                # i's side: f_ij = dtheta(r / hbar) / hbar^(d+1) / r
-                if avg_i:
-                    hb = hav
-                    fij = dtheta(r / hav, DIM) * _ihd1(hav, DIM) * ir
-                else:
-                    hb = hi
-                    fij = dtheta(r * ihi, DIM) * ihd1_i * ir
-                # j's side (gradient w.r.t. x_j of W(x_j - x_i, hbar_ji) = -f_ji * d)
                 fj = form[j]
-                hbj = hav if (fj & AVERAGED) != 0 else hj
-                if hbj == hb:
-                    fji = fij
-                else:
-                    fji = dtheta(r / hbj, DIM) * _ihd1(hbj, DIM) * ir
-                if fij == 0.0 and fji == 0.0:
-                    continue
                 # G_ij = C_i g_ij, g_ij = fij d
                 if ren_i:
                     gi0 = fij * (cmat[i, 0, 0] * d0 + cmat[i, 0, 1] * d1 + cmat[i, 0, 2] * d2)
@@ -547,7 +547,7 @@ def _make_forces(DIM: int):
                 if use_as:
                     wdp = theta(as_dp[i] / hav, DIM)
                     if wdp > 0.0:
-                        ff = theta(r / hav, DIM) / wdp
+                        ff = theta(math.sqrt(r2) / hav, DIM) / wdp
                         ff = ff**as_n
                         r00 = rstress[i, 0, 0] + rstress[j, 0, 0]
                         r01 = rstress[i, 0, 1] + rstress[j, 0, 1]
