@@ -40,13 +40,12 @@ segments with outward normals and the map back to the shell nodes.
 
 from __future__ import annotations
 
-import contextlib
 import enum
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 from mpi4py import MPI
 
@@ -59,6 +58,8 @@ import ufl
 
 from fenics_sph._numba_cache import function_address
 from fenics_sph.fem import _shell_kernels as _sk
+from fenics_sph.fem._nodal import SERIAL_CELLS as SERIAL_CELLS
+from fenics_sph.fem._nodal import _NodalPart, rows, threads, weighted_square
 from fenics_sph.fem._writer import FEPartWriter
 from fenics_sph.fem.bcs import FixedNodes, Gravity, NodalForce, PrescribedVelocity, evaluate
 from fenics_sph.fem.errors import InstabilityError
@@ -81,24 +82,6 @@ _I4 = npt.NDArray[np.int32]
 #: Default hourglass coefficient of Belytschko-Tsay shells (LS-DYNA QM = 0.1), a fraction of
 #: the stiffness of each hourglass mode in a fully integrated element.
 DEFAULT_SHELL_QM = 0.1
-
-#: Below this many cells a rank runs the shell kernel on one thread (as the brick parts do:
-#: thread launches cost more than the work of a small part).
-SERIAL_CELLS = 4096
-
-
-@contextlib.contextmanager
-def _threads(n_cells: int) -> Iterator[int]:
-    """Run the enclosed kernels on one Numba thread when the part is small; yields the count."""
-    n_old = numba.get_num_threads()
-    if n_cells >= SERIAL_CELLS or n_old == 1:
-        yield n_old
-        return
-    numba.set_num_threads(1)
-    try:
-        yield 1
-    finally:
-        numba.set_num_threads(n_old)
 
 
 class ShellFormulation(enum.IntEnum):
@@ -288,7 +271,7 @@ class ShellFaces:
     offset: _F8
 
 
-class ShellPart:
+class ShellPart(_NodalPart):
     """An explicit, mass-lumped, corotational shell part (LS-DYNA *SECTION_SHELL).
 
     Central differences (the driver's loop, :mod:`fenics_sph.parts`): ``compute_forces(t, dt)``
@@ -343,9 +326,7 @@ class ShellPart:
         Raises:
             ValueError: unsupported mesh, thickness or options.
         """
-        self.name = name
-        self.mesh = msh
-        self.comm: MPI.Comm = msh.comm
+        super().__init__(msh, name)
         if msh.topology.dim != 2 or msh.geometry.dim != 3:
             raise ValueError(
                 f"ShellPart '{name}': needs a manifold mesh (tdim 2, gdim 3), got tdim="
@@ -377,17 +358,7 @@ class ShellPart:
         self._setup_material(material)
 
         # --- space, node numbering, reference positions --------------------------------------
-        self.V = dolfinx.fem.functionspace(msh, ("Lagrange", 1, (3,)))
-        imap = self.V.dofmap.index_map
-        self.n_owned = int(imap.size_local)
-        n = self.n_owned + int(imap.num_ghosts)
-        self._node2dof = np.empty(msh.geometry.x.shape[0], dtype=np.int32)
-        self._node2dof[msh.geometry.dofmaps[0].ravel()] = self.V.dofmap.list.ravel()
-        self.x0 = np.empty((n, 3))
-        self.x0[self._node2dof] = msh.geometry.x[:, :3]
-        cmap = msh.topology.index_map(2)
-        self._n_cells = int(cmap.size_local)
-        self._cell_offset = int(cmap.local_range[0])
+        n = self._setup_space(msh)
         cells = np.asarray(self.V.dofmap.list[: self._n_cells], dtype=np.int32)
         if cells.shape[1] == 4:
             cells = cells[:, [0, 1, 3, 2]]  # tensor -> cyclic order
@@ -408,28 +379,19 @@ class ShellPart:
         self._qs = np.zeros((nc, 2))
         self._qhg = np.zeros((nc, 5))
         self._fp_old = np.zeros((nc, 3))
-        self._err = np.full(1, -1, dtype=np.int64)
 
         # --- Functions and arrays ------------------------------------------------------------
-        self.displacement = dolfinx.fem.Function(self.V, name=f"{name}_displacement")
-        self.velocity = dolfinx.fem.Function(self.V, name=f"{name}_velocity")
-        self.force = dolfinx.fem.Function(self.V, name=f"{name}_force")
+        self._setup_arrays()
         self.angular_velocity = dolfinx.fem.Function(self.V, name=f"{name}_angular_velocity")
         self._moment_fn = dolfinx.fem.Function(self.V, name=f"{name}_moment")
-        self._position = dolfinx.fem.Function(self.V, name=f"{name}_position")
         self._work = dolfinx.fem.Function(self.V)  # scratch for reductions
-        self._v: _F8 = cast(_F8, self.velocity.x.array.reshape(-1, 3))
-        self._f: _F8 = cast(_F8, self.force.x.array.reshape(-1, 3))
-        self._om: _F8 = cast(_F8, self.angular_velocity.x.array.reshape(-1, 3))
-        self._mo: _F8 = cast(_F8, self._moment_fn.x.array.reshape(-1, 3))
-        self._x: _F8 = cast(_F8, self._position.x.array.reshape(-1, 3))
-        self._x[:] = self.x0
-        self._sync_ghosts = False
+        self._om = rows(self.angular_velocity)
+        self._mo = rows(self._moment_fn)
+        self._velocities = (self.velocity, self.angular_velocity)
         self._m = lumped_mass(self.V, self.rho0 * self.thickness)
         self._inertia = self._rotary_inertia()
         self._fbuf = np.zeros((0, n, 3))
         self._mbuf = np.zeros((0, n, 3))
-        self.dt_element = -1
 
         self.bcs: list[FixedNodes | PrescribedVelocity] = []
         self.rotation_bcs: list[FixedNodes | PrescribedVelocity] = []
@@ -473,7 +435,7 @@ class ShellPart:
 
     def _reduce(self, local: _F8) -> _F8:
         """Sum (n, 3) partial rows over the ranks that share each node (complete on all)."""
-        w: _F8 = cast(_F8, self._work.x.array.reshape(-1, 3))
+        w = rows(self._work)
         w[:] = local
         self._work.x.scatter_reverse(dolfinx.la.InsertMode.add)
         self._work.x.scatter_forward()
@@ -493,39 +455,7 @@ class ShellPart:
             np.add.at(acc[:, 0], self._cells[:, a], ie)
         return np.ascontiguousarray(self._reduce(acc)[:, 0])
 
-    # --- Part protocol arrays ------------------------------------------------------------------
-    @property
-    def x(self) -> _F8:
-        """(n, 3) float64 current node positions (owned, then ghost)."""
-        return self._x
-
-    @x.setter
-    def x(self, value: npt.ArrayLike) -> None:
-        self._x[:] = value
-
-    @property
-    def v(self) -> _F8:
-        """(n, 3) float64 velocities, a view of ``velocity.x.array``."""
-        return self._v
-
-    @v.setter
-    def v(self, value: npt.ArrayLike) -> None:
-        self._v[:] = value
-
-    @property
-    def m(self) -> _F8:
-        """(n,) float64 lumped nodal masses."""
-        return self._m
-
-    @property
-    def f(self) -> _F8:
-        """(n, 3) float64 nodal forces, a view of ``force.x.array``."""
-        return self._f
-
-    @f.setter
-    def f(self, value: npt.ArrayLike) -> None:
-        self._f[:] = value
-
+    # --- Part protocol arrays (x, v, m, f, n_cells: see _NodalPart) --------------------------
     @property
     def omega(self) -> _F8:
         """(n, 3) float64 nodal angular velocities (global frame), at the half step."""
@@ -546,27 +476,11 @@ class ShellPart:
         return self._inertia
 
     @property
-    def n_cells(self) -> int:
-        """Number of owned cells on this rank."""
-        return self._n_cells
-
-    @property
     def cells(self) -> _I4:
         """(n_cells, nn) int32 owned elements' nodes in cyclic order (local node indices)."""
         return self._cells
 
-    # --- selections and conditions -------------------------------------------------------------
-    def locate_nodes(self, marker: Callable[[np.ndarray], np.ndarray]) -> _I4:
-        """Local nodes (owned and ghost) whose reference position satisfies ``marker``.
-
-        Args:
-            marker: DOLFINx-style locator taking a (3, n) array and returning (n,) bools.
-
-        Returns:
-            (k,) int32 node indices.
-        """
-        return np.flatnonzero(marker(self.x0.T.copy())).astype(np.int32)
-
+    # --- selections and conditions (locate_nodes: see _NodalPart) -----------------------------
     def add_bc(self, bc: FixedNodes | PrescribedVelocity, *, rotations: bool = False) -> None:
         """Add a condition on the velocities (or, with ``rotations``, the angular velocities)."""
         if not isinstance(bc, FixedNodes | PrescribedVelocity):
@@ -599,12 +513,8 @@ class ShellPart:
     ) -> None:
         """Initial velocity and angular velocity: (3,) vectors or functions of (3, n) x0."""
         for arr, val in ((self._v, value), (self._om, omega)):
-            if val is None:
-                continue
-            if callable(val):
-                arr[:] = np.asarray(val(self.x0.T.copy()), dtype=np.float64).T
-            else:
-                arr[:] = np.broadcast_to(np.asarray(val, dtype=np.float64), (3,))
+            if val is not None:
+                self._fill(arr, val)
 
     # --- the Part protocol ---------------------------------------------------------------------
     def _buffers(self, nt: int) -> tuple[_F8, _F8]:
@@ -624,16 +534,13 @@ class ShellPart:
         """
         dt = float(dt_prev)
         self._err[0] = -1
-        if self._sync_ghosts:
-            self._position.x.scatter_forward()
-            self.velocity.x.scatter_forward()
-            self.angular_velocity.x.scatter_forward()
+        self._refresh_ghosts()
         pressure = 0.0
         for load in self.loads:
             if isinstance(load, ShellPressure):
                 pressure += float(evaluate(load.pressure, t))
-        with dolfinx.common.Timer("~SPH: shell internal force"), _threads(self._n_cells) as nt:
-            fbuf, mbuf = self._buffers(nt)
+        with dolfinx.common.Timer("~SPH: shell internal force"), threads(self._n_cells):
+            fbuf, mbuf = self._buffers(numba.get_num_threads())
             e_int, e_pl, e_hg, w_p = _sk.shell_step(
                 self._update_addr, self._props, self._bulk, self._shear, self.young, self.poisson,
                 self.kappa, self._x, self._v, self._om, dt, self._cells, self.thickness,
@@ -670,51 +577,26 @@ class ShellPart:
             c = self.damping
             self._f -= c * self._m[:, None] * self._v
             self._mo -= c * self._inertia[:, None] * self._om
-            self._energy["damping"] += dt * c * float(
-                np.einsum("i,ij,ij->", self._m[:no], self._v[:no], self._v[:no])
-                + np.einsum("i,ij,ij->", self._inertia[:no], self._om[:no], self._om[:no])
-            )
+            mv2 = weighted_square(self._m, self._v, no)
+            self._energy["damping"] += dt * c * (mv2 + weighted_square(self._inertia, self._om, no))
 
     def _check(self, t: float, incr: Sequence[float]) -> None:
         """Raise InstabilityError on every rank if any rank has a bad element."""
-        bad = int(self._err[0])
-        if bad < 0 and not all(math.isfinite(v) for v in incr):
-            nan = np.flatnonzero(~np.isfinite(self._s.reshape(-1, self.nip * 9)).all(axis=1))
-            bad = int(nan[0]) if nan.size else 0
-        gbad = self._cell_offset + bad if bad >= 0 else -1
-        gbad = self.comm.allreduce(gbad, op=MPI.MAX)
+        gbad, orig = self._bad_element(incr, self.nip)
         if gbad < 0:
             return
-        orig = -1
-        if 0 <= gbad - self._cell_offset < self._n_cells:
-            orig = int(self.mesh.topology.original_cell_index[gbad - self._cell_offset])
-        orig = self.comm.allreduce(orig, op=MPI.MAX)
         raise InstabilityError(
             f"t={t:.6g}: part '{self.name}': shell element {gbad} (input cell {orig}) has a zero "
             "or NaN area or NaN stress; reduce the time step (TSSFAC) or refine",
             time=t, entity="element", index=gbad, part=self.name,
         )  # fmt: skip
 
-    def constrain(self, t: float, v: np.ndarray) -> None:
-        """Impose the velocity and angular-velocity conditions in place, then sync ghosts.
-
-        Args:
-            t: time.
-            v: (n, 3) velocities, or a view of the owned rows of :attr:`v` (a driver's
-                ``part.v[:n_owned]``): the conditions then act on the whole of :attr:`v`, and
-                its ghost rows are refreshed at the next :meth:`compute_forces` (not here).
-        """
-        if v is not self._v and np.shares_memory(v, self._v):
-            self._sync_ghosts = self.comm.size > 1
-            v = self._v
+    def _apply_bcs(self, t: float, v: np.ndarray) -> None:
+        """The velocity conditions on ``v``, the angular-velocity conditions on ``omega``."""
         for bc in self.bcs:
             bc.apply(t, self._x, v)
         for bc in self.rotation_bcs:
             bc.apply(t, self._x, self._om)
-        if np.shares_memory(v, self._v) and not self._sync_ghosts:
-            # (compute_forces refreshes the ghosts of a driver that moves the owned rows only)
-            self.velocity.x.scatter_forward()
-            self.angular_velocity.x.scatter_forward()
 
     def stable_dt(self) -> float:
         """Min over this rank's elements of ``L / c`` (see the module docstring).
@@ -738,9 +620,8 @@ class ShellPart:
     def kinetic_energy(self) -> float:
         """This rank's translational plus rotational kinetic energy (owned nodes, half step)."""
         no = self.n_owned
-        return 0.5 * float(
-            np.einsum("i,ij,ij->", self._m[:no], self._v[:no], self._v[:no])
-            + np.einsum("i,ij,ij->", self._inertia[:no], self._om[:no], self._om[:no])
+        return 0.5 * (
+            weighted_square(self._m, self._v, no) + weighted_square(self._inertia, self._om, no)
         )
 
     def energies(self) -> dict[str, float]:
@@ -831,24 +712,12 @@ class ShellPart:
         w = self._wz * h
         return np.einsum("g,cgk->ck", w, sig), np.einsum("g,cgk->ck", w * self._zeta * h, sig)
 
-    def update_functions(self) -> None:
-        """Write ``displacement = x - x0`` (``velocity`` and ``force`` are live views)."""
-        self.displacement.x.array[:] = (self._x - self.x0).ravel()
-
     def cell_fields(self) -> dict[str, _F8]:
         """(n_cells,) von Mises stress (max over the points) and mean plastic strain."""
         s = self._s.reshape(-1, self.nip, 3, 3)
         vm = np.sqrt(1.5 * np.einsum("cqij,cqij->cq", s, s)).max(axis=1)
         return {"von_mises": vm,
                 "plastic_strain": self._hist[:, 0].reshape(-1, self.nip).mean(axis=1)}  # fmt: skip
-
-    def output_fields(self) -> dict[str, _F8]:
-        """Owned node fields (for the driver's last-good-state CSV)."""
-        no = self.n_owned
-        u = self._x[:no] - self.x0[:no]
-        v = self._v[:no]
-        return {"ux": u[:, 0], "uy": u[:, 1], "uz": u[:, 2],
-                "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2]}  # fmt: skip
 
     def open_output(self, directory: str | Path, *, comm: MPI.Comm) -> FEPartWriter:
         """A writer of this part's ParaView series in ``directory``.

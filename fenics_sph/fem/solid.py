@@ -35,24 +35,24 @@ ghost cells are skipped.
 
 from __future__ import annotations
 
-import contextlib
 import enum
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 from mpi4py import MPI
 
 import basix
 import dolfinx
-import numba
 import numpy as np
 import numpy.typing as npt
 
 from fenics_sph._numba_cache import function_address
 from fenics_sph.fem import _kernels
+from fenics_sph.fem._nodal import SERIAL_CELLS as SERIAL_CELLS
+from fenics_sph.fem._nodal import _NodalPart, threads
 from fenics_sph.fem._writer import FEPartWriter
 from fenics_sph.fem.bcs import (
     FacetPressure,
@@ -137,32 +137,6 @@ class HourglassControl:
             raise ValueError(f"HourglassControl: qm must be finite and >= 0, got {self.qm}")
 
 
-#: Below this many cells a rank runs its kernels on one thread: thread launches and spinning
-#: waits cost more than the work (measured 0.21 vs 0.38 ms a step on 160 cells, and up to 7 ms
-#: with active OpenMP waits on a loaded host).
-SERIAL_CELLS = 4096
-
-
-_AS_IS: contextlib.AbstractContextManager[None] = contextlib.nullcontext()
-
-
-def _threads(n_cells: int) -> contextlib.AbstractContextManager[None]:
-    """Run the enclosed kernels on one Numba thread when the part is small."""
-    if n_cells >= SERIAL_CELLS or numba.get_num_threads() == 1:
-        return _AS_IS  # (a generator context manager costs 5 us, twice a step)
-    return _one_thread()
-
-
-@contextlib.contextmanager
-def _one_thread() -> Iterator[None]:
-    n_old = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(n_old)
-
-
 def _reference_gradients(cell: basix.CellType, degree: int) -> tuple[_F8, _F8]:
     """Quadrature points' reference P1/Q1 gradients (nq, nn, 3) and weights (nq,)."""
     pts, wts = basix.make_quadrature(cell, degree)
@@ -185,7 +159,7 @@ def _node_csr(cells: _I4, n: int) -> tuple[npt.NDArray[np.int64], _I4, _I4]:
     return ptr, elem, local
 
 
-class SolidPart:
+class SolidPart(_NodalPart):
     """An explicit, mass-lumped, large-deformation brick part (LS-DYNA *SECTION_SOLID).
 
     Central differences with a lumped mass (the driver's loop, :mod:`fenics_sph.parts`):
@@ -231,9 +205,7 @@ class SolidPart:
         Raises:
             ValueError: unsupported mesh, element or material.
         """
-        self.name = name
-        self.mesh = msh
-        self.comm: MPI.Comm = msh.comm
+        super().__init__(msh, name)
         tdim = msh.topology.dim
         if tdim != 3 or msh.geometry.dim != 3:
             raise ValueError(f"SolidPart '{name}': needs a 3D mesh, got tdim={tdim}")
@@ -271,18 +243,7 @@ class SolidPart:
         self._setup_material(material)
 
         # --- space, node numbering, reference positions --------------------------------------
-        self.V = dolfinx.fem.functionspace(msh, ("Lagrange", 1, (3,)))
-        imap = self.V.dofmap.index_map
-        self.n_owned = int(imap.size_local)
-        n = self.n_owned + int(imap.num_ghosts)
-        geo_dofs = msh.geometry.dofmaps[0]
-        self._node2dof = np.empty(msh.geometry.x.shape[0], dtype=np.int32)
-        self._node2dof[geo_dofs.ravel()] = self.V.dofmap.list.ravel()
-        self.x0 = np.empty((n, 3))
-        self.x0[self._node2dof] = msh.geometry.x[:, :3]
-        cmap = msh.topology.index_map(tdim)
-        self._n_cells = int(cmap.size_local)
-        self._cell_offset = int(cmap.local_range[0])
+        n = self._setup_space(msh)
         cells = np.ascontiguousarray(self.V.dofmap.list[: self._n_cells], dtype=np.int32)
         self._cells = self._orient(cells)
 
@@ -317,8 +278,6 @@ class SolidPart:
         self._qhg = np.zeros((nc, 3, 4))
         self._c = np.full(npts, self._c0)
         self._rate = np.zeros(npts)
-        self._err = np.full(1, -1, dtype=np.int64)
-        self._gbad = np.full(1, -1, dtype=np.int64)  # the collective check's buffer
         if self._tl:  # element force blocks and their nodal gather (total Lagrangian only)
             self._fe = np.zeros((nc, self._kcells.shape[1], 3))
             self._ptr, self._nelem, self._nlocal = _node_csr(self._kcells, n)
@@ -329,18 +288,7 @@ class SolidPart:
         self._dt_cache: tuple[float, int] | None = None
 
         # --- Functions and arrays ------------------------------------------------------------
-        self.displacement = dolfinx.fem.Function(self.V, name=f"{name}_displacement")
-        self.velocity = dolfinx.fem.Function(self.V, name=f"{name}_velocity")
-        self.force = dolfinx.fem.Function(self.V, name=f"{name}_force")
-        self._position = dolfinx.fem.Function(self.V, name=f"{name}_position")
-        self._v: _F8 = cast(_F8, self.velocity.x.array.reshape(-1, 3))
-        self._f: _F8 = cast(_F8, self.force.x.array.reshape(-1, 3))
-        self._x: _F8 = cast(_F8, self._position.x.array.reshape(-1, 3))
-        self._x[:] = self.x0
-        # a driver may move the owned rows only (fenics_sph.Simulation does; :meth:`constrain`
-        # sees it): then ghost rows of x and v are refreshed before every force evaluation
-        self._sync_ghosts = False
-        self.dt_element = -1
+        self._setup_arrays()
         self._m = lumped_mass(self.V, self.rho0)
 
         self.bcs: list[FixedNodes | PrescribedVelocity | RigidWallPlanar] = []
@@ -422,61 +370,20 @@ class SolidPart:
         jac = np.einsum("cai,qaj->cqij", xe, self._dndxi)
         return np.linalg.det(jac) * self._wq[None, :]
 
-    # --- Part protocol arrays ------------------------------------------------------------------
-    @property
-    def x(self) -> _F8:
-        """(n, 3) float64 current node positions (owned, then ghost)."""
-        return self._x
-
-    @x.setter
-    def x(self, value: npt.ArrayLike) -> None:
-        self._x[:] = value
-        self._dt_cache = None
-
-    @property
-    def v(self) -> _F8:
-        """(n, 3) float64 velocities, a view of ``velocity.x.array``."""
-        return self._v
-
-    @v.setter
-    def v(self, value: npt.ArrayLike) -> None:
-        self._v[:] = value
+    # --- Part protocol arrays (x, v, f, n_cells: see _NodalPart) -----------------------------
+    def _moved(self) -> None:
+        self._dt_cache = None  # stable_dt recomputes from the assigned positions
 
     @property
     def m(self) -> _F8:
         """(n,) float64 lumped nodal masses (complete on owned and ghost nodes)."""
         return self._m
 
-    @m.setter
+    @m.setter  # (a brick part's masses may be reassigned; a shell's go with its inertias)
     def m(self, value: npt.ArrayLike) -> None:
         self._m[:] = value
 
-    @property
-    def f(self) -> _F8:
-        """(n, 3) float64 nodal forces, a view of ``force.x.array``."""
-        return self._f
-
-    @f.setter
-    def f(self, value: npt.ArrayLike) -> None:
-        self._f[:] = value
-
-    @property
-    def n_cells(self) -> int:
-        """Number of owned cells on this rank."""
-        return self._n_cells
-
-    # --- selections and conditions -------------------------------------------------------------
-    def locate_nodes(self, marker: Callable[[np.ndarray], np.ndarray]) -> _I4:
-        """Local nodes (owned and ghost) whose reference position satisfies ``marker``.
-
-        Args:
-            marker: DOLFINx-style locator taking a (3, n) array and returning (n,) bools.
-
-        Returns:
-            (k,) int32 node indices.
-        """
-        return np.flatnonzero(marker(self.x0.T.copy())).astype(np.int32)
-
+    # --- selections and conditions (locate_nodes: see _NodalPart) -----------------------------
     def locate_boundary_facets(self, marker: Callable[[np.ndarray], np.ndarray]) -> _I4:
         """Local boundary facets all of whose vertices satisfy ``marker`` (reference mesh)."""
         msh = self.mesh
@@ -523,10 +430,7 @@ class SolidPart:
 
         LS-DYNA *INITIAL_VELOCITY. The driver's first half step starts from it.
         """
-        if callable(value):
-            self._v[:] = np.asarray(value(self.x0.T.copy()), dtype=np.float64).T
-        else:
-            self._v[:] = np.broadcast_to(np.asarray(value, dtype=np.float64), (3,))
+        self._fill(self._v, value)
 
     # --- the Part protocol ---------------------------------------------------------------------
     def compute_forces(self, t: float, dt_prev: float) -> None:
@@ -538,10 +442,8 @@ class SolidPart:
         dt = float(dt_prev)
         self._err[0] = -1
         self._dt_cache = None
-        if self._sync_ghosts:
-            self._position.x.scatter_forward()
-            self.velocity.x.scatter_forward()
-        with dolfinx.common.Timer("~SPH: FE internal force"), _threads(self._n_cells):
+        self._refresh_ghosts()
+        with dolfinx.common.Timer("~SPH: FE internal force"), threads(self._n_cells):
             if self._tl:
                 w = _kernels.neohooke_forces(
                     self._x, self.x0, self._kcells, self._dndxi, self._wq,
@@ -559,7 +461,7 @@ class SolidPart:
         self._energy["hourglass"] += e_hg
         self._energy["viscous"] += e_visc
         self._energy["plastic"] += e_pl
-        with dolfinx.common.Timer("~SPH: FE force assembly"), _threads(self._n_cells):
+        with dolfinx.common.Timer("~SPH: FE force assembly"), threads(self._n_cells):
             fp, fn = self._external_forces(t)
             if fp is not None:
                 self._f += fp  # partial on ghost rows, like the element forces
@@ -651,47 +553,21 @@ class SolidPart:
 
     def _check(self, t: float, incr: Sequence[float]) -> None:
         """Raise InstabilityError on every rank if any rank has a bad element."""
-        bad = int(self._err[0])
-        if bad < 0 and not all(math.isfinite(v) for v in incr):
-            nq = self.n_points
-            nan = np.flatnonzero(~np.isfinite(self._s.reshape(-1, nq * 9)).all(axis=1))
-            bad = int(nan[0]) if nan.size else 0
-        self._gbad[0] = self._cell_offset + bad if bad >= 0 else -1
-        self.comm.Allreduce(MPI.IN_PLACE, self._gbad, op=MPI.MAX)  # a buffer: no pickling
-        gbad = int(self._gbad[0])
+        gbad, orig = self._bad_element(incr, self.n_points)
         if gbad < 0:
             return
-        orig = -1
-        if 0 <= gbad - self._cell_offset < self._n_cells:
-            orig = int(self.mesh.topology.original_cell_index[gbad - self._cell_offset])
-        orig = self.comm.allreduce(orig, op=MPI.MAX)
         raise InstabilityError(
             f"t={t:.6g}: part '{self.name}': element {gbad} (input cell {orig}) has a non-positive "
             "or NaN volume/Jacobian; reduce the time step (TSSFAC), refine or add hourglass control"
         )
 
-    def constrain(self, t: float, v: np.ndarray) -> None:
-        """Impose the velocity conditions on ``v`` in place, then sync ghosts.
-
-        Args:
-            t: time.
-            v: (n, 3) velocities, or a view of the owned rows of :attr:`v` (a driver's
-                ``part.v[:n_owned]``): the conditions then act on the whole of :attr:`v`, and
-                its ghost rows are refreshed at the next :meth:`compute_forces` (not here).
-        """
-        if v is not self._v and np.shares_memory(v, self._v):
-            # a driver that advances the owned rows only (the same call on every rank)
-            self._sync_ghosts = self.comm.size > 1
-            v = self._v
+    def _apply_bcs(self, t: float, v: np.ndarray) -> None:
+        """The velocity conditions on ``v`` in the order added (walls count their impulse)."""
         for bc in self.bcs:
             if isinstance(bc, RigidWallPlanar):
                 self.wall_impulse += bc.apply(t, self._x, v, self._m, self.n_owned)
             else:
                 bc.apply(t, self._x, v)
-        if np.shares_memory(v, self._v) and not self._sync_ghosts:
-            # (a driver that moves the owned rows only gets its ghosts refreshed at the start of
-            # compute_forces, after its walls have acted: a scatter here would be sent again)
-            self.velocity.x.scatter_forward()
 
     def stable_dt(self) -> float:
         """Min over this rank's cells of ``L / c`` (see :mod:`fenics_sph.fem.timestep`).
@@ -711,7 +587,7 @@ class SolidPart:
         if self._dt_cache is not None:
             dtk, k = self._dt_cache
         else:
-            with dolfinx.common.Timer("~SPH: FE stable dt"), _threads(self._n_cells):
+            with dolfinx.common.Timer("~SPH: FE stable dt"), threads(self._n_cells):
                 length = characteristic_lengths(self._x, self._lcells, hexahedron=self._is_hex)
                 nq = self.n_points
                 c = self._c.reshape(-1, nq).max(axis=1)
@@ -725,11 +601,6 @@ class SolidPart:
                 f"part '{self.name}': element {self._cell_offset + k} has a non-positive volume"
             )
         return dtk
-
-    def kinetic_energy(self) -> float:
-        """This rank's kinetic energy (owned nodes) with the current (half-step) velocities."""
-        no = self.n_owned
-        return 0.5 * float(np.einsum("i,ij,ij->", self._m[:no], self._v[:no], self._v[:no]))
 
     def energies(self) -> dict[str, float]:
         """This rank's share of the part's energies, with the keys of the driver's glstat.
@@ -759,11 +630,7 @@ class SolidPart:
         for key in self._energy:
             self._energy[key] = 0.0
 
-    # --- output --------------------------------------------------------------------------------
-    def update_functions(self) -> None:
-        """Write ``displacement = x - x0`` (``velocity`` and ``force`` are live views)."""
-        self.displacement.x.array[:] = (self._x - self.x0).ravel()
-
+    # --- output (update_functions, output_fields: see _NodalPart) -----------------------------
     def cell_stress(self) -> _F8:
         """(n_cells, 3, 3) float64 Cauchy stress ``s - p I`` averaged over each cell's points."""
         nq = self.n_points
@@ -771,14 +638,6 @@ class SolidPart:
         p = self._p.reshape(-1, nq).mean(axis=1)
         sig -= p[:, None, None] * np.eye(3)
         return sig
-
-    def output_fields(self) -> dict[str, _F8]:
-        """Owned node fields (for the driver's last-good-state CSV): displacement, velocity."""
-        no = self.n_owned
-        u = self._x[:no] - self.x0[:no]
-        v = self._v[:no]
-        return {"ux": u[:, 0], "uy": u[:, 1], "uz": u[:, 2],
-                "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2]}  # fmt: skip
 
     def open_output(self, directory: str | Path, *, comm: MPI.Comm) -> FEPartWriter:
         """A writer of this part's ParaView series in ``directory``.

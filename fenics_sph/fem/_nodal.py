@@ -1,0 +1,267 @@
+"""What the brick and shell parts share: nodal arrays on a P1/Q1 vector space (private).
+
+:class:`_NodalPart` holds the DOLFINx side of :class:`fenics_sph.fem.SolidPart` and
+:class:`fenics_sph.fem.ShellPart`: the vector space and its node numbering, the reference
+positions, the ``displacement``, ``velocity`` and ``force`` Functions whose arrays are the
+:class:`fenics_sph.parts.Part` protocol's ``v`` and ``f``, the driver's owned-rows handshake
+(ghost refresh), node selections and the collective check for a bad element. The element
+kernels, materials, conditions and loads stay with each part.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Iterator, Sequence
+from typing import cast
+
+from mpi4py import MPI
+
+import dolfinx
+import numba
+import numpy as np
+import numpy.typing as npt
+
+_F8 = npt.NDArray[np.float64]
+_I4 = npt.NDArray[np.int32]
+
+#: Below this many cells a rank runs its kernels on one thread: thread launches and spinning
+#: waits cost more than the work (measured 0.21 vs 0.38 ms a step on 160 cells, and up to 7 ms
+#: with active OpenMP waits on a loaded host).
+SERIAL_CELLS = 4096
+
+_AS_IS: contextlib.AbstractContextManager[None] = contextlib.nullcontext()
+
+
+def threads(n_cells: int) -> contextlib.AbstractContextManager[None]:
+    """Run the enclosed kernels on one Numba thread when the part is small.
+
+    Inside, ``numba.get_num_threads()`` is the number of threads the kernels run on.
+    """
+    if n_cells >= SERIAL_CELLS or numba.get_num_threads() == 1:
+        return _AS_IS  # (a generator context manager costs 5 us, twice a step)
+    return _one_thread()
+
+
+@contextlib.contextmanager
+def _one_thread() -> Iterator[None]:
+    n_old = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(n_old)
+
+
+def rows(fn: dolfinx.fem.Function) -> _F8:
+    """(n, 3) float64 view of the owned and ghost entries of a blocked vector Function."""
+    return cast(_F8, fn.x.array.reshape(-1, 3))
+
+
+def weighted_square(w: _F8, a: _F8, n: int) -> float:
+    """``sum_i w_i |a_i|^2`` over the first ``n`` rows: w (k,) float64, a (k, 3) float64."""
+    return float(np.einsum("i,ij,ij->", w[:n], a[:n], a[:n]))
+
+
+class _NodalPart:
+    """Nodal arrays of an FE part on a P1/Q1 vector space (base of the brick and shell parts).
+
+    A part calls :meth:`_setup_space` and then :meth:`_setup_arrays` from its constructor;
+    ``x``, ``v`` and ``f`` are (n, 3) views of the ``_position``, ``velocity`` and ``force``
+    Functions in the space's (block) DOF order, owned nodes first.
+
+    A driver may advance the owned rows only (:class:`fenics_sph.simulation.Simulation` passes
+    ``part.v[:n_owned]`` to :meth:`constrain`, which sees it): then the ghost rows of ``x`` and
+    of the Functions in ``_velocities`` are refreshed from their owners at the start of every
+    force evaluation (:meth:`_refresh_ghosts`). A part implements :meth:`_apply_bcs`.
+
+    Args:
+        msh: the part's mesh.
+        name: part name.
+    """
+
+    comm: MPI.Comm
+    V: dolfinx.fem.FunctionSpace
+    n_owned: int
+    x0: _F8
+    displacement: dolfinx.fem.Function
+    velocity: dolfinx.fem.Function
+    force: dolfinx.fem.Function
+    dt_element: int
+    _m: _F8
+    _s: _F8
+
+    def __init__(self, msh: dolfinx.mesh.Mesh, name: str) -> None:
+        self.name = name
+        self.mesh = msh
+        self.comm = msh.comm
+
+    def _setup_space(self, msh: dolfinx.mesh.Mesh) -> int:
+        """The P1/Q1 vector space, node numbering and reference positions; returns n.
+
+        Sets ``V``, ``n_owned``, ``x0`` (n, 3), ``_node2dof`` (geometry node -> DOF node) and
+        the owned cells' count ``_n_cells`` and global offset ``_cell_offset``.
+        """
+        self.V = dolfinx.fem.functionspace(msh, ("Lagrange", 1, (3,)))
+        imap = self.V.dofmap.index_map
+        self.n_owned = int(imap.size_local)
+        n = self.n_owned + int(imap.num_ghosts)
+        self._node2dof = np.empty(msh.geometry.x.shape[0], dtype=np.int32)
+        self._node2dof[msh.geometry.dofmaps[0].ravel()] = self.V.dofmap.list.ravel()
+        self.x0 = np.empty((n, 3))
+        self.x0[self._node2dof] = msh.geometry.x[:, :3]
+        cmap = msh.topology.index_map(msh.topology.dim)
+        self._n_cells = int(cmap.size_local)
+        self._cell_offset = int(cmap.local_range[0])
+        return n
+
+    def _setup_arrays(self) -> None:
+        """The node Functions, their (n, 3) views ``_x``, ``_v``, ``_f`` and the error flags."""
+        name = self.name
+        self.displacement = dolfinx.fem.Function(self.V, name=f"{name}_displacement")
+        self.velocity = dolfinx.fem.Function(self.V, name=f"{name}_velocity")
+        self.force = dolfinx.fem.Function(self.V, name=f"{name}_force")
+        self._position = dolfinx.fem.Function(self.V, name=f"{name}_position")
+        self._v = rows(self.velocity)
+        self._f = rows(self.force)
+        self._x = rows(self._position)
+        self._x[:] = self.x0
+        # the velocity Functions constrain acts on (a shell adds its angular velocities)
+        self._velocities: tuple[dolfinx.fem.Function, ...] = (self.velocity,)
+        self._sync_ghosts = False  # set by the first constrain of such a driver
+        self.dt_element = -1
+        self._err = np.full(1, -1, dtype=np.int64)  # the kernels' first bad cell (-1: none)
+        self._gbad = np.full(1, -1, dtype=np.int64)  # the collective check's buffer
+
+    # --- Part protocol arrays ------------------------------------------------------------------
+    @property
+    def x(self) -> _F8:
+        """(n, 3) float64 current node positions (owned, then ghost)."""
+        return self._x
+
+    @x.setter
+    def x(self, value: npt.ArrayLike) -> None:
+        self._x[:] = value
+        self._moved()
+
+    def _moved(self) -> None:
+        """Called after an assignment ``part.x = ...`` (what depends on ``x`` is stale)."""
+
+    @property
+    def v(self) -> _F8:
+        """(n, 3) float64 velocities, a view of ``velocity.x.array``."""
+        return self._v
+
+    @v.setter
+    def v(self, value: npt.ArrayLike) -> None:
+        self._v[:] = value
+
+    @property
+    def m(self) -> _F8:
+        """(n,) float64 lumped nodal masses."""
+        return self._m
+
+    @property
+    def f(self) -> _F8:
+        """(n, 3) float64 nodal forces, a view of ``force.x.array``."""
+        return self._f
+
+    @f.setter
+    def f(self, value: npt.ArrayLike) -> None:
+        self._f[:] = value
+
+    @property
+    def n_cells(self) -> int:
+        """Number of owned cells on this rank."""
+        return self._n_cells
+
+    # --- selections and initial values ---------------------------------------------------------
+    def locate_nodes(self, marker: Callable[[np.ndarray], np.ndarray]) -> _I4:
+        """Local nodes (owned and ghost) whose reference position satisfies ``marker``.
+
+        Args:
+            marker: DOLFINx-style locator taking a (3, n) array and returning (n,) bools.
+
+        Returns:
+            (k,) int32 node indices.
+        """
+        return np.flatnonzero(marker(self.x0.T.copy())).astype(np.int32)
+
+    def _fill(self, arr: _F8, value: Callable[[np.ndarray], np.ndarray] | npt.ArrayLike) -> None:
+        """Fill (n, 3) ``arr`` with a (3,) vector or a function of the (3, n) positions x0."""
+        if callable(value):
+            arr[:] = np.asarray(value(self.x0.T.copy()), dtype=np.float64).T
+        else:
+            arr[:] = np.broadcast_to(np.asarray(value, dtype=np.float64), (3,))
+
+    # --- the driver's owned rows ---------------------------------------------------------------
+    def constrain(self, t: float, v: np.ndarray) -> None:
+        """Impose the velocity conditions in place (a shell's angular ones too), then sync ghosts.
+
+        Args:
+            t: time.
+            v: (n, 3) velocities, or a view of the owned rows of :attr:`v` (a driver's
+                ``part.v[:n_owned]``): the conditions then act on the whole of :attr:`v`, and
+                its ghost rows are refreshed at the next :meth:`compute_forces` (not here).
+        """
+        if v is not self._v and np.shares_memory(v, self._v):
+            # a driver that advances the owned rows only (the same call on every rank)
+            self._sync_ghosts = self.comm.size > 1
+            v = self._v
+        self._apply_bcs(t, v)
+        if np.shares_memory(v, self._v) and not self._sync_ghosts:
+            # (a driver that moves the owned rows only gets its ghosts refreshed at the start of
+            # compute_forces, after its walls have acted: a scatter here would be sent again)
+            for fn in self._velocities:
+                fn.x.scatter_forward()
+
+    def _apply_bcs(self, t: float, v: np.ndarray) -> None:
+        """Apply the part's conditions at time ``t`` to the (n, 3) velocities ``v``."""
+        raise NotImplementedError
+
+    def _refresh_ghosts(self) -> None:
+        """Ghost rows of ``x`` and the velocities from their owners (for an owned-rows driver)."""
+        if self._sync_ghosts:
+            self._position.x.scatter_forward()
+            for fn in self._velocities:
+                fn.x.scatter_forward()
+
+    # --- checks and energies -------------------------------------------------------------------
+    def _bad_element(self, incr: Sequence[float], nq: int) -> tuple[int, int]:
+        """The global index of a bad element on any rank (-1: none) and its input cell index.
+
+        Bad: the one the kernel flagged in ``_err``, or, if an energy increment in ``incr`` is
+        not finite, the first cell whose stress ``_s`` ((n_cells * nq, 3, 3), ``nq`` points a
+        cell) is not finite. Collective; the input index is -1 if there is no bad element.
+        """
+        bad = int(self._err[0])
+        if bad < 0 and not all(math.isfinite(v) for v in incr):
+            nan = np.flatnonzero(~np.isfinite(self._s.reshape(-1, nq * 9)).all(axis=1))
+            bad = int(nan[0]) if nan.size else 0
+        self._gbad[0] = self._cell_offset + bad if bad >= 0 else -1
+        self.comm.Allreduce(MPI.IN_PLACE, self._gbad, op=MPI.MAX)  # a buffer: no pickling
+        gbad = int(self._gbad[0])
+        if gbad < 0:
+            return -1, -1
+        orig = -1
+        if 0 <= gbad - self._cell_offset < self._n_cells:
+            orig = int(self.mesh.topology.original_cell_index[gbad - self._cell_offset])
+        orig = self.comm.allreduce(orig, op=MPI.MAX)
+        return gbad, orig
+
+    def kinetic_energy(self) -> float:
+        """This rank's kinetic energy (owned nodes) with the current (half-step) velocities."""
+        return 0.5 * weighted_square(self._m, self._v, self.n_owned)
+
+    # --- output --------------------------------------------------------------------------------
+    def update_functions(self) -> None:
+        """Write ``displacement = x - x0`` (``velocity`` and ``force`` are live views)."""
+        self.displacement.x.array[:] = (self._x - self.x0).ravel()
+
+    def output_fields(self) -> dict[str, _F8]:
+        """Owned node fields (for the driver's last-good-state CSV): displacement, velocity."""
+        no = self.n_owned
+        u = self._x[:no] - self.x0[:no]
+        v = self._v[:no]
+        return {"ux": u[:, 0], "uy": u[:, 1], "uz": u[:, 2],
+                "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2]}  # fmt: skip
