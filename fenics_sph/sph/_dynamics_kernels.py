@@ -166,11 +166,15 @@ def _pair_terms(dtheta, dim, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_
     d1 = xi1 - pk[j, 1] if dim > 1 else 0.0
     d2 = xi2 - pk[j, 2] if dim > 2 else 0.0
     r2 = d0 * d0 + d1 * d1 + d2 * d2
-    if r2 == 0.0:
+    hj = pk[j, PK_H]
+    # every hbar of the pair is at most max(h_i, h_j): beyond that support both factors are 0
+    # (a quarter of the list entries in 2D, a third in 3D are the Verlet skin's), so such a
+    # pair costs no square root, division or kernel call
+    rmax = support * max(hi, hj)
+    if r2 == 0.0 or r2 >= rmax * rmax:
         return False, d0, d1, d2, r2, 0.0, 0.0, 0.0
     r = math.sqrt(r2)
     ir = 1.0 / r
-    hj = pk[j, PK_H]
     hav = 0.5 * (hi + hj)
     if avg_i:
         hb = hav
