@@ -1008,6 +1008,15 @@ def max_displacement2(x, x_ref, n):
 
 
 @numba.njit(cache=True)
+def zero_inactive(v, active, n):
+    """v[i] = 0 for the inactive i < n (a boolean-mask assignment made two temporaries)."""
+    for i in range(n):
+        if not active[i]:
+            for c in range(v.shape[1]):
+                v[i, c] = 0.0
+
+
+@numba.njit(cache=True)
 def masked_dot(a, b, active, n):
     """Sum over active i < n of a_i b_i."""
     acc = 0.0

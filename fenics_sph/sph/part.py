@@ -58,7 +58,7 @@ from fenics_sph.sph.symmetry import (
     SymmetryPlane,
     make_mirror_ghosts,
     refresh_kinematics,
-    refresh_tensor,
+    refresh_state,
 )
 
 __all__ = ["Box", "SPHPart"]
@@ -329,7 +329,7 @@ class SPHPart:
 
     def constrain(self, t: float, v: np.ndarray) -> None:
         """Deactivated particles are frozen."""
-        v[~self.ps.active[: self._n]] = 0.0
+        _k.zero_inactive(v, self.ps.active, self._n)
 
     def stable_dt(self) -> float:
         """min_i h_i / (c_i + |v_i| + 1.2 (alpha c_i + beta mu_i)) over active particles."""
@@ -592,12 +592,10 @@ class SPHPart:
             return
         ps = self.ps
         nb = self._n + self._n_mpi
-        src = g.src
-        for arr in (ps.rho, ps.h, ps.p, ps.cs, ps.e):
-            arr[nb:] = arr[src]
-        ps.active[nb:] = ps.active[src]
-        refresh_tensor(src, g.q, nb, ps.s)
-        refresh_tensor(src, g.q, nb, self._cmat)
+        # (C only matters where some particle is renormalised: the MPI ghosts' come with
+        # their state, the owned rows are the identity otherwise)
+        refresh_state(g.src, g.q, nb, ps.rho, ps.h, ps.p, ps.cs, ps.e, ps.active, ps.s,
+                      self._cmat, self._need_b or self.distributed)  # fmt: skip
 
     # -- distribution over ranks ---------------------------------------------------------------
     def register_particle_arrays(self, owner: Any, names: tuple[str, ...]) -> None:

@@ -206,6 +206,27 @@ def refresh_kinematics(src, q, t, n_owned, x, v):
 
 
 @numba.njit(cache=True)
+def refresh_state(src, q, n_owned, rho, h, p, cs, e, active, s, cmat, with_c):
+    """Mirror-ghost rows (from ``n_owned`` on) of the state the pair loops read, in one pass.
+
+    Scalars are copied from the sources, the tensors s (and C when ``with_c``) mapped as
+    Q A Q^T (see :func:`refresh_tensor`).
+    """
+    for g in range(src.shape[0]):
+        i = src[g]
+        k = n_owned + g
+        rho[k] = rho[i]
+        h[k] = h[i]
+        p[k] = p[i]
+        cs[k] = cs[i]
+        e[k] = e[i]
+        active[k] = active[i]
+    refresh_tensor(src, q, n_owned, s)
+    if with_c:
+        refresh_tensor(src, q, n_owned, cmat)
+
+
+@numba.njit(cache=True)
 def refresh_tensor(src, q, n_owned, a):
     """Mirror-ghost rows (from ``n_owned`` on) of a (n, 3, 3) tensor field: Q A_src Q^T."""
     for g in numba.prange(src.shape[0]):
