@@ -110,7 +110,8 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
         comm,
         f"{info.deck}: {info.n_particles} SPH particles in {len(info.parts)} part(s), "
         f"{info.n_elements} FE elements in {len(info.fe_parts)} part(s) ("
-        + (", ".join(f"{q.kind} {q.pid}" for q in info.fe_parts) or "none") + "), "
+        + (", ".join(f"{q.kind} {q.pid}" for q in info.fe_parts) or "none")
+        + "), "
         f"{len(info.contacts)} contact(s), {info.dim}D, end time {info.end_time:g}, first dt "
         f"{info.dt_estimate:.4g} ({comm.size} rank(s) x {threads} thread(s))",
     )

@@ -497,7 +497,7 @@ class SPHPart:
             self._exchange_kinematics()
             self._exchange_state()
             self.comm_seconds += time.perf_counter() - tic
-        hs_all = np.concatenate([hs, np.full(nm, hmax) if self._any_gather else ps.h[n:n + nm]])
+        hs_all = np.concatenate([hs, np.full(nm, hmax) if self._any_gather else ps.h[n : n + nm]])
         radius = support * hs_all + self._skin
         if self.symmetry_planes:
             ghosts = make_mirror_ghosts(ps.x[: n + nm], radius, self.symmetry_planes)
