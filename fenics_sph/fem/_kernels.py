@@ -1,7 +1,9 @@
 """Numba element kernels of the brick parts (private; the driver is :mod:`fenics_sph.fem.solid`).
 
-Kernels take arrays and scalars only (and jitted pointwise material functions as first-class
-arguments; their dispatchers have pinned identities, so the kernels are cached on disk). The
+Kernels take arrays and scalars only: the jitted pointwise material functions come as their
+addresses (``_numba_cache.function_address``, made functions again inside by
+``strength.update_from_address`` and ``eos.pressure_from_address``), so one compiled kernel,
+cached on disk, serves every material. The
 updated-Lagrangian elements run one fused pass per element (:func:`hex1_step`,
 :func:`full_step`): nodes gathered once, kinematics, material update and forces, the nodal
 forces added into per-thread buffers (:func:`reduce_buffers` sums them). The total-Lagrangian

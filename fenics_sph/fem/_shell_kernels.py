@@ -1,10 +1,10 @@
 """Numba kernels of the shell parts (private; the driver is :mod:`fenics_sph.fem.shell`).
 
-Kernels take arrays and scalars only (and the jitted pointwise strength ``update`` of a
-:mod:`fenics_sph.materials` model as a first-class argument). One fused pass per element
-(:func:`shell_step`): nodes gathered once, corotational frame, velocity strains, plane-stress
-material update at the through-thickness points, resultants and nodal forces and moments,
-accumulated into per-thread buffers.
+Kernels take arrays and scalars only (the jitted pointwise strength ``update`` of a
+:mod:`fenics_sph.materials` model as its addresses, see :mod:`fenics_sph.fem._kernels`). One
+fused pass per element (:func:`shell_step`): nodes gathered once, corotational frame, velocity
+strains, plane-stress material update at the through-thickness points, resultants and nodal
+forces and moments, accumulated into per-thread buffers.
 
 Node order inside an element is cyclic (quadrilaterals 0-1-2-3 counter-clockwise about the
 shell normal, triangles 0-1-2). Sign convention: ``fbuf`` and ``mbuf`` receive the force and

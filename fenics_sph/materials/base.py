@@ -28,6 +28,8 @@ Equations of state (pressure from density and specific internal energy)::
 The vectorised kernels (``strength.update_stress_all``, ``eos.pressure_all``) take these
 functions as first-class functions of ``strength.UPDATE_SIGNATURE`` and
 ``eos.PRESSURE_SIGNATURE`` (C-contiguous float64 arrays), so they compile once and are cached.
+The fused SPH and FE kernels take the same functions as their addresses
+(``_numba_cache.function_address``): unboxing a first-class function costs a call about 40 us.
 The tension limit (LS-DYNA's PC) is the strength card's ``pressure_cutoff()``, applied by
 ``pressure_all`` as ``p = max(p, pc)``; ``init_hist(n)`` gives a model's initial history (for
 example the room temperature of *MAT_JOHNSON_COOK).
