@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Sequence
 from typing import cast
 
@@ -63,7 +64,7 @@ def weighted_square(w: _F8, a: _F8, n: int) -> float:
     return float(np.einsum("i,ij,ij->", w[:n], a[:n], a[:n]))
 
 
-class _NodalPart:
+class _NodalPart(ABC):
     """Nodal arrays of an FE part on a P1/Q1 vector space (base of the brick and shell parts).
 
     A part calls :meth:`_setup_space` and then :meth:`_setup_arrays` from its constructor;
@@ -146,6 +147,7 @@ class _NodalPart:
 
     def _moved(self) -> None:
         """Called after an assignment ``part.x = ...`` (what depends on ``x`` is stale)."""
+        return  # nothing depends on x here; the solid drops its cached time step
 
     @property
     def v(self) -> _F8:
@@ -215,9 +217,9 @@ class _NodalPart:
             for fn in self._velocities:
                 fn.x.scatter_forward()
 
+    @abstractmethod
     def _apply_bcs(self, t: float, v: np.ndarray) -> None:
         """Apply the part's conditions at time ``t`` to the (n, 3) velocities ``v``."""
-        raise NotImplementedError
 
     def _refresh_ghosts(self) -> None:
         """Ghost rows of ``x`` and the velocities from their owners (for an owned-rows driver)."""
