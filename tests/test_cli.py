@@ -14,10 +14,9 @@ import pytest
 import fenics_sph
 from fenics_sph.cli import EXIT_DECK_ERROR, main
 
-DECKS = Path("/work/shared/decks")
+DECKS = Path(__file__).parent / "data" / "decks"
 TAYLOR = DECKS / "taylor_bar_sph_lstc.k"
 LASSO = DECKS / "lasso_sph_test_2d.k"
-pytestmark = pytest.mark.skipif(not TAYLOR.exists(), reason="shared decks not available")
 RANK0 = MPI.COMM_WORLD.rank == 0
 
 

@@ -1,6 +1,6 @@
 """The bird-strike deck: an SPH bird (MAT_NULL + EOS_GRUNEISEN) onto a composite wing of shells.
 
-/work/shared/decks/bird_strike_composite_wing.k (ansys/example-data, see SOURCES.md): 701 SPH
+tests/data/decks/bird_strike_composite_wing.k (ansys/example-data, see SOURCES.md there): 701 SPH
 particles at 125 m/s (mm, s, tonne), 2304 ``*ELEMENT_SHELL_OFFSET_COMPOSITE`` shells in five
 parts (four stiffeners and a skin that share nodes), MAT 54 and MAT 58 plies,
 ``*BOUNDARY_SPC_SET`` and ``*CONTACT_AUTOMATIC_NODES_TO_SURFACE_ID`` (node set of particles
@@ -28,10 +28,7 @@ from fenics_sph.io.deck_to_model import build_simulation
 from fenics_sph.io.keyword import read_deck
 
 COMM = MPI.COMM_WORLD
-DECK = Path(os.environ.get("FENICS_SPH_DECKS", "/work/shared/decks")) / (
-    "bird_strike_composite_wing.k"
-)
-pytestmark = pytest.mark.skipif(not DECK.exists(), reason=f"{DECK} not found")
+DECK = Path(__file__).parent / "data" / "decks" / "bird_strike_composite_wing.k"
 
 #: steps of the run test (the issue asks for the first 1000; about 30 s here)
 BIRD_STEPS = int(os.environ.get("FENICS_SPH_BIRD_STEPS", "1000"))

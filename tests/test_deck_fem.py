@@ -30,7 +30,7 @@ from fenics_sph.io.keyword import KeywordError, parse_deck, read_deck
 
 ROOT = Path(__file__).resolve().parent.parent
 DECK = ROOT / "demos" / "decks" / "sph_projectile_plate.k"
-BIRD = Path("/work/shared/decks/bird_strike_composite_wing.k")
+BIRD = ROOT / "tests" / "data" / "decks" / "bird_strike_composite_wing.k"
 COMM = MPI.COMM_WORLD
 RANK0 = COMM.rank == 0
 
@@ -398,7 +398,6 @@ def test_wedges_and_quadratic_tetrahedra_are_refused_with_the_element():
         build_simulation(deck, comm=COMM)
 
 
-@pytest.mark.skipif(not BIRD.exists(), reason="shared decks not available")
 def test_the_bird_strike_deck_builds_its_wing_and_reports_what_is_approximated():
     """The five shell parts share nodes: they become one shell part with one contact against
     its faces; the single-surface contact and the composite damage are reported, not run."""

@@ -18,10 +18,9 @@ from fenics_sph.materials.eos import Gruneisen
 from fenics_sph.materials.strength import ElasticPlasticHydro, PlasticKinematic
 from fenics_sph.sph.approximation import Formulation
 
-DECKS = Path("/work/shared/decks")
+DECKS = Path(__file__).parent / "data" / "decks"
 TAYLOR = DECKS / "taylor_bar_sph_lstc.k"
 LASSO = DECKS / "lasso_sph_test_2d.k"
-pytestmark = pytest.mark.skipif(not TAYLOR.exists(), reason="shared decks not available")
 
 # Figures read off the decks by eye (not through the reader):
 # Taylor: 2000 *ELEMENT_SPH cards of MASS .44736E-02 (g), RO 8.90000-3 (g/mm^3), CSLH 1.2,

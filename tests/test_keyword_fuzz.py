@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from fenics_sph.io.keyword import Deck, KeywordError, parse_deck
 
-DECKS = Path("/work/shared/decks")
+DECKS = Path(__file__).parent / "data" / "decks"
 LOCAL = Path(__file__).parent / "data" / "decks"
 
 #: deck -> examples (a parse of the larger decks costs more); each example makes 1-12 mutations.

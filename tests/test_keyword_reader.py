@@ -27,7 +27,7 @@ from fenics_sph.io.keyword.cards import KEYWORDS
 from fenics_sph.io.keyword.errors import UnresolvedReferenceWarning
 from fenics_sph.io.keyword.lexer import format_float, parse_float, split_card
 
-DECKS = Path("/work/shared/decks")
+DECKS = Path(__file__).parent / "data" / "decks"
 LOCAL = Path(__file__).parent / "data" / "decks"
 EPS = np.finfo(float).eps
 
@@ -521,7 +521,7 @@ def test_layouts_match_the_model():
 def _all_decks() -> list[Path]:
     return [
         *(DECKS / n for n in sorted(REAL)),
-        *sorted(p for p in LOCAL.glob("*.k") if p.name != "include_bad.k"),
+        *sorted(p for p in LOCAL.glob("*.k") if p.name not in {"include_bad.k", *REAL}),
     ]
 
 
@@ -540,7 +540,7 @@ def test_round_trip(path, tmp_path):
             f"parts[{pid}]: {deck.parts[pid]!r} != {again.parts[pid]!r}"
         ]
     # Every value read from a fixed column fits one again: no free-format (comma) line.
-    if path.parent == DECKS:
+    if path.name in REAL:
         assert [ln for ln in out.read_text().splitlines() if "," in ln] == []
 
 
