@@ -14,11 +14,18 @@ from numba.experimental import function_type
 from numba.extending import intrinsic
 
 __all__ = [
+    "FASTMATH",
     "function_address",
     "function_from_address",
     "jit_on_first_call",
     "pin_dispatcher_uuid",
 ]
+
+#: The one fast-math flag set of every FE and SPH kernel: LLVM may reassociate, contract into
+#: FMAs, use reciprocals and ignore the sign of zero, but not assume that no value is NaN or
+#: infinite (``nnan``/``ninf``): the FE kernels must see NaN volumes, and the SPH state update
+#: takes ``max(p, pc)`` with ``pc = -inf`` (no tension cutoff), undefined under ``ninf``.
+FASTMATH = {"nsz", "arcp", "contract", "reassoc"}  # a set: Numba takes no frozenset
 
 
 def pin_dispatcher_uuid(fn: Any) -> None:

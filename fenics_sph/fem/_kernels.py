@@ -22,7 +22,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import jit_on_first_call, pin_dispatcher_uuid
+from fenics_sph._numba_cache import FASTMATH, jit_on_first_call, pin_dispatcher_uuid
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
 
@@ -64,8 +64,8 @@ HEX_FACES = np.array(
 )
 TET_FACES = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]], dtype=np.int64)
 
-#: Fast-math flags without ``nnan``/``ninf``: the kernels must still see NaN volumes.
-_FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+#: The package-wide fast-math flags (no ``nnan``/``ninf``: the kernels must see NaN volumes).
+_FASTMATH = FASTMATH
 
 #: Hourglass control kinds as integers for the kernels.
 HG_NONE = 0

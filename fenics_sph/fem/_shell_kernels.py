@@ -18,11 +18,11 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import jit_on_first_call
+from fenics_sph._numba_cache import FASTMATH, jit_on_first_call
 from fenics_sph.materials.strength import update_from_address
 
-#: Fast-math flags without ``nnan``/``ninf``: the kernels must still see NaN areas.
-_FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+#: The package-wide fast-math flags (no ``nnan``/``ninf``: the kernels must see NaN areas).
+_FASTMATH = FASTMATH
 
 # An eager signature, the strength update a first-class function (see fem._kernels): one
 # compilation for every material and mesh. It comes in as (2,) int64 addresses

@@ -35,7 +35,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import function_from_address, pin_dispatcher_uuid
+from fenics_sph._numba_cache import function_from_address, jit_on_first_call, pin_dispatcher_uuid
 
 __all__ = [
     "GRUNEISEN_DMIN",
@@ -454,7 +454,7 @@ PRESSURE_SIGNATURE = numba.types.UniTuple(numba.types.float64, 2)(
 pressure_from_address = function_from_address(PRESSURE_SIGNATURE)
 
 
-@numba.njit(
+@jit_on_first_call(
     numba.types.void(
         numba.types.FunctionType(PRESSURE_SIGNATURE), _A1, _A1, _A1, _A1, _A1, numba.types.float64
     ),

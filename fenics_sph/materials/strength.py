@@ -35,7 +35,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import function_from_address, pin_dispatcher_uuid
+from fenics_sph._numba_cache import function_from_address, jit_on_first_call, pin_dispatcher_uuid
 from fenics_sph.materials.eos import LinearPolynomial
 
 __all__ = [
@@ -948,7 +948,7 @@ update_from_address = function_from_address(UPDATE_SIGNATURE)
 _FN = _T.FunctionType(UPDATE_SIGNATURE)
 
 
-@numba.njit(
+@jit_on_first_call(
     _T.float64(_FN, _A3, _A3, _A3, _T.float64, _A1, _A1, _A1, _A2, _AB, _A1),
     cache=True,
     parallel=True,
@@ -997,7 +997,6 @@ def update_stress_all_work(
     return total
 
 
-@numba.njit(_T.float64(_FN, _A3, _A3, _A3, _T.float64, _A1, _A1, _A1, _A2, _AB), cache=True)
 def update_stress_all(
     fn: Any,
     s: _F8,
@@ -1013,7 +1012,7 @@ def update_stress_all(
     """Apply a pointwise ``update`` to every active point.
 
     Arguments as :func:`update_stress_all_work`, without ``dwp_out``: it runs that kernel with a
-    scratch buffer.
+    scratch buffer (a Python function: as a second eager kernel it compiled at import).
 
     Returns:
         The plastic work per unit volume summed over the points; for a volume-weighted total use

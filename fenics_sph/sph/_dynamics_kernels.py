@@ -27,6 +27,7 @@ import math
 import numba
 import numpy as np
 
+from fenics_sph._numba_cache import FASTMATH, jit_on_first_call
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
 
@@ -211,7 +212,7 @@ def _make_velocity_gradient(DIM: int):
     B12 = B00 + DIM + 1
     B22 = B00 + 2 * DIM - 1
 
-    @numba.njit(parallel=True, fastmath=True, cache=True)
+    @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
     def kernel(
         dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
     ):  # pragma: no cover - jitted
@@ -450,7 +451,7 @@ def _make_forces(DIM: int):
     MU = DIM + 2
     NB = forces_width(DIM)
 
-    @numba.njit(parallel=True, fastmath=True, cache=True)
+    @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
     def kernel(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
         eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max,
@@ -665,7 +666,7 @@ def forces(
     )  # fmt: skip
 
 
-@numba.njit(parallel=True, fastmath=True, cache=True)
+@numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
 def summation_density(theta, dim, support, x, m, h, form, active, offsets, indices, n_owned, out):
     """rho_i = sum_j m_j W(x_i - x_j, hbar_ij), self term included (out: (n_owned,))."""
     for i in numba.prange(n_owned):
@@ -853,7 +854,7 @@ _ADVANCE_SIGNATURE = _T.float64(
 )  # fmt: skip
 
 
-@numba.njit(_ADVANCE_SIGNATURE, parallel=True, fastmath=True, cache=True)
+@jit_on_first_call(_ADVANCE_SIGNATURE, parallel=True, fastmath=FASTMATH, cache=True)
 def advance_state(
     update_addr,
     eos_addr,

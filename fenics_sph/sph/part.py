@@ -37,7 +37,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import function_address
+from fenics_sph._numba_cache import function_address, jit_on_first_call
 from fenics_sph.errors import InstabilityError
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
 from fenics_sph.materials.strength import UPDATE_SIGNATURE
@@ -82,7 +82,7 @@ _I64 = numba.types.Array(numba.types.int64, 1, "C")
 _F1 = numba.types.Array(numba.types.float64, 1, "C")
 
 
-@numba.njit(
+@jit_on_first_call(
     numba.types.void(
         numba.types.FunctionType(PRESSURE_SIGNATURE),
         _I64,
