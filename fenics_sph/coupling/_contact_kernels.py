@@ -287,6 +287,106 @@ def nearest_brute(points, xs, fnodes, fac, dist):
         dist[i] = math.sqrt(best)
 
 
+@numba.njit(cache=True)
+def _contact_point(
+    xp, vp, mp, act, thick, fp, xs, vs, fnodes, kseg, mseg, mnode, soft, sofscl_dt2, lo, hi,
+    start, items, origin, h, dims, vdc, fs, fd, dc, dt, ft,
+    cfac, cw, cforce, estore, ediss, omega2, pen, nn, i,
+):  # fmt: skip  # pragma: no cover - jitted
+    """Particle i of :func:`contact_forces` (serial: one ``prange`` iteration)."""
+    cfac[i] = -1
+    estore[i] = 0.0
+    ediss[i] = 0.0
+    omega2[i] = 0.0
+    pen[i] = 0.0
+    for c in range(3):
+        cforce[i, c] = 0.0
+    if not act[i]:
+        return
+    w = cw[i]
+    cp = np.empty(3)
+    nrm = np.empty(3)
+    t = thick[i]
+    f, d2, inside = _nearest(xp[i], xs, fnodes, lo, hi, start, items, origin, h, dims, 2.0 * t,
+                             w, cp, nrm)  # fmt: skip
+    if f < 0:
+        ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
+        return
+    s = 0.0
+    for c in range(3):
+        s += (xp[i, c] - cp[c]) * nrm[c]
+    dist = math.sqrt(d2)
+    if inside:
+        dist = s  # = +-sqrt(d2): the signed distance along the segment's normal
+    elif dist > 0.0:
+        # closest point on an edge or a vertex: the gap is the distance to it, along the
+        # line to it, with the sign of the signed plane distance the tie-break in _nearest
+        # maximised (s = 0: in the plane of the face, beside it, is outside)
+        sign = -1.0 if s < 0.0 else 1.0
+        for c in range(3):
+            nrm[c] = sign * (xp[i, c] - cp[c]) / dist
+        dist *= sign
+    d = t - dist
+    if d <= 0.0 or d > 2.0 * t:
+        ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
+        return
+    if soft == 1:
+        k = sofscl_dt2 * min(mp[i], mseg[f])
+    else:
+        k = kseg[f]
+    vr = np.empty(3)
+    vn = 0.0
+    for c in range(3):
+        vsc = 0.0
+        for a in range(nn):
+            vsc += w[a] * vs[fnodes[f, a], c]
+        vr[c] = vp[i, c] - vsc
+        vn += vr[c] * nrm[c]
+    fn = k * d
+    diss = 0.0
+    if vdc > 0.0:
+        mstar = mp[i] * mseg[f] / (mp[i] + mseg[f])
+        fn_total = max(fn - 2.0 * vdc * math.sqrt(k * mstar) * vn, 0.0)
+        diss -= (fn_total - fn) * vn * dt
+        fn = fn_total
+    for c in range(3):
+        cforce[i, c] = fn * nrm[c]
+    if fs > 0.0 or fd > 0.0:
+        vt = np.empty(3)
+        vtn = 0.0
+        for c in range(3):
+            vt[c] = vr[c] - vn * nrm[c]
+            vtn += vt[c] * vt[c]
+        vtn = math.sqrt(vtn)
+        mu = fd + (fs - fd) * math.exp(-dc * vtn)
+        tr = np.empty(3)
+        tn = 0.0
+        fdotn = 0.0
+        for c in range(3):
+            fdotn += ft[i, c] * nrm[c]
+        for c in range(3):
+            tr[c] = ft[i, c] - fdotn * nrm[c] - k * vt[c] * dt
+            tn += tr[c] * tr[c]
+        tn = math.sqrt(tn)
+        cap = mu * fn
+        if tn > cap:
+            for c in range(3):
+                tr[c] *= cap / tn
+        for c in range(3):
+            ft[i, c] = tr[c]
+            cforce[i, c] += tr[c]
+            diss -= tr[c] * vt[c] * dt
+    else:
+        ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
+    for c in range(3):
+        fp[i, c] += cforce[i, c]
+    cfac[i] = f
+    estore[i] = 0.5 * k * d * d
+    ediss[i] = diss
+    pen[i] = d
+    omega2[i] = k * (1.0 / mp[i] + 1.0 / mnode[f])
+
+
 @numba.njit(cache=True, parallel=True)
 def contact_forces(
     xp, vp, mp, act, thick, fp, xs, vs, fnodes, kseg, mseg, mnode, soft, sofscl_dt2, lo, hi,
@@ -308,98 +408,14 @@ def contact_forces(
     """
     n = xp.shape[0]
     nn = fnodes.shape[1]
+    # the body a serial function: the parallel lowering then types and lowers a call, not
+    # the whole contact law again
     for i in numba.prange(n):
-        cfac[i] = -1
-        estore[i] = 0.0
-        ediss[i] = 0.0
-        omega2[i] = 0.0
-        pen[i] = 0.0
-        for c in range(3):
-            cforce[i, c] = 0.0
-        if not act[i]:
-            continue
-        w = cw[i]
-        cp = np.empty(3)
-        nrm = np.empty(3)
-        t = thick[i]
-        f, d2, inside = _nearest(xp[i], xs, fnodes, lo, hi, start, items, origin, h, dims, 2.0 * t,
-                                 w, cp, nrm)  # fmt: skip
-        if f < 0:
-            ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
-            continue
-        s = 0.0
-        for c in range(3):
-            s += (xp[i, c] - cp[c]) * nrm[c]
-        dist = math.sqrt(d2)
-        if inside:
-            dist = s  # = +-sqrt(d2): the signed distance along the segment's normal
-        elif dist > 0.0:
-            # closest point on an edge or a vertex: the gap is the distance to it, along the
-            # line to it, with the sign of the signed plane distance the tie-break in _nearest
-            # maximised (s = 0: in the plane of the face, beside it, is outside)
-            sign = -1.0 if s < 0.0 else 1.0
-            for c in range(3):
-                nrm[c] = sign * (xp[i, c] - cp[c]) / dist
-            dist *= sign
-        d = t - dist
-        if d <= 0.0 or d > 2.0 * t:
-            ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
-            continue
-        if soft == 1:
-            k = sofscl_dt2 * min(mp[i], mseg[f])
-        else:
-            k = kseg[f]
-        vr = np.empty(3)
-        vn = 0.0
-        for c in range(3):
-            vsc = 0.0
-            for a in range(nn):
-                vsc += w[a] * vs[fnodes[f, a], c]
-            vr[c] = vp[i, c] - vsc
-            vn += vr[c] * nrm[c]
-        fn = k * d
-        diss = 0.0
-        if vdc > 0.0:
-            mstar = mp[i] * mseg[f] / (mp[i] + mseg[f])
-            fn_total = max(fn - 2.0 * vdc * math.sqrt(k * mstar) * vn, 0.0)
-            diss -= (fn_total - fn) * vn * dt
-            fn = fn_total
-        for c in range(3):
-            cforce[i, c] = fn * nrm[c]
-        if fs > 0.0 or fd > 0.0:
-            vt = np.empty(3)
-            vtn = 0.0
-            for c in range(3):
-                vt[c] = vr[c] - vn * nrm[c]
-                vtn += vt[c] * vt[c]
-            vtn = math.sqrt(vtn)
-            mu = fd + (fs - fd) * math.exp(-dc * vtn)
-            tr = np.empty(3)
-            tn = 0.0
-            fdotn = 0.0
-            for c in range(3):
-                fdotn += ft[i, c] * nrm[c]
-            for c in range(3):
-                tr[c] = ft[i, c] - fdotn * nrm[c] - k * vt[c] * dt
-                tn += tr[c] * tr[c]
-            tn = math.sqrt(tn)
-            cap = mu * fn
-            if tn > cap:
-                for c in range(3):
-                    tr[c] *= cap / tn
-            for c in range(3):
-                ft[i, c] = tr[c]
-                cforce[i, c] += tr[c]
-                diss -= tr[c] * vt[c] * dt
-        else:
-            ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
-        for c in range(3):
-            fp[i, c] += cforce[i, c]
-        cfac[i] = f
-        estore[i] = 0.5 * k * d * d
-        ediss[i] = diss
-        pen[i] = d
-        omega2[i] = k * (1.0 / mp[i] + 1.0 / mnode[f])
+        _contact_point(
+            xp, vp, mp, act, thick, fp, xs, vs, fnodes, kseg, mseg, mnode, soft, sofscl_dt2, lo,
+            hi, start, items, origin, h, dims, vdc, fs, fd, dc, dt, ft, cfac, cw, cforce, estore,
+            ediss, omega2, pen, nn, np.int64(i),
+        )  # fmt: skip
 
 
 @numba.njit(cache=True)

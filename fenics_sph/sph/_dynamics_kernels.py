@@ -212,114 +212,120 @@ def _make_velocity_gradient(DIM: int):
     B12 = B00 + DIM + 1
     B22 = B00 + 2 * DIM - 1
 
+    @numba.njit(fastmath=FASTMATH, cache=True)
+    def pairs(dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, i, tid):
+        """The pairs of owned particle i: its row and its owned neighbours' rows of buf[tid]."""
+        r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = 0.0
+        b00 = b01 = b02 = b11 = b12 = b22 = 0.0
+        fi = form[i]
+        avg_i = (fi & AVERAGED) != 0
+        xi0 = pk[i, 0]
+        xi1 = pk[i, 1]
+        xi2 = pk[i, 2]
+        vi0 = pk[i, PK_V]
+        vi1 = pk[i, PK_V + 1]
+        vi2 = pk[i, PK_V + 2]
+        hi = pk[i, PK_H]
+        mi = pk[i, PK_M]
+        ihi = 1.0 / hi
+        ihd1_i = _ihd1(hi, DIM)
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if not active[j]:
+                continue
+            live, d0, d1, d2, _r2, fij, fji, _hav = _pair_terms(
+                dtheta, DIM, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_i, avg_i
+            )
+            if not live:
+                continue
+            u0 = pk[j, PK_V] - vi0
+            u1 = pk[j, PK_V + 1] - vi1 if DIM > 1 else 0.0
+            u2 = pk[j, PK_V + 2] - vi2 if DIM > 2 else 0.0
+            # u (x) d once for both sides (the zero products fold away below 3D)
+            o00 = u0 * d0
+            o01 = u0 * d1
+            o02 = u0 * d2
+            o10 = u1 * d0
+            o11 = u1 * d1
+            o12 = u1 * d2
+            o20 = u2 * d0
+            o21 = u2 * d1
+            o22 = u2 * d2
+            wi = pk[j, PK_M] * fij
+            wj = mi * fji
+            owned_j = j < n_owned
+            r00 += wi * o00
+            r01 += wi * o01
+            r02 += wi * o02
+            r10 += wi * o10
+            r11 += wi * o11
+            r12 += wi * o12
+            r20 += wi * o20
+            r21 += wi * o21
+            r22 += wi * o22
+            # buf[tid, j, c], not a row view: a view per pair costs a reference count
+            if owned_j:
+                buf[tid, j, 0] += wj * o00
+                if DIM > 1:
+                    buf[tid, j, 1] += wj * o01
+                    buf[tid, j, DIM] += wj * o10
+                    buf[tid, j, DIM + 1] += wj * o11
+                if DIM > 2:
+                    buf[tid, j, 2] += wj * o02
+                    buf[tid, j, 5] += wj * o12
+                    buf[tid, j, 6] += wj * o20
+                    buf[tid, j, 7] += wj * o21
+                    buf[tid, j, 8] += wj * o22
+            if need_b:
+                c00 = d0 * d0
+                c01 = d0 * d1
+                c02 = d0 * d2
+                c11 = d1 * d1
+                c12 = d1 * d2
+                c22 = d2 * d2
+                b00 -= wi * c00
+                b01 -= wi * c01
+                b02 -= wi * c02
+                b11 -= wi * c11
+                b12 -= wi * c12
+                b22 -= wi * c22
+                if owned_j:
+                    buf[tid, j, B00] -= wj * c00
+                    if DIM > 1:
+                        buf[tid, j, B01] -= wj * c01
+                        buf[tid, j, B11] -= wj * c11
+                    if DIM > 2:
+                        buf[tid, j, B02] -= wj * c02
+                        buf[tid, j, B12] -= wj * c12
+                        buf[tid, j, B22] -= wj * c22
+        buf[tid, i, 0] += r00
+        buf[tid, i, B00] += b00
+        if DIM > 1:
+            buf[tid, i, 1] += r01
+            buf[tid, i, DIM] += r10
+            buf[tid, i, DIM + 1] += r11
+            buf[tid, i, B01] += b01
+            buf[tid, i, B11] += b11
+        if DIM > 2:
+            buf[tid, i, 2] += r02
+            buf[tid, i, 5] += r12
+            buf[tid, i, 6] += r20
+            buf[tid, i, 7] += r21
+            buf[tid, i, 8] += r22
+            buf[tid, i, B02] += b02
+            buf[tid, i, B12] += b12
+            buf[tid, i, B22] += b22
+
     @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
     def kernel(
         dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
     ):  # pragma: no cover - jitted
+        # the pair loop a serial function: the parallel lowering then handles a call, not
+        # the loop (it typed and lowered the loop body again, most of the kernel's compile)
         for i in numba.prange(n_owned):
-            if not active[i]:
-                continue
-            tid = numba.get_thread_id()
-            r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = 0.0
-            b00 = b01 = b02 = b11 = b12 = b22 = 0.0
-            fi = form[i]
-            avg_i = (fi & AVERAGED) != 0
-            xi0 = pk[i, 0]
-            xi1 = pk[i, 1]
-            xi2 = pk[i, 2]
-            vi0 = pk[i, PK_V]
-            vi1 = pk[i, PK_V + 1]
-            vi2 = pk[i, PK_V + 2]
-            hi = pk[i, PK_H]
-            mi = pk[i, PK_M]
-            ihi = 1.0 / hi
-            ihd1_i = _ihd1(hi, DIM)
-            for k in range(offsets[i], offsets[i + 1]):
-                j = indices[k]
-                if not active[j]:
-                    continue
-                live, d0, d1, d2, _r2, fij, fji, _hav = _pair_terms(
-                    dtheta, DIM, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_i, avg_i
-                )
-                if not live:
-                    continue
-                u0 = pk[j, PK_V] - vi0
-                u1 = pk[j, PK_V + 1] - vi1 if DIM > 1 else 0.0
-                u2 = pk[j, PK_V + 2] - vi2 if DIM > 2 else 0.0
-                # u (x) d once for both sides (the zero products fold away below 3D)
-                o00 = u0 * d0
-                o01 = u0 * d1
-                o02 = u0 * d2
-                o10 = u1 * d0
-                o11 = u1 * d1
-                o12 = u1 * d2
-                o20 = u2 * d0
-                o21 = u2 * d1
-                o22 = u2 * d2
-                wi = pk[j, PK_M] * fij
-                wj = mi * fji
-                owned_j = j < n_owned
-                r00 += wi * o00
-                r01 += wi * o01
-                r02 += wi * o02
-                r10 += wi * o10
-                r11 += wi * o11
-                r12 += wi * o12
-                r20 += wi * o20
-                r21 += wi * o21
-                r22 += wi * o22
-                # buf[tid, j, c], not a row view: a view per pair costs a reference count
-                if owned_j:
-                    buf[tid, j, 0] += wj * o00
-                    if DIM > 1:
-                        buf[tid, j, 1] += wj * o01
-                        buf[tid, j, DIM] += wj * o10
-                        buf[tid, j, DIM + 1] += wj * o11
-                    if DIM > 2:
-                        buf[tid, j, 2] += wj * o02
-                        buf[tid, j, 5] += wj * o12
-                        buf[tid, j, 6] += wj * o20
-                        buf[tid, j, 7] += wj * o21
-                        buf[tid, j, 8] += wj * o22
-                if need_b:
-                    c00 = d0 * d0
-                    c01 = d0 * d1
-                    c02 = d0 * d2
-                    c11 = d1 * d1
-                    c12 = d1 * d2
-                    c22 = d2 * d2
-                    b00 -= wi * c00
-                    b01 -= wi * c01
-                    b02 -= wi * c02
-                    b11 -= wi * c11
-                    b12 -= wi * c12
-                    b22 -= wi * c22
-                    if owned_j:
-                        buf[tid, j, B00] -= wj * c00
-                        if DIM > 1:
-                            buf[tid, j, B01] -= wj * c01
-                            buf[tid, j, B11] -= wj * c11
-                        if DIM > 2:
-                            buf[tid, j, B02] -= wj * c02
-                            buf[tid, j, B12] -= wj * c12
-                            buf[tid, j, B22] -= wj * c22
-            buf[tid, i, 0] += r00
-            buf[tid, i, B00] += b00
-            if DIM > 1:
-                buf[tid, i, 1] += r01
-                buf[tid, i, DIM] += r10
-                buf[tid, i, DIM + 1] += r11
-                buf[tid, i, B01] += b01
-                buf[tid, i, B11] += b11
-            if DIM > 2:
-                buf[tid, i, 2] += r02
-                buf[tid, i, 5] += r12
-                buf[tid, i, 6] += r20
-                buf[tid, i, 7] += r21
-                buf[tid, i, 8] += r22
-                buf[tid, i, B02] += b02
-                buf[tid, i, B12] += b12
-                buf[tid, i, B22] += b22
+            if active[i]:
+                pairs(dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf,
+                      np.int64(i), np.int64(numba.get_thread_id()))  # fmt: skip
         nt = buf.shape[0]
         nsing = 0
         for i in numba.prange(n_owned):
@@ -451,6 +457,144 @@ def _make_forces(DIM: int):
     MU = DIM + 2
     NB = forces_width(DIM)
 
+    @numba.njit(fastmath=FASTMATH, cache=True)
+    def pairs(
+        theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
+        eps_visc, rstress, as_n, as_dp, use_as, use_av, buf, i, tid,
+    ):  # pragma: no cover - jitted  # fmt: skip
+        """The pairs of owned particle i: its row and its owned neighbours' rows of buf[tid]."""
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        ed = 0.0
+        ev = 0.0
+        mumax = 0.0
+        fi = form[i]
+        avg_i = (fi & AVERAGED) != 0
+        ren_i = (fi & RENORMALIZED) != 0
+        ai00 = pk[i, PK_A]
+        ai11 = pk[i, PK_A + 1]
+        ai22 = pk[i, PK_A + 2]
+        ai01 = pk[i, PK_A + 3]
+        ai12 = pk[i, PK_A + 4]
+        ai02 = pk[i, PK_A + 5]
+        xi0 = pk[i, 0]
+        xi1 = pk[i, 1]
+        xi2 = pk[i, 2]
+        vi0 = pk[i, PK_V]
+        vi1 = pk[i, PK_V + 1]
+        vi2 = pk[i, PK_V + 2]
+        hi = pk[i, PK_H]
+        ihi = 1.0 / hi
+        ihd1_i = _ihd1(hi, DIM)
+        csi = pk[i, PK_CS]
+        rhoi = pk[i, PK_RHO]
+        mi = pk[i, PK_M]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if not active[j]:
+                continue
+            live, d0, d1, d2, r2, fij, fji, hav = _pair_terms(
+                dtheta, DIM, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_i, avg_i
+            )
+            if not live:
+                continue
+            fj = form[j]
+            # G_ij = C_i g_ij, g_ij = fij d
+            if ren_i:
+                gi0 = fij * (cmat[i, 0, 0] * d0 + cmat[i, 0, 1] * d1 + cmat[i, 0, 2] * d2)
+                gi1 = fij * (cmat[i, 1, 0] * d0 + cmat[i, 1, 1] * d1 + cmat[i, 1, 2] * d2)
+                gi2 = fij * (cmat[i, 2, 0] * d0 + cmat[i, 2, 1] * d1 + cmat[i, 2, 2] * d2)
+            else:
+                gi0 = fij * d0
+                gi1 = fij * d1
+                gi2 = fij * d2
+            # -G_ji = C_j (fji d)
+            if (fj & RENORMALIZED) != 0:
+                gj0 = fji * (cmat[j, 0, 0] * d0 + cmat[j, 0, 1] * d1 + cmat[j, 0, 2] * d2)
+                gj1 = fji * (cmat[j, 1, 0] * d0 + cmat[j, 1, 1] * d1 + cmat[j, 1, 2] * d2)
+                gj2 = fji * (cmat[j, 2, 0] * d0 + cmat[j, 2, 1] * d1 + cmat[j, 2, 2] * d2)
+            else:
+                gj0 = fji * d0
+                gj1 = fji * d1
+                gj2 = fji * d2
+            aj00 = pk[j, PK_A]
+            aj11 = pk[j, PK_A + 1]
+            aj22 = pk[j, PK_A + 2]
+            aj01 = pk[j, PK_A + 3]
+            aj12 = pk[j, PK_A + 4]
+            aj02 = pk[j, PK_A + 5]
+            # X_ij = A_i G_ij - A_j G_ji (antisymmetric in i, j)
+            x0 = ai00 * gi0 + ai01 * gi1 + ai02 * gi2 + aj00 * gj0 + aj01 * gj1 + aj02 * gj2
+            x1 = ai01 * gi0 + ai11 * gi1 + ai12 * gi2 + aj01 * gj0 + aj11 * gj1 + aj12 * gj2
+            x2 = ai02 * gi0 + ai12 * gi1 + ai22 * gi2 + aj02 * gj0 + aj12 * gj1 + aj22 * gj2
+            # symmetric kernel gradient for the dissipative terms: gbar = (g_ij - g_ji) / 2
+            fbar = 0.5 * (fij + fji)
+            u0 = vi0 - pk[j, PK_V]
+            u1 = vi1 - pk[j, PK_V + 1] if DIM > 1 else 0.0
+            u2 = vi2 - pk[j, PK_V + 2] if DIM > 2 else 0.0
+            ux = u0 * d0 + u1 * d1 + u2 * d2
+            evp = 0.0
+            edp = 0.0
+            mu = 0.0
+            if use_av:
+                # branch-free (mu = 0 for receding pairs): approach is a coin toss per pair
+                # and a mispredicted branch cost more than the arithmetic
+                mu = hav * min(ux, 0.0) / (r2 + eps_visc * hav * hav)
+                cbar = 0.5 * (csi + pk[j, PK_CS])
+                pi_ij = 2.0 * (-alpha * cbar * mu + beta * mu * mu) / (rhoi + pk[j, PK_RHO])
+                tv = pi_ij * fbar
+                x0 -= tv * d0
+                x1 -= tv * d1
+                x2 -= tv * d2
+                evp = 0.5 * tv * ux
+            if use_as:
+                wdp = theta(as_dp[i] / hav, DIM)
+                if wdp > 0.0:
+                    ff = theta(math.sqrt(r2) / hav, DIM) / wdp
+                    ff = ff**as_n
+                    r00 = rstress[i, 0, 0] + rstress[j, 0, 0]
+                    r01 = rstress[i, 0, 1] + rstress[j, 0, 1]
+                    r02 = rstress[i, 0, 2] + rstress[j, 0, 2]
+                    r11 = rstress[i, 1, 1] + rstress[j, 1, 1]
+                    r12 = rstress[i, 1, 2] + rstress[j, 1, 2]
+                    r22 = rstress[i, 2, 2] + rstress[j, 2, 2]
+                    t0 = ff * fbar * (r00 * d0 + r01 * d1 + r02 * d2)
+                    t1 = ff * fbar * (r01 * d0 + r11 * d1 + r12 * d2)
+                    t2 = ff * fbar * (r02 * d0 + r12 * d1 + r22 * d2)
+                    x0 += t0
+                    x1 += t1
+                    x2 += t2
+                    edp = -0.5 * (u0 * t0 + u1 * t1 + u2 * t2)
+            mj = pk[j, PK_M]
+            a0 += mj * x0
+            if DIM > 1:
+                a1 += mj * x1
+            if DIM > 2:
+                a2 += mj * x2
+            ev += mj * evp
+            ed += mj * edp
+            mumax = max(mumax, -mu)
+            if j < n_owned:  # buf[tid, j, c], not a row view (a reference count a pair)
+                buf[tid, j, 0] -= mi * x0
+                if DIM > 1:
+                    buf[tid, j, 1] -= mi * x1
+                if DIM > 2:
+                    buf[tid, j, 2] -= mi * x2
+                if use_as:  # (the heating slots only when a term can heat)
+                    buf[tid, j, ED] += mi * edp
+                if use_av:
+                    buf[tid, j, EV] += mi * evp
+                    buf[tid, j, MU] = max(buf[tid, j, MU], -mu)
+        buf[tid, i, 0] += a0
+        if DIM > 1:
+            buf[tid, i, 1] += a1
+        if DIM > 2:
+            buf[tid, i, 2] += a2
+        buf[tid, i, ED] += ed
+        buf[tid, i, EV] += ev
+        buf[tid, i, MU] = max(buf[tid, i, MU], mumax)
+
     @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
     def kernel(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
@@ -460,141 +604,13 @@ def _make_forces(DIM: int):
         use_av = alpha > 0.0 or beta > 0.0
         nt = buf.shape[0]
         # buf arrives zeroed (the reduction below zeroes what it reads): one parallel region less
-        for i in numba.prange(n_owned):
-            if not active[i]:
-                continue
-            tid = numba.get_thread_id()
-            a0 = 0.0
-            a1 = 0.0
-            a2 = 0.0
-            ed = 0.0
-            ev = 0.0
-            mumax = 0.0
-            fi = form[i]
-            avg_i = (fi & AVERAGED) != 0
-            ren_i = (fi & RENORMALIZED) != 0
-            ai00 = pk[i, PK_A]
-            ai11 = pk[i, PK_A + 1]
-            ai22 = pk[i, PK_A + 2]
-            ai01 = pk[i, PK_A + 3]
-            ai12 = pk[i, PK_A + 4]
-            ai02 = pk[i, PK_A + 5]
-            xi0 = pk[i, 0]
-            xi1 = pk[i, 1]
-            xi2 = pk[i, 2]
-            vi0 = pk[i, PK_V]
-            vi1 = pk[i, PK_V + 1]
-            vi2 = pk[i, PK_V + 2]
-            hi = pk[i, PK_H]
-            ihi = 1.0 / hi
-            ihd1_i = _ihd1(hi, DIM)
-            csi = pk[i, PK_CS]
-            rhoi = pk[i, PK_RHO]
-            mi = pk[i, PK_M]
-            for k in range(offsets[i], offsets[i + 1]):
-                j = indices[k]
-                if not active[j]:
-                    continue
-                live, d0, d1, d2, r2, fij, fji, hav = _pair_terms(
-                    dtheta, DIM, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_i, avg_i
-                )
-                if not live:
-                    continue
-                fj = form[j]
-                # G_ij = C_i g_ij, g_ij = fij d
-                if ren_i:
-                    gi0 = fij * (cmat[i, 0, 0] * d0 + cmat[i, 0, 1] * d1 + cmat[i, 0, 2] * d2)
-                    gi1 = fij * (cmat[i, 1, 0] * d0 + cmat[i, 1, 1] * d1 + cmat[i, 1, 2] * d2)
-                    gi2 = fij * (cmat[i, 2, 0] * d0 + cmat[i, 2, 1] * d1 + cmat[i, 2, 2] * d2)
-                else:
-                    gi0 = fij * d0
-                    gi1 = fij * d1
-                    gi2 = fij * d2
-                # -G_ji = C_j (fji d)
-                if (fj & RENORMALIZED) != 0:
-                    gj0 = fji * (cmat[j, 0, 0] * d0 + cmat[j, 0, 1] * d1 + cmat[j, 0, 2] * d2)
-                    gj1 = fji * (cmat[j, 1, 0] * d0 + cmat[j, 1, 1] * d1 + cmat[j, 1, 2] * d2)
-                    gj2 = fji * (cmat[j, 2, 0] * d0 + cmat[j, 2, 1] * d1 + cmat[j, 2, 2] * d2)
-                else:
-                    gj0 = fji * d0
-                    gj1 = fji * d1
-                    gj2 = fji * d2
-                aj00 = pk[j, PK_A]
-                aj11 = pk[j, PK_A + 1]
-                aj22 = pk[j, PK_A + 2]
-                aj01 = pk[j, PK_A + 3]
-                aj12 = pk[j, PK_A + 4]
-                aj02 = pk[j, PK_A + 5]
-                # X_ij = A_i G_ij - A_j G_ji (antisymmetric in i, j)
-                x0 = ai00 * gi0 + ai01 * gi1 + ai02 * gi2 + aj00 * gj0 + aj01 * gj1 + aj02 * gj2
-                x1 = ai01 * gi0 + ai11 * gi1 + ai12 * gi2 + aj01 * gj0 + aj11 * gj1 + aj12 * gj2
-                x2 = ai02 * gi0 + ai12 * gi1 + ai22 * gi2 + aj02 * gj0 + aj12 * gj1 + aj22 * gj2
-                # symmetric kernel gradient for the dissipative terms: gbar = (g_ij - g_ji) / 2
-                fbar = 0.5 * (fij + fji)
-                u0 = vi0 - pk[j, PK_V]
-                u1 = vi1 - pk[j, PK_V + 1] if DIM > 1 else 0.0
-                u2 = vi2 - pk[j, PK_V + 2] if DIM > 2 else 0.0
-                ux = u0 * d0 + u1 * d1 + u2 * d2
-                evp = 0.0
-                edp = 0.0
-                mu = 0.0
-                if use_av:
-                    # branch-free (mu = 0 for receding pairs): approach is a coin toss per pair
-                    # and a mispredicted branch cost more than the arithmetic
-                    mu = hav * min(ux, 0.0) / (r2 + eps_visc * hav * hav)
-                    cbar = 0.5 * (csi + pk[j, PK_CS])
-                    pi_ij = 2.0 * (-alpha * cbar * mu + beta * mu * mu) / (rhoi + pk[j, PK_RHO])
-                    tv = pi_ij * fbar
-                    x0 -= tv * d0
-                    x1 -= tv * d1
-                    x2 -= tv * d2
-                    evp = 0.5 * tv * ux
-                if use_as:
-                    wdp = theta(as_dp[i] / hav, DIM)
-                    if wdp > 0.0:
-                        ff = theta(math.sqrt(r2) / hav, DIM) / wdp
-                        ff = ff**as_n
-                        r00 = rstress[i, 0, 0] + rstress[j, 0, 0]
-                        r01 = rstress[i, 0, 1] + rstress[j, 0, 1]
-                        r02 = rstress[i, 0, 2] + rstress[j, 0, 2]
-                        r11 = rstress[i, 1, 1] + rstress[j, 1, 1]
-                        r12 = rstress[i, 1, 2] + rstress[j, 1, 2]
-                        r22 = rstress[i, 2, 2] + rstress[j, 2, 2]
-                        t0 = ff * fbar * (r00 * d0 + r01 * d1 + r02 * d2)
-                        t1 = ff * fbar * (r01 * d0 + r11 * d1 + r12 * d2)
-                        t2 = ff * fbar * (r02 * d0 + r12 * d1 + r22 * d2)
-                        x0 += t0
-                        x1 += t1
-                        x2 += t2
-                        edp = -0.5 * (u0 * t0 + u1 * t1 + u2 * t2)
-                mj = pk[j, PK_M]
-                a0 += mj * x0
-                if DIM > 1:
-                    a1 += mj * x1
-                if DIM > 2:
-                    a2 += mj * x2
-                ev += mj * evp
-                ed += mj * edp
-                mumax = max(mumax, -mu)
-                if j < n_owned:  # buf[tid, j, c], not a row view (a reference count a pair)
-                    buf[tid, j, 0] -= mi * x0
-                    if DIM > 1:
-                        buf[tid, j, 1] -= mi * x1
-                    if DIM > 2:
-                        buf[tid, j, 2] -= mi * x2
-                    if use_as:  # (the heating slots only when a term can heat)
-                        buf[tid, j, ED] += mi * edp
-                    if use_av:
-                        buf[tid, j, EV] += mi * evp
-                        buf[tid, j, MU] = max(buf[tid, j, MU], -mu)
-            buf[tid, i, 0] += a0
-            if DIM > 1:
-                buf[tid, i, 1] += a1
-            if DIM > 2:
-                buf[tid, i, 2] += a2
-            buf[tid, i, ED] += ed
-            buf[tid, i, EV] += ev
-            buf[tid, i, MU] = max(buf[tid, i, MU], mumax)
+        for i in numba.prange(n_owned):  # the pair loop a serial function: see the gradient
+            if active[i]:
+                pairs(
+                    theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned,
+                    alpha, beta, eps_visc, rstress, as_n, as_dp, use_as, use_av, buf,
+                    np.int64(i), np.int64(numba.get_thread_id()),
+                )  # fmt: skip
         for i in numba.prange(n_owned):
             s0 = 0.0
             s1 = 0.0
@@ -854,6 +870,87 @@ _ADVANCE_SIGNATURE = _T.float64(
 )  # fmt: skip
 
 
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _advance_block(
+    blk, scratch, hscratch, update_addr, eos_addr, sprops, eprops, pc, mask, dim, dt, lgrad, edot,
+    rho_prev, rho, h, h0, hmin, hmax, evolve_h, continuity, s, e, p, cs, hist, m, energy_dependent,
+    x, pk,
+):  # fmt: skip
+    """Block ``blk`` of :func:`advance_state` (serial: one ``prange`` iteration), its work."""
+    update_fn = update_from_address(update_addr[0], update_addr[1])
+    eos_fn = pressure_from_address(eos_addr[0], eos_addr[1])
+    n = mask.shape[0]
+    inv_d = 1.0 / dim
+    nh = hist.shape[1]
+    ss = scratch[blk, 0]
+    dd = scratch[blk, 1]
+    ww = scratch[blk, 2]
+    hh = hscratch[blk]
+    wb = 0.0
+    lo_i, hi_i = _block(blk, n)
+    for i in range(lo_i, hi_i):
+        if not mask[i]:
+            continue
+        tr = 0.0
+        for a in range(3):
+            tr += lgrad[i, a, a]
+            for b in range(3):
+                la = lgrad[i, a, b]
+                lb = lgrad[i, b, a]
+                dd[a, b] = 0.5 * (la + lb)
+                ww[a, b] = 0.5 * (la - lb)
+        old = rho_prev[i]
+        if continuity:
+            new = old * (2.0 - dt * tr) / (2.0 + dt * tr)
+            rho[i] = new
+        else:
+            new = rho[i]
+        rmid = 0.5 * (old + new)
+        if evolve_h[i]:
+            ratio = old / new
+            if dim == 1:
+                hn = h[i] * ratio
+            elif dim == 2:
+                hn = h[i] * math.sqrt(ratio)
+            else:
+                hn = h[i] * ratio**inv_d
+            lo = hmin[i] * h0[i]
+            hi = hmax[i] * h0[i]
+            h[i] = lo if hn < lo else (hi if hn > hi else hn)
+        for a in range(3):
+            for b in range(3):
+                ss[a, b] = s[i, a, b]
+        for c in range(nh):
+            hh[c] = hist[i, c]
+        dwp = update_fn(ss, dd, ww, dt, rmid, e[i], sprops, hh)
+        wb += dwp * m[i] / rmid
+        # s_mid : D (D symmetric), then s^{n+1} back in place
+        sd = 0.0
+        for a in range(3):
+            for b in range(3):
+                sd += 0.5 * (s[i, a, b] + ss[a, b]) * dd[a, b]
+                s[i, a, b] = ss[a, b]
+        for c in range(nh):
+            hist[i, c] = hh[c]
+        p_old = p[i]
+        e_old = e[i]
+        if energy_dependent:
+            e_pred = e_old + dt * ((sd - p_old * tr) / rmid + edot[i])
+            pp, _c = eos_fn(new, e_pred, eprops)
+            pp = max(pp, pc)
+            e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
+            pn, cn = eos_fn(new, e_new, eprops)
+        else:
+            pn, cn = eos_fn(new, e_old, eprops)
+            pp = max(pn, pc)
+            e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
+        e[i] = e_new
+        p[i] = max(pn, pc)
+        cs[i] = cn
+        _pack_state(pk, i, x, h, rho, cs, s, p, dim)  # for the force pass
+    return wb
+
+
 @jit_on_first_call(_ADVANCE_SIGNATURE, parallel=True, fastmath=FASTMATH, cache=True)
 def advance_state(
     update_addr,
@@ -910,10 +1007,6 @@ def advance_state(
         The plastic work dissipated over the step (sum of the update's work per volume times
         the particle volume m / rho_mid).
     """
-    update_fn = update_from_address(update_addr[0], update_addr[1])
-    eos_fn = pressure_from_address(eos_addr[0], eos_addr[1])
-    n = mask.shape[0]
-    inv_d = 1.0 / dim
     nh = hist.shape[1]
     # the update works on a block's own 3 x 3 scratch (s, D, W) and history row: no D and W
     # arrays through memory, and no array view (a reference count) a particle
@@ -921,73 +1014,12 @@ def advance_state(
     hscratch = np.zeros((_N_BLOCKS, nh))
     bwork = np.zeros(_N_BLOCKS)
     for blk in numba.prange(_N_BLOCKS):
-        ss = scratch[blk, 0]
-        dd = scratch[blk, 1]
-        ww = scratch[blk, 2]
-        hh = hscratch[blk]
-        wb = 0.0
-        lo_i, hi_i = _block(blk, n)
-        for i in range(lo_i, hi_i):
-            if not mask[i]:
-                continue
-            tr = 0.0
-            for a in range(3):
-                tr += lgrad[i, a, a]
-                for b in range(3):
-                    la = lgrad[i, a, b]
-                    lb = lgrad[i, b, a]
-                    dd[a, b] = 0.5 * (la + lb)
-                    ww[a, b] = 0.5 * (la - lb)
-            old = rho_prev[i]
-            if continuity:
-                new = old * (2.0 - dt * tr) / (2.0 + dt * tr)
-                rho[i] = new
-            else:
-                new = rho[i]
-            rmid = 0.5 * (old + new)
-            if evolve_h[i]:
-                ratio = old / new
-                if dim == 1:
-                    hn = h[i] * ratio
-                elif dim == 2:
-                    hn = h[i] * math.sqrt(ratio)
-                else:
-                    hn = h[i] * ratio**inv_d
-                lo = hmin[i] * h0[i]
-                hi = hmax[i] * h0[i]
-                h[i] = lo if hn < lo else (hi if hn > hi else hn)
-            for a in range(3):
-                for b in range(3):
-                    ss[a, b] = s[i, a, b]
-            for c in range(nh):
-                hh[c] = hist[i, c]
-            dwp = update_fn(ss, dd, ww, dt, rmid, e[i], sprops, hh)
-            wb += dwp * m[i] / rmid
-            # s_mid : D (D symmetric), then s^{n+1} back in place
-            sd = 0.0
-            for a in range(3):
-                for b in range(3):
-                    sd += 0.5 * (s[i, a, b] + ss[a, b]) * dd[a, b]
-                    s[i, a, b] = ss[a, b]
-            for c in range(nh):
-                hist[i, c] = hh[c]
-            p_old = p[i]
-            e_old = e[i]
-            if energy_dependent:
-                e_pred = e_old + dt * ((sd - p_old * tr) / rmid + edot[i])
-                pp, _c = eos_fn(new, e_pred, eprops)
-                pp = max(pp, pc)
-                e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
-                pn, cn = eos_fn(new, e_new, eprops)
-            else:
-                pn, cn = eos_fn(new, e_old, eprops)
-                pp = max(pn, pc)
-                e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
-            e[i] = e_new
-            p[i] = max(pn, pc)
-            cs[i] = cn
-            _pack_state(pk, i, x, h, rho, cs, s, p, dim)  # for the force pass
-        bwork[blk] = wb
+        # blk as int64: the prange index is uint64 in the parallel lowering (two compiles)
+        bwork[blk] = _advance_block(
+            np.int64(blk), scratch, hscratch, update_addr, eos_addr, sprops, eprops, pc, mask, dim,
+            dt, lgrad, edot, rho_prev, rho, h, h0, hmin, hmax, evolve_h, continuity, s, e, p, cs,
+            hist, m, energy_dependent, x, pk,
+        )  # fmt: skip
     work = 0.0
     for blk in range(_N_BLOCKS):
         work += bwork[blk]

@@ -290,10 +290,11 @@ def count_rows(
         nowhere = np.empty(0, dtype=np.int32)
         for t in range(chunk_q[c], chunk_q[c + 1]):
             k = qpos[t]
+            # pos and limit int64: a literal 0 compiled _row a second time
             counts[order[k]] = _row(
                 k, xs, hs, order, cell_start, lo, cs, nc, support, skin, hmax, symmetric, tol,
-                rows, nowhere, 0, 0,
-            )
+                rows, nowhere, np.int64(0), np.int64(0),
+            )  # fmt: skip
 
 
 @numba.njit(cache=True, parallel=True)
@@ -324,7 +325,7 @@ def fill_rows(
             _row(
                 k, xs, hs, order, cell_start, lo, cs, nc, support, skin, hmax, symmetric, tol,
                 rows, indices, offsets[i], offsets[i + 1],
-            )
+            )  # fmt: skip
 
 
 @numba.njit(cache=True, parallel=True)
@@ -367,7 +368,7 @@ def fill_chunks(
             m = _row(
                 k, xs, hs, order, cell_start, lo, cs, nc, support, skin, hmax, symmetric, tol,
                 rows, scratch, pos, limit,
-            )
+            )  # fmt: skip
             row_start[i] = pos
             counts[i] = m
             pos += m
