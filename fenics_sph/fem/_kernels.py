@@ -332,8 +332,20 @@ _NROWS = 238
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
-def _lane_component(sc, k, ry, rz, p):
-    """:func:`_fb_component` of lane ``k`` from the scratch rows ``ry + a`` and ``rz + a``."""
+def _lane_node(sc, k, rx, ry, rz, rb, p):
+    """Row ``a = p[0]`` of the B-matrix of lane ``k``: :func:`_fb_component` three times.
+
+    Written out on the 18 coordinates it reads, not as three inlined calls of a component
+    helper: Numba processed every inlined call again (48 of them in the two B-matrices), a
+    large part of the kernel's compile time, for the same machine code.
+    """
+    a = p[0]
+    x1 = sc[(rx + p[1]) * _W + k]
+    x2 = sc[(rx + p[2]) * _W + k]
+    x3 = sc[(rx + p[3]) * _W + k]
+    x4 = sc[(rx + p[4]) * _W + k]
+    x5 = sc[(rx + p[5]) * _W + k]
+    x7 = sc[(rx + p[7]) * _W + k]
     y1 = sc[(ry + p[1]) * _W + k]
     y2 = sc[(ry + p[2]) * _W + k]
     y3 = sc[(ry + p[3]) * _W + k]
@@ -346,18 +358,18 @@ def _lane_component(sc, k, ry, rz, p):
     z4 = sc[(rz + p[4]) * _W + k]
     z5 = sc[(rz + p[5]) * _W + k]
     z7 = sc[(rz + p[7]) * _W + k]
-    return (
+    sc[(rb + 3 * a) * _W + k] = (
         y1 * ((z5 - z2) - (z3 - z4)) + y2 * (z1 - z3) + y3 * ((z2 - z7) - (z4 - z1))
         + y4 * ((z7 - z5) - (z1 - z3)) + y5 * (z4 - z1) + y7 * (z3 - z4)
     ) / 12.0  # fmt: skip
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
-def _lane_node(sc, k, rx, ry, rz, rb, p):
-    a = p[0]
-    sc[(rb + 3 * a) * _W + k] = _lane_component(sc, k, ry, rz, p)
-    sc[(rb + 3 * a + 1) * _W + k] = _lane_component(sc, k, rz, rx, p)
-    sc[(rb + 3 * a + 2) * _W + k] = _lane_component(sc, k, rx, ry, p)
+    sc[(rb + 3 * a + 1) * _W + k] = (
+        z1 * ((x5 - x2) - (x3 - x4)) + z2 * (x1 - x3) + z3 * ((x2 - x7) - (x4 - x1))
+        + z4 * ((x7 - x5) - (x1 - x3)) + z5 * (x4 - x1) + z7 * (x3 - x4)
+    ) / 12.0  # fmt: skip
+    sc[(rb + 3 * a + 2) * _W + k] = (
+        x1 * ((y5 - y2) - (y3 - y4)) + x2 * (y1 - y3) + x3 * ((y2 - y7) - (y4 - y1))
+        + x4 * ((y7 - y5) - (y1 - y3)) + x5 * (y4 - y1) + x7 * (y3 - y4)
+    ) / 12.0  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
@@ -401,45 +413,37 @@ def _lane_accumulate(sc, k, a):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
-def _lane_gdot(sc, k, r, g):
-    """sum_a g[a] * row (r + a) of lane ``k``, ``g`` a literal tuple (the +-1 fold away)."""
-    return (
-        g[0] * sc[r * _W + k] + g[1] * sc[(r + 1) * _W + k] + g[2] * sc[(r + 2) * _W + k]
-        + g[3] * sc[(r + 3) * _W + k] + g[4] * sc[(r + 4) * _W + k] + g[5] * sc[(r + 5) * _W + k]
-        + g[6] * sc[(r + 6) * _W + k] + g[7] * sc[(r + 7) * _W + k]
-    )  # fmt: skip
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
-def _lane_gamma(sc, k, al, a, ga, h0, h1, h2, rv):
-    """gamma_alpha a = (Gamma_alpha a - (h . B_a) / V) / 8 of lane ``k``, stored and returned."""
-    gm = 0.125 * (ga - (h0 * sc[(_RBC + 3 * a) * _W + k] + h1 * sc[(_RBC + 3 * a + 1) * _W + k]
-                        + h2 * sc[(_RBC + 3 * a + 2) * _W + k]) * rv)  # fmt: skip
-    sc[(_RGAM + 8 * al + a) * _W + k] = gm
-    return gm
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
 def _lane_hourglass_mode(sc, al, g):
-    """Hourglass vector gamma_alpha and rates q'_i alpha of a block, ``g`` = Gamma_alpha."""
+    """Hourglass vector gamma_alpha and rates q'_i alpha of a block, ``g`` = Gamma_alpha.
+
+    ``h = sum_a Gamma_alpha a x_a``, ``gamma_alpha a = (Gamma_alpha a - (h . B_a) / V) / 8``
+    and ``q'_i alpha = sum_a gamma_alpha a v_ai``, as loops over the nodes that LLVM unrolls
+    (``g`` a literal tuple: the +-1 fold away); as 14 inlined helper calls a mode, Numba
+    processed each again, a third of the kernel's compile time.
+    """
     for k in range(_W):
-        h0 = _lane_gdot(sc, k, _RX, g)
-        h1 = _lane_gdot(sc, k, _RY, g)
-        h2 = _lane_gdot(sc, k, _RZ, g)
+        h0 = 0.0
+        h1 = 0.0
+        h2 = 0.0
+        for a in range(8):
+            h0 += g[a] * sc[(_RX + a) * _W + k]
+            h1 += g[a] * sc[(_RY + a) * _W + k]
+            h2 += g[a] * sc[(_RZ + a) * _W + k]
         rv = sc[_RRV * _W + k]
-        gm = (
-            _lane_gamma(sc, k, al, 0, g[0], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 1, g[1], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 2, g[2], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 3, g[3], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 4, g[4], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 5, g[5], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 6, g[6], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 7, g[7], h0, h1, h2, rv),
-        )
-        sc[(_RQD + al) * _W + k] = _lane_gdot(sc, k, _RVX, gm)
-        sc[(_RQD + 4 + al) * _W + k] = _lane_gdot(sc, k, _RVY, gm)
-        sc[(_RQD + 8 + al) * _W + k] = _lane_gdot(sc, k, _RVZ, gm)
+        q0 = 0.0
+        q1 = 0.0
+        q2 = 0.0
+        for a in range(8):
+            gm = 0.125 * (g[a] - (h0 * sc[(_RBC + 3 * a) * _W + k]
+                                  + h1 * sc[(_RBC + 3 * a + 1) * _W + k]
+                                  + h2 * sc[(_RBC + 3 * a + 2) * _W + k]) * rv)  # fmt: skip
+            sc[(_RGAM + 8 * al + a) * _W + k] = gm
+            q0 += gm * sc[(_RVX + a) * _W + k]
+            q1 += gm * sc[(_RVY + a) * _W + k]
+            q2 += gm * sc[(_RVZ + a) * _W + k]
+        sc[(_RQD + al) * _W + k] = q0
+        sc[(_RQD + 4 + al) * _W + k] = q1
+        sc[(_RQD + 8 + al) * _W + k] = q2
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
@@ -531,6 +535,171 @@ def _material_point(
     return dw, dwp
 
 
+@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+def _hex1_chunk(
+    t, nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells,
+    vol0, rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm, q1, q2, fbuf, err, dtmin, dtcell,
+):  # fmt: skip
+    """Chunk ``t`` of ``nt`` of :func:`hex1_step` (serial, one ``prange`` iteration)."""
+    update = update_from_address(update_addr[0], update_addr[1])
+    eos = pressure_from_address(eos_addr[0], eos_addr[1])
+    nc = cells.shape[0]
+    e_int = 0.0
+    e_pl = 0.0
+    e_hg = 0.0
+    e_visc = 0.0
+    fb = fbuf[t]
+    fb[:, :] = 0.0
+    sc = np.zeros(_NROWS * _W)
+    dk = np.empty((3, 3))
+    wk = np.empty((3, 3))
+    hdt = 0.5 * dt
+    c0 = nc * t // nt
+    c1 = nc * (t + 1) // nt
+    dtm = math.inf
+    dtc = -1
+    for cb in range(c0, c1, _W):
+        nk = min(_W, c1 - cb)
+        # --- gather (the lanes past the range repeat its last cell) ---------------------
+        for a in range(8):
+            for k in range(_W):
+                na = cells[min(cb + k, c1 - 1), a]
+                sc[(_RX + a) * _W + k] = x[na, 0]
+                sc[(_RY + a) * _W + k] = x[na, 1]
+                sc[(_RZ + a) * _W + k] = x[na, 2]
+                sc[(_RVX + a) * _W + k] = v[na, 0]
+                sc[(_RVY + a) * _W + k] = v[na, 1]
+                sc[(_RVZ + a) * _W + k] = v[na, 2]
+        for i in range(24 * _W):
+            sc[_RMX * _W + i] = sc[_RX * _W + i] - hdt * sc[_RVX * _W + i]
+        # --- lanes: B-matrices, volumes, grad v, face areas ----------------------------
+        _lane_bmatrices(sc, _RMX, _RMY, _RMZ, _RBM)
+        _lane_bmatrices(sc, _RX, _RY, _RZ, _RBC)
+        for r in range(_RVOLM, _RBB + 1):
+            for k in range(_W):
+                sc[r * _W + k] = 0.0
+        for k in range(_W):
+            _lane_accumulate(sc, k, 0)
+            _lane_accumulate(sc, k, 1)
+            _lane_accumulate(sc, k, 2)
+            _lane_accumulate(sc, k, 3)
+            _lane_accumulate(sc, k, 4)
+            _lane_accumulate(sc, k, 5)
+            _lane_accumulate(sc, k, 6)
+            _lane_accumulate(sc, k, 7)
+        for k in range(_W):
+            volm = sc[_RVOLM * _W + k]
+            vol = sc[_RVOL * _W + k]
+            bad = not (vol > 0.0 and volm > 0.0)
+            sc[_RBAD * _W + k] = 1.0 if bad else 0.0
+            sc[_RVOL * _W + k] = 1.0 if bad else vol
+            sc[_RVOLM * _W + k] = 1.0 if bad else volm
+            sc[_RRV * _W + k] = 1.0 / (1.0 if bad else vol)
+            sc[_RAMAX * _W + k] = max(
+                max(_lane_area(sc, k, 0, 1, 2, 3), _lane_area(sc, k, 4, 5, 6, 7)),
+                max(_lane_area(sc, k, 0, 1, 5, 4), _lane_area(sc, k, 1, 2, 6, 5)),
+                max(_lane_area(sc, k, 2, 3, 7, 6), _lane_area(sc, k, 3, 0, 4, 7)),
+            )
+        if hg_kind != HG_NONE:
+            # hourglass shape vectors gamma and rates q' (with the current B and V)
+            for r in range(_RQD, _RGAM):
+                for k in range(_W):
+                    sc[r * _W + k] = 0.0
+            _lane_hourglass_mode(sc, 0, (1.0, 1.0, -1.0, -1.0, -1.0, -1.0, 1.0, 1.0))
+            _lane_hourglass_mode(sc, 1, (1.0, -1.0, -1.0, 1.0, -1.0, 1.0, 1.0, -1.0))
+            _lane_hourglass_mode(sc, 2, (1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0))
+            _lane_hourglass_mode(sc, 3, (-1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0))
+        # --- cell by cell: material point, bulk viscosity, time step --------------------
+        for k in range(nk):
+            c = cb + k
+            if sc[_RBAD * _W + k] != 0.0:
+                err[0] = c
+            vol = sc[_RVOL * _W + k]
+            volm = sc[_RVOLM * _W + k]
+            r = 1.0 / volm
+            lr = _RL * _W + k
+            _sym_skew(sc[lr] * r, sc[lr + _W] * r, sc[lr + 2 * _W] * r, sc[lr + 3 * _W] * r,
+                      sc[lr + 4 * _W] * r, sc[lr + 5 * _W] * r, sc[lr + 6 * _W] * r,
+                      sc[lr + 7 * _W] * r, sc[lr + 8 * _W] * r, dk, wk)  # fmt: skip
+            trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
+            rk = rho0 * vol0[c] / vol
+            sk = s[c]
+            if dt > 0.0:
+                dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
+                                          shear, sk, dk, wk, dt, rk, trd, p, e, csound,
+                                          hist[c], c)  # fmt: skip
+                e_int += dw * volm
+                e_pl += dwp * volm
+            rate[c] = trd
+            cs = csound[c]
+            q = 0.0
+            if trd < 0.0:  # the cube root only where the viscosity acts
+                q = _bulk_viscosity(trd, rk, vol ** (1.0 / 3.0), cs, q1, q2)
+                e_visc -= q * trd * volm * dt
+            pq = p[c] + q
+            sc[_RSIG * _W + k] = sk[0, 0] - pq
+            sc[(_RSIG + 1) * _W + k] = sk[0, 1]
+            sc[(_RSIG + 2) * _W + k] = sk[0, 2]
+            sc[(_RSIG + 3) * _W + k] = sk[1, 0]
+            sc[(_RSIG + 4) * _W + k] = sk[1, 1] - pq
+            sc[(_RSIG + 5) * _W + k] = sk[1, 2]
+            sc[(_RSIG + 6) * _W + k] = sk[2, 0]
+            sc[(_RSIG + 7) * _W + k] = sk[2, 1]
+            sc[(_RSIG + 8) * _W + k] = sk[2, 2] - pq
+            if hg_kind == HG_VISCOUS:
+                sc[_RHGC * _W + k] = qm * rk * cs * vol ** (2.0 / 3.0) / 4.0
+            elif hg_kind == HG_STIFFNESS:
+                sc[_RHGC * _W + k] = qm * (8.0 / 9.0) * young * sc[_RBB * _W + k] * (
+                    sc[_RRV * _W + k] * dt)  # fmt: skip
+            if hg_kind != HG_NONE:
+                for i in range(3):
+                    for al in range(4):
+                        sc[(_RQ + 4 * i + al) * _W + k] = qhg[c, i, al]
+            length = vol / sc[_RAMAX * _W + k] if sc[_RBAD * _W + k] == 0.0 else 0.0
+            dte = _element_dt(length, cs, trd, q1, q2)
+            if dte < dtm:
+                dtm = dte
+                dtc = c
+        # --- lanes: hourglass forces, nodal forces --------------------------------------
+        for k in range(_W):
+            sc[_REHG * _W + k] = 0.0
+        if hg_kind != HG_NONE:
+            for rr in range(12):
+                for k in range(_W):
+                    qd = sc[(_RQD + rr) * _W + k]
+                    qo = sc[(_RQ + rr) * _W + k]
+                    qnew = sc[_RHGC * _W + k] * qd
+                    if hg_kind == HG_STIFFNESS:
+                        qnew += qo
+                    sc[_REHG * _W + k] += 0.5 * (qo + qnew) * qd * dt
+                    sc[(_RQ + rr) * _W + k] = qnew
+        for k in range(_W):
+            _lane_force(sc, k, 0)
+            _lane_force(sc, k, 1)
+            _lane_force(sc, k, 2)
+            _lane_force(sc, k, 3)
+            _lane_force(sc, k, 4)
+            _lane_force(sc, k, 5)
+            _lane_force(sc, k, 6)
+            _lane_force(sc, k, 7)
+        # --- cell by cell: scatter, hourglass state -------------------------------------
+        for k in range(nk):
+            c = cb + k
+            for a in range(8):
+                na = cells[c, a]
+                fb[na, 0] += sc[(_RFE + 3 * a) * _W + k]
+                fb[na, 1] += sc[(_RFE + 3 * a + 1) * _W + k]
+                fb[na, 2] += sc[(_RFE + 3 * a + 2) * _W + k]
+            if hg_kind != HG_NONE:
+                for i in range(3):
+                    for al in range(4):
+                        qhg[c, i, al] = sc[(_RQ + 4 * i + al) * _W + k]
+                e_hg += sc[_REHG * _W + k]
+    dtmin[t] = dtm
+    dtcell[t] = dtc
+    return e_int, e_pl, e_hg, e_visc
+
+
 @jit_on_first_call(HEX1_SIGNATURE, **_STEP_OPTIONS)
 def hex1_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells, vol0,
@@ -582,165 +751,256 @@ def hex1_step(
     Returns:
         (internal energy, plastic work, hourglass work, bulk viscosity work) increments.
     """
-    update = update_from_address(update_addr[0], update_addr[1])
-    eos = pressure_from_address(eos_addr[0], eos_addr[1])
-    nc = cells.shape[0]
     nt = fbuf.shape[0]
     e_int = 0.0
     e_pl = 0.0
     e_hg = 0.0
     e_visc = 0.0
+    # t as int64: the prange index is typed int64 here and uint64 in the parallel
+    # lowering, and the chunk compiled for both (two minutes of a cold start)
     for t in numba.prange(nt):
-        fb = fbuf[t]
-        fb[:, :] = 0.0
-        sc = np.zeros(_NROWS * _W)
-        dk = np.empty((3, 3))
-        wk = np.empty((3, 3))
-        hdt = 0.5 * dt
-        c0 = nc * t // nt
-        c1 = nc * (t + 1) // nt
-        dtm = math.inf
-        dtc = -1
-        for cb in range(c0, c1, _W):
-            nk = min(_W, c1 - cb)
-            # --- gather (the lanes past the range repeat its last cell) ---------------------
-            for a in range(8):
-                for k in range(_W):
-                    na = cells[min(cb + k, c1 - 1), a]
-                    sc[(_RX + a) * _W + k] = x[na, 0]
-                    sc[(_RY + a) * _W + k] = x[na, 1]
-                    sc[(_RZ + a) * _W + k] = x[na, 2]
-                    sc[(_RVX + a) * _W + k] = v[na, 0]
-                    sc[(_RVY + a) * _W + k] = v[na, 1]
-                    sc[(_RVZ + a) * _W + k] = v[na, 2]
-            for i in range(24 * _W):
-                sc[_RMX * _W + i] = sc[_RX * _W + i] - hdt * sc[_RVX * _W + i]
-            # --- lanes: B-matrices, volumes, grad v, face areas ----------------------------
-            _lane_bmatrices(sc, _RMX, _RMY, _RMZ, _RBM)
-            _lane_bmatrices(sc, _RX, _RY, _RZ, _RBC)
-            for r in range(_RVOLM, _RBB + 1):
-                for k in range(_W):
-                    sc[r * _W + k] = 0.0
-            for k in range(_W):
-                _lane_accumulate(sc, k, 0)
-                _lane_accumulate(sc, k, 1)
-                _lane_accumulate(sc, k, 2)
-                _lane_accumulate(sc, k, 3)
-                _lane_accumulate(sc, k, 4)
-                _lane_accumulate(sc, k, 5)
-                _lane_accumulate(sc, k, 6)
-                _lane_accumulate(sc, k, 7)
-            for k in range(_W):
-                volm = sc[_RVOLM * _W + k]
-                vol = sc[_RVOL * _W + k]
-                bad = not (vol > 0.0 and volm > 0.0)
-                sc[_RBAD * _W + k] = 1.0 if bad else 0.0
-                sc[_RVOL * _W + k] = 1.0 if bad else vol
-                sc[_RVOLM * _W + k] = 1.0 if bad else volm
-                sc[_RRV * _W + k] = 1.0 / (1.0 if bad else vol)
-                sc[_RAMAX * _W + k] = max(
-                    max(_lane_area(sc, k, 0, 1, 2, 3), _lane_area(sc, k, 4, 5, 6, 7)),
-                    max(_lane_area(sc, k, 0, 1, 5, 4), _lane_area(sc, k, 1, 2, 6, 5)),
-                    max(_lane_area(sc, k, 2, 3, 7, 6), _lane_area(sc, k, 3, 0, 4, 7)),
-                )
-            if hg_kind != HG_NONE:
-                # hourglass shape vectors gamma and rates q' (with the current B and V)
-                for r in range(_RQD, _RGAM):
-                    for k in range(_W):
-                        sc[r * _W + k] = 0.0
-                _lane_hourglass_mode(sc, 0, (1.0, 1.0, -1.0, -1.0, -1.0, -1.0, 1.0, 1.0))
-                _lane_hourglass_mode(sc, 1, (1.0, -1.0, -1.0, 1.0, -1.0, 1.0, 1.0, -1.0))
-                _lane_hourglass_mode(sc, 2, (1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0))
-                _lane_hourglass_mode(sc, 3, (-1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0))
-            # --- cell by cell: material point, bulk viscosity, time step --------------------
-            for k in range(nk):
-                c = cb + k
-                if sc[_RBAD * _W + k] != 0.0:
-                    err[0] = c
-                vol = sc[_RVOL * _W + k]
-                volm = sc[_RVOLM * _W + k]
-                r = 1.0 / volm
-                lr = _RL * _W + k
-                _sym_skew(sc[lr] * r, sc[lr + _W] * r, sc[lr + 2 * _W] * r, sc[lr + 3 * _W] * r,
-                          sc[lr + 4 * _W] * r, sc[lr + 5 * _W] * r, sc[lr + 6 * _W] * r,
-                          sc[lr + 7 * _W] * r, sc[lr + 8 * _W] * r, dk, wk)  # fmt: skip
-                trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
-                rk = rho0 * vol0[c] / vol
-                sk = s[c]
-                if dt > 0.0:
-                    dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
-                                              shear, sk, dk, wk, dt, rk, trd, p, e, csound,
-                                              hist[c], c)  # fmt: skip
-                    e_int += dw * volm
-                    e_pl += dwp * volm
-                rate[c] = trd
-                cs = csound[c]
-                q = 0.0
-                if trd < 0.0:  # the cube root only where the viscosity acts
-                    q = _bulk_viscosity(trd, rk, vol ** (1.0 / 3.0), cs, q1, q2)
-                    e_visc -= q * trd * volm * dt
-                pq = p[c] + q
-                sc[_RSIG * _W + k] = sk[0, 0] - pq
-                sc[(_RSIG + 1) * _W + k] = sk[0, 1]
-                sc[(_RSIG + 2) * _W + k] = sk[0, 2]
-                sc[(_RSIG + 3) * _W + k] = sk[1, 0]
-                sc[(_RSIG + 4) * _W + k] = sk[1, 1] - pq
-                sc[(_RSIG + 5) * _W + k] = sk[1, 2]
-                sc[(_RSIG + 6) * _W + k] = sk[2, 0]
-                sc[(_RSIG + 7) * _W + k] = sk[2, 1]
-                sc[(_RSIG + 8) * _W + k] = sk[2, 2] - pq
-                if hg_kind == HG_VISCOUS:
-                    sc[_RHGC * _W + k] = qm * rk * cs * vol ** (2.0 / 3.0) / 4.0
-                elif hg_kind == HG_STIFFNESS:
-                    sc[_RHGC * _W + k] = qm * (8.0 / 9.0) * young * sc[_RBB * _W + k] * (
-                        sc[_RRV * _W + k] * dt)  # fmt: skip
-                if hg_kind != HG_NONE:
-                    for i in range(3):
-                        for al in range(4):
-                            sc[(_RQ + 4 * i + al) * _W + k] = qhg[c, i, al]
-                length = vol / sc[_RAMAX * _W + k] if sc[_RBAD * _W + k] == 0.0 else 0.0
-                dte = _element_dt(length, cs, trd, q1, q2)
-                if dte < dtm:
-                    dtm = dte
-                    dtc = c
-            # --- lanes: hourglass forces, nodal forces --------------------------------------
-            for k in range(_W):
-                sc[_REHG * _W + k] = 0.0
-            if hg_kind != HG_NONE:
-                for rr in range(12):
-                    for k in range(_W):
-                        qd = sc[(_RQD + rr) * _W + k]
-                        qo = sc[(_RQ + rr) * _W + k]
-                        qnew = sc[_RHGC * _W + k] * qd
-                        if hg_kind == HG_STIFFNESS:
-                            qnew += qo
-                        sc[_REHG * _W + k] += 0.5 * (qo + qnew) * qd * dt
-                        sc[(_RQ + rr) * _W + k] = qnew
-            for k in range(_W):
-                _lane_force(sc, k, 0)
-                _lane_force(sc, k, 1)
-                _lane_force(sc, k, 2)
-                _lane_force(sc, k, 3)
-                _lane_force(sc, k, 4)
-                _lane_force(sc, k, 5)
-                _lane_force(sc, k, 6)
-                _lane_force(sc, k, 7)
-            # --- cell by cell: scatter, hourglass state -------------------------------------
-            for k in range(nk):
-                c = cb + k
-                for a in range(8):
-                    na = cells[c, a]
-                    fb[na, 0] += sc[(_RFE + 3 * a) * _W + k]
-                    fb[na, 1] += sc[(_RFE + 3 * a + 1) * _W + k]
-                    fb[na, 2] += sc[(_RFE + 3 * a + 2) * _W + k]
-                if hg_kind != HG_NONE:
-                    for i in range(3):
-                        for al in range(4):
-                            qhg[c, i, al] = sc[(_RQ + 4 * i + al) * _W + k]
-                    e_hg += sc[_REHG * _W + k]
-        dtmin[t] = dtm
-        dtcell[t] = dtc
+        de_int, de_pl, de_hg, de_visc = _hex1_chunk(
+            np.int64(t), nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear,
+            young, x, v, dt, cells, vol0, rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm,
+            q1, q2, fbuf, err, dtmin, dtcell,
+        )  # fmt: skip
+        e_int += de_int
+        e_pl += de_pl
+        e_hg += de_hg
+        e_visc += de_visc
     return e_int, e_pl, e_hg, e_visc
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+def _full_chunk(
+    t, nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi,
+    wq, vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,
+):  # fmt: skip
+    """Chunk ``t`` of ``nt`` of :func:`full_step` (serial, one ``prange`` iteration)."""
+    update = update_from_address(update_addr[0], update_addr[1])
+    eos = pressure_from_address(eos_addr[0], eos_addr[1])
+    nc = cells.shape[0]
+    nn = cells.shape[1]
+    nq = wq.shape[0]
+    e_int = 0.0
+    e_pl = 0.0
+    e_visc = 0.0
+    fb = fbuf[t]
+    fb[:, :] = 0.0
+    xm = np.empty((nn, 3))
+    xn = np.empty((nn, 3))
+    ve = np.empty((nn, 3))
+    fe = np.empty((nn, 3))
+    jc = np.empty((nq, 3, 3))
+    dq = np.empty((nq, 3, 3))
+    wqs = np.empty((nq, 3, 3))
+    dvm = np.empty(nq)
+    detc = np.empty(nq)
+    pqs = np.empty(nq)
+    hdt = 0.5 * dt
+    dtm = math.inf
+    dtc = -1
+    for c in range(nc * t // nt, nc * (t + 1) // nt):
+        for a in range(nn):
+            na = cells[c, a]
+            for i in range(3):
+                vi = v[na, i]
+                ve[a, i] = vi
+                xn[a, i] = x[na, i]
+                xm[a, i] = x[na, i] - hdt * vi
+                fe[a, i] = 0.0
+        volm = 0.0
+        vol = 0.0
+        trm = 0.0
+        bad = False
+        for q in range(nq):
+            dn = dndxi[q]
+            j00 = j01 = j02 = j10 = j11 = j12 = j20 = j21 = j22 = 0.0
+            l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
+            for a in range(nn):
+                d0 = dn[a, 0]
+                d1 = dn[a, 1]
+                d2 = dn[a, 2]
+                x0 = xm[a, 0]
+                x1 = xm[a, 1]
+                x2 = xm[a, 2]
+                v0 = ve[a, 0]
+                v1 = ve[a, 1]
+                v2 = ve[a, 2]
+                j00 += x0 * d0
+                j01 += x0 * d1
+                j02 += x0 * d2
+                j10 += x1 * d0
+                j11 += x1 * d1
+                j12 += x1 * d2
+                j20 += x2 * d0
+                j21 += x2 * d1
+                j22 += x2 * d2
+                l00 += v0 * d0
+                l01 += v0 * d1
+                l02 += v0 * d2
+                l10 += v1 * d0
+                l11 += v1 * d1
+                l12 += v1 * d2
+                l20 += v2 * d0
+                l21 += v2 * d1
+                l22 += v2 * d2
+            # current Jacobian J = J_m + dt/2 (sum v (x) dN)
+            jcq = jc[q]
+            jcq[0, 0] = j00 + hdt * l00
+            jcq[0, 1] = j01 + hdt * l01
+            jcq[0, 2] = j02 + hdt * l02
+            jcq[1, 0] = j10 + hdt * l10
+            jcq[1, 1] = j11 + hdt * l11
+            jcq[1, 2] = j12 + hdt * l12
+            jcq[2, 0] = j20 + hdt * l20
+            jcq[2, 1] = j21 + hdt * l21
+            jcq[2, 2] = j22 + hdt * l22
+            # inverse of J_m (cofactors)
+            c00 = j11 * j22 - j12 * j21
+            c01 = j02 * j21 - j01 * j22
+            c02 = j01 * j12 - j02 * j11
+            c10 = j12 * j20 - j10 * j22
+            c11 = j00 * j22 - j02 * j20
+            c12 = j02 * j10 - j00 * j12
+            c20 = j10 * j21 - j11 * j20
+            c21 = j01 * j20 - j00 * j21
+            c22 = j00 * j11 - j01 * j10
+            detm = j00 * c00 + j01 * c10 + j02 * c20
+            det = _det3(jcq)
+            if not (det > 0.0 and detm > 0.0):
+                err[0] = c
+                bad = True
+                detm = 1.0
+                det = 1.0
+            r = 1.0 / detm
+            # grad v = L_ref J_m^-1
+            g00 = (l00 * c00 + l01 * c10 + l02 * c20) * r
+            g01 = (l00 * c01 + l01 * c11 + l02 * c21) * r
+            g02 = (l00 * c02 + l01 * c12 + l02 * c22) * r
+            g10 = (l10 * c00 + l11 * c10 + l12 * c20) * r
+            g11 = (l10 * c01 + l11 * c11 + l12 * c21) * r
+            g12 = (l10 * c02 + l11 * c12 + l12 * c22) * r
+            g20 = (l20 * c00 + l21 * c10 + l22 * c20) * r
+            g21 = (l20 * c01 + l21 * c11 + l22 * c21) * r
+            g22 = (l20 * c02 + l21 * c12 + l22 * c22) * r
+            _sym_skew(g00, g01, g02, g10, g11, g12, g20, g21, g22, dq[q], wqs[q])
+            dvm[q] = detm * wq[q]
+            detc[q] = det
+            volm += dvm[q]
+            vol += det * wq[q]
+            trm += (g00 + g11 + g22) * dvm[q]
+        if selective:
+            trm /= volm
+            for q in range(nq):
+                shift = (trm - (dq[q, 0, 0] + dq[q, 1, 1] + dq[q, 2, 2])) / 3.0
+                for i in range(3):
+                    dq[q, i, i] += shift
+        length = vol ** (1.0 / 3.0)
+        for q in range(nq):
+            k = c * nq + q
+            dk = dq[q]
+            trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
+            rk = rho0 * vol0[c, q] / (detc[q] * wq[q])
+            sk = s[k]
+            if dt > 0.0:
+                dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
+                                          shear, sk, dk, wqs[q], dt, rk, trd, p, e, csound,
+                                          hist[k], k)  # fmt: skip
+                e_int += dw * dvm[q]
+                e_pl += dwp * dvm[q]
+            rate[k] = trd
+            qv = _bulk_viscosity(trd, rk, length, csound[k], q1, q2)
+            e_visc -= qv * trd * dvm[q] * dt
+            pqs[q] = p[k] + qv
+        nqf = 0 if bad else nq  # no forces from a bad cell (its time step is 0)
+        if selective and not bad:
+            # the force must be the transpose of the mean volumetric rate: with tr d_q ->
+            # (sum_r tr d_r dV_r) / V the stress power sum_q p_q tr d_q dV_q pairs with the
+            # mean pressure (sum_q p_q dV_q) / V in the force (B-bar); the point pressures
+            # differ where the point densities do (an EOS), and the energy balance drifted
+            pm = 0.0
+            for q in range(nq):
+                pm += pqs[q] * detc[q] * wq[q]
+            pm /= vol
+            for q in range(nq):
+                pqs[q] = pm
+        for q in range(nqf):
+            k = c * nq + q
+            sk = s[k]
+            # P = dV sigma J^-T; f_a -= P dN_a   (J^-T dV = cof(J) w)
+            jcq = jc[q]
+            j00 = jcq[0, 0]
+            j01 = jcq[0, 1]
+            j02 = jcq[0, 2]
+            j10 = jcq[1, 0]
+            j11 = jcq[1, 1]
+            j12 = jcq[1, 2]
+            j20 = jcq[2, 0]
+            j21 = jcq[2, 1]
+            j22 = jcq[2, 2]
+            # cof(J)[k, j] = det J * J^-1[j, k]; inv entries (row j, col k) as above
+            w = wq[q]
+            i00 = (j11 * j22 - j12 * j21) * w
+            i01 = (j02 * j21 - j01 * j22) * w
+            i02 = (j01 * j12 - j02 * j11) * w
+            i10 = (j12 * j20 - j10 * j22) * w
+            i11 = (j00 * j22 - j02 * j20) * w
+            i12 = (j02 * j10 - j00 * j12) * w
+            i20 = (j10 * j21 - j11 * j20) * w
+            i21 = (j01 * j20 - j00 * j21) * w
+            i22 = (j00 * j11 - j01 * j10) * w
+            pq = pqs[q]
+            s00 = sk[0, 0] - pq
+            s11 = sk[1, 1] - pq
+            s22 = sk[2, 2] - pq
+            s01 = sk[0, 1]
+            s02 = sk[0, 2]
+            s10 = sk[1, 0]
+            s12 = sk[1, 2]
+            s20 = sk[2, 0]
+            s21 = sk[2, 1]
+            # P[i, m] = sum_j sigma[i, j] (det J J^-1)[m, j] w
+            p00 = s00 * i00 + s01 * i01 + s02 * i02
+            p01 = s00 * i10 + s01 * i11 + s02 * i12
+            p02 = s00 * i20 + s01 * i21 + s02 * i22
+            p10 = s10 * i00 + s11 * i01 + s12 * i02
+            p11 = s10 * i10 + s11 * i11 + s12 * i12
+            p12 = s10 * i20 + s11 * i21 + s12 * i22
+            p20 = s20 * i00 + s21 * i01 + s22 * i02
+            p21 = s20 * i10 + s21 * i11 + s22 * i12
+            p22 = s20 * i20 + s21 * i21 + s22 * i22
+            dn = dndxi[q]
+            for a in range(nn):
+                d0 = dn[a, 0]
+                d1 = dn[a, 1]
+                d2 = dn[a, 2]
+                fe[a, 0] -= p00 * d0 + p01 * d1 + p02 * d2
+                fe[a, 1] -= p10 * d0 + p11 * d1 + p12 * d2
+                fe[a, 2] -= p20 * d0 + p21 * d1 + p22 * d2
+        for a in range(nn):
+            na = cells[c, a]
+            fb[na, 0] += fe[a, 0]
+            fb[na, 1] += fe[a, 1]
+            fb[na, 2] += fe[a, 2]
+        # element time step on x^n (fenics_sph.fem.timestep)
+        amax = 0.0
+        for fc in range(faces.shape[0]):
+            amax = max(amax, _area(xn[faces[fc, 0]], xn[faces[fc, 1]], xn[faces[fc, 2]],
+                                   xn[faces[fc, 3]]))  # fmt: skip
+        cmax = 0.0
+        rmin = math.inf
+        for q in range(nq):
+            cmax = max(cmax, csound[c * nq + q])
+            rmin = min(rmin, rate[c * nq + q])
+        length = 0.0 if bad else (vol if nn == 8 else 3.0 * vol) / amax
+        dte = _element_dt(length, cmax, rmin, q1, q2)
+        if dte < dtm:
+            dtm = dte
+            dtc = c
+    dtmin[t] = dtm
+    dtcell[t] = dtc
+    return e_int, e_pl, e_visc
 
 
 @jit_on_first_call(FULL_SIGNATURE, **_STEP_OPTIONS)
@@ -778,231 +1038,19 @@ def full_step(
     Returns:
         (internal energy, plastic work, bulk viscosity work) increments.
     """
-    update = update_from_address(update_addr[0], update_addr[1])
-    eos = pressure_from_address(eos_addr[0], eos_addr[1])
-    nc = cells.shape[0]
-    nn = cells.shape[1]
-    nq = wq.shape[0]
     nt = fbuf.shape[0]
     e_int = 0.0
     e_pl = 0.0
     e_visc = 0.0
-    for t in numba.prange(nt):
-        fb = fbuf[t]
-        fb[:, :] = 0.0
-        xm = np.empty((nn, 3))
-        xn = np.empty((nn, 3))
-        ve = np.empty((nn, 3))
-        fe = np.empty((nn, 3))
-        jc = np.empty((nq, 3, 3))
-        dq = np.empty((nq, 3, 3))
-        wqs = np.empty((nq, 3, 3))
-        dvm = np.empty(nq)
-        detc = np.empty(nq)
-        pqs = np.empty(nq)
-        hdt = 0.5 * dt
-        dtm = math.inf
-        dtc = -1
-        for c in range(nc * t // nt, nc * (t + 1) // nt):
-            for a in range(nn):
-                na = cells[c, a]
-                for i in range(3):
-                    vi = v[na, i]
-                    ve[a, i] = vi
-                    xn[a, i] = x[na, i]
-                    xm[a, i] = x[na, i] - hdt * vi
-                    fe[a, i] = 0.0
-            volm = 0.0
-            vol = 0.0
-            trm = 0.0
-            bad = False
-            for q in range(nq):
-                dn = dndxi[q]
-                j00 = j01 = j02 = j10 = j11 = j12 = j20 = j21 = j22 = 0.0
-                l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
-                for a in range(nn):
-                    d0 = dn[a, 0]
-                    d1 = dn[a, 1]
-                    d2 = dn[a, 2]
-                    x0 = xm[a, 0]
-                    x1 = xm[a, 1]
-                    x2 = xm[a, 2]
-                    v0 = ve[a, 0]
-                    v1 = ve[a, 1]
-                    v2 = ve[a, 2]
-                    j00 += x0 * d0
-                    j01 += x0 * d1
-                    j02 += x0 * d2
-                    j10 += x1 * d0
-                    j11 += x1 * d1
-                    j12 += x1 * d2
-                    j20 += x2 * d0
-                    j21 += x2 * d1
-                    j22 += x2 * d2
-                    l00 += v0 * d0
-                    l01 += v0 * d1
-                    l02 += v0 * d2
-                    l10 += v1 * d0
-                    l11 += v1 * d1
-                    l12 += v1 * d2
-                    l20 += v2 * d0
-                    l21 += v2 * d1
-                    l22 += v2 * d2
-                # current Jacobian J = J_m + dt/2 (sum v (x) dN)
-                jcq = jc[q]
-                jcq[0, 0] = j00 + hdt * l00
-                jcq[0, 1] = j01 + hdt * l01
-                jcq[0, 2] = j02 + hdt * l02
-                jcq[1, 0] = j10 + hdt * l10
-                jcq[1, 1] = j11 + hdt * l11
-                jcq[1, 2] = j12 + hdt * l12
-                jcq[2, 0] = j20 + hdt * l20
-                jcq[2, 1] = j21 + hdt * l21
-                jcq[2, 2] = j22 + hdt * l22
-                # inverse of J_m (cofactors)
-                c00 = j11 * j22 - j12 * j21
-                c01 = j02 * j21 - j01 * j22
-                c02 = j01 * j12 - j02 * j11
-                c10 = j12 * j20 - j10 * j22
-                c11 = j00 * j22 - j02 * j20
-                c12 = j02 * j10 - j00 * j12
-                c20 = j10 * j21 - j11 * j20
-                c21 = j01 * j20 - j00 * j21
-                c22 = j00 * j11 - j01 * j10
-                detm = j00 * c00 + j01 * c10 + j02 * c20
-                det = _det3(jcq)
-                if not (det > 0.0 and detm > 0.0):
-                    err[0] = c
-                    bad = True
-                    detm = 1.0
-                    det = 1.0
-                r = 1.0 / detm
-                # grad v = L_ref J_m^-1
-                g00 = (l00 * c00 + l01 * c10 + l02 * c20) * r
-                g01 = (l00 * c01 + l01 * c11 + l02 * c21) * r
-                g02 = (l00 * c02 + l01 * c12 + l02 * c22) * r
-                g10 = (l10 * c00 + l11 * c10 + l12 * c20) * r
-                g11 = (l10 * c01 + l11 * c11 + l12 * c21) * r
-                g12 = (l10 * c02 + l11 * c12 + l12 * c22) * r
-                g20 = (l20 * c00 + l21 * c10 + l22 * c20) * r
-                g21 = (l20 * c01 + l21 * c11 + l22 * c21) * r
-                g22 = (l20 * c02 + l21 * c12 + l22 * c22) * r
-                _sym_skew(g00, g01, g02, g10, g11, g12, g20, g21, g22, dq[q], wqs[q])
-                dvm[q] = detm * wq[q]
-                detc[q] = det
-                volm += dvm[q]
-                vol += det * wq[q]
-                trm += (g00 + g11 + g22) * dvm[q]
-            if selective:
-                trm /= volm
-                for q in range(nq):
-                    shift = (trm - (dq[q, 0, 0] + dq[q, 1, 1] + dq[q, 2, 2])) / 3.0
-                    for i in range(3):
-                        dq[q, i, i] += shift
-            length = vol ** (1.0 / 3.0)
-            for q in range(nq):
-                k = c * nq + q
-                dk = dq[q]
-                trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
-                rk = rho0 * vol0[c, q] / (detc[q] * wq[q])
-                sk = s[k]
-                if dt > 0.0:
-                    dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
-                                              shear, sk, dk, wqs[q], dt, rk, trd, p, e, csound,
-                                              hist[k], k)  # fmt: skip
-                    e_int += dw * dvm[q]
-                    e_pl += dwp * dvm[q]
-                rate[k] = trd
-                qv = _bulk_viscosity(trd, rk, length, csound[k], q1, q2)
-                e_visc -= qv * trd * dvm[q] * dt
-                pqs[q] = p[k] + qv
-            nqf = 0 if bad else nq  # no forces from a bad cell (its time step is 0)
-            if selective and not bad:
-                # the force must be the transpose of the mean volumetric rate: with tr d_q ->
-                # (sum_r tr d_r dV_r) / V the stress power sum_q p_q tr d_q dV_q pairs with the
-                # mean pressure (sum_q p_q dV_q) / V in the force (B-bar); the point pressures
-                # differ where the point densities do (an EOS), and the energy balance drifted
-                pm = 0.0
-                for q in range(nq):
-                    pm += pqs[q] * detc[q] * wq[q]
-                pm /= vol
-                for q in range(nq):
-                    pqs[q] = pm
-            for q in range(nqf):
-                k = c * nq + q
-                sk = s[k]
-                # P = dV sigma J^-T; f_a -= P dN_a   (J^-T dV = cof(J) w)
-                jcq = jc[q]
-                j00 = jcq[0, 0]
-                j01 = jcq[0, 1]
-                j02 = jcq[0, 2]
-                j10 = jcq[1, 0]
-                j11 = jcq[1, 1]
-                j12 = jcq[1, 2]
-                j20 = jcq[2, 0]
-                j21 = jcq[2, 1]
-                j22 = jcq[2, 2]
-                # cof(J)[k, j] = det J * J^-1[j, k]; inv entries (row j, col k) as above
-                w = wq[q]
-                i00 = (j11 * j22 - j12 * j21) * w
-                i01 = (j02 * j21 - j01 * j22) * w
-                i02 = (j01 * j12 - j02 * j11) * w
-                i10 = (j12 * j20 - j10 * j22) * w
-                i11 = (j00 * j22 - j02 * j20) * w
-                i12 = (j02 * j10 - j00 * j12) * w
-                i20 = (j10 * j21 - j11 * j20) * w
-                i21 = (j01 * j20 - j00 * j21) * w
-                i22 = (j00 * j11 - j01 * j10) * w
-                pq = pqs[q]
-                s00 = sk[0, 0] - pq
-                s11 = sk[1, 1] - pq
-                s22 = sk[2, 2] - pq
-                s01 = sk[0, 1]
-                s02 = sk[0, 2]
-                s10 = sk[1, 0]
-                s12 = sk[1, 2]
-                s20 = sk[2, 0]
-                s21 = sk[2, 1]
-                # P[i, m] = sum_j sigma[i, j] (det J J^-1)[m, j] w
-                p00 = s00 * i00 + s01 * i01 + s02 * i02
-                p01 = s00 * i10 + s01 * i11 + s02 * i12
-                p02 = s00 * i20 + s01 * i21 + s02 * i22
-                p10 = s10 * i00 + s11 * i01 + s12 * i02
-                p11 = s10 * i10 + s11 * i11 + s12 * i12
-                p12 = s10 * i20 + s11 * i21 + s12 * i22
-                p20 = s20 * i00 + s21 * i01 + s22 * i02
-                p21 = s20 * i10 + s21 * i11 + s22 * i12
-                p22 = s20 * i20 + s21 * i21 + s22 * i22
-                dn = dndxi[q]
-                for a in range(nn):
-                    d0 = dn[a, 0]
-                    d1 = dn[a, 1]
-                    d2 = dn[a, 2]
-                    fe[a, 0] -= p00 * d0 + p01 * d1 + p02 * d2
-                    fe[a, 1] -= p10 * d0 + p11 * d1 + p12 * d2
-                    fe[a, 2] -= p20 * d0 + p21 * d1 + p22 * d2
-            for a in range(nn):
-                na = cells[c, a]
-                fb[na, 0] += fe[a, 0]
-                fb[na, 1] += fe[a, 1]
-                fb[na, 2] += fe[a, 2]
-            # element time step on x^n (fenics_sph.fem.timestep)
-            amax = 0.0
-            for fc in range(faces.shape[0]):
-                amax = max(amax, _area(xn[faces[fc, 0]], xn[faces[fc, 1]], xn[faces[fc, 2]],
-                                       xn[faces[fc, 3]]))  # fmt: skip
-            cmax = 0.0
-            rmin = math.inf
-            for q in range(nq):
-                cmax = max(cmax, csound[c * nq + q])
-                rmin = min(rmin, rate[c * nq + q])
-            length = 0.0 if bad else (vol if nn == 8 else 3.0 * vol) / amax
-            dte = _element_dt(length, cmax, rmin, q1, q2)
-            if dte < dtm:
-                dtm = dte
-                dtc = c
-        dtmin[t] = dtm
-        dtcell[t] = dtc
+    for t in numba.prange(nt):  # t as int64: see hex1_step
+        de_int, de_pl, de_visc = _full_chunk(
+            np.int64(t), nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear,
+            x, v, dt, cells, dndxi, wq, vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2,
+            fbuf, err, faces, dtmin, dtcell,
+        )  # fmt: skip
+        e_int += de_int
+        e_pl += de_pl
+        e_visc += de_visc
     return e_int, e_pl, e_visc
 
 
@@ -1143,7 +1191,9 @@ def _area(xa, xb, xc, xd):
     return 0.5 * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy", fastmath=_FASTMATH)
+# serial: it runs before the first force pass only (the force kernels return the lengths
+# after that), and a parallel region cost seconds of compiling in every cold start
+@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
 def characteristic_lengths(x, cells, is_hex, out, perm, hex_faces, tet_faces, nchunk):
     """LS-DYNA characteristic element lengths on the current configuration.
 
