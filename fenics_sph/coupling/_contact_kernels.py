@@ -287,7 +287,7 @@ def nearest_brute(points, xs, fnodes, fac, dist):
         dist[i] = math.sqrt(best)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, forceinline=True)
 def _contact_point(
     xp, vp, mp, act, thick, fp, xs, vs, fnodes, kseg, mseg, mnode, soft, sofscl_dt2, lo, hi,
     start, items, origin, h, dims, vdc, fs, fd, dc, dt, ft,

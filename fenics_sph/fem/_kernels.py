@@ -535,7 +535,7 @@ def _material_point(
     return dw, dwp
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH, forceinline=True)
 def _hex1_chunk(
     t, nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells,
     vol0, rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm, q1, q2, fbuf, err, dtmin, dtcell,
@@ -771,7 +771,7 @@ def hex1_step(
     return e_int, e_pl, e_hg, e_visc
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH, forceinline=True)
 def _full_chunk(
     t, nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi,
     wq, vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,

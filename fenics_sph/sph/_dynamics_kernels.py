@@ -212,7 +212,7 @@ def _make_velocity_gradient(DIM: int):
     B12 = B00 + DIM + 1
     B22 = B00 + 2 * DIM - 1
 
-    @numba.njit(fastmath=FASTMATH, cache=True)
+    @numba.njit(fastmath=FASTMATH, cache=True, forceinline=True)
     def pairs(dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, i, tid):
         """The pairs of owned particle i: its row and its owned neighbours' rows of buf[tid]."""
         r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = 0.0
@@ -457,7 +457,7 @@ def _make_forces(DIM: int):
     MU = DIM + 2
     NB = forces_width(DIM)
 
-    @numba.njit(fastmath=FASTMATH, cache=True)
+    @numba.njit(fastmath=FASTMATH, cache=True, forceinline=True)
     def pairs(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
         eps_visc, rstress, as_n, as_dp, use_as, use_av, buf, i, tid,
@@ -870,7 +870,7 @@ _ADVANCE_SIGNATURE = _T.float64(
 )  # fmt: skip
 
 
-@numba.njit(cache=True, fastmath=FASTMATH)
+@numba.njit(cache=True, fastmath=FASTMATH, forceinline=True)
 def _advance_block(
     blk, scratch, hscratch, update_addr, eos_addr, sprops, eprops, pc, mask, dim, dt, lgrad, edot,
     rho_prev, rho, h, h0, hmin, hmax, evolve_h, continuity, s, e, p, cs, hist, m, energy_dependent,
