@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
-__all__ = ["KeywordError", "UnresolvedReferenceWarning", "UnsupportedKeywordWarning"]
+__all__ = [
+    "KeywordError",
+    "TruncatedDeckWarning",
+    "UnresolvedReferenceWarning",
+    "UnsupportedKeywordWarning",
+]
 
 
 class KeywordError(ValueError):
     """A keyword deck that cannot be read, located to the file, line, keyword and field.
 
     The message reads ``file:line: *KEYWORD: field NAME: what is wrong``; the location parts that
-    are unknown are left out.
+    are unknown are left out (``file: what is wrong`` for what concerns the whole file).
 
     Args:
         what: What is wrong, for a person to act on (quote the offending text).
@@ -37,8 +42,10 @@ class KeywordError(ValueError):
 
     def _format(self) -> str:
         parts = []
-        if self.file is not None or self.line is not None:
-            parts.append(f"{self.file or '<deck>'}:{self.line if self.line is not None else '?'}")
+        if self.line is not None:
+            parts.append(f"{self.file or '<deck>'}:{self.line}")
+        elif self.file is not None:
+            parts.append(self.file)
         if self.keyword:
             parts.append(f"*{self.keyword}")
         if self.field:
@@ -56,4 +63,13 @@ class UnresolvedReferenceWarning(UserWarning):
 
     Raised instead of an error only where the id may legitimately live elsewhere: a mesh-only deck
     (no ``*PART``, meant to be included), or a deck with unsupported keywords that may define it.
+    """
+
+
+class TruncatedDeckWarning(UserWarning):
+    """A deck or include file that ends without ``*END`` (it may have been cut).
+
+    LS-DYNA reads such a file to its end; a file cut short by a copy or a disk quota then runs
+    with parts or elements missing. The reader warns (an error with ``strict``), and the
+    warning is also kept in ``Deck.warnings`` for ``fenics-sph info`` and ``run``.
     """

@@ -24,11 +24,14 @@ from fenics_sph.io.keyword.errors import KeywordError
 __all__ = [
     "Block",
     "Line",
+    "check_text",
+    "cut_field",
     "format_float",
     "iter_blocks",
     "parse_float",
     "parse_int",
     "split_card",
+    "split_lines",
 ]
 
 _NUMBER = re.compile(r"([+-]?)(\d+\.?\d*|\.\d+)(?:[eEdD]([+-]?\d+)|([+-]\d+))?")
@@ -44,11 +47,14 @@ class Line:
         text: The line without its end-of-line characters.
         file: The file it was read from.
         number: Its 1-based line number in ``file``.
+        cut: The line is the last of a file that ends there without an end of line and without
+            ``*END``: a field it ends inside may have been cut (``1.092735e-0``).
     """
 
     text: str
     file: str
     number: int
+    cut: bool = False
 
 
 @dataclass(slots=True)
@@ -174,6 +180,23 @@ def _shortest_sci(value: float) -> tuple[str, int]:
     return digits, e10
 
 
+def cut_field(line: Line, widths: tuple[int, ...]) -> int | None:
+    """The field a cut last line ends inside (:attr:`Line.cut`), or ``None``.
+
+    Only fixed-format cards can tell: a line that ends strictly inside a field's columns, with
+    text in them, may have lost the rest of that field's number.
+    """
+    if not line.cut or "," in line.text:
+        return None
+    end = len(line.text)
+    start = 0
+    for k, w in enumerate(widths):
+        if start < end < start + w and line.text[start:end].strip():
+            return k
+        start += w
+    return None
+
+
 def split_card(text: str, widths: tuple[int, ...]) -> list[str]:
     """Cut a data line into field texts: by commas if it has one, else by column widths.
 
@@ -191,31 +214,88 @@ def split_card(text: str, widths: tuple[int, ...]) -> list[str]:
     return out
 
 
-def iter_blocks(path: Path, *, text: str | None = None) -> Iterator[Block]:
+def split_lines(text: str) -> list[str]:
+    r"""The lines of a deck: split at ``\n`` only, a ``\r`` before it dropped.
+
+    Not :meth:`str.splitlines`, which also breaks at form feeds, vertical tabs, 0x1C-0x1E and
+    0x85 (a cp1252 ellipsis read as latin-1): LS-DYNA's line numbers, and its cards, are those
+    of the ``\n``. A final ``\n`` ends the last line; it does not start an empty one.
+    """
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
+
+
+def check_text(text: str, file: str) -> None:
+    """Refuse a file that is not a keyword deck: empty, UTF-16, binary, or without a keyword.
+
+    Args:
+        text: The file's content, decoded as latin-1 (every byte one character).
+        file: Its name, for the message.
+
+    Raises:
+        KeywordError: Saying what the file is instead.
+    """
+    if not text.strip():
+        raise KeywordError("the file is empty (an LS-DYNA deck starts with *KEYWORD)", file=file)
+    head = text[:4096]
+    if head.startswith(("\xff\xfe", "\xfe\xff")) or head.count("\x00") > len(head) // 4:
+        raise KeywordError(
+            "the file is UTF-16 encoded: save it as ASCII (or UTF-8) text, as LS-DYNA reads",
+            file=file,
+        )
+    nul = text.find("\x00")
+    if nul >= 0:
+        raise KeywordError(
+            "the file holds NUL bytes: a binary file (a d3plot, a zip?), not a keyword deck",
+            file=file,
+            line=text.count("\n", 0, nul) + 1,
+        )
+    if not any(ln.startswith("*") for ln in split_lines(text)):
+        raise KeywordError(
+            "no keyword line (a line starting with *) in the file: not an LS-DYNA keyword deck",
+            file=file,
+        )
+
+
+def iter_blocks(
+    path: Path, *, text: str | None = None, missing_end: list[tuple[str, int]] | None = None
+) -> Iterator[Block]:
     """The keyword blocks of a deck file, with ``*INCLUDE`` files expanded in place.
 
     Args:
         path: The deck file; includes are found relative to the including file's folder.
         text: The deck's content, when it is already in memory (``path`` then only names it).
+        missing_end: If given, receives ``(file, last line)`` of each file (the deck or an
+            include) that ends without ``*END``.
 
     Raises:
-        KeywordError: An include file that cannot be read, or includes nested too deeply.
+        KeywordError: A file that is not a keyword deck (:func:`check_text`), an include file
+            that cannot be read, or includes nested too deeply.
     """
-    yield from _blocks(path, text, 0)
+    yield from _blocks(path, text, 0, missing_end if missing_end is not None else [])
 
 
-def _blocks(path: Path, text: str | None, depth: int) -> Iterator[Block]:
+def _blocks(
+    path: Path, text: str | None, depth: int, missing_end: list[tuple[str, int]]
+) -> Iterator[Block]:
     name = str(path)
     if text is None:
         text = path.read_text(encoding="latin-1")
+    text = text.removeprefix("\xef\xbb\xbf")  # a UTF-8 byte-order mark
+    check_text(text, name)
+    lines = split_lines(text)
+    # A file that stops without *END and without a final end of line may be cut in its last card.
+    last_cut = not text.endswith("\n")
     block: Block | None = None
-    for number, raw in enumerate(text.splitlines(), start=1):
+    for number, raw in enumerate(lines, start=1):
         if raw.startswith("$"):
             continue
         if raw.startswith("*"):
             if block is not None:
                 if block.keyword == "INCLUDE":
-                    yield from _include(block, path, depth)
+                    yield from _include(block, path, depth, missing_end)
                 else:
                     yield block
             block = _keyword_block(raw, name, number)
@@ -224,10 +304,11 @@ def _blocks(path: Path, text: str | None, depth: int) -> Iterator[Block]:
                 return
             continue
         if block is not None:
-            block.cards.append(Line(raw, name, number))
+            block.cards.append(Line(raw, name, number, last_cut and number == len(lines)))
+    missing_end.append((name, len(lines)))
     if block is not None:
         if block.keyword == "INCLUDE":
-            yield from _include(block, path, depth)
+            yield from _include(block, path, depth, missing_end)
         else:
             yield block
 
@@ -246,7 +327,9 @@ def _keyword_block(raw: str, file: str, number: int) -> Block:
     return Block(token, trailing.strip(), file, number, long)
 
 
-def _include(block: Block, path: Path, depth: int) -> Iterator[Block]:
+def _include(
+    block: Block, path: Path, depth: int, missing_end: list[tuple[str, int]]
+) -> Iterator[Block]:
     names: list[tuple[str, Line]] = []
     pending = ""
     for card in block.cards:
@@ -280,6 +363,6 @@ def _include(block: Block, path: Path, depth: int) -> Iterator[Block]:
                 keyword=block.keyword,
                 field="FILENAME",
             ) from None
-        for inner in _blocks(target, content, depth + 1):
+        for inner in _blocks(target, content, depth + 1, missing_end):
             if inner.keyword != "END":
                 yield inner

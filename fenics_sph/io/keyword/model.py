@@ -1125,6 +1125,7 @@ class SPHElements:
         mass: (n,) float64 resolved masses: MASS, or -MASS x the density of the part's material.
         nend: (n,) int64 NEND as written; a card with NEND > NID is expanded into one particle
             per node NID..NEND the deck defines (with NEND 0), so every row is one particle.
+        where: (file, line) of every particle's card (empty if unknown).
     """
 
     nid: IntArray
@@ -1132,6 +1133,7 @@ class SPHElements:
     mass_input: FloatArray
     mass: FloatArray
     nend: IntArray
+    where: tuple[tuple[str, int], ...] = ()
 
     def __len__(self) -> int:
         return int(self.nid.shape[0])
@@ -1185,6 +1187,7 @@ class ShellElements:
         offset: (n,) float64 mid-surface offset of the ``_OFFSET`` card.
         layers: per element, the ``_COMPOSITE`` plies (MID, THICK, B), empty tuples if none.
         options: per element, the keyword options it was read with (for the writer).
+        where: (file, line) of every element's card (empty if unknown).
     """
 
     eid: IntArray
@@ -1195,6 +1198,7 @@ class ShellElements:
     offset: FloatArray
     layers: tuple[tuple[tuple[int, float, float], ...], ...]
     options: tuple[str, ...]
+    where: tuple[tuple[str, int], ...] = ()
 
     def __len__(self) -> int:
         return int(self.eid.shape[0])
@@ -1207,12 +1211,16 @@ class ShellElements:
 
 @dataclass(frozen=True, slots=True)
 class RawBlock:
-    """A keyword block the reader did not interpret, kept verbatim (the writer copies it)."""
+    """A keyword block the reader did not interpret, kept verbatim (the writer copies it).
+
+    ``numbers`` are the line numbers of ``lines`` in ``file`` (empty if unknown).
+    """
 
     keyword: str
     file: str
     line: int
     lines: tuple[str, ...]
+    numbers: tuple[int, ...] = field(default=(), compare=False)
 
 
 # --------------------------------------------------------------------------- deck

@@ -36,10 +36,19 @@ from fenics_sph.io.keyword.cards import (
 )
 from fenics_sph.io.keyword.errors import (
     KeywordError,
+    TruncatedDeckWarning,
     UnresolvedReferenceWarning,
     UnsupportedKeywordWarning,
 )
-from fenics_sph.io.keyword.lexer import Block, Line, iter_blocks, parse_float, parse_int, split_card
+from fenics_sph.io.keyword.lexer import (
+    Block,
+    Line,
+    cut_field,
+    iter_blocks,
+    parse_float,
+    parse_int,
+    split_card,
+)
 
 __all__ = ["parse_deck", "read_deck", "read_raw_block", "resolve_keyword"]
 
@@ -71,43 +80,153 @@ _PLACEHOLDERS: dict[str, tuple[str, bool]] = {
 
 _Check = tuple[str, Callable[[Any, Any], bool], str]
 
-#: Impossible values, per entity class: (field, predicate(value, entity), what it must be).
-_MATERIAL_CHECKS: tuple[_Check, ...] = (
-    ("ro", lambda v, e: v > 0, "density must be > 0"),
-    ("e", lambda v, e: v >= 0, "Young's modulus must be >= 0"),
-    ("g", lambda v, e: v >= 0, "shear modulus must be >= 0"),
-    ("pr", lambda v, e: -1.0 < v <= 0.5, "Poisson's ratio must be in (-1, 0.5]"),
-)
-_CHECKS: dict[type, tuple[_Check, ...]] = {
-    **{
-        cls: _MATERIAL_CHECKS
-        for cls in (
-            m.MatElastic,
-            m.MatPlasticKinematic,
-            m.MatJohnsonCook,
-            m.MatNull,
-            m.MatElasticPlasticHydro,
-            m.MatRigid,
-            m.MatPiecewiseLinearPlasticity,
-            m.MatEnhancedCompositeDamage,
-            m.MatLaminatedCompositeFabric,
-        )
-    },
-    m.SectionSPH: (
-        ("cslh", lambda v, e: v > 0, "must be > 0"),
-        ("hmin", lambda v, e: v > 0, "must be > 0"),
-        ("hmax", lambda v, e: v >= e.hmin, "must be >= HMIN"),
-        ("sphini", lambda v, e: v >= 0, "must be >= 0"),
+
+def _rule(names: str, ok: Callable[[Any, Any], bool], what: str) -> tuple[_Check, ...]:
+    """The same domain for the fields ``names`` (space-separated)."""
+    return tuple((n, ok, what) for n in names.split())
+
+
+def _ge0(names: str) -> tuple[_Check, ...]:
+    return _rule(names, lambda v, e: v >= 0, "must be >= 0")
+
+
+def _gt0(names: str) -> tuple[_Check, ...]:
+    return _rule(names, lambda v, e: v > 0, "must be > 0")
+
+
+def _le0(names: str) -> tuple[_Check, ...]:
+    return _rule(names, lambda v, e: v <= 0, "must be <= 0 (a tension cutoff)")
+
+
+def _one_of(names: str, *allowed: int) -> tuple[_Check, ...]:
+    listing = ", ".join(str(a) for a in allowed)
+    return _rule(names, lambda v, e: v in allowed, f"must be one of {listing}")
+
+
+def _box_axis(lo: str, hi: str) -> _Check:
+    return (hi, lambda v, e: v >= getattr(e, lo), f"must be >= {lo.upper()}")
+
+
+_N16 = " ".join(f"eps{i} es{i}" for i in range(1, 17))
+_N8 = " ".join(f"eps{i} es{i}" for i in range(1, 9))
+_DEATH = ("death", lambda v, e: v >= e.birth, "must be >= BIRTH")
+_RO = ("ro", lambda v, e: v > 0, "density must be > 0")
+_POISSON = ("pr", lambda v, e: -1.0 < v < 0.5, "Poisson's ratio must be in (-1, 0.5)")
+_PLY = (
+    *_gt0("ea eb gab"),
+    *_ge0("ec gbc gca"),
+    (
+        "prba",
+        lambda v, e: v >= 0 and v * v * e.ea / e.eb < 1.0,
+        "must be >= 0 with PRBA^2 EA / EB < 1 (a positive-definite ply stiffness)",
     ),
-    m.SectionShell: (("nip", lambda v, e: v >= 1, "must be >= 1"),),
+)
+
+#: The manual's domain of each numeric field, per entity class: (field, predicate(value,
+#: entity), what it must be). Checked by :meth:`_Reader.build` on every entity read from cards;
+#: fields not listed take any finite value (coordinates, offsets, angles, curve ids, EOS
+#: coefficients, ...). A field whose 0 means its default is checked after the default applied.
+_CHECKS: dict[type, tuple[_Check, ...]] = {
+    m.Part: (*_gt0("pid"), *_ge0("secid mid eosid hgid")),
+    m.MatElastic: (_RO, *_gt0("e"), _POISSON, *_ge0("da db k")),
+    m.MatPlasticKinematic: (
+        _RO,
+        *_gt0("e"),
+        _POISSON,
+        *_ge0("sigy etan src srp fs"),
+        ("etan", lambda v, e: v < e.e, "must be < E"),
+        ("beta", lambda v, e: 0 <= v <= 1, "must be in [0, 1]"),
+        *_one_of("vp", 0, 1),
+    ),
+    m.MatJohnsonCook: (
+        _RO,
+        *_gt0("g"),
+        *_ge0("e a b n m tm tr epso cp efmin"),
+        _POISSON,
+        *_le0("pc"),
+        *_one_of("spall", 1, 2, 3),
+    ),
+    m.MatNull: (_RO, *_le0("pc"), *_ge0("mu ym"), _POISSON),
+    m.MatElasticPlasticHydro: (_RO, *_ge0(f"g sigy eh fs charl {_N16}"), *_le0("pc")),
+    m.MatRigid: (_RO, *_ge0("e"), _POISSON),
+    m.MatPiecewiseLinearPlasticity: (
+        _RO,
+        *_gt0("e"),
+        _POISSON,
+        *_ge0(f"sigy etan c p {_N8}"),
+    ),
+    m.MatEnhancedCompositeDamage: (_RO, *_PLY, *_ge0("prca prcb")),
+    m.MatLaminatedCompositeFabric: (_RO, *_PLY, *_ge0("prca prcb")),
+    m.OtherProperty: (*_ge0("ro"),),
+    m.SectionSPH: (
+        *_gt0("secid cslh hmin"),
+        ("hmax", lambda v, e: v >= e.hmin, "must be >= HMIN"),
+        *_ge0("sphini death start"),
+        *_one_of("sphkern", 0, 1),
+    ),
+    m.SectionSolid: (*_gt0("secid"),),
+    m.SectionShell: (
+        *_gt0("secid shrf"),
+        ("nip", lambda v, e: v >= 1, "must be >= 1"),
+        *_ge0("t1 t2 t3 t4"),
+        *_one_of("icomp", 0, 1),
+    ),
+    m.EOSLinearPolynomial: (*_gt0("eosid"), *_ge0("v0")),
+    m.EOSGruneisen: (
+        *_gt0("eosid"),
+        ("c", lambda v, e: v > 0, "sound speed must be > 0"),
+        *_ge0("s1 gamao v0"),
+    ),
+    m.EOSTabulated: (*_gt0("eosid"), *_ge0("v0")),
+    m.Hourglass: (
+        *_gt0("hgid"),
+        *_one_of("ihq", *range(11)),
+        *_ge0("qm q1 q2 qb_vdc qw"),
+    ),
+    m.Box: (*_gt0("boxid"), *(_box_axis(f"{a}mn", f"{a}mx") for a in "xyz")),
+    m.Curve: (*_gt0("lcid"),),
+    m.NodeSet: (*_gt0("sid"),),
+    m.PartSet: (*_gt0("sid"),),
+    m.SegmentSet: (*_gt0("sid"),),
+    m.InitialVelocityGeneration: (*_one_of("styp", 1, 2, 3),),
+    m.RigidWallPlanar: (
+        *_ge0("offset birth rwksf fric lenl lenm mass"),
+        _DEATH,
+    ),
+    m.BoundarySPCNode: _one_of("dofx dofy dofz dofrx dofry dofrz", 0, 1),
+    m.BoundarySPCSet: _one_of("dofx dofy dofz dofrx dofry dofrz", 0, 1),
+    m.PrescribedMotionNode: (*_ge0("birth"), _DEATH),
+    m.PrescribedMotionSet: (*_ge0("birth"), _DEATH),
+    m.ContactNodesToSurface: (
+        ("fs", lambda v, e: v >= 0 or v in (-1, -2), "must be >= 0 (or -1, -2: part tables)"),
+        *_ge0("fd dc vc vdc bt sfs sfm sst mst sfst sfmt fsf vsf penmax sldthk sldstf"),
+        ("dt", lambda v, e: v >= e.bt, "must be >= BT"),
+        *_one_of("soft", 0, 1, 2, 4, 6),
+        *_gt0("sofscl"),
+    ),
     m.ControlSPH: (
         ("ncbs", lambda v, e: v >= 1, "must be >= 1"),
         ("idim", lambda v, e: v in (3, 2, -2), "must be 3, 2 or -2"),
         ("nmneigh", lambda v, e: v >= 1, "must be >= 1"),
+        *_one_of("form", *range(17)),
+        *_ge0("dt start"),
+        *_gt0("maxv"),
+        *_one_of("cont deriv ishow icont iavis ithk istab sphsort ishift", 0, 1),
+        *_one_of("ini", 0, 1, 2),
+        *_one_of("ierod", 0, 1, 2, 3),
+        ("isymp", lambda v, e: 0 <= v <= 100, "must be in [0, 100] (percent)"),
+        *_ge0("ql"),
     ),
-    m.ControlTimestep: (("tssfac", lambda v, e: v > 0, "must be > 0"),),
-    m.ControlTermination: (("endtim", lambda v, e: v >= 0, "must be >= 0"),),
-    m.EOSGruneisen: (("c", lambda v, e: v >= 0, "sound speed must be >= 0"),),
+    m.ControlTimestep: (
+        ("tssfac", lambda v, e: v > 0, "must be > 0"),
+        *_ge0("dtinit tslimt"),
+        *_one_of("isdo", 0, 1, 2, 3),
+    ),
+    m.ControlTermination: (*_ge0("endtim endcyc dtmin endeng endmas"),),
+    m.ControlBulkViscosity: (*_ge0("q1 q2"), *_one_of("type", 1, -1, 2, -2)),
+    m.ControlHourglass: (*_one_of("ihq", *range(1, 11)), *_ge0("qh")),
+    m.DatabaseBinaryD3plot: (*_ge0("dt"),),
+    m.DatabaseAscii: (*_ge0("dt"),),
 }
 
 _Ref = tuple[str, Callable[[Any], str | None]]
@@ -359,6 +478,7 @@ class _Reader:
             texts = [line.text[: widths[0]]]  # a title: commas are text, not separators
         else:
             texts = split_card(line.text, widths)
+            self.check_cut(line, widths, layout.fields, keyword, types)
         out = {}
         for name, text in zip(layout.fields, texts, strict=True):
             if name:
@@ -373,10 +493,36 @@ class _Reader:
         """All fields of one array card as a list (``None`` where blank)."""
         widths = long_widths(layout.widths) if long else layout.widths
         texts = split_card(line.text, widths)
+        self.check_cut(
+            line, widths, layout.fields, keyword, dict(zip(layout.fields, kinds, strict=True))
+        )
         return [
             self.convert(t, k, line, keyword, n)
             for t, k, n in zip(texts, kinds, layout.fields, strict=True)
         ]
+
+    def check_cut(
+        self,
+        line: Line,
+        widths: tuple[int, ...],
+        names: tuple[str, ...],
+        keyword: str,
+        types: Mapping[str, type],
+    ) -> None:
+        """Refuse a number cut by the end of a file that has no ``*END`` (:func:`cut_field`)."""
+        k = cut_field(line, widths)
+        if k is None or not names[k] or types.get(names[k], float) is str:
+            return
+        start = sum(widths[:k])
+        raise self.error(
+            f"the file ends inside this field ({line.text[start:].strip()!r}, "
+            f"{len(line.text) - start} of its {widths[k]} columns) with no *END after it: "
+            "the deck looks cut short, and the number may have lost digits; complete the "
+            "card (and end the deck with *END)",
+            line,
+            keyword,
+            names[k],
+        )
 
     def is_long(self, block: Block) -> bool:
         return self.long if block.long is None else block.long
@@ -418,7 +564,13 @@ class _Reader:
         self.unsupported.append((block.keyword, block.file, block.line))
         head = block.keyword + (f" {block.trailing}" if block.trailing else "")
         self.deck.unsupported.append(
-            m.RawBlock(head, block.file, block.line, tuple(c.text for c in block.cards))
+            m.RawBlock(
+                head,
+                block.file,
+                block.line,
+                tuple(c.text for c in block.cards),
+                tuple(c.number for c in block.cards),
+            )
         )
         for prefix, (attr, has_density) in _PLACEHOLDERS.items():
             if not block.keyword.startswith(prefix):
@@ -719,6 +871,9 @@ class _Reader:
                 *thick, beta = (
                     v or 0.0 for v in self.row(lines[i], thick_layout, (float,) * 5, kw, long)
                 )
+                for j, t in enumerate(thick):
+                    if t < 0:
+                        raise self.error(f"must be >= 0, got {t!r}", lines[i], kw, f"THIC{j + 1}")
                 i += 1
             if "OFFSET" in options:
                 if i >= len(lines):
@@ -732,6 +887,11 @@ class _Reader:
                     r = self.row(lines[i], comp_layout, kinds, kw, long)
                     for j in (0, 4):
                         if r[j]:
+                            if not (r[j + 1] or 0.0) > 0:
+                                raise self.error(
+                                    f"a ply's thickness must be > 0, got {r[j + 1]!r}",
+                                    lines[i], kw, f"THICK{j // 4 + 1}",
+                                )  # fmt: skip
                             layers.append((r[j], r[j + 1] or 0.0, r[j + 2] or 0.0))
                     i += 1
             self.rows["shell"].append(
@@ -1057,6 +1217,7 @@ class _Reader:
             reals[:, 5],
             tuple(r[12] for r in rows),
             tuple(r[13] for r in rows),
+            tuple(self.where["shell"]),
         )
 
     def _generate_sph(self) -> None:
@@ -1125,7 +1286,7 @@ class _Reader:
                 keyword="ELEMENT_SPH",
                 field="MASS",
             )
-        return m.SPHElements(nid, pid, mass_in, mass, nend)
+        return m.SPHElements(nid, pid, mass_in, mass, nend, tuple(self.where["sph"]))
 
     def _parts(self) -> None:
         deck = self.deck
@@ -1258,7 +1419,7 @@ def read_raw_block(raw: m.RawBlock, deck: m.Deck) -> list[Any]:
 
     Raises:
         KeywordError: The keyword is not one read on demand, or a field is bad (located at
-            the block's keyword line: kept blocks do not keep their data line numbers).
+            the card's line when the block kept its line numbers, else at its keyword line).
     """
     keyword = raw.keyword.split()[0].upper() if raw.keyword.strip() else ""
     parts = keyword.split("_")
@@ -1275,7 +1436,8 @@ def read_raw_block(raw: m.RawBlock, deck: m.Deck) -> list[Any]:
     reader.long = deck.long_format
     reader.params = dict(deck.parameters)
     block = Block(keyword, "", raw.file, raw.line, None,
-                  [Line(text, raw.file, raw.line) for text in raw.lines])  # fmt: skip
+                  [Line(text, raw.file, n) for text, n in zip(raw.lines, raw.numbers
+                   or [raw.line] * len(raw.lines), strict=True)])  # fmt: skip
     reader.entities(block, base, options, spec)
     _, attr, *_ = spec.store.split(":")
     return list(getattr(reader.deck, attr).values())
@@ -1313,4 +1475,16 @@ def parse_deck(text: str, *, source: str = "<deck>", strict: bool = False) -> m.
     See :func:`read_deck` for the arguments and errors.
     """
     reader = _Reader(source, strict=strict)
-    return reader.read(iter_blocks(Path(source), text=text))
+    missing_end: list[tuple[str, int]] = []
+    deck = reader.read(iter_blocks(Path(source), text=text, missing_end=missing_end))
+    for file, line in missing_end:
+        what = (
+            "the file ends without *END: LS-DYNA reads it to its end, but a file cut short (a "
+            "copy, a quota) runs with what is left; end it with *END"
+        )
+        if strict:
+            raise KeywordError(f"{what} (strict mode)", file=file, line=line, keyword="END")
+        text_ = f"{file}:{line}: *END: {what}"
+        deck.warnings.append(text_)
+        warnings.warn(text_, TruncatedDeckWarning, stacklevel=3)
+    return deck
