@@ -79,8 +79,16 @@ class _NodalPart(ABC):
     Args:
         msh: the part's mesh.
         name: part name.
+
+    Attributes:
+        cell_ids: (n_input_cells,) int64 the user's id of every input cell of the mesh (a
+            deck's EID), or None: messages then name cells by global index and input index.
+        label: how messages name the part (a deck's ``part 2 'plate'``); "" names it by
+            ``name``.
     """
 
+    cell_ids: npt.NDArray[np.int64] | None = None
+    label: str = ""
     comm: MPI.Comm
     V: dolfinx.fem.FunctionSpace
     n_owned: int
@@ -229,6 +237,28 @@ class _NodalPart(ABC):
                 fn.x.scatter_forward()
 
     # --- checks and energies -------------------------------------------------------------------
+    @property
+    def part_label(self) -> str:
+        """The part as messages name it: ``label``, or ``part '<name>'``."""
+        return self.label or f"part '{self.name}'"
+
+    def element_id(self, cell: int) -> int:
+        """The id messages give local cell ``cell``: its ``cell_ids`` entry, or global index."""
+        if self.cell_ids is not None:
+            return int(self.cell_ids[self.mesh.topology.original_cell_index[cell]])
+        return self._cell_offset + cell
+
+    def describe_element(self, gbad: int, orig: int) -> tuple[str, int]:
+        """Message text and id of the element of global index ``gbad``, input index ``orig``.
+
+        With ``cell_ids`` the user's id (the same on any number of ranks), else the global
+        index and the input cell index.
+        """
+        if self.cell_ids is not None and orig >= 0:
+            eid = int(self.cell_ids[orig])
+            return f"element {eid}", eid
+        return f"element {gbad} (input cell {orig})", gbad
+
     def _bad_element(self, incr: Sequence[float], nq: int) -> tuple[int, int]:
         """The global index of a bad element on any rank (-1: none) and its input cell index.
 

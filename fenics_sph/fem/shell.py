@@ -585,10 +585,11 @@ class ShellPart(_NodalPart):
         gbad, orig = self._bad_element(incr, self.nip)
         if gbad < 0:
             return
+        text, eid = self.describe_element(gbad, orig)
         raise InstabilityError(
-            f"t={t:.6g}: part '{self.name}': shell element {gbad} (input cell {orig}) has a zero "
-            "or NaN area or NaN stress; reduce the time step (TSSFAC) or refine",
-            time=t, entity="element", index=gbad, part=self.name,
+            f"t={t:.6g}: {self.part_label}: shell {text} has a zero or NaN area or NaN stress; "
+            "reduce the time step (TSSFAC) or refine",
+            time=t, entity="element", index=eid, part=self.part_label,
         )  # fmt: skip
 
     def _apply_bcs(self, t: float, v: np.ndarray) -> None:
@@ -612,9 +613,11 @@ class ShellPart(_NodalPart):
         k = int(np.argmin(dts))
         self.dt_element = self._cell_offset + k
         if not dts[k] > 0.0:
+            eid = self.element_id(k)
             raise InstabilityError(
-                f"part '{self.name}': shell element {self._cell_offset + k} has a zero area"
-            )
+                f"{self.part_label}: shell element {eid} has a zero area",
+                entity="element", index=eid, part=self.part_label,
+            )  # fmt: skip
         return float(dts[k])
 
     def kinetic_energy(self) -> float:

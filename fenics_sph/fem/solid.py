@@ -556,10 +556,12 @@ class SolidPart(_NodalPart):
         gbad, orig = self._bad_element(incr, self.n_points)
         if gbad < 0:
             return
+        text, eid = self.describe_element(gbad, orig)
         raise InstabilityError(
-            f"t={t:.6g}: part '{self.name}': element {gbad} (input cell {orig}) has a non-positive "
-            "or NaN volume/Jacobian; reduce the time step (TSSFAC), refine or add hourglass control"
-        )
+            f"t={t:.6g}: {self.part_label}: {text} has a non-positive or NaN volume/Jacobian; "
+            "reduce the time step (TSSFAC), refine or add hourglass control",
+            time=t, entity="element", index=eid, part=self.part_label,
+        )  # fmt: skip
 
     def _apply_bcs(self, t: float, v: np.ndarray) -> None:
         """The velocity conditions on ``v`` in the order added (walls count their impulse)."""
@@ -597,9 +599,11 @@ class SolidPart(_NodalPart):
             dtk = float(dts[k])
         self.dt_element = self._cell_offset + k
         if not dtk > 0.0:
+            eid = self.element_id(k)
             raise InstabilityError(
-                f"part '{self.name}': element {self._cell_offset + k} has a non-positive volume"
-            )
+                f"{self.part_label}: element {eid} has a non-positive volume",
+                entity="element", index=eid, part=self.part_label,
+            )  # fmt: skip
         return dtk
 
     def energies(self) -> dict[str, float]:

@@ -25,9 +25,10 @@ The mapping (LS-DYNA Keyword User's Manual):
   10 one-point tetrahedron (13 too, without its nodal pressure averaging). Quadratic tetrahedra
   (16, 17) and other formulations are refused.
 * ``*HOURGLASS`` (the part's HGID) or ``*CONTROL_HOURGLASS``: IHQ 1-3 the viscous form, 4-5 the
-  stiffness form (6 and above: the stiffness form too, reported), coefficient QM (QH). A deck
-  with neither gets the calibrated stiffness form, QM 1 (:class:`~fenics_sph.fem.HourglassControl`;
-  LS-DYNA's default, viscous QM 0.1, is far too soft in impact, see DESIGN.md). HGID's Q1, Q2,
+  stiffness form (6 and above: the stiffness form too, reported), coefficient QM (QH); IHQ 0 of
+  an ``*HOURGLASS`` takes the ``*CONTROL_HOURGLASS`` type. A deck with neither means LS-DYNA's
+  default, the viscous form IHQ 1 with QM 0.1, and gets it (``info`` notes that it damps but does
+  not resist hourglass modes; the Python API's default is the stiffness form, QM 1). HGID's Q1, Q2,
   else ``*CONTROL_BULK_VISCOSITY``, are the bulk viscosity of the part.
 * Materials: those of the SPH parts (MAT 1, 3, 15, 10, 9 with their EOS). ``*MAT_RIGID`` parts
   and parts of other materials are read and left out (reported; an error with ``strict``).
@@ -80,6 +81,7 @@ import numpy.typing as npt
 import ufl
 
 from fenics_sph.coupling.contact import NodesToSurfaceContact
+from fenics_sph.errors import InstabilityError
 from fenics_sph.fem import (
     ElementFormulation,
     FixedNodes,
@@ -93,11 +95,13 @@ from fenics_sph.fem import (
 )
 from fenics_sph.io.deck_to_model import (
     _MATERIALS,
+    _element_error,
     _fail,
     _initial_velocity,
     _Log,
     _material,
     _node_set,
+    from_card,
 )
 from fenics_sph.io.history import PartHistory, write_csv
 from fenics_sph.io.keyword import model as km
@@ -317,14 +321,14 @@ def _hourglass(ctx: _Context, part: km.Part) -> tuple[HourglassControl, str, tup
         if hg is None:
             raise _fail(part, deck, f"hourglass {part.hgid} is not defined by *HOURGLASS", "hgid")
         entity: Any = hg
-        ihq, qm, source = hg.ihq or 1, hg.qm, f"*HOURGLASS {part.hgid}"
+        # IHQ 0: the *CONTROL_HOURGLASS type (LS-DYNA's default 1 without one)
+        ihq, qm, source = hg.ihq or deck.control_hourglass.ihq, hg.qm, f"*HOURGLASS {part.hgid}"
         q = (hg.q1, hg.q2)
-    elif deck.control_hourglass.keyword:
-        entity = deck.control_hourglass
-        ihq, qm, source = entity.ihq, entity.qh, "*CONTROL_HOURGLASS"
     else:
-        hgc = HourglassControl()
-        return hgc, f"stiffness QM {hgc.qm:g} (default)", q
+        # *CONTROL_HOURGLASS, or its defaults without one: LS-DYNA's IHQ 1 (viscous), QH 0.1
+        entity = deck.control_hourglass
+        ihq, qm = entity.ihq, entity.qh
+        source = "*CONTROL_HOURGLASS" if entity.keyword else "LS-DYNA's default, no *HOURGLASS"
     if ihq in (1, 2, 3):
         kind = HourglassType.VISCOUS
     elif ihq in (4, 5):
@@ -336,10 +340,8 @@ def _hourglass(ctx: _Context, part: km.Part) -> tuple[HourglassControl, str, tup
     else:
         field = "ihq"
         raise _fail(entity, deck, f"IHQ {ihq} is not supported (1-10)", field)
-    try:
+    with from_card(entity, deck, "qm"):
         hgc = HourglassControl(kind, qm)
-    except ValueError as err:
-        raise _fail(entity, deck, str(err), "qm") from None
     return hgc, f"{kind.name.lower()} QM {qm:g} ({source}, IHQ {ihq})", q
 
 
@@ -359,6 +361,34 @@ def _mesh(comm: MPI.Comm, deck: km.Deck, cells: IntArray, is_hex: bool) -> tuple
         local = np.zeros((0, cells.shape[1]), dtype=np.int64)
     msh = dolfinx.mesh.create_mesh(comm, np.ascontiguousarray(local), element, x)
     return msh, ids
+
+
+def _part_label(deck: km.Deck, pids: tuple[int, ...]) -> str:
+    """How messages name deck parts: ``part 2 'plate'`` (``parts 3+4 'skin + spar'`` merged)."""
+    titles = " + ".join(deck.parts[p].title.strip() for p in pids if deck.parts[p].title.strip())
+    head = f"part {pids[0]}" if len(pids) == 1 else f"parts {'+'.join(map(str, pids))}"
+    return f"{head} '{titles}'" if titles else head
+
+
+def _initial_dt(ctx: _Context, fe: Any, kind: str) -> float:
+    """The part's stable step at t = 0 (collective); an element inverted there is a deck error.
+
+    LS-DYNA stops at initialization on a negative volume; so does the builder, at the card of
+    the element (the same on any number of ranks: every rank learns the id before raising).
+    """
+    try:
+        dt, bad = fe.stable_dt(), -1
+    except InstabilityError as err:
+        dt, bad = math.inf, int(err.index)
+    bad = ctx.comm.allreduce(bad, op=MPI.MAX)
+    if bad >= 0:
+        elements = ctx.deck.solids if kind == "solid" else ctx.deck.shells
+        row = int(np.argmax(elements.eid == bad))
+        what = "volume" if kind == "solid" else "area"
+        raise _element_error(ctx.deck, kind, row, "N1", f"{fe.label}: element {bad} is inverted "
+                             f"or flat at t = 0 (non-positive {what}): check the order of its "
+                             "nodes N1.. and their coordinates")  # fmt: skip
+    return ctx.comm.allreduce(dt, op=MPI.MIN)
 
 
 def _sound_speed(material: Any) -> float:
@@ -403,21 +433,28 @@ def build_solid_part(ctx: _Context, pid: int) -> tuple[DeckSolidPart, FEPartInfo
     hourglass, hg_text, q = _hourglass(ctx, part)
     if element != ElementFormulation.ONE_POINT:
         hg_text = ""
+    elif hourglass.type == HourglassType.VISCOUS:
+        log.note(part, "PART", f"part {pid}: one-point hexahedra with viscous hourglass control "
+                 f"QM {hourglass.qm:g} ({hg_text.partition('(')[2].rstrip(')')}): it damps "
+                 "hourglass modes but has no stiffness against them (on a steel Taylor bar the "
+                 "impact face came out 10 % wider than with the stiffness form). For elastic, "
+                 "bending or large-strain parts give the part an *HOURGLASS with IHQ 4 or 5, or "
+                 "use ELFORM 2")  # fmt: skip
     msh, ids = _mesh(ctx.comm, deck, cells, is_hex)
-    try:
+    with from_card(part, deck):
         fe = DeckSolidPart(
             msh, material if material.eosid else material.strength, pid=pid,
             input_ids=ids, element=element, hourglass=hourglass, bulk_viscosity=q,
         )  # fmt: skip
-    except ValueError as err:
-        raise _fail(part, deck, str(err)) from None
+    fe.cell_ids = deck.solids.eid[deck.solids.pid == pid]
+    fe.label = _part_label(deck, (pid,))
+    dt = _initial_dt(ctx, fe, "solid")
     n_fixed, n_presc = _node_conditions(ctx, fe)
     v = _initial_velocity(deck, fe.x0, fe.node_ids, log, pid=np.full(fe.x0.shape[0], pid))
     fe.v[:] = v
     comm = ctx.comm
     no = fe.n_owned
     mass = comm.allreduce(float(fe.m[:no].sum()), op=MPI.SUM)
-    dt = comm.allreduce(fe.stable_dt(), op=MPI.MIN)
     info = FEPartInfo(
         pid=pid, title=part.title.strip(), kind="solid", n_elements=n_el, n_nodes=int(ids.size),
         mass=mass, element=f"ELFORM {sec.elform} -> {element.name.lower()}",
@@ -775,9 +812,12 @@ def build_shell_part(ctx: _Context, pids: tuple[int, ...]) -> tuple[DeckShellPar
     elforms = sorted({s.elform for s in secs.values()})
     nip = {s.nip for s in secs.values()}.pop()
     shrf = {s.shrf for s in secs.values()}.pop()
+    eids = shells.eid[sel]
+    cell_eids = eids
     if tri.any():
         quads = conn[~tri]
         cells = np.concatenate([conn[tri][:, :3], quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+        cell_eids = np.concatenate([eids[tri], eids[~tri], eids[~tri]])
         if (~tri).any():
             log.issue(first, "ELEMENT_SHELL", f"shell parts {list(pids)}: {int(tri.sum())} "
                       f"triangles among {int((~tri).sum())} quadrilaterals: a mesh has one cell "
@@ -804,11 +844,12 @@ def build_shell_part(ctx: _Context, pids: tuple[int, ...]) -> tuple[DeckShellPar
         x = np.zeros((0, 3))
         local = np.zeros((0, cells.shape[1]), dtype=np.int64)
     msh = shell_mesh(ctx.comm, x, local)
-    try:
+    with from_card(first, deck):
         fe = DeckShellPart(msh, material, pids=pids, input_ids=ids, thickness=t_mean, nip=nip,
                            shear_factor=min(shrf, 1.0))  # fmt: skip
-    except ValueError as err:
-        raise _fail(first, deck, str(err)) from None
+    fe.cell_ids = cell_eids
+    fe.label = _part_label(deck, pids)
+    dt = _initial_dt(ctx, fe, "shell")
     n_fixed, n_presc = _node_conditions(ctx, fe)
     node_pid = np.full(fe.x0.shape[0], min(pids), dtype=np.int64)
     for pid in sorted(pids, reverse=True):  # a shared node takes the smallest part id
@@ -816,7 +857,6 @@ def build_shell_part(ctx: _Context, pids: tuple[int, ...]) -> tuple[DeckShellPar
     fe.v[:] = _initial_velocity(deck, fe.x0, fe.node_ids, log, pid=node_pid)
     comm = ctx.comm
     mass = comm.allreduce(float(fe.m[: fe.n_owned].sum()), op=MPI.SUM)
-    dt = comm.allreduce(fe.stable_dt(), op=MPI.MIN)
     n_cells = comm.allreduce(fe.n_cells, op=MPI.SUM)
     titles = " + ".join(deck.parts[p].title.strip() for p in pids)
     info = FEPartInfo(
@@ -1137,14 +1177,12 @@ def build_contacts(
             kind = ShellFacesContact if isinstance(master, ShellPart) else NodesToSurfaceContact
             merged = getattr(master, "pids", (mpid,))
             label = f"part {mpid}" if len(merged) == 1 else "parts " + "+".join(map(str, merged))
-            try:
+            with from_card(c, deck):
                 out.append(kind(
                     slave, master, penalty_scale=scale, soft=soft, thickness=thickness,
                     vdc=c.vdc / 100.0, fs=c.fs, fd=c.fd, dc=c.dc,
                     name=f"{name} ({label}{', shell faces' if kind is ShellFacesContact else ''})",
                 ))  # fmt: skip
-            except ValueError as err:
-                raise _fail(c, deck, str(err)) from None
     return out
 
 

@@ -52,7 +52,9 @@ Units are the deck's: nothing is converted.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -83,7 +85,16 @@ from fenics_sph.sph.part import Box, SPHPart
 from fenics_sph.sph.particles import ParticleSet
 from fenics_sph.sph.symmetry import SymmetryPlane
 
-__all__ = ["BuildInfo", "DeckIssue", "PartInfo", "SubsetWall", "build_simulation"]
+__all__ = [
+    "BuildInfo",
+    "DeckIssue",
+    "PartInfo",
+    "SubsetWall",
+    "build_simulation",
+    "from_card",
+    "mesh_report",
+    "mesh_summary",
+]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -168,6 +179,8 @@ class BuildInfo:
         n_elements: Elements of the FE parts.
         fe_mass: Total mass of the FE parts.
         contacts: Names of the contacts built (one per contact card and master part).
+        warnings: The reader's warnings on the deck (a file without ``*END``, references
+            left unresolved), as ``file:line: ...``.
     """
 
     deck: str = ""
@@ -194,6 +207,7 @@ class BuildInfo:
     n_elements: int = 0
     fe_mass: float = 0.0
     contacts: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
     def report(self) -> str:
         """A human-readable summary (what ``fenics-sph info`` prints)."""
@@ -247,6 +261,9 @@ class BuildInfo:
         if self.notes:
             lines.append("notes:")
             lines += [f"  {note}" for note in self.notes]
+        if self.warnings:
+            lines.append(f"warnings ({len(self.warnings)}):")
+            lines += [f"  {w}" for w in self.warnings]
         return "\n".join(lines)
 
     def estimated_steps(self) -> int:
@@ -281,6 +298,7 @@ class BuildInfo:
             "n_elements": self.n_elements,
             "fe_mass": self.fe_mass,
             "contacts": list(self.contacts),
+            "warnings": list(self.warnings),
         }
 
 
@@ -296,8 +314,8 @@ class _Log:
         self.issues: list[DeckIssue] = []
         self.notes: list[str] = []
 
-    def issue(self, entity: Any, keyword: str, what: str) -> None:
-        file, line = _where(entity, self.deck)
+    def issue(self, entity: Any, keyword: str, what: str, field_name: str = "") -> None:
+        file, line = _where(entity, self.deck, field_name)
         item = DeckIssue(file, line, keyword, what)
         if item in self.issues:
             return
@@ -306,19 +324,55 @@ class _Log:
                                keyword=keyword)  # fmt: skip
         self.issues.append(item)
 
-    def note(self, entity: Any, keyword: str, what: str) -> None:
-        text = str(DeckIssue(*_where(entity, self.deck), keyword, what))
+    def note(self, entity: Any, keyword: str, what: str, field_name: str = "") -> None:
+        text = str(DeckIssue(*_where(entity, self.deck, field_name), keyword, what))
         if text not in self.notes:
             self.notes.append(text)
 
 
-def _where(entity: Any, deck: km.Deck) -> tuple[str, int]:
+def _where(entity: Any, deck: km.Deck, field_name: str = "") -> tuple[str, int]:
+    """The file and line of an entity: its card holding ``field_name``, else its keyword line."""
     origin = getattr(entity, "origin", None)
     if origin is not None:
-        return origin.file, origin.line
+        return origin.file, origin.line_of(field_name) if field_name else origin.line
     if isinstance(entity, km.RawBlock):
         return entity.file, entity.line
     return deck.source, 0
+
+
+def _field_in(what: str, entity: Any) -> str | None:
+    """The first word of a message that names a field of ``entity``, or None.
+
+    ``"Gruneisen: V0 must be > 0"`` names ``v0`` of an ``*EOS_GRUNEISEN`` card.
+    """
+    names = set(getattr(type(entity), "__dataclass_fields__", ())) - {"keyword", "origin"}
+    for word in re.findall(r"[A-Za-z][A-Za-z0-9_]*", what):
+        if word.lower() in names:
+            return word.lower()
+    return None
+
+
+#: What the physics constructors raise on a value they refuse.
+_BUILD_ERRORS = (ValueError, TypeError, ArithmeticError)
+
+
+@contextmanager
+def from_card(entity: Any, deck: km.Deck, field_name: str | None = None) -> Iterator[None]:
+    """Build from one card: an error of the physics constructors becomes a located KeywordError.
+
+    A :class:`ValueError`, :class:`TypeError` or :class:`ArithmeticError` raised inside (a
+    constructor refusing a value, a division by a zero modulus) is re-raised as a
+    :class:`KeywordError` naming the card's file, line and keyword, and the field: ``field_name``
+    or the first field of the card the message names. A :class:`KeywordError` passes unchanged.
+    """
+    try:
+        yield
+    except KeywordError:
+        raise
+    except _BUILD_ERRORS as err:
+        what = str(err) or type(err).__name__
+        name = field_name or _field_in(what, entity)
+        raise _fail(entity, deck, what, name) from None
 
 
 def _fail(entity: Any, deck: km.Deck, what: str, field_name: str | None = None) -> KeywordError:
@@ -328,6 +382,44 @@ def _fail(entity: Any, deck: km.Deck, what: str, field_name: str | None = None) 
         line = origin.line_of(field_name)
     keyword = getattr(entity, "keyword", "") or None
     return KeywordError(what, file=file, line=line or None, keyword=keyword, field=field_name)
+
+
+def _element_error(deck: km.Deck, kind: str, row: int, field_name: str, what: str) -> KeywordError:
+    """An error at the card of row ``row`` of ``deck.sph``, ``deck.solids`` or ``deck.shells``."""
+    tables: dict[str, km.SPHElements | km.SolidElements | km.ShellElements] = {
+        "sph": deck.sph, "solid": deck.solids, "shell": deck.shells
+    }  # fmt: skip
+    elements = tables[kind]
+    keyword = {"sph": "ELEMENT_SPH", "solid": "ELEMENT_SOLID", "shell": "ELEMENT_SHELL"}[kind]
+    file, line = elements.where[row] if row < len(elements.where) else (deck.source, None)
+    return KeywordError(what, file=file, line=line, keyword=keyword, field=field_name)
+
+
+def _check_element_parts(deck: km.Deck) -> None:
+    """Every element's PID is a ``*PART`` (the reader lets a mesh-only deck through)."""
+    counts = {k: len(e) for k, e in (("particle(s)", deck.sph), ("solid(s)", deck.solids),
+                                     ("shell(s)", deck.shells)) if len(e)}  # fmt: skip
+    if not deck.parts:
+        listing = ", ".join(f"{n} {k}" for k, n in counts.items())
+        raise KeywordError(
+            f"the deck defines no *PART: it holds only a mesh ({len(deck.nodes)} node(s), "
+            f"{listing}) and cannot run alone; *INCLUDE it from a deck that defines the parts, "
+            "sections and materials (fenics-sph info describes it)",
+            file=deck.source,
+        )
+    for kind, elements in (("sph", deck.sph), ("solid", deck.solids), ("shell", deck.shells)):
+        missing = ~np.isin(elements.pid, np.fromiter(deck.parts, dtype=np.int64))
+        if missing.any():
+            row = int(np.argmax(missing))
+            pid = int(elements.pid[row])
+            raise _element_error(
+                deck,
+                kind,
+                row,
+                "PID",
+                f"part {pid} is not defined (no *PART "
+                f"with PID {pid}; the deck defines {sorted(deck.parts)[:10]})",
+            )
 
 
 def _node_rows(deck: km.Deck, ids: npt.ArrayLike, entity: Any, what: str) -> np.ndarray:
@@ -470,10 +562,8 @@ def _material(
             "mid",
         )  # fmt: skip
     build, needs_eos = entry
-    try:
+    with from_card(mat, deck):
         strength = build(mat, log)
-    except ValueError as err:
-        raise _fail(mat, deck, str(err)) from None
     eos_card = deck.eos.get(part.eosid) if part.eosid else None
     if needs_eos and eos_card is None:
         raise _fail(part, deck, f"*{mat.keyword} (MID {part.mid}) needs an EOS: set EOSID",
@@ -490,16 +580,12 @@ def _material(
             raise _fail(part, deck, f"{kind} part {part.pid} uses *{eos_card.keyword} (EOSID "
                         f"{part.eosid}); supported: EOS_LINEAR_POLYNOMIAL, EOS_GRUNEISEN",
                         "eosid")  # fmt: skip
-        try:
+        with from_card(eos_card, deck):
             eos = make(eos_card, mat.ro)
-        except ValueError as err:
-            raise _fail(eos_card, deck, str(err)) from None
         rho = mat.ro / eos.v0
         e = eos.e0 / mat.ro
-    try:
+    with from_card(mat, deck):
         material = Material(strength, eos, mid=part.mid, eosid=part.eosid if eos else 0)
-    except ValueError as err:
-        raise _fail(mat, deck, str(err)) from None
     return material, rho, e
 
 
@@ -601,7 +687,7 @@ def _walls(
                 gap = (g.x - tail) @ (normal / np.linalg.norm(normal))
                 mask &= np.abs(gap) <= rw.offset
             slaves[g.name] = mask
-        try:
+        with from_card(rw, deck):
             if "FINITE" in kw:
                 if dim != 3:
                     raise ValueError("a finite wall needs a 3D deck")
@@ -612,8 +698,6 @@ def _walls(
                 )  # fmt: skip
             else:
                 wall = RigidWall.from_lsdyna(tail[:dim], head[:dim], friction=rw.fric)
-        except ValueError as err:
-            raise _fail(rw, deck, str(err)) from None
         any_slave = comm.allreduce(any(bool(m.any()) for m in slaves.values()), op=MPI.LOR)
         all_slaves = comm.allreduce(all(bool(m.all()) for m in slaves.values()), op=MPI.LAND)
         if not any_slave:
@@ -766,7 +850,7 @@ def _ignored(deck: km.Deck, log: _Log) -> None:
                       "*CONTACT_AUTOMATIC_NODES_TO_SURFACE, particles against solids)")  # fmt: skip
         elif block.keyword.startswith(("ELEMENT_SHELL", "SECTION_SHELL")):
             log.issue(block, block.keyword, "this shell keyword is not read: ignored")
-        elif block.keyword.split()[0].split("_TITLE")[0] in ON_DEMAND:
+        elif (block.keyword.split() or [""])[0].split("_TITLE")[0] in ON_DEMAND:
             log.note(block, block.keyword, "read by the shell builder only (ply constants EA, EB, "
                      "PRBA, GAB, RO of shell parts; see their entries above)")  # fmt: skip
         else:
@@ -807,6 +891,38 @@ class _SPHBuild:
         return int(sum(n)), float(math.fsum(m))
 
 
+#: ``*CONTROL_SPH`` fields of the second and third cards: (field, the value that is simulated,
+#: whether another value changes the answer (reported as not simulated) or not (a note), what
+#: is done instead).
+_CONTROL_SPH_OPTIONS: tuple[tuple[str, int, bool, str], ...] = (
+    ("cont", 0, True, "all SPH parts interact with each other (CONT 0)"),
+    ("deriv", 0, True, "h follows dh/dt = (h / d) div v (DERIV 0)"),
+    ("ini", 0, True, "h0 = CSLH (m / rho)^(1/d) per particle, or SPHINI (INI 0)"),
+    ("ishow", 0, False, "a display option of LS-PrePost: no effect on the run"),
+    ("ierod", 0, True, "no particle is eroded or deactivated on failure (IEROD 0)"),
+    ("icont", 0, False, "no particle is eroded, so contact of eroded particles does not arise"),
+    ("iavis", 0, True, "Monaghan's artificial viscosity, alpha = Q2, beta = Q1 (IAVIS 0)"),
+    ("isymp", 100, False, "a memory setting of LS-DYNA for symmetry planes: no effect here"),
+    ("ithk", 0, True, "contact uses the particles' positions, no thickness (ITHK 0)"),
+    ("istab", 0, True, "one stress point per particle, no stabilisation (ISTAB 0)"),
+    ("sphsort", 0, False, "a memory-ordering option: no effect on the answer"),
+    ("ishift", 0, True, "particles are not shifted (ISHIFT 0)"),
+)
+
+
+def _control_sph_options(csph: km.ControlSPH, log: _Log) -> None:
+    """Report the ``*CONTROL_SPH`` options of cards 2 and 3 a run does not do as the deck asks."""
+    for name, simulated, matters, instead in _CONTROL_SPH_OPTIONS:
+        value = getattr(csph, name)
+        if value == simulated:
+            continue
+        what = f"{name.upper()} {value} is not simulated: {instead}"
+        if matters:
+            log.issue(csph, "CONTROL_SPH", what, name)
+        else:
+            log.note(csph, "CONTROL_SPH", what, name)
+
+
 def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBuild:
     """The one SPH part of the deck's particles, distributed over ``comm`` (collective).
 
@@ -826,6 +942,7 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
     if csph.keyword and csph.ncbs != 1:
         log.note(csph, "CONTROL_SPH", f"NCBS {csph.ncbs} ignored: neighbour lists are rebuilt "
                  "when particles move more than a skin")  # fmt: skip
+    _control_sph_options(csph, log)
     if csph.dt < t_end:
         log.issue(csph, "CONTROL_SPH", f"DT {csph.dt:g} (SPH death time) ignored")
     if csph.start > 0.0:
@@ -854,17 +971,21 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
         e[sel] = e_p
         m = sph.mass[sel]
         if not (m > 0.0).all():
-            bad = int(nid[sel][~(m > 0.0)][0])
-            raise KeywordError(f"particle {bad} of part {pid} has mass {m[~(m > 0.0)][0]:g}",
-                               file=deck.source, keyword="ELEMENT_SPH")  # fmt: skip
+            row = int(np.flatnonzero(sel)[np.argmax(~(m > 0.0))])
+            raise _element_error(deck, "sph", row, "MASS", f"particle {int(nid[row])} of part "
+                                 f"{pid} has mass {sph.mass[row]:g}: it must be > 0")  # fmt: skip
+        if sel.sum() > 1 and not np.ptp(x3[sel], axis=0).any():
+            row = int(np.argmax(sel))
+            point = tuple(float(c) for c in x3[row])
+            raise _element_error(deck, "sph", row, "NID", f"all {int(sel.sum())} particles of "
+                                 f"part {pid} sit at one point {point}: check *NODE "
+                                 "(coordinates cut or in the wrong columns?)")  # fmt: skip
         if sec.sphini > 0.0:
             h[sel] = sec.sphini
         else:
             h[sel] = sec.cslh * (m / rho_p) ** (1.0 / dim)
-        try:
+        with from_card(sec, deck, "hmin"):
             smoothing[pid] = SmoothingLength(sec.hmin, sec.hmax)
-        except ValueError as err:
-            raise _fail(sec, deck, str(err), "hmin") from None
         if sec.death < t_end or sec.start > 0.0:
             log.issue(sec, sec.keyword, "START/DEATH ignored: particles are computed throughout")
         kernels.add(sec.sphkern)
@@ -889,13 +1010,17 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
                       "z velocities ignored in a 2D deck")  # fmt: skip
         if np.ptp(x3[:, 2]) > 0.0:
             log.note(None, "NODE", "z coordinates ignored in a 2D deck")
-    try:
+    bad = ~(np.isfinite(h) & (h > 0.0) & np.isfinite(rho) & (rho > 0.0))
+    if bad.any():
+        row = int(np.argmax(bad))
+        raise _element_error(deck, "sph", row, "MASS", f"particle {int(nid[row])}: smoothing "
+                             f"length {h[row]:g}, density {rho[row]:g} from its MASS and the "
+                             "part's section and material")  # fmt: skip
+    with from_card(None, deck):
         ps = ParticleSet(
             dim, x3[:, :dim].copy(), v3[:, :dim].copy(), sph.mass.copy(), rho, h, e=e,
             part=sph.pid, gid=nid,
         )  # fmt: skip
-    except ValueError as err:  # a particle's h or position is not finite
-        raise KeywordError(str(err), file=deck.source, keyword="ELEMENT_SPH") from None
     box = None
     if csph.boxid:
         if csph.boxid not in deck.boxes:
@@ -908,22 +1033,72 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
         head = np.array([sp.vhx, sp.vhy, sp.vhz])
         if dim == 2 and abs(head[2] - tail[2]) > 0.0:
             raise _fail(sp, deck, "a 2D deck's symmetry plane normal must lie in x-y", "vhz")
-        try:
+        with from_card(sp, deck):
             planes.append(SymmetryPlane.from_lsdyna(tail[:dim], head[:dim]))
-        except ValueError as err:
-            raise _fail(sp, deck, str(err)) from None
     bulk = deck.control_bulk_viscosity
-    viscosity = ArtificialViscosity.from_lsdyna(bulk.q1, bulk.q2)
+    with from_card(bulk if bulk.keyword else None, deck):
+        viscosity = ArtificialViscosity.from_lsdyna(bulk.q1, bulk.q2)
     maxv = csph.maxv if csph.maxv < 1.0e15 else math.inf
-    try:
+    with from_card(csph if csph.keyword else None, deck):
         sph_part = SPHPart(
             ps, materials, kernel=kernel, formulation=formulation, viscosity=viscosity,
             smoothing=smoothing, symmetry_planes=tuple(planes), maxv=maxv, box=box, name="sph",
             comm=comm,
         )  # fmt: skip
-    except ValueError as err:
-        raise KeywordError(str(err), file=deck.source, keyword="ELEMENT_SPH") from None
+    sph_part.part_labels = {
+        pid: f"part {pid} '{deck.parts[pid].title.strip()}'"
+        if deck.parts[pid].title.strip()
+        else f"part {pid}"
+        for pid in pids_present
+    }
     return _SPHBuild(sph_part, part_infos, dim, formulation, viscosity, len(planes), x3, nid)
+
+
+def mesh_summary(deck: km.Deck) -> dict[str, Any] | None:
+    """What a mesh-only deck holds (no ``*PART``: an include file), or None for a full deck.
+
+    Returns:
+        ``{"nodes": n, "bounding_box": [[xmin, ymin, zmin], [xmax, ymax, zmax]], "elements":
+        {"ELEMENT_SOLID hexahedron": n, ...}, "part_ids": [...]}``.
+    """
+    if deck.parts or not len(deck.nodes):
+        return None
+    elements: dict[str, int] = {}
+    for shape in km.SolidShape:
+        n = int(np.count_nonzero(deck.solids.shape == int(shape)))
+        if n:
+            elements[f"ELEMENT_SOLID {shape.name.lower()}"] = n
+    if len(deck.shells):
+        tri = int(np.count_nonzero(deck.shells.is_triangle))
+        for name, n in (("triangle", tri), ("quadrilateral", len(deck.shells) - tri)):
+            if n:
+                elements[f"ELEMENT_SHELL {name}"] = n
+    if len(deck.sph):
+        elements["ELEMENT_SPH particle"] = len(deck.sph)
+    pids = np.unique(np.concatenate([deck.sph.pid, deck.solids.pid, deck.shells.pid]))
+    x = deck.nodes.coords
+    return {
+        "nodes": len(deck.nodes),
+        "bounding_box": [x.min(axis=0).tolist(), x.max(axis=0).tolist()],
+        "elements": elements,
+        "part_ids": [int(p) for p in pids],
+    }
+
+
+def mesh_report(deck: km.Deck, summary: dict[str, Any]) -> str:
+    """The text ``fenics-sph info`` prints for a mesh-only deck (see :func:`mesh_summary`)."""
+    lo, hi = summary["bounding_box"]
+    lines = [
+        f"deck: {deck.source}",
+        f"a mesh only: no *PART, so it cannot run alone; *INCLUDE it from a deck that defines "
+        f"parts {summary['part_ids']} (sections, materials)",
+        f"nodes: {summary['nodes']}, bounding box "
+        f"({', '.join(f'{v:.6g}' for v in lo)}) .. ({', '.join(f'{v:.6g}' for v in hi)})",
+        "elements: "
+        + (", ".join(f"{n} {kind}" for kind, n in summary["elements"].items()) or "none"),
+    ]
+    lines += [f"warning: {w}" for w in deck.warnings]
+    return "\n".join(lines)
 
 
 def build_simulation(
@@ -972,9 +1147,10 @@ def build_simulation(
     log = _Log(deck, strict)
     term = deck.control_termination
     t_end = float(end_time) if end_time is not None else float(term.endtim)
-    if not t_end > 0.0:
+    if not t_end > 0.0 or (math.isinf(t_end) and not term.endcyc > 0):
         raise _fail(term if term.keyword else None, deck,
-                    f"the end time must be > 0, got {t_end:g} (set ENDTIM or --end-time)",
+                    f"the end time must be > 0 and finite, got {t_end:g} (set ENDTIM or "
+                    "--end-time; an infinite end time needs a step limit, ENDCYC)",
                     "endtim")  # fmt: skip
     if len(deck.sph) == 0 and len(deck.solids) == 0 and len(deck.shells) == 0:
         raise KeywordError(
@@ -982,6 +1158,7 @@ def build_simulation(
             "simulate",
             file=deck.source,
         )
+    _check_element_parts(deck)
     built = _build_sph(deck, log, t_end, comm) if len(deck.sph) else None
     dim = built.dim if built is not None else 3
     fe_parts, fe_infos = build_fe_parts(deck, comm=comm, log=log, end_time=t_end)
@@ -1020,15 +1197,13 @@ def build_simulation(
         recorders.append(PartSums(parts, comm))
         if fe_parts:
             recorders.append(FinalNodes(fe_parts, comm))
-    try:
+    with from_card(ts if ts.keyword else None, deck, "tssfac"):
         sim = Simulation(
             parts, comm=comm, walls=walls, contacts=contacts, gravity=tuple(gravity),
             tssfac=ts.tssfac, dt_init=ts.dtinit if ts.dtinit > 0.0 else None,
             dt_min_ratio=term.dtmin if term.dtmin > 0.0 else 1e-4, output=output,
             progress=progress, recorders=recorders,
         )  # fmt: skip
-    except ValueError as err:  # TSSFAC out of (0, 1]
-        raise _fail(ts if ts.keyword else None, deck, str(err), "tssfac") from None
     dt_parts = [comm.allreduce(sph_part.stable_dt(), op=MPI.MIN)] if sph_part is not None else []
     dt_parts += [i.stable_dt for i in fe_infos]
     info = BuildInfo(
@@ -1040,7 +1215,7 @@ def build_simulation(
         n_fe_nodes=sum(i.n_nodes for i in fe_infos),
         n_elements=sum(i.n_elements for i in fe_infos),
         fe_mass=sum(i.mass for i in fe_infos),
-        initial_kinetic_energy=sim.kinetic_energy(),
+        initial_kinetic_energy=sim.kinetic_energy(), warnings=list(deck.warnings),
     )  # fmt: skip
     if built is not None:
         info.formulation = built.formulation

@@ -29,6 +29,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from mpi4py import MPI
@@ -139,6 +140,9 @@ class SPHPart:
     lengths are equal (the pair force uses each particle's own h on its side). Total energy is
     conserved by the semi-discrete equations for every formulation.
     """
+
+    #: How messages name the part ids (a deck builder sets ``{2: "part 2 'projectile'"}``).
+    part_labels: Mapping[int, str] = MappingProxyType({})
 
     def __init__(
         self,
@@ -768,8 +772,10 @@ class SPHPart:
         elif info is None:
             return
         gid, pid, what = info
+        label = self.part_labels.get(pid)  # a deck's "part 2 'projectile'"
+        where = f"({label})" if label else f"(part {pid}) of SPH part '{self.name}'"
         raise InstabilityError(
-            f"t={t:.6g}: particle {gid} (part {pid}) of SPH part '{self.name}' has {what}",
+            f"t={t:.6g}: particle {gid} {where} has {what}",
             time=t,
             entity="particle",
             index=gid,
