@@ -28,7 +28,7 @@ from mpi4py import MPI
 
 from fenics_sph import __version__
 
-__all__ = ["EXIT_DECK_ERROR", "EXIT_UNSTABLE", "main"]
+__all__ = ["EXIT_DECK_ERROR", "EXIT_UNSTABLE", "check_arguments", "main"]
 
 # OpenMP waits: the package's bounded spin (GOMP_SPINCOUNT, see fenics_sph/__init__.py), not
 # the passive waits this module used to set against OMP_WAIT_POLICY=active's endless spin (which
@@ -86,9 +86,14 @@ def _write_json(comm: MPI.Comm, path: str | None, data: dict[str, Any]) -> None:
 
 
 def _info(args: argparse.Namespace, comm: MPI.Comm) -> int:
-    from fenics_sph.io.deck_to_model import build_simulation
+    from fenics_sph.io.deck_to_model import build_simulation, mesh_report, mesh_summary
 
     deck = _read(args.deck, args.strict)
+    mesh = mesh_summary(deck)
+    if mesh is not None:  # an include file: describe it, it cannot be built alone
+        _say(comm, mesh_report(deck, mesh))
+        _write_json(comm, args.json, {"mesh_only": mesh, "warnings": list(deck.warnings)})
+        return 0
     _, info = build_simulation(deck, comm=comm, strict=args.strict)
     _say(comm, info.report())
     _write_json(comm, args.json, {"info": info.to_dict()})
@@ -117,6 +122,8 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
     )
     for issue in info.not_simulated:
         _say(comm, f"not simulated: {issue}")
+    for text in info.warnings:
+        _say(comm, f"warning: {text}")
     try:
         res = sim.run(info.end_time, max_steps=info.max_steps)
     except InstabilityError as err:
@@ -167,6 +174,55 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
     return 0
 
 
+def _writable_target(path: Path, *, directory: bool) -> str | None:
+    """Why ``path`` cannot be written (as a folder or as a file), or None if it can.
+
+    Checks what exists: the path itself, then the nearest existing parent, which must be a
+    writable folder (the missing ones are created).
+    """
+    if path.exists():
+        if directory and not path.is_dir():
+            return "exists and is not a folder"
+        if not directory and path.is_dir():
+            return "is a folder, not a file"
+        if not os.access(path, os.W_OK | (os.X_OK if directory else 0)):
+            return "is not writable"
+        return None
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"cannot be created: {parent} is not a folder"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"cannot be created: {parent} is not writable"
+    return None
+
+
+def check_arguments(args: argparse.Namespace) -> str | None:
+    """What is wrong with the command line, checked before any deck is read, or None.
+
+    ``--end-time`` must be a number > 0 (``inf`` only for a deck with a step limit, ENDCYC,
+    which the builder checks); ``--out`` a folder that exists and is writable or can be created
+    (not an existing file); ``--json`` a file that can be written.
+
+    Returns:
+        A one-line message naming the option, or None.
+    """
+    end = getattr(args, "end_time", None)
+    if end is not None and not end > 0.0:
+        return f"--end-time must be a time > 0, got {end:g}"
+    out = getattr(args, "out", None)
+    if out is not None:
+        why = _writable_target(Path(out), directory=True)
+        if why:
+            return f"--out {out}: {why}"
+    if getattr(args, "json", None) is not None:
+        why = _writable_target(Path(args.json), directory=False)
+        if why:
+            return f"--json {args.json}: {why}"
+    return None
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fenics-sph",
@@ -205,6 +261,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = _parser().parse_args(argv)
     comm = MPI.COMM_WORLD
+    problem = comm.bcast(check_arguments(args) if comm.rank == 0 else None, root=0)
+    if problem is not None:
+        _say(comm, f"fenics-sph: {problem}", file=sys.stderr)
+        return EXIT_DECK_ERROR
     try:
         return _COMMANDS[args.command](args, comm)
     except KeywordError as err:
