@@ -385,6 +385,26 @@ def test_an_sph_instability_names_the_deck_particle_and_part_with_its_title():
     assert str(err.value).startswith("t=0.5: particle 1 (part 2 'ball') has density -1")
 
 
+def test_an_fe_instability_names_the_deck_eid_on_any_rank_count():
+    # a second brick, EID 361, beside EID 360; its kernel flag raised on the rank that owns it
+    nodes = [(19, 2.0, 0.0, 5.0), (20, 2.0, 1.0, 5.0), (21, 2.0, 0.0, 6.0), (22, 2.0, 1.0, 6.0)]
+    extra = "*NODE\n" + "".join(f"{n:8d}{x:16.1f}{y:16.1f}{z:16.1f}\n" for n, x, y, z in nodes)
+    extra += "*ELEMENT_SOLID\n" + "".join(
+        f"{n:8d}" for n in (361, 3, 12, 19, 20, 13, 16, 21, 22, 17)
+    )
+    sim, _ = _build(_deck(solid=True, extra=extra + "\n"))
+    brick = next(p for p in sim.parts if getattr(p, "pid", None) == 3)
+    local = [k for k in range(brick.n_cells) if brick.element_id(k) == 361]
+    brick._err[0] = local[0] if local else -1
+    assert MPI.COMM_WORLD.allreduce(len(local)) == 1
+    with pytest.raises(InstabilityError) as err:
+        brick._check(0.5, [0.0])
+    assert str(err.value).startswith(
+        "t=0.5: part 3 'brick': element 361 has a non-positive or NaN volume/Jacobian"
+    )
+    assert err.value.index == 361
+
+
 # --------------------------------------------------------------------------- not a deck
 
 

@@ -1,8 +1,10 @@
 """Fuzzing the deck reader and builder: mutated real decks give a simulation or a located error.
 
 Beyond :mod:`test_keyword_fuzz` (character edits of data lines, read only), each deck of
-``tests/data/decks`` is mutated at four levels and then read *and* built
-(:func:`~fenics_sph.io.deck_to_model.build_simulation` with an end time, no step taken):
+``tests/data/decks`` and ``demos/decks`` (and the FE Taylor bar mesh with a head of part,
+section and material, so that its mutations reach the solid builder) is mutated at four levels
+and then read *and* built (:func:`~fenics_sph.io.deck_to_model.build_simulation` with an end
+time, no step taken):
 
 - bytes: any byte value (NUL, form feed, 0x85, UTF-16 halves, ...) flipped, inserted or deleted
   anywhere, and the file cut at a random byte;
