@@ -60,6 +60,8 @@ demo: venv
 
 lint: venv
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
 
 test-serial: venv
 	$(VPY) -m pytest -q -p no:cacheprovider

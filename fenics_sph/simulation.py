@@ -17,6 +17,7 @@ prescribed loads); the energy ratio is total / (initial total + external work).
 from __future__ import annotations
 
 import math
+import os
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -28,8 +29,10 @@ from mpi4py import MPI
 import numba
 import numpy as np
 
+from fenics_sph import _checks
 from fenics_sph.errors import InstabilityError
 from fenics_sph.io.mesh_vtk import SeriesIndex
+from fenics_sph.parts import Part
 
 __all__ = ["Output", "RunSummary", "Simulation"]
 
@@ -88,6 +91,34 @@ def _drift(x, v, dt, n):  # pragma: no cover - jitted
             x[i, c] += dt * v[i, c]
 
 
+def _checked_parts(parts: Any) -> list[Any]:
+    """The parts as a list, each with the :class:`~fenics_sph.parts.Part` protocol, none twice.
+
+    A part given twice would be advanced twice a step (moved twice as far, its kinetic energy
+    counted twice) without any other sign.
+    """
+    if isinstance(parts, str) or not isinstance(parts, Sequence):
+        raise TypeError(f"Simulation: parts must be a sequence of parts, got {parts!r}")
+    if not parts:
+        raise ValueError("Simulation: no parts given")
+    seen: dict[int, int] = {}
+    for k, part in enumerate(parts):
+        if not isinstance(part, Part):
+            missing = [a for a in ("x", "v", "m", "f", "n_owned", "compute_forces", "constrain",
+                                   "stable_dt", "energies") if not hasattr(part, a)]  # fmt: skip
+            raise TypeError(
+                f"Simulation: parts[{k}] is a {type(part).__name__}, not a part (an SPHPart, "
+                f"SolidPart or ShellPart); it lacks {', '.join(missing)}"
+            )
+        if id(part) in seen:
+            raise ValueError(
+                f"Simulation: parts[{k}] is parts[{seen[id(part)]}] again ('{part.name}'): each "
+                "part must be given once (it would be advanced twice a step)"
+            )
+        seen[id(part)] = k
+    return list(parts)
+
+
 @dataclass(frozen=True)
 class Output:
     """Where and how often a run writes its results.
@@ -108,10 +139,10 @@ class Output:
     final_csv: bool = True
 
     def __post_init__(self) -> None:
-        if not self.dt_out >= 0.0:
-            raise ValueError(f"Output: dt_out must be >= 0, got {self.dt_out}")
-        if not self.dt_history >= 0.0:
-            raise ValueError(f"Output: dt_history must be >= 0, got {self.dt_history}")
+        if not isinstance(self.directory, str | os.PathLike) or not str(self.directory):
+            raise TypeError(f"Output: directory must be a path, got {self.directory!r}")
+        _checks.real("Output", "dt_out", self.dt_out, ge=0.0)
+        _checks.real("Output", "dt_history", self.dt_history, ge=0.0)
 
 
 @dataclass
@@ -171,18 +202,18 @@ class Simulation:
         checkpoint_every: int = 10,
         recorders: Sequence[Any] = (),
     ) -> None:
-        if not parts:
-            raise ValueError("Simulation: no parts given")
-        if not 0.0 < tssfac <= 1.0:
-            raise ValueError(f"Simulation: TSSFAC must be in (0, 1], got {tssfac}")
-        if dt_init is not None and not dt_init > 0.0:
-            raise ValueError(f"Simulation: dt_init must be > 0, got {dt_init}")
-        if not dt_max > 0.0:
-            raise ValueError(f"Simulation: dt_max must be > 0, got {dt_max}")
-        if checkpoint_every < 1:
-            raise ValueError(f"Simulation: checkpoint_every must be >= 1, got {checkpoint_every}")
-        self.parts = list(parts)
-        self.comm = comm
+        self.parts = _checked_parts(parts)
+        self.comm = _checks.communicator("Simulation", "comm", comm)
+        tssfac = _checks.real("Simulation", "tssfac (TSSFAC)", tssfac, gt=0.0, le=1.0)
+        if dt_init is not None:
+            dt_init = _checks.real("Simulation", "dt_init", dt_init, gt=0.0)
+        dt_max = _checks.real("Simulation", "dt_max", dt_max, gt=0.0, finite=False)
+        dt_min_ratio = _checks.real("Simulation", "dt_min_ratio", dt_min_ratio, ge=0.0, le=1.0)
+        checkpoint_every = _checks.integer(
+            "Simulation", "checkpoint_every", checkpoint_every, ge=1
+        )
+        if output is not None and not isinstance(output, Output):
+            raise TypeError(f"Simulation: output must be an Output or None, got {output!r}")
         self.walls = list(walls)
         self.contacts = list(contacts)
         dims = {p.x.shape[1] for p in self.parts}
@@ -260,8 +291,9 @@ class Simulation:
         key = id(part)
         if key not in self._fusable:
             pcomm = getattr(part, "comm", None)
-            same = pcomm is not None and pcomm.size > 1
-            same = same and MPI.Comm.Compare(pcomm, self.comm) in (MPI.IDENT, MPI.CONGRUENT)
+            same = False
+            if pcomm is not None and pcomm.size > 1:
+                same = MPI.Comm.Compare(pcomm, self.comm) in (MPI.IDENT, MPI.CONGRUENT)
             self._fusable[key] = bool(same)
         return self._fusable[key]
 
@@ -420,10 +452,12 @@ class Simulation:
 
     def run(self, end_time: float, *, max_steps: int | None = None) -> RunSummary:
         """Advance to ``end_time`` (or ``max_steps``) and write the requested output."""
-        if not end_time > self.t:
-            raise ValueError(f"Simulation.run: end_time must be > t = {self.t}, got {end_time}")
-        if max_steps is not None and max_steps < 1:
-            raise ValueError(f"Simulation.run: max_steps must be >= 1, got {max_steps}")
+        if max_steps is not None:
+            max_steps = _checks.integer("Simulation.run", "max_steps", max_steps, ge=1)
+        # an infinite end time runs max_steps steps; without them it would never end
+        end_time = _checks.real(
+            "Simulation.run", "end_time", end_time, gt=self.t, finite=max_steps is None
+        )
         tic = _time.perf_counter()
         if not self._started:
             self._start()

@@ -28,6 +28,7 @@ Units are the user's: parameters must be in one consistent system, as in LS-DYNA
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import KW_ONLY, dataclass
 from typing import Any, ClassVar
 
@@ -65,6 +66,8 @@ def _check(cond: bool, model: str, msg: str) -> None:
 
 def _finite(model: str, **fields: float) -> None:
     for name, value in fields.items():
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise TypeError(f"{model}: {name} must be a number, got {value!r}")
         _check(math.isfinite(value), model, f"{name} must be finite, got {value}")
 
 

@@ -27,6 +27,7 @@ for linear hardening at a constant strain rate.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import KW_ONLY, dataclass, field
 from typing import Any, ClassVar
@@ -61,6 +62,8 @@ def _check(cond: bool, model: str, msg: str) -> None:
 
 def _finite(model: str, **fields: float) -> None:
     for name, value in fields.items():
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise TypeError(f"{model}: {name} must be a number, got {value!r}")
         _check(math.isfinite(value), model, f"{name} must be finite, got {value}")
 
 
@@ -1053,6 +1056,14 @@ class Material:
     def __post_init__(self) -> None:
         if self.strength is None and self.eos is None:
             raise ValueError("Material: give a strength model, an EOS, or both")
+        kinds = (
+            ("strength", self.strength, ("update", "shear_modulus"), "a strength model (Elastic, "
+             "PlasticKinematic, JohnsonCook, ...)"),
+            ("eos", self.eos, ("pressure", "bulk_modulus"), "an EOS (Gruneisen, Tait, ...)"),
+        )  # fmt: skip
+        for name, value, needs, what in kinds:
+            if value is not None and not all(hasattr(value, a) for a in needs):
+                raise TypeError(f"Material: {name} must be {what}, got {value!r}")
         if self.strength is None:
             object.__setattr__(self, "strength", Null(self.eos.rho0, pc=-math.inf))
         if self.eos is None:

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph import _checks
 from fenics_sph.sph.neighbours import NeighbourMode, build_neighbours
 from fenics_sph.sph.particles import ParticleSet
 
@@ -58,13 +59,7 @@ _CHUNK = 1 << 20
 
 # --- validation ----------------------------------------------------------------------------------
 def _positive(fn: str, name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{fn}: {name} must be a positive number, got {value!r}") from None
-    if not (v > 0.0 and math.isfinite(v)):
-        raise ValueError(f"{fn}: {name} must be a finite number > 0, got {value!r}")
-    return v
+    return _checks.real(fn, name, value, gt=0.0)
 
 
 def _point(fn: str, name: str, value: npt.ArrayLike, dim: int | None = None) -> np.ndarray:
@@ -174,7 +169,10 @@ def box(
     hi = _point(fn, "upper", upper, dim)
     if not (hi > lo).all():
         raise ValueError(f"{fn}: upper must be > lower on every axis, got lower={lo}, upper={hi}")
-    dxa = np.asarray(dx, dtype=np.float64)
+    raw = np.asarray(dx)
+    if raw.dtype.kind not in "iuf":
+        raise TypeError(f"{fn}: dx must be a number or one number per axis, got {dx!r}")
+    dxa = raw.astype(np.float64)
     if dxa.shape not in ((), (dim,)) or not (np.isfinite(dxa).all() and (dxa > 0).all()):
         raise ValueError(f"{fn}: dx must be finite and > 0 (a scalar or one per axis), got {dx!r}")
     dxa = np.broadcast_to(dxa, (dim,))

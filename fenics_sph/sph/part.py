@@ -37,10 +37,11 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph import _checks
 from fenics_sph._numba_cache import function_address
 from fenics_sph.errors import InstabilityError
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
-from fenics_sph.materials.strength import UPDATE_SIGNATURE
+from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _k
 from fenics_sph.sph import distributed as _dist
 from fenics_sph.sph.approximation import Formulation, formulation_spec
@@ -162,14 +163,14 @@ class SPHPart:
     ) -> None:
         if not isinstance(particles, ParticleSet):
             raise TypeError(f"SPHPart: particles must be a ParticleSet, got {type(particles)}")
-        if not maxv > 0.0:
-            raise ValueError(f"SPHPart: maxv must be > 0, got {maxv}")
-        if not skin >= 0.0:
-            raise ValueError(f"SPHPart: skin must be >= 0, got {skin}")
-        if not rebalance >= 1.0:
-            raise ValueError(f"SPHPart: rebalance must be >= 1, got {rebalance}")
-        if rebalance_every < 1:
-            raise ValueError(f"SPHPart: rebalance_every must be >= 1, got {rebalance_every}")
+        comm = _checks.communicator("SPHPart", "comm", comm)
+        maxv = _checks.real("SPHPart", "maxv", maxv, gt=0.0, finite=False)
+        skin = _checks.real("SPHPart", "skin", skin, ge=0.0)
+        rebalance = _checks.real("SPHPart", "rebalance", rebalance, ge=1.0)
+        rebalance_every = _checks.integer("SPHPart", "rebalance_every", rebalance_every, ge=1)
+        n_all = comm.allreduce(particles.n, op=MPI.SUM) if comm.size > 1 else particles.n
+        if n_all == 0:
+            raise ValueError(f"SPHPart '{name}': the particle set is empty")
         self.comm = comm
         self.distributed = comm.size > 1
         self.rebalance = float(rebalance)
@@ -205,7 +206,7 @@ class SPHPart:
         part_ids = [int(p) for p in np.unique(ps.part)]
         if self.distributed:
             part_ids = sorted({p for ids in comm.allgather(part_ids) for p in ids})
-        self.materials = self._per_part("materials", materials, part_ids, object)
+        self.materials = self._per_part("materials", materials, part_ids, Material)
         forms = self._per_part("formulation", formulation, part_ids, (Formulation, int))
         smooth = self._per_part(
             "smoothing",
@@ -298,8 +299,20 @@ class SPHPart:
                     f"SPHPart: {what} given for parts {sorted(value)} but the particles also "
                     f"belong to parts {missing}"
                 )
-            return {p: value[p] for p in part_ids}
-        return dict.fromkeys(part_ids, value)
+            out = {p: value[p] for p in part_ids}
+        else:
+            out = dict.fromkeys(part_ids, value)
+        for pid, v in out.items():
+            if not isinstance(v, kind):
+                kinds = kind if isinstance(kind, tuple) else (kind,)
+                names = " or ".join(k.__name__ for k in kinds)
+                hint = ""
+                if kind is Material and hasattr(v, "update"):
+                    hint = f" (wrap the strength model: Material({type(v).__name__}(...)))"
+                raise TypeError(
+                    f"SPHPart: {what} of part {pid} must be a {names}, got {v!r}{hint}"
+                )
+        return out
 
     # -- the Part protocol -------------------------------------------------------------------------
     @property
