@@ -3,13 +3,15 @@
 ::
 
     fenics-sph run deck.k [--out DIR] [--end-time T] [--strict] [--no-progress] [--json FILE]
+                          [--restart [CHECKPOINT]] [--checkpoint-every N|T]
     fenics-sph info deck.k [--strict] [--json FILE]
     fenics-sph --version
 
 ``run`` works under ``mpiexec -n N`` too (the SPH particles are distributed over the ranks,
 DOLFINx distributes the solid and shell parts, rank 0 prints and writes the tables). A deck
 that cannot be read or simulated prints its ``file:line: *KEYWORD: ...`` message and exits
-with code 2; a run that goes unstable exits with code 3.
+with code 2; a run that goes unstable exits with code 3; a run stopped by SIGINT or SIGTERM
+writes its final state and a checkpoint and exits with 130 or 143 (on every rank).
 """
 
 from __future__ import annotations
@@ -102,10 +104,27 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
     threads = _threads_per_rank(comm)
     deck = _read(args.deck, args.strict)
     out = Path(args.out) if args.out else Path(f"{Path(args.deck).stem}_out")
+    restart = _restart_file(args, out, comm)
     sim, info = build_simulation(
         deck, comm=comm, output_dir=out, end_time=args.end_time, strict=args.strict,
         progress=not args.no_progress,
     )  # fmt: skip
+    _setup_checkpoints(sim, deck, args, comm)
+    if restart is not None:
+        from fenics_sph.io.checkpoint import CheckpointError
+
+        try:
+            sim.restart(restart)
+        except CheckpointError as err:
+            _say(comm, f"fenics-sph: cannot restart: {err}", file=sys.stderr)
+            return EXIT_DECK_ERROR
+        _say(comm, f"restart from {restart}: t = {sim.t:.6g}, step {sim.step_count}")
+    elif comm.rank == 0 and (out / "fenics_sph_manifest.json").is_file():
+        from fenics_sph.io.checkpoint import read_manifest
+
+        n_old = len(read_manifest(out).get("files", []))
+        _say(comm, f"{out}: removing the {n_old} files of the earlier run there (its manifest "
+                   "lists them; --restart would continue it)")  # fmt: skip
     _say(
         comm,
         f"{info.deck}: {info.n_particles} SPH particles in {len(info.parts)} part(s), "
@@ -117,11 +136,23 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
     )
     for issue in info.not_simulated:
         _say(comm, f"not simulated: {issue}")
+    if restart is not None and not info.end_time > sim.t:
+        _say(comm, f"fenics-sph: the checkpoint is at t = {sim.t:.6g}, past the end time "
+                   f"{info.end_time:g}: give a later --end-time", file=sys.stderr)  # fmt: skip
+        return EXIT_DECK_ERROR
     try:
         res = sim.run(info.end_time, max_steps=info.max_steps)
     except InstabilityError as err:
         _say(comm, f"fenics-sph: unstable: {err}", file=sys.stderr)
         return EXIT_UNSTABLE
+    if res.stopped_by is not None:
+        import signal
+
+        name = signal.Signals(res.stopped_by).name
+        _say(comm, f"fenics-sph: stopped by {name} at t = {res.time:.6g} (step {res.steps}); "
+                   f"final state, histories and checkpoint {res.checkpoint} written in {out} "
+                   "(--restart continues)", file=sys.stderr)  # fmt: skip
+        return 128 + int(res.stopped_by)
     e = res.energies
     _say(
         comm,
@@ -167,6 +198,56 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
     return 0
 
 
+def _restart_file(args: argparse.Namespace, out: Path, comm: MPI.Comm) -> Path | None:
+    """The checkpoint ``--restart`` names (or the newest in ``out``); None without it."""
+    if args.restart is None:
+        return None
+    from fenics_sph.io.checkpoint import CheckpointError, latest
+
+    if args.restart != "":
+        return Path(args.restart)
+    found = comm.bcast(latest(out) if comm.rank == 0 else None, root=0)
+    if found is None:
+        raise CheckpointError(f"--restart: no checkpoint_*.npz in {out}")
+    return found
+
+
+def _checkpoint_every(text: str) -> tuple[int, float]:
+    """``--checkpoint-every``: an integer is a step count, a number with '.' or 'e' a time."""
+    try:
+        if text.strip().lstrip("+").isdigit():
+            steps = int(text)
+            if steps > 0:
+                return steps, 0.0
+        else:
+            dt = float(text)
+            if dt > 0.0 and math.isfinite(dt):
+                return 0, dt
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(
+        f"must be a step count (an integer > 0) or a time (> 0, with '.' or 'e'), got {text!r}"
+    )
+
+
+def _setup_checkpoints(sim: Any, deck: Any, args: argparse.Namespace, comm: MPI.Comm) -> None:
+    """The deck's hash and the checkpoint intervals (``--checkpoint-every``, D3DUMP CYCL)."""
+    import dataclasses
+
+    from fenics_sph.io.checkpoint import sha256_file
+
+    sim.source_sha256 = comm.bcast(sha256_file(args.deck) if comm.rank == 0 else None, root=0)
+    sim.source_name = Path(args.deck).name
+    steps, dt = 0, 0.0
+    dump = getattr(deck, "d3dump", None)
+    if dump is not None and dump.cycl > 0:
+        steps = max(1, round(dump.cycl))
+    if args.checkpoint_every is not None:
+        steps, dt = args.checkpoint_every
+    if sim.output is not None:
+        sim.output = dataclasses.replace(sim.output, checkpoint_steps=steps, checkpoint_dt=dt)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fenics-sph",
@@ -176,7 +257,23 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a deck")
     run.add_argument("deck", help="LS-DYNA keyword deck (.k)")
-    run.add_argument("--out", default=None, help="output directory (default: <deck>_out)")
+    run.add_argument(
+        "--out", default=None,
+        help="output directory (default: <deck>_out); the run lists its files in "
+             "DIR/fenics_sph_manifest.json, and a new run into DIR first removes the files an "
+             "earlier manifest lists (and nothing else)",
+    )  # fmt: skip
+    run.add_argument(
+        "--restart", nargs="?", const="", default=None, metavar="CHECKPOINT",
+        help="continue from CHECKPOINT (default: the newest DIR/checkpoint_*.npz); the output "
+             "series in DIR are continued, --end-time may change",
+    )  # fmt: skip
+    run.add_argument(
+        "--checkpoint-every", type=_checkpoint_every, default=None, metavar="N|T",
+        help="write a checkpoint every N steps (an integer) or every T time (with '.' or 'e'); "
+             "default: *DATABASE_BINARY_D3DUMP CYCL; one is always written at the end and when "
+             "SIGINT/SIGTERM stops the run (exit code 130/143)",
+    )  # fmt: skip
     run.add_argument("--end-time", type=float, default=None, help="end time (default: ENDTIM)")
     run.add_argument("--strict", action="store_true",
                      help="refuse decks with anything that is not simulated")  # fmt: skip
@@ -201,13 +298,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     Args:
         argv: The arguments (default: ``sys.argv[1:]``).
     """
+    from fenics_sph.io.checkpoint import CheckpointError
     from fenics_sph.io.keyword.errors import KeywordError
 
     args = _parser().parse_args(argv)
     comm = MPI.COMM_WORLD
     try:
         return _COMMANDS[args.command](args, comm)
-    except KeywordError as err:
+    except (KeywordError, CheckpointError) as err:
         _say(comm, f"fenics-sph: {err}", file=sys.stderr)
         return EXIT_DECK_ERROR
 

@@ -16,6 +16,7 @@ prescribed loads); the energy ratio is total / (initial total + external work).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time as _time
 from collections.abc import Callable, Sequence
@@ -28,7 +29,9 @@ from mpi4py import MPI
 import numba
 import numpy as np
 
+from fenics_sph import _signals
 from fenics_sph.errors import InstabilityError
+from fenics_sph.io import checkpoint as _ckpt
 from fenics_sph.io.mesh_vtk import SeriesIndex
 
 __all__ = ["Output", "RunSummary", "Simulation"]
@@ -99,6 +102,11 @@ class Output:
         dt_history: time between energy-history rows (``*DATABASE_GLSTAT`` DT); 0 = every step.
         plot: write a PNG of the energies at the end.
         final_csv: write the final particle (and node) states as CSV.
+        checkpoint_steps: write a checkpoint every this many steps (``*DATABASE_BINARY_D3DUMP``
+            CYCL; 0: none).
+        checkpoint_dt: ... or every this much time (0: none).
+        checkpoint_at_end: write one at the end of :meth:`Simulation.run` and when a signal
+            stops it (see :mod:`fenics_sph.io.checkpoint`).
     """
 
     directory: str | Path
@@ -106,8 +114,16 @@ class Output:
     dt_history: float = 0.0
     plot: bool = True
     final_csv: bool = True
+    checkpoint_steps: int = 0
+    checkpoint_dt: float = 0.0
+    checkpoint_at_end: bool = True
 
     def __post_init__(self) -> None:
+        if not (self.checkpoint_steps >= 0 and self.checkpoint_dt >= 0.0):
+            raise ValueError(
+                "Output: checkpoint_steps and checkpoint_dt must be >= 0, got "
+                f"{self.checkpoint_steps}, {self.checkpoint_dt}"
+            )
         if not self.dt_out >= 0.0:
             raise ValueError(f"Output: dt_out must be >= 0, got {self.dt_out}")
         if not self.dt_history >= 0.0:
@@ -125,6 +141,8 @@ class RunSummary:
     history: dict[str, list[float]] = field(default_factory=dict)
     files: dict[str, str] = field(default_factory=dict)
     wall_seconds: float = 0.0
+    stopped_by: int | None = None
+    checkpoint: str | None = None
 
 
 class Simulation:
@@ -226,6 +244,15 @@ class Simulation:
         self._series = SeriesIndex("simulation.pvd", comm=self.comm)  # replaced by output
         self._next_out = 0.0
         self._fusable: dict[int, bool] = {}  # part id -> sums fuse into one allreduce
+        #: SHA-256 and name of the deck the model was built from (checked on restart)
+        self.source_sha256: str | None = None
+        self.source_name: str | None = None
+        self._resume: dict[str, Any] | None = None  # the driver state of a restart, until run
+        self._restarts = 0
+        self._next_ckpt = math.inf
+        self._ckpt_step = 0
+        self._last_ckpt: str | None = None
+        self._wall_start = _time.time()
 
     # -- reductions --------------------------------------------------------------------------
     def _part_sum(self, part: Any, value: float) -> float:
@@ -413,13 +440,24 @@ class Simulation:
 
     def _start(self) -> None:
         self._started = True
+        if self._resume is not None:  # forces and records of t^n come from the checkpoint
+            self._open_output()
+            self._keep_good()
+            return
         self._forces()
         self._open_output()
         self._record(force=True)
         self._keep_good()
 
-    def run(self, end_time: float, *, max_steps: int | None = None) -> RunSummary:
-        """Advance to ``end_time`` (or ``max_steps``) and write the requested output."""
+    def run(
+        self, end_time: float, *, max_steps: int | None = None, stop_on_signal: bool = True
+    ) -> RunSummary:
+        """Advance to ``end_time`` (or ``max_steps``) and write the requested output.
+
+        With ``stop_on_signal`` (in the main thread), SIGINT and SIGTERM stop the run between
+        two steps, on every rank at the same step: the final state, histories, plot and a
+        checkpoint are written as at the end, and the summary's ``stopped_by`` is the signal.
+        """
         if not end_time > self.t:
             raise ValueError(f"Simulation.run: end_time must be > t = {self.t}, got {end_time}")
         if max_steps is not None and max_steps < 1:
@@ -429,6 +467,8 @@ class Simulation:
             self._start()
         bar = self._progress_bar(end_time)
         steps0 = self.step_count
+        stopped = None
+        catch = _signals.StopSignals(self.comm) if stop_on_signal else None
         try:
             while self.t < end_time * (1.0 - 1e-12):
                 if max_steps is not None and self.step_count - steps0 >= max_steps:
@@ -436,8 +476,12 @@ class Simulation:
                 self._t_end = end_time
                 self.step()
                 self._maybe_write()
+                self._maybe_checkpoint()
                 if bar is not None and self.step_count % 20 == 0:
                     self._update_bar(bar)
+                if catch is not None and catch.requested():
+                    stopped = catch.signum
+                    break
         except InstabilityError as err:
             path = self._write_last_good()
             if bar is not None:
@@ -453,13 +497,24 @@ class Simulation:
                 part=err.part,
                 last_good=path,
             ) from err
+        finally:
+            if catch is not None:
+                catch.restore()
         self._t_end = None
         if bar is not None:
             self._update_bar(bar)
             bar.close()
+        out = self.output
+        if out is not None and out.checkpoint_at_end and self._ckpt_step != self.step_count:
+            self.checkpoint()  # before the final record: a restart continues without it
         if self.history["t"][-1] != self.t:
             self._record(force=True)
         files = self._close_output()
+        if self._last_ckpt is not None:
+            files["checkpoint"] = self._last_ckpt
+        if out is not None:
+            _ckpt.write_manifest(Path(self.comm.bcast(str(out.directory), root=0)),
+                                 self._wall_start, self.comm, self._manifest_extra())  # fmt: skip
         return RunSummary(
             time=self.t,
             steps=self.step_count,
@@ -468,6 +523,8 @@ class Simulation:
             history={k: list(v) for k, v in self.history.items()},
             files=files,
             wall_seconds=_time.perf_counter() - tic,
+            stopped_by=stopped,
+            checkpoint=self._last_ckpt,
         )
 
     # -- bookkeeping ---------------------------------------------------------------------------
@@ -508,16 +565,30 @@ class Simulation:
         if self.comm.rank == 0:
             directory.mkdir(parents=True, exist_ok=True)
         self.comm.Barrier()
-        # artificial viscosity heats the particles, so its energy is already internal energy
-        self._energy_file = EnergyHistory(directory / "glstat.csv", comm=self.comm, reduce=False)
-        for part in self.parts:
-            if hasattr(part, "open_output"):
-                self._writers.append(part.open_output(directory, comm=self.comm))
-        for r in self.recorders:
-            r.open(directory)
-        self._series = SeriesIndex(directory / "simulation.pvd", comm=self.comm)
+        resume = self._resume
+        if resume is None:  # the run owns its folder: an earlier run's files go
+            _ckpt.clear_previous(directory, self.comm)
+        ctx = (_ckpt.resuming(directory, resume["series"], self._restarts) if resume is not None
+               else contextlib.nullcontext())  # fmt: skip
+        with ctx:
+            # artificial viscosity heats the particles, so its energy is already internal energy
+            self._energy_file = EnergyHistory(directory / "glstat.csv", comm=self.comm,
+                                              reduce=False)  # fmt: skip
+            for part in self.parts:
+                if hasattr(part, "open_output"):
+                    self._writers.append(part.open_output(directory, comm=self.comm))
+            for r in self.recorders:
+                r.open(directory)
+            self._series = SeriesIndex(directory / "simulation.pvd", comm=self.comm)
+        if resume is not None:
+            self._energy_file._initial_total = resume["glstat_e0"]
+            for w, last in zip(self._writers, resume["writers_last"], strict=False):
+                w.last_time = last
+            self._resume = None
+            return
         self._next_out = self.t
         self._maybe_write(force=True)
+        _ckpt.write_manifest(directory, self._wall_start, self.comm, self._manifest_extra())
 
     def _maybe_write(self, force: bool = False) -> None:
         if self.output is None:
@@ -561,6 +632,150 @@ class Simulation:
                 plot_energies(directory / "glstat.csv", directory / "energies.png")
                 files["energies_png"] = str(directory / "energies.png")
         return files
+
+    # -- checkpoints and restart -------------------------------------------------------------
+    def _stateful(self) -> dict[str, Any]:
+        objs: dict[str, Any] = {f"part{k}": p for k, p in enumerate(self.parts)}
+        objs.update({f"contact{k}": c for k, c in enumerate(self.contacts) if hasattr(c, "state")})
+        objs.update({f"wall{k}": w for k, w in enumerate(self.walls) if hasattr(w, "state")})
+        for key, obj in objs.items():
+            if not hasattr(obj, "state"):
+                raise TypeError(
+                    f"Simulation: {key} ({type(obj).__name__} "
+                    f"'{getattr(obj, 'name', '')}') offers no state(): no checkpoint"
+                )
+        return objs
+
+    def _counted(self, obj: Any) -> bool:
+        """False for an object every rank holds a copy of (counted once, from rank 0)."""
+        part = getattr(obj, "slave", obj)
+        pcomm = getattr(part, "comm", None)
+        return self.comm.size == 1 or (pcomm is not None and pcomm.size > 1)
+
+    def _describe(self, key: str, obj: Any, rows: dict[str, int]) -> dict[str, Any]:
+        return {"object": key, "class": type(obj).__name__, "name": str(getattr(obj, "name", "")),
+                "rows": rows}  # fmt: skip
+
+    def _manifest_extra(self) -> dict[str, Any]:
+        return {"deck": self.source_name, "continued": self._restarts > 0}
+
+    def checkpoint(self, path: str | Path | None = None) -> str:
+        """Write the whole state of the run to one file (collective); returns its path.
+
+        Args:
+            path: the file; default ``checkpoint_<step>.npz`` in the output folder (the last
+                two there are kept). See :mod:`fenics_sph.io.checkpoint` for the layout.
+        """
+        if not self._started:
+            self._start()
+        if path is None:
+            if self.output is None:
+                raise ValueError("Simulation.checkpoint: give a path (the run has no output)")
+            path = Path(self.output.directory) / _ckpt.file_name(self.step_count)
+        arrays: dict[str, np.ndarray] = {}
+        model = []
+        for key, obj in self._stateful().items():
+            g = _ckpt.gather(obj.state(), self.comm, counted=self._counted(obj))
+            rows = (
+                {k[4:]: int(v.shape[0]) for k, v in g.items() if k.startswith("ids:")} if g else {}
+            )
+            model.append(self._describe(key, obj, self.comm.bcast(rows, root=0)))
+            if g is not None:
+                arrays.update({f"{key}/{k}": v for k, v in g.items()})
+        for k, v in self.history.items():
+            arrays[f"sim/history:{k}"] = np.asarray(v, dtype=np.float64)
+        directory = Path(self.output.directory) if self.output is not None else Path(path).parent
+        ef = self._energy_file
+        driver = {
+            "t": self.t, "step": self.step_count, "dt": self.dt, "dt_prev": self._dt_prev,
+            "dt_first": self._dt_first, "wall_energy": self.wall_energy,
+            "external_work": self.external_work, "ke": self._ke, "next_out": self._next_out,
+            "next_checkpoint": self._next_ckpt, "restarts": self._restarts,
+            "wall_forces": [np.asarray(f).tolist() for f in self.wall_forces],
+            "glstat_e0": None if ef is None else ef.initial_total,
+            "writers_last": [getattr(w, "last_time", None) for w in self._writers],
+            "series": _ckpt.series_states(directory),
+        }  # fmt: skip
+        header = {"deck": self.source_name, "deck_sha256": self.source_sha256, "model": model,
+                  "ranks": self.comm.size, "time": self.t, "step": self.step_count,
+                  "driver": driver}  # fmt: skip
+        out = _ckpt.write(path, header, arrays, self.comm)
+        self._last_ckpt = str(out)
+        self._ckpt_step = self.step_count
+        if self.output is not None:
+            _ckpt.write_manifest(directory, self._wall_start, self.comm, self._manifest_extra())
+        return str(out)
+
+    def restart(self, path: str | Path) -> None:
+        """Continue from a checkpoint (collective; on a new Simulation of the same model).
+
+        The state of every part, contact and the driver is restored (on any number of ranks);
+        the next :meth:`run` continues the output series of the folder where they stopped.
+
+        Raises:
+            CheckpointError: the file is corrupt, of another layout, from another deck or for
+                another model (nothing is written then).
+        """
+        if self._started:
+            raise RuntimeError("Simulation.restart: call it on a new Simulation, before run()")
+        header, arrays = _ckpt.read(path, self.comm)
+        theirs, mine = header.get("deck_sha256"), self.source_sha256
+        if theirs != mine:
+            raise _ckpt.CheckpointError(
+                f"{path}: written for the deck {header.get('deck')} (sha256 {str(theirs)[:12]}), "
+                f"this run's is {self.source_name} (sha256 {str(mine)[:12]}): refused"
+            )
+        objs = self._stateful()
+        fresh = [self._describe(k, o, _ckpt.counts(o.state() if not hasattr(o, "_built_x")
+                                                   else _ids_only(o), self.comm,
+                                                   counted=self._counted(o)))
+                 for k, o in objs.items()]  # fmt: skip
+        if fresh != header.get("model"):
+            diff = next(
+                (
+                    f"{a} there, {b} here"
+                    for a, b in zip(header.get("model", []), fresh, strict=False)
+                    if a != b
+                ),
+                f"{len(header.get('model', []))} objects there, {len(fresh)} here",
+            )
+            raise _ckpt.CheckpointError(f"{path}: written for another model: {diff}")
+        for key, obj in objs.items():
+            view = _ckpt.StateView(
+                _ckpt.split(arrays, key),
+                ranks=header["ranks"],
+                time=header["time"],
+                comm=self.comm,
+                name=f"{path}: {key}",
+            )
+            obj.set_state(view)
+        d = header["driver"]
+        self.t, self.step_count, self.dt = float(d["t"]), int(d["step"]), float(d["dt"])
+        self._dt_prev, self._dt_first = float(d["dt_prev"]), float(d["dt_first"])
+        self.wall_energy, self.external_work = float(d["wall_energy"]), float(d["external_work"])
+        self._ke, self._next_out = float(d["ke"]), float(d["next_out"])
+        self._next_ckpt = float(d["next_checkpoint"])
+        self.wall_forces = [np.asarray(f, dtype=float) for f in d["wall_forces"]]
+        self.history = {k.split(":", 1)[1]: v.tolist() for k, v in arrays.items()
+                        if k.startswith("sim/history:")}  # fmt: skip
+        self._restarts = int(d["restarts"]) + 1
+        self._ckpt_step = self.step_count
+        self._resume = d
+
+    def _maybe_checkpoint(self) -> None:
+        out = self.output
+        if out is None or not (out.checkpoint_steps or out.checkpoint_dt):
+            return
+        due = bool(out.checkpoint_steps) and self.step_count % out.checkpoint_steps == 0
+        if out.checkpoint_dt > 0.0:
+            if not math.isfinite(self._next_ckpt):
+                self._next_ckpt = out.checkpoint_dt
+            if self.t >= self._next_ckpt * (1.0 - 1e-12):
+                due = True
+                while self._next_ckpt <= self.t * (1.0 + 1e-12):
+                    self._next_ckpt += out.checkpoint_dt
+        if due:
+            self.checkpoint()
 
     def _keep_good(self) -> None:
         snaps = [part.output_fields() if hasattr(part, "output_fields") else {}
@@ -631,3 +846,8 @@ class Simulation:
         ratio = e["energy_ratio"][-1] if e.get("energy_ratio") else math.nan
         bar.n = self.t
         bar.set_postfix_str(f"step {self.step_count} dt {self.dt:.3g} E-ratio {ratio:.4f}")
+
+
+def _ids_only(part: Any) -> dict[str, np.ndarray]:
+    """The row ids of an SPH part that has no state yet (before its first force pass)."""
+    return {"ids:particles": part.ps.gid[: part.n_owned]}

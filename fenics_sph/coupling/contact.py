@@ -365,8 +365,14 @@ class NodesToSurfaceContact:
                 self.comm.Allreduce(MPI.IN_PLACE, self._rs, op=MPI.SUM)
             if self._own_dofs.size:
                 self.master.f[self._own_dofs] += self._rs[self._own_sidx]
-            tot = np.array([self._estore.sum(), self._ediss.sum(),
-                            *self._cforce.sum(axis=0), np.count_nonzero(self._cfac >= 0)])
+            tot = np.array(
+                [
+                    self._estore.sum(),
+                    self._ediss.sum(),
+                    *self._cforce.sum(axis=0),
+                    np.count_nonzero(self._cfac >= 0),
+                ]
+            )
             pen = float(self._pen.max()) if self._pen.size else 0.0
             if self._dist:
                 tot = self.comm.allreduce(tot, op=MPI.SUM)
@@ -407,6 +413,44 @@ class NodesToSurfaceContact:
             return math.inf
         w2 = float(self._omega2.max()) if self._omega2.size else 0.0
         return 2.0 / math.sqrt(w2) if w2 > 0.0 else math.inf
+
+    # --- checkpoints ---------------------------------------------------------------------------
+    def state(self) -> dict[str, np.ndarray]:
+        """The contact's state (see :mod:`fenics_sph.io.checkpoint`).
+
+        By slave particle id: thickness, tangential force history, the stiffness of the last
+        pass; the totals; the surface of the last grid build (the grid is rebuilt from it).
+        """
+        n = self.slave.x.shape[0]
+        return {
+            "ids:slave": self.slave.ps.gid[:n],
+            "slave:thickness": self.thickness,
+            "slave:ft": self._ft,
+            "slave:omega2": self._omega2[:n],
+            "global:totals": np.array([self.stored_energy, self.dissipated_energy,
+                                       self.max_penetration, self._dt_soft, *self.force]),
+            "global:counts": np.array([self.n_contacts, self.rebuilds], dtype=np.int64),
+            "global:xs_build": self._xs_build,
+        }  # fmt: skip
+
+    def set_state(self, data: Any) -> None:
+        """Continue from a checkpoint's :meth:`state` (after the slave part's ``set_state``)."""
+        n = self.slave.x.shape[0]
+        r = data.rows("slave", self.slave.ps.gid[:n])
+        self.thickness = np.ascontiguousarray(r["thickness"])
+        self._ft = np.ascontiguousarray(r["ft"])
+        self._size_step_arrays(n)
+        self._omega2[:] = r["omega2"]
+        tot = [float(v) for v in data.value("totals")]
+        self.stored_energy, self.dissipated_energy, self.max_penetration, self._dt_soft = tot[:4]
+        self.force = np.array(tot[4:7])
+        self.n_contacts, rebuilds = (int(c) for c in data.value("counts"))
+        self._gather_surface()
+        xs = self.surface_x.copy()
+        self.surface_x[:] = data.value("xs_build")
+        self._build_grid()  # the grid of the last build, at its positions
+        self.surface_x[:] = xs
+        self.rebuilds = rebuilds
 
     # --- queries -------------------------------------------------------------------------------
     def nearest(self, points: npt.ArrayLike, radius: float) -> tuple[_I4, _F8, _F8, _F8]:

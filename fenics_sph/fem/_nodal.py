@@ -14,7 +14,7 @@ import contextlib
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Sequence
-from typing import cast
+from typing import Any, cast
 
 from mpi4py import MPI
 
@@ -254,6 +254,52 @@ class _NodalPart(ABC):
     def kinetic_energy(self) -> float:
         """This rank's kinetic energy (owned nodes) with the current (half-step) velocities."""
         return 0.5 * weighted_square(self._m, self._v, self.n_owned)
+
+    # --- checkpoints ---------------------------------------------------------------------------
+    #: Node arrays (n, ...) and cell arrays ((n_cells * points, ...) or (n_cells, ...)) of the
+    #: state, by attribute name; a part lists its own.
+    _NODE_STATE: tuple[str, ...] = ("_x", "_v", "_f")
+    _CELL_STATE: tuple[str, ...] = ()
+    _energy: dict[str, float]
+
+    def _node_ids(self) -> npt.NDArray[np.int64]:
+        """(n,) int64 the mesh's input node index of every DOF row (owned and ghost)."""
+        ids = np.empty(self.x0.shape[0], dtype=np.int64)
+        ids[self._node2dof] = self.mesh.geometry.input_global_indices
+        return ids
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint`).
+
+        Node rows by input node index, cell rows by original cell index, this rank's energies.
+        """
+        no, nc = self.n_owned, self._n_cells
+        out: dict[str, np.ndarray] = {
+            "ids:nodes": self._node_ids()[:no],
+            "ids:cells": np.asarray(self.mesh.topology.original_cell_index[:nc], np.int64),
+        }
+        for k in self._NODE_STATE:
+            out[f"nodes:{k.lstrip('_')}"] = getattr(self, k)[:no]
+        for k in self._CELL_STATE:
+            out[f"cells:{k.lstrip('_')}"] = getattr(self, k).reshape(nc, -1)
+        out["rank:energy"] = np.array(list(self._energy.values()), dtype=np.float64)
+        return out
+
+    def set_state(self, data: Any) -> None:
+        """Continue from a checkpoint's :meth:`state` (a ``StateView``).
+
+        Every local node row, ghosts included, and every owned cell takes its values by id.
+        """
+        nodes = data.rows("nodes", self._node_ids())
+        for k in self._NODE_STATE:
+            arr = getattr(self, k)
+            arr[...] = nodes[k.lstrip("_")].reshape(arr.shape)
+        cells = data.rows("cells", self.mesh.topology.original_cell_index[: self._n_cells])
+        for k in self._CELL_STATE:
+            arr = getattr(self, k)
+            arr[...] = cells[k.lstrip("_")].reshape(arr.shape)
+        for key, val in zip(list(self._energy), data.share("energy"), strict=True):
+            self._energy[key] = float(val)
 
     # --- output --------------------------------------------------------------------------------
     def update_functions(self) -> None:

@@ -55,8 +55,13 @@ class FEPartWriter:
         q0 = dolfinx.fem.functionspace(part.mesh, ("DG", 0))
         self._cell_dofs = q0.dofmap.list[: part.n_cells, 0]
         self._cells = {key: dolfinx.fem.Function(q0, name=key) for key in part.cell_fields()}
-        self.node_path = directory / f"{part.name}.bp"
-        self.cell_path = directory / f"{part.name}_cells.bp"
+        # ADIOS2 files cannot be continued through VTXWriter: a restarted run writes new ones
+        from fenics_sph.io.checkpoint import restart_tag
+
+        tag = restart_tag()
+        stem = part.name if tag is None else f"{part.name}_{tag}"
+        self.node_path = directory / f"{stem}.bp"
+        self.cell_path = directory / f"{stem}_cells.bp"
         self._nodes = dolfinx.io.VTXWriter(comm, self.node_path, list(node_functions),
                                            engine="BP4")  # fmt: skip
         self._cellw = dolfinx.io.VTXWriter(

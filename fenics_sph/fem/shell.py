@@ -686,6 +686,10 @@ class ShellPart(_NodalPart):
         np.add.at(self._f, nodes, fk)
         np.add.at(self._mo, nodes, np.cross(r, fk))
 
+    # --- checkpoints (state, set_state: see _NodalPart) ---------------------------------------
+    _NODE_STATE = ("_x", "_v", "_f", "_om", "_mo", "_fn_old")
+    _CELL_STATE = ("_s", "_p", "_hist", "_qs", "_qhg", "_fp_old")
+
     # --- output --------------------------------------------------------------------------------
     def reset_state(self) -> None:
         """Back to the initial state: reference positions, zero velocities, stresses, energies."""

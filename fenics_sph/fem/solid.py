@@ -630,6 +630,32 @@ class SolidPart(_NodalPart):
         for key in self._energy:
             self._energy[key] = 0.0
 
+    # --- checkpoints (state, set_state: see _NodalPart) ---------------------------------------
+    _CELL_STATE = ("_s", "_p", "_e", "_hist", "_qhg", "_c", "_rate")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """:meth:`_NodalPart.state` with the wall impulse and the last pass's time step."""
+        out = super().state()
+        dtc = self._dt_cache
+        out["rank:wall_impulse"] = np.array(self.wall_impulse)
+        out["rank:dt_cache"] = np.array([math.nan, -1.0] if dtc is None else [dtc[0], dtc[1]])
+        return out
+
+    def set_state(self, data: Any) -> None:
+        """:meth:`_NodalPart.set_state`; the external forces of the last pass are recomputed."""
+        super().set_state(data)
+        self.wall_impulse = float(data.share("wall_impulse"))
+        dtc = data.per_rank("dt_cache")
+        if data.ranks == self.comm.size:
+            dtk, k = dtc[self.comm.rank]
+        else:  # the driver takes the minimum over the ranks: give every rank that minimum
+            dtk, k = float(np.nanmin(dtc[:, 0])) if np.isfinite(dtc[:, 0]).any() else math.nan, 0
+        self._dt_cache = None if math.isnan(dtk) or self._n_cells == 0 else (float(dtk), int(k))
+        if self.loads:
+            fp, fn = self._external_forces(data.time)
+            zero = np.zeros_like(self._f)
+            self._fext_old = (zero if fp is None else fp, zero.copy() if fn is None else fn)
+
     # --- output (update_functions, output_fields: see _NodalPart) -----------------------------
     def cell_stress(self) -> _F8:
         """(n_cells, 3, 3) float64 Cauchy stress ``s - p I`` averaged over each cell's points."""

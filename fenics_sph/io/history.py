@@ -36,6 +36,8 @@ from mpi4py import MPI
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph.io import checkpoint as _ckpt
+
 if TYPE_CHECKING:
     from fenics_sph.sph.particles import ParticleSet
 
@@ -108,19 +110,32 @@ class _CsvTable:
         self.path = Path(comm.bcast(str(path), root=0))
         self.header = tuple(header)
         self._file: IO[str] | None = None
+        self.rows = 0
+        # a restarted run continues the table after the rows of its checkpoint
+        resume = _ckpt.track(self.path, self)
         error = None
         if comm.rank == 0:
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                self._file = open(self.path, "w", newline="")  # kept open: one row per record
-                self._file.write(",".join(self.header) + "\n")
+                line = ",".join(self.header)
+                if resume is not None and _ckpt.keep_lines(self.path, line, int(resume["rows"])):
+                    self._file = open(self.path, "a", newline="")
+                else:
+                    resume = None
+                    self._file = open(self.path, "w", newline="")  # kept open: a row a record
+                    self._file.write(line + "\n")
                 self._file.flush()
             except OSError as exc:
                 error = f"cannot write {self.path}: {exc}"
-        error = comm.bcast(error, root=0)
+        error, resume = comm.bcast((error, resume), root=0)
         if error is not None:
             raise OSError(error)
+        self.rows = int(resume["rows"]) if resume is not None else 0
         self._closed = False
+
+    def series_state(self) -> dict[str, int]:
+        """The rows written so far (for a checkpoint)."""
+        return {"rows": self.rows}
 
     def write_rows(self, rows: Sequence[Sequence[float | int]]) -> None:
         if self._closed:
@@ -129,11 +144,13 @@ class _CsvTable:
             for row in rows:
                 self._file.write(",".join(_fmt(v) for v in row) + "\n")
             self._file.flush()
+        self.rows += len(rows)
 
     def close(self) -> None:
         if self._file is not None:
             self._file.close()
             self._file = None
+        _ckpt.untrack(self.path)
         self._closed = True
 
 

@@ -22,6 +22,7 @@ from mpi4py import MPI
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph.io import checkpoint as _ckpt
 from fenics_sph.io.particles_vtk import (
     TensorFormat,
     _as_vtk_array,
@@ -95,6 +96,14 @@ class MeshWriter:
         if comm.rank == 0:
             self.directory.mkdir(parents=True, exist_ok=True)
         comm.Barrier()
+        resume = _ckpt.track(self.pvd_path, self)  # a restarted run continues the series
+        if resume is not None:
+            self._times = [float(t) for t in resume["times"]]
+            self._files = [str(f) for f in resume["files"]]
+
+    def series_state(self) -> dict[str, list[float] | list[str]]:
+        """The steps written so far (for a checkpoint)."""
+        return {"times": list(self._times), "files": list(self._files)}
 
     @property
     def pvd_path(self) -> Path:
@@ -183,6 +192,13 @@ class SeriesIndex:
         self.path = Path(path)
         self.comm = comm
         self._entries: list[tuple[float, int, str]] = []
+        resume = _ckpt.track(self.path, self)  # a restarted run continues the collection
+        if resume is not None:
+            self._entries = [(float(t), int(k), str(f)) for t, k, f in resume["entries"]]
+
+    def series_state(self) -> dict[str, list[tuple[float, int, str]]]:
+        """The rows written so far (for a checkpoint)."""
+        return {"entries": list(self._entries)}
 
     def add(self, t: float, files: Sequence[str | None]) -> None:
         """Record one output time: ``files[k]`` is part k's file (relative path) or None."""

@@ -332,6 +332,16 @@ class ParticleWriter:
         errors = [e for e in comm.allgather(error) if e is not None]
         if errors:
             raise OSError("ParticleWriter: " + "; ".join(errors))
+        from fenics_sph.io import checkpoint as _ckpt
+
+        resume = _ckpt.track(self.pvd_path, self)  # a restarted run continues the series
+        if resume is not None:
+            self._times = [float(t) for t in resume["times"]]
+            self._files = [str(f) for f in resume["files"]]
+
+    def series_state(self) -> dict[str, list[float] | list[str]]:
+        """The steps written so far (for a checkpoint)."""
+        return {"times": list(self._times), "files": list(self._files)}
 
     # -- properties ----------------------------------------------------------------------------
     @property

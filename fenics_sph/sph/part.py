@@ -468,9 +468,9 @@ class SPHPart:
             grow = float(np.max(h - self._built_h)) if n else 0.0
         return dmax, grow
 
-    def _rebuild(self) -> None:
+    def _rebuild(self, migrate: bool = True) -> None:
         ps = self.ps
-        if self.distributed:
+        if self.distributed and migrate:
             self._redistribute()
             ps = self.ps
         n = self._n
@@ -662,7 +662,14 @@ class SPHPart:
             self._tree = _dist.rcb(ps.x[:n], w, comm, previous=self._tree)
             self._balanced_at = self._steps
             self.n_rebalances += 1
-        dest = self._tree.owners(ps.x[:n])
+        self._move(self._tree.owners(ps.x[:n]))
+        self.comm_seconds += time.perf_counter() - tic
+
+    def _move(self, dest: np.ndarray) -> None:
+        """Send every owned particle with all its state to the rank ``dest`` names (collective)."""
+        comm = self.comm
+        ps = self.ps
+        n = self._n
         refs: list[tuple[Any, str]] = [(ps, k) for k in ps.array_fields()]
         refs += [(self, k) for k in self._STATE] + self._extra
         arrays = [getattr(o, k)[:n] for o, k in refs]
@@ -689,7 +696,6 @@ class SPHPart:
             self._mu_max = np.zeros(m)
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in self._part_ids}
         self._part_mask = {pid: ps.part == pid for pid in self._part_ids}
-        self.comm_seconds += time.perf_counter() - tic
 
     def _advance(self, dt: float) -> None:
         ps = self.ps
@@ -775,6 +781,90 @@ class SPHPart:
             index=gid,
             part=pid,
         )
+
+    # -- checkpoints -------------------------------------------------------------------------------
+    _CKPT_PS = ("x", "v", "m", "rho", "h", "h0", "e", "p", "cs", "s", "eps_p", "part", "active")
+    _CKPT_OWN = ("hist", "_edot", "_evisc", "_mu_max", "f", "_built_x", "_built_h")
+    _TREE = ("axis", "cut", "left", "right", "leaf", "lo", "hi")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint` for the keys).
+
+        Rows by global particle id: the particle fields, material histories, the energy and
+        viscosity terms of the last force pass, forces, and the positions and smoothing
+        lengths of the last neighbour-list build (they decide when the next one comes; the
+        lists are rebuilt from them on restart, so a restart repeats the same pair order).
+        A distributed part adds each particle's rank and the RCB tree.
+        """
+        if self._built_x is None or self._built_h is None:
+            raise RuntimeError(f"SPHPart '{self.name}': no state before the first force pass")
+        n = self._n
+        ps = self.ps
+        out: dict[str, np.ndarray] = {"ids:particles": ps.gid[:n]}
+        for k in self._CKPT_PS:
+            out[f"particles:{k}"] = getattr(ps, k)[:n]
+        for k in self._CKPT_OWN:
+            out[f"particles:{k.lstrip('_')}"] = getattr(self, k)[:n]
+        out["particles:rank"] = np.full(n, self.comm.rank, dtype=np.int32)
+        kind = "rank" if self.distributed else "global"
+        out[f"{kind}:energies"] = np.array([self.viscous_energy, self.plastic_work])
+        out["global:counters"] = np.array(
+            [self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances, self.n_migrated],
+            dtype=np.int64,
+        )
+        if self._tree is not None:
+            for k in self._TREE:
+                out[f"global:tree_{k}"] = getattr(self._tree, k)
+        return out
+
+    def set_state(self, data: Any) -> None:
+        """Continue from a checkpoint's :meth:`state` (a ``StateView``; collective).
+
+        On the rank count of the checkpoint every particle goes back to its rank and the RCB
+        tree is kept; on another one the domains are rebuilt from the positions of the last
+        list build. Then the neighbour lists (and MPI and mirror ghosts) are built at those
+        positions, as the interrupted run had them.
+        """
+        ids = data.ids("particles")
+        n = self._n
+        ps = self.ps
+        if self.distributed:
+            comm = self.comm
+            if data.ranks == comm.size and "global:tree_axis" in data:
+                self._tree = _dist.RCBTree(*(np.asarray(data.value(f"tree_{k}"))
+                                             for k in self._TREE))  # fmt: skip
+                owner = data.column("particles", "rank").astype(np.int32)
+            else:
+                bx = data.column("particles", "built_x")
+                lo = ids.size * comm.rank // comm.size
+                hi = ids.size * (comm.rank + 1) // comm.size
+                self._tree = _dist.rcb(bx[lo:hi], np.ones(hi - lo), comm)
+                owner = self._tree.owners(bx)
+            pos = np.minimum(np.searchsorted(ids, ps.gid[:n]), max(ids.size - 1, 0))
+            self._move(owner[pos])
+            n = self._n
+        r = data.rows("particles", ps.gid[:n])
+        for k in self._CKPT_PS:
+            getattr(ps, k)[:n] = r[k]
+        for k in self._CKPT_OWN:
+            setattr(self, k, np.ascontiguousarray(r[k.lstrip("_")]))
+        kind = "share" if self.distributed else "value"
+        self.viscous_energy, self.plastic_work = (float(v) for v in
+                                                  getattr(data, kind)("energies"))  # fmt: skip
+        counters = [int(c) for c in data.value("counters")]
+        # the lists of the last build, at its positions and smoothing lengths
+        x_now = ps.x[:n].copy()
+        h_now = ps.h[:n].copy()
+        ps.x[:n] = self._built_x
+        ps.h[:n] = self._built_h
+        self._rebuild(migrate=False)
+        ps = self.ps
+        ps.x[:n] = x_now
+        ps.h[:n] = h_now
+        self._refresh_ghost_kinematics()
+        self._refresh_ghost_state()
+        self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances = counters[:4]
+        self.n_migrated = counters[4]
 
     # -- output ------------------------------------------------------------------------------------
     def output_fields(self) -> dict[str, np.ndarray]:

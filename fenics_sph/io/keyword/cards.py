@@ -339,6 +339,9 @@ KEYWORDS: dict[str, KeywordSpec] = {
         store="single:d3plot",
         repeat=False,
     ),
+    "DATABASE_BINARY_D3DUMP": _spec(
+        m.DatabaseBinaryD3dump, card("cycl"), store="single:d3dump", repeat=False
+    ),
 }
 
 for _axis in "XYZ":

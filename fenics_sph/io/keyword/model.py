@@ -32,6 +32,7 @@ __all__ = [
     "ControlTimestep",
     "Curve",
     "DatabaseAscii",
+    "DatabaseBinaryD3dump",
     "DatabaseBinaryD3plot",
     "Deck",
     "EOSGruneisen",
@@ -1068,6 +1069,13 @@ class DatabaseBinaryD3plot(Entity):
 
 
 @dataclass(frozen=True, kw_only=True)
+class DatabaseBinaryD3dump(Entity):
+    """``*DATABASE_BINARY_D3DUMP``: a restart dump every CYCL steps (a fenics_sph checkpoint)."""
+
+    cycl: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
 class DatabaseAscii(Entity):
     """``*DATABASE_<NAME>`` ASCII histories (GLSTAT, MATSUM, ...): output interval DT.
 
@@ -1296,6 +1304,7 @@ class Deck:
     control_bulk_viscosity: ControlBulkViscosity = field(default_factory=ControlBulkViscosity)
     control_hourglass: ControlHourglass = field(default_factory=ControlHourglass)
     d3plot: DatabaseBinaryD3plot | None = None
+    d3dump: DatabaseBinaryD3dump | None = None
     databases: dict[str, DatabaseAscii] = field(default_factory=dict)
     unsupported: list[RawBlock] = field(default_factory=list)
     not_simulated: list[str] = field(default_factory=list)

@@ -111,6 +111,7 @@ class _Writer:
             d.control_bulk_viscosity,
             d.control_hourglass,
             d.d3plot,
+            d.d3dump,
             *d.databases.values(),
         ]
         for e in singles:
