@@ -75,7 +75,9 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
     assert np.array_equal(finite, np.isfinite(a))
     a, b = a[finite], b[finite]
     scale = float(np.max(np.abs(b))) if b.size else 0.0
-    return float(np.max(np.abs(a - b))) / scale if scale > 0.0 else float(np.max(np.abs(a), initial=0))
+    if scale == 0.0:
+        return float(np.max(np.abs(a), initial=0.0))
+    return float(np.max(np.abs(a - b))) / scale
 
 
 def _worst(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> tuple[float, str]:
@@ -231,11 +233,11 @@ def test_a_serial_checkpoint_continues_on_two_ranks(tmp_path):
     subprocess.run(_cli("run", str(deck), "--out", str(ref), "--checkpoint-every", "30"),
                    check=True, env=_env(), timeout=600)  # fmt: skip
     cks = sorted(ref.glob("checkpoint_*.npz"))
-    assert [c.name for c in cks][0] == "checkpoint_000000030.npz"
+    assert cks[0].name == "checkpoint_000000030.npz"
     two = tmp_path / "two"
     shutil.copytree(ref, two)
-    subprocess.run(_cli("run", str(deck), "--out", str(two), "--restart",
-                        str(two / cks[0].name), mpi=2), check=True, env=_env(), timeout=600)  # fmt: skip
+    cmd = _cli("run", str(deck), "--out", str(two), "--restart", str(two / cks[0].name), mpi=2)
+    subprocess.run(cmd, check=True, env=_env(), timeout=600)
     worst, key = _worst(_finals(two), _finals(ref))
     assert worst <= 1e-10, key
     a, b = read_csv(two / "glstat.csv"), read_csv(ref / "glstat.csv")
