@@ -225,15 +225,15 @@ def _finals(out: Path) -> dict[str, np.ndarray]:
 
 @pytest.mark.serial
 def test_a_serial_checkpoint_continues_on_two_ranks(tmp_path):
-    """Serial to the end with a checkpoint every 30 steps; the copy of the folder continued
+    """Serial to the end with a checkpoint every 40 steps; the copy of the folder continued
     from the first checkpoint under mpiexec -n 2 reaches the serial final particles and nodes
     and glstat.csv to 1e-10 of each column's scale."""
     deck = _small_demo(tmp_path / "demo.k", 0.006)
     ref = tmp_path / "serial"
-    subprocess.run(_cli("run", str(deck), "--out", str(ref), "--checkpoint-every", "30"),
+    subprocess.run(_cli("run", str(deck), "--out", str(ref), "--checkpoint-every", "40"),
                    check=True, env=_env(), timeout=600)  # fmt: skip
     cks = sorted(ref.glob("checkpoint_*.npz"))
-    assert cks[0].name == "checkpoint_000000030.npz"
+    assert cks[0].name == "checkpoint_000000040.npz"
     two = tmp_path / "two"
     shutil.copytree(ref, two)
     cmd = _cli("run", str(deck), "--out", str(two), "--restart", str(two / cks[0].name), mpi=2)
@@ -292,3 +292,35 @@ def test_a_run_stopped_by_a_signal_writes_its_state_and_continues_exactly(ranks,
     assert a["t"].shape == b["t"].shape
     worst, key = _worst(a, b)
     assert worst <= 1e-12, key
+
+
+def test_d3dump_cycl_and_checkpoint_every_set_the_checkpoint_interval(tmp_path):
+    """*DATABASE_BINARY_D3DUMP CYCL 5 writes checkpoints at steps 5, 10 (the last two kept with
+    the one at the end); --checkpoint-every takes an integer as steps, a float as a time."""
+    import argparse as ap
+
+    from fenics_sph import cli
+
+    comm = MPI.COMM_WORLD
+    d = _shared(tmp_path, comm)
+    deck = d / "lasso_d3dump.k"
+    if comm.rank == 0:
+        text = LASSO.read_text().replace("*END", "*DATABASE_BINARY_D3DUMP\n         5\n*END")
+        deck.write_text(text)
+    comm.Barrier()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        parsed = read_deck(deck)
+    assert parsed.d3dump is not None and parsed.d3dump.cycl == 5.0
+    sim, info = _build(deck, d / "out", comm)
+    args = ap.Namespace(deck=str(deck), checkpoint_every=None)
+    cli._setup_checkpoints(sim, parsed, args, comm)
+    assert (sim.output.checkpoint_steps, sim.output.checkpoint_dt) == (5, 0.0)
+    sim.run(info.end_time, max_steps=12)
+    names = sorted(p.name for p in (d / "out").glob("checkpoint_*.npz"))
+    assert names == ["checkpoint_000000010.npz", "checkpoint_000000012.npz"]
+    assert cli._checkpoint_every("30") == (30, 0.0)
+    assert cli._checkpoint_every("2.5e-4") == (0, 2.5e-4)
+    for bad in ("0", "-1", "abc", "inf"):
+        with pytest.raises(ap.ArgumentTypeError, match="must be a step count"):
+            cli._checkpoint_every(bad)

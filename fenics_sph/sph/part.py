@@ -848,9 +848,13 @@ class SPHPart:
             getattr(ps, k)[:n] = r[k]
         for k in self._CKPT_OWN:
             setattr(self, k, np.ascontiguousarray(r[k.lstrip("_")]))
-        kind = "share" if self.distributed else "value"
-        self.viscous_energy, self.plastic_work = (float(v) for v in
-                                                  getattr(data, kind)("energies"))  # fmt: skip
+        # a distributed part's energies are shares of a sum; a part on one rank holds them all
+        if "rank:energies" in data:
+            e = data.share("energies") if self.distributed else data.per_rank("energies").sum(0)
+        else:
+            e = data.value("energies")
+            e = e if not self.distributed or self.comm.rank == 0 else np.zeros_like(e)
+        self.viscous_energy, self.plastic_work = (float(v) for v in e)
         counters = [int(c) for c in data.value("counters")]
         # the lists of the last build, at its positions and smoothing lengths
         x_now = ps.x[:n].copy()
