@@ -107,19 +107,20 @@ def gather(state: Mapping[str, np.ndarray], comm: MPI.Comm, *, counted: bool = T
     local = {k: np.asarray(v) for k, v in state.items()}
     if not counted and comm.rank != 0:
         local = {k: (v[:0] if _is_rows(k) else v) for k, v in local.items()}
-    pieces = comm.gather(local, root=0)
+    pieces = [local] if comm.size == 1 else comm.gather(local, root=0)
     if pieces is None:
         return None
     out: dict[str, np.ndarray] = {}
-    order: dict[str, np.ndarray] = {}
+    order: dict[str, np.ndarray | None] = {}
     for key in local:
         if key.startswith("ids:"):
-            ids = np.concatenate([p[key] for p in pieces]).astype(np.int64)
-            perm = np.argsort(ids, kind="stable")
-            if np.unique(ids).size != ids.size:
+            ids = _join([p[key] for p in pieces]).astype(np.int64, copy=False)
+            perm = None if np.all(ids[1:] > ids[:-1]) else np.argsort(ids, kind="stable")
+            ids = ids if perm is None else ids[perm]
+            if np.any(ids[1:] == ids[:-1]):
                 raise RuntimeError(f"checkpoint: row ids of {key[4:]!r} repeat over the ranks")
             order[key[4:]] = perm
-            out[key] = ids[perm]
+            out[key] = ids
     for key, val in local.items():
         if key.startswith("ids:"):
             continue
@@ -129,10 +130,16 @@ def gather(state: Mapping[str, np.ndarray], comm: MPI.Comm, *, counted: bool = T
         elif kind == "global":
             out[key] = val
         elif kind in order:
-            out[key] = np.concatenate([p[key] for p in pieces])[order[kind]]
+            rows = _join([p[key] for p in pieces])
+            perm = order[kind]
+            out[key] = rows if perm is None else rows[perm]
         else:
             raise ValueError(f"checkpoint: state key {key!r} has no 'ids:{kind}'")
     return out
+
+
+def _join(pieces: list[np.ndarray]) -> np.ndarray:
+    return pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
 
 
 def _is_rows(key: str) -> bool:
