@@ -324,3 +324,47 @@ def test_d3dump_cycl_and_checkpoint_every_set_the_checkpoint_interval(tmp_path):
     for bad in ("0", "-1", "abc", "inf"):
         with pytest.raises(ap.ArgumentTypeError, match="must be a step count"):
             cli._checkpoint_every(bad)
+
+
+def _shell_model(comm: MPI.Comm):
+    """8 SPH particles thrown onto a free BT-shell plate (rotational dofs, face contact)."""
+    from fenics_sph.fem.shell import ShellPart, shell_rectangle
+    from fenics_sph.fem.shell_contact import ShellFacesContact
+    from fenics_sph.materials.strength import Elastic, Material
+    from fenics_sph.simulation import Simulation
+    from fenics_sph.sph.approximation import Formulation
+    from fenics_sph.sph.generators import box
+    from fenics_sph.sph.part import SPHPart
+
+    rho, dx, thick = 1000.0, 1.0e-2, 5.0e-3
+    msh = shell_rectangle(comm, (-0.1, -0.1), (0.1, 0.1), (8, 8))
+    plate = ShellPart(msh, Elastic(rho, e=1.0e8, pr=0.3), thickness=thick, name="plate")
+    z0 = 0.5 * thick + 0.5 * dx + 1e-4
+    ps = box([-dx, -dx, z0], [dx, dx, z0 + dx], dx=dx, density=rho, velocity=[0.3, 0.0, -2.0])
+    cube = SPHPart(ps, Material(Elastic(rho, e=1.0e6, pr=0.3)), formulation=Formulation.AVERAGED,
+                   comm=MPI.COMM_SELF)  # fmt: skip
+    contact = ShellFacesContact(cube, plate)
+    return Simulation([cube, plate], comm=comm, contacts=[contact], progress=False)
+
+
+def test_a_shell_and_its_face_contact_restart_exactly(tmp_path):
+    """Shell nodes with rotations and the particle-face contact: N steps against N/2, a
+    checkpoint (no output folder: an explicit path), a restart and N/2 more, to 1e-12."""
+    comm = MPI.COMM_WORLD
+    d = _shared(tmp_path, comm)
+    ref = _shell_model(comm)
+    ref.run(1.0, max_steps=60)
+    assert ref.contacts[0].n_contacts > 0 or ref.contacts[0].rebuilds > 0
+    first = _shell_model(comm)
+    first.run(1.0, max_steps=30)
+    path = first.checkpoint(d / "shell.npz")
+    again = _shell_model(comm)
+    again.restart(path)
+    again.run(1.0, max_steps=30)
+    a, b = _whole_state(again), _whole_state(ref)
+    if comm.rank == 0:
+        assert any(np.abs(v).max() > 0 for k, v in b.items() if k.endswith(":om"))
+        worst, key = _worst(a, b)
+        assert worst <= 1e-12, key
+    for key in ("kinetic", "internal", "contact", "total"):
+        assert again.history[key][-1] == pytest.approx(ref.history[key][-1], rel=1e-12, abs=0)
