@@ -68,22 +68,22 @@ def _fe_taylor_bar() -> str:
 SEEDS: dict[str, tuple[Path, Callable[[], str], int, bool]] = {
     name: (path, lambda path=path: path.read_text(encoding="latin-1"), count, builds)
     for name, path, count, builds in (
-        ("lasso_sph_test_2d.k", DECKS / "lasso_sph_test_2d.k", 600, True),
-        ("format_traps.k", DECKS / "format_traps.k", 400, True),
-        ("long_format.k", DECKS / "long_format.k", 300, True),
-        ("pydyna_isph_generated.k", DECKS / "pydyna_isph_generated.k", 150, False),
-        ("solids_shells.k", DECKS / "solids_shells.k", 150, False),
-        ("include_main.k", DECKS / "include_main.k", 100, False),
-        ("plus_suffix.k", DECKS / "plus_suffix.k", 60, False),
-        ("eos_tabulated.k", DECKS / "eos_tabulated.k", 60, False),
-        ("include_bad.k", DECKS / "include_bad.k", 20, False),
-        ("taylor_bar_sph_lstc.k", DECKS / "taylor_bar_sph_lstc.k", 50, True),
-        ("taylor_bar_fe_mesh_pydyna.k", DECKS / "taylor_bar_fe_mesh_pydyna.k", 15, False),
-        ("bird_strike_composite_wing.k", DECKS / "bird_strike_composite_wing.k", 6, True),
-        ("sph_projectile_plate.k", DEMO_DECKS / "sph_projectile_plate.k", 12, True),
+        ("lasso_sph_test_2d.k", DECKS / "lasso_sph_test_2d.k", 1200, True),
+        ("format_traps.k", DECKS / "format_traps.k", 800, True),
+        ("long_format.k", DECKS / "long_format.k", 500, True),
+        ("pydyna_isph_generated.k", DECKS / "pydyna_isph_generated.k", 300, False),
+        ("solids_shells.k", DECKS / "solids_shells.k", 300, False),
+        ("include_main.k", DECKS / "include_main.k", 150, False),
+        ("plus_suffix.k", DECKS / "plus_suffix.k", 80, False),
+        ("eos_tabulated.k", DECKS / "eos_tabulated.k", 80, False),
+        ("include_bad.k", DECKS / "include_bad.k", 30, False),
+        ("taylor_bar_sph_lstc.k", DECKS / "taylor_bar_sph_lstc.k", 120, True),
+        ("taylor_bar_fe_mesh_pydyna.k", DECKS / "taylor_bar_fe_mesh_pydyna.k", 30, False),
+        ("bird_strike_composite_wing.k", DECKS / "bird_strike_composite_wing.k", 12, True),
+        ("sph_projectile_plate.k", DEMO_DECKS / "sph_projectile_plate.k", 30, True),
     )
 }
-SEEDS["fe_taylor_bar (mesh + head)"] = (DECKS / "fe_taylor_bar.k", _fe_taylor_bar, 100, True)
+SEEDS["fe_taylor_bar (mesh + head)"] = (DECKS / "fe_taylor_bar.k", _fe_taylor_bar, 250, True)
 
 #: The errors about a whole file, which have no line to give; every other error must have one.
 _WHOLE_FILE = (
