@@ -197,6 +197,16 @@ def test_physics_constructor_errors_become_located_card_errors():
     )
 
 
+def test_an_sph_box_of_no_volume_is_located_at_its_card():
+    # YMX = YMN passes the reader's YMX >= YMN, but an SPH box must have a volume
+    text = _deck(extra="*CONTROL_SPH\n         1        10\n*DEFINE_BOX\n        10      -1.0"
+                 "       2.0      -1.0      -1.0      -1.0       2.0\n")  # fmt: skip
+    line = _line_of(text, "        10      -1.0")
+    assert _error(text).startswith(
+        f"t.k:{line}: *DEFINE_BOX: field YMX: Box: upper must exceed lower in every axis"
+    )
+
+
 # --------------------------------------------------------------------------- truncation
 
 
@@ -321,6 +331,28 @@ def test_values_outside_the_manual_domain_are_located(extra, piece, message):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             parse_deck(base, source="t.k")
+    assert str(info.value) == f"t.k:{line}: {message}"
+
+
+_BRICK = "     360       3      11      12      13      14      15      16      17      18"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        # NID 0 read as "no node" took the coordinates of the last node
+        ("       1       2          7.8e-9", "       0       2          7.8e-9",
+         "*ELEMENT_SPH: field NID: must be a node id > 0, got 0"),
+        (_BRICK, "       0" + _BRICK[8:], "*ELEMENT_SOLID: field EID: must be an id > 0, got 0"),
+        ("      11             0.0", "      -4             0.0",
+         "*NODE: field NID: must be an id > 0, got -4"),
+    ],
+)  # fmt: skip
+def test_ids_must_be_positive(old, new, message):
+    text = _deck(solid=True).replace(old, new, 1)
+    line = _line_of(text, new)
+    with pytest.raises(KeywordError) as info:
+        parse_deck(text, source="t.k")
     assert str(info.value) == f"t.k:{line}: {message}"
 
 

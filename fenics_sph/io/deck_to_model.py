@@ -1026,7 +1026,9 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
         if csph.boxid not in deck.boxes:
             raise _fail(csph, deck, f"box {csph.boxid} is not defined", "boxid")
         b = deck.boxes[csph.boxid]
-        box = Box((b.xmn, b.ymn, b.zmn)[:dim], (b.xmx, b.ymx, b.zmx)[:dim])
+        flat = [a for a in "xyz"[:dim] if not getattr(b, f"{a}mx") > getattr(b, f"{a}mn")]
+        with from_card(b, deck, f"{flat[0]}mx" if flat else None):  # a box of no volume
+            box = Box((b.xmn, b.ymn, b.zmn)[:dim], (b.xmx, b.ymx, b.zmx)[:dim])
     planes = []
     for sp in deck.sph_symmetry_planes:
         tail = np.array([sp.vtx, sp.vty, sp.vtz])

@@ -782,6 +782,8 @@ class _Reader:
             r = self.row(line, layout, kinds, block.keyword, long)
             if r[0] is None:
                 raise self.error("required value is blank", line, block.keyword, "NID")
+            if r[0] <= 0:
+                raise self.error(f"must be an id > 0, got {r[0]}", line, block.keyword, "NID")
             rows.append([0 if v is None else v for v in r])
             where.append((line.file, line.number))
 
@@ -796,6 +798,8 @@ class _Reader:
             for value, name in ((nid, "NID"), (pid, "PID"), (mass, "MASS")):
                 if value is None:
                     raise self.error("required value is blank", line, block.keyword, name)
+            if nid <= 0:
+                raise self.error(f"must be a node id > 0, got {nid}", line, block.keyword, "NID")
             if mass == 0:
                 raise self.error(
                     "MASS must not be 0 (> 0: a mass, < 0: a volume)", line, block.keyword, "MASS"
@@ -831,6 +835,8 @@ class _Reader:
             for value, name in ((eid, "EID"), (pid, "PID"), (nodes[0], "N1")):
                 if value is None:
                     raise self.error("required value is blank", line, block.keyword, name)
+            if eid <= 0:
+                raise self.error(f"must be an id > 0, got {eid}", line, block.keyword, "EID")
             self.rows["solid"].append((eid, pid, *(n or 0 for n in nodes)))
             self.where["solid"].append((line.file, line.number))
 
@@ -861,6 +867,8 @@ class _Reader:
             ):
                 if value is None:
                     raise self.error("required value is blank", line, kw, name)
+            if eid <= 0:
+                raise self.error(f"must be an id > 0, got {eid}", line, kw, "EID")
             if any(nodes[4:]):
                 raise self.error("8-node shells are not supported", line, kw, "N5")
             n4 = nodes[3] or nodes[2]
