@@ -14,6 +14,9 @@ time, no step taken):
 - physical values: a field set to 0, a negative, a huge or a tiny number, ``nan`` text or a
   number cut mid-way.
 
+A matrix of single-field edits (every 10-column field of the control, part and material cards
+of three buildable decks set to 0 and to -1, 560 decks) adds the values a user mistypes.
+
 The outcome must be a built simulation or a :class:`KeywordError`; an error that names a line
 (every error of a mutated card) gives it as ``file:line:``. The random generator is seeded, so
 the decks are the same on every run.
@@ -226,3 +229,47 @@ def test_mutated_decks_build_or_fail_located(name):
     assert sum(outcomes.values()) == count
     if builds:  # mutations of a deck that builds reach the builder: some still build
         assert outcomes["built"] >= count // 10, outcomes
+
+
+def single_field_edits(text: str) -> list[str]:
+    """The deck with each 10-column field of its control, part and material cards (not the
+    node and element tables, not long-format or comma cards) set to 0 and to -1, one at a time.
+    """
+    lines = text.split("\n")
+    out = []
+    keyword = ""
+    for i, line in enumerate(lines):
+        if line.startswith("*"):
+            keyword = line.upper()
+            continue
+        if (
+            not line.strip()
+            or line.startswith("$")
+            or "," in line
+            or keyword.startswith(("*NODE", "*ELEMENT", "*TITLE", "*KEYWORD"))
+            or keyword.endswith("+")
+        ):
+            continue
+        for k in range(0, min(len(line), 80), 10):
+            for value in ("0", "-1"):
+                edited = line[:k].ljust(k) + value.rjust(10) + line[k + 10 :]
+                out.append("\n".join([*lines[:i], edited, *lines[i + 1 :]]))
+    return out
+
+
+@pytest.mark.serial
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize(
+    "name", ["lasso_sph_test_2d.k", "format_traps.k", "fe_taylor_bar (mesh + head)"]
+)
+def test_every_field_set_to_zero_or_negative_builds_or_fails_located(name):
+    path, text, _, _ = SEEDS[name]
+    decks = single_field_edits(text())
+    assert len(decks) > 30
+    for k, deck in enumerate(decks):
+        try:
+            _check(deck, str(path))
+        except AssertionError as err:
+            raise AssertionError(f"edit {k} of {name}: {err}") from err
+        except Exception as err:
+            raise AssertionError(f"edit {k} of {name}: {type(err).__name__}: {err}") from err
