@@ -132,7 +132,13 @@ def test_the_fe_mesh_only_deck_says_it_cannot_run_alone(capsys):
     out = capsys.readouterr().out
     if RANK0:
         assert "a mesh only: no *PART, so it cannot run alone" in out
-        assert "nodes: 1122, bounding box" in out
+        # the bounding box from the *NODE columns, read here independently of the reader
+        rows = mesh.read_text().split("*NODE\n", 1)[1].split("*")[0].splitlines()
+        xyz = [[float(r[8 + 16 * i : 24 + 16 * i]) for i in range(3)] for r in rows if r[:1] != "$"]
+        lo = ", ".join(f"{min(p[i] for p in xyz):.6g}" for i in range(3))
+        hi = ", ".join(f"{max(p[i] for p in xyz):.6g}" for i in range(3))
+        assert len(xyz) == 1122
+        assert f"nodes: 1122, bounding box ({lo}) .. ({hi})" in out
         assert "elements: 768 ELEMENT_SOLID hex" in out
         assert not Path("never").exists()
 
