@@ -299,6 +299,12 @@ _TRUE_SHELL = (
             "*CONTROL_TERMINATION: field ENDCYC: must be >= 0, got -10",
         ),
         (
+            "*CONTROL_TERMINATION\n     0.001         0       5.0\n",
+            "       5.0",
+            "*CONTROL_TERMINATION: field DTMIN: must be in [0, 1] (a fraction of the first step), "
+            "got 5.0",
+        ),
+        (
             "*CONTROL_HOURGLASS\n        -1       0.1\n",
             "        -1",
             "*CONTROL_HOURGLASS: field IHQ: must be one of 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, got -1",

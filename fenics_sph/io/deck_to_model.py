@@ -1199,13 +1199,19 @@ def build_simulation(
         recorders.append(PartSums(parts, comm))
         if fe_parts:
             recorders.append(FinalNodes(fe_parts, comm))
-    with from_card(ts if ts.keyword else None, deck, "tssfac"):
+    try:
         sim = Simulation(
             parts, comm=comm, walls=walls, contacts=contacts, gravity=tuple(gravity),
             tssfac=ts.tssfac, dt_init=ts.dtinit if ts.dtinit > 0.0 else None,
             dt_min_ratio=term.dtmin if term.dtmin > 0.0 else 1e-4, output=output,
             progress=progress, recorders=recorders,
         )  # fmt: skip
+    except _BUILD_ERRORS as err:  # the argument the message names is the card's field
+        what = str(err)
+        card, name = (term, "dtmin") if "dt_min_ratio" in what else (ts, "dtinit")
+        if "dt_min_ratio" not in what and "dt_init" not in what:
+            name = "tssfac"
+        raise _fail(card if card.keyword else None, deck, what, name) from None
     dt_parts = [comm.allreduce(sph_part.stable_dt(), op=MPI.MIN)] if sph_part is not None else []
     dt_parts += [i.stable_dt for i in fe_infos]
     info = BuildInfo(

@@ -222,7 +222,10 @@ _CHECKS: dict[type, tuple[_Check, ...]] = {
         *_ge0("dtinit tslimt"),
         *_one_of("isdo", 0, 1, 2, 3),
     ),
-    m.ControlTermination: (*_ge0("endtim endcyc dtmin endeng endmas"),),
+    m.ControlTermination: (
+        *_ge0("endtim endcyc endeng endmas"),
+        ("dtmin", lambda v, e: 0 <= v <= 1, "must be in [0, 1] (a fraction of the first step)"),
+    ),
     m.ControlBulkViscosity: (*_ge0("q1 q2"), *_one_of("type", 1, -1, 2, -2)),
     m.ControlHourglass: (*_one_of("ihq", *range(1, 11)), *_ge0("qh")),
     m.DatabaseBinaryD3plot: (*_ge0("dt"),),
