@@ -343,11 +343,13 @@ def _where(entity: Any, deck: km.Deck, field_name: str = "") -> tuple[str, int]:
 def _field_in(what: str, entity: Any) -> str | None:
     """The first word of a message that names a field of ``entity``, or None.
 
-    ``"Gruneisen: V0 must be > 0"`` names ``v0`` of an ``*EOS_GRUNEISEN`` card.
+    ``"Gruneisen: V0 must be > 0"`` names ``v0`` of an ``*EOS_GRUNEISEN`` card. Only words in
+    capitals count, as the manual writes field names: "a" or "n" in a sentence is not the
+    field A or N of ``*MAT_JOHNSON_COOK``.
     """
     names = set(getattr(type(entity), "__dataclass_fields__", ())) - {"keyword", "origin"}
     for word in re.findall(r"[A-Za-z][A-Za-z0-9_]*", what):
-        if word.lower() in names:
+        if word.isupper() and word.lower() in names:
             return word.lower()
     return None
 
