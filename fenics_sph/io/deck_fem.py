@@ -587,9 +587,9 @@ def _ply_constants(mat: Any) -> tuple[float, float, float, float] | None:
     """(EA, EB, PRBA, GAB) of an orthotropic card, or of an isotropic elastic one; else None."""
     if isinstance(mat, _PLY_MATERIALS):
         return mat.ea, mat.eb, mat.prba, mat.gab
-    e = getattr(mat, "e", None)
     if isinstance(mat, km.MatElastic | km.MatPlasticKinematic | km.MatPiecewiseLinearPlasticity):
-        return e, e, mat.pr, e / (2.0 * (1.0 + mat.pr))
+        e = float(mat.e)
+        return e, e, float(mat.pr), e / (2.0 * (1.0 + mat.pr))
     return None
 
 
@@ -758,7 +758,7 @@ def build_shell_part(ctx: _Context, pids: tuple[int, ...]) -> tuple[DeckShellPar
 
     is_laminate = _merge_key(ctx, pids[0])[2] == "laminate"
     if is_laminate:
-        for j, k in enumerate(rows):
+        for j, k in enumerate(rows.tolist()):
             layers = shells.layers[k] if shells.layers else ()
             part = deck.parts[int(shells.pid[k])]
             spec = [(t, *ply(mid, part)) for mid, t, _b in layers] or [
