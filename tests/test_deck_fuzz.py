@@ -273,3 +273,24 @@ def test_every_field_set_to_zero_or_negative_builds_or_fails_located(name):
             raise AssertionError(f"edit {k} of {name}: {err}") from err
         except Exception as err:
             raise AssertionError(f"edit {k} of {name}: {type(err).__name__}: {err}") from err
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize(
+    ("name", "count"), [("lasso_sph_test_2d.k", 60), ("fe_taylor_bar (mesh + head)", 30)]
+)
+def test_mutated_decks_fail_alike_on_every_rank(name, count):
+    """Under ``mpiexec`` every rank builds or raises the same message: no rank is left waiting
+    in a collective while another raises (the distributed parts are built here)."""
+    comm = MPI.COMM_WORLD
+    path = SEEDS[name][0]
+    for k, text in enumerate(mutated_decks(name, count, seed=17)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                build_simulation(parse_deck(text, source=str(path)), comm=comm, end_time=1e-6)
+                out = "built"
+            except KeywordError as err:
+                out = str(err)
+        outs = comm.allgather(out)
+        assert outs == [out] * comm.size, f"deck {k} of {name}: {outs}"
