@@ -255,7 +255,8 @@ def write(
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.parent / f".{path.name}.tmp"
             with open(tmp, "wb") as f:
-                np.savez(f, header=blob, **dict(arrays or {}))
+                members: dict[str, Any] = {"header": blob, **dict(arrays or {})}
+                np.savez(f, **members)
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, path)
