@@ -96,7 +96,7 @@ def _info(args: argparse.Namespace, comm: MPI.Comm) -> int:
         _say(comm, mesh_report(deck, mesh))
         _write_json(comm, args.json, {"mesh_only": mesh, "warnings": list(deck.warnings)})
         return 0
-    _, info = build_simulation(deck, comm=comm, strict=args.strict)
+    _, info = build_simulation(deck, comm=comm, strict=args.strict, end_time=args.end_time)
     _say(comm, info.report())
     _write_json(comm, args.json, {"info": info.to_dict()})
     return 0
@@ -338,6 +338,8 @@ def _parser() -> argparse.ArgumentParser:
     info = sub.add_parser("info", help="describe what a deck would run")
     info.add_argument("deck", help="LS-DYNA keyword deck (.k)")
     info.add_argument("--strict", action="store_true", help="as for run")
+    info.add_argument("--end-time", type=float, default=None,
+                      help="as for run (a deck without ENDTIM needs one)")  # fmt: skip
     info.add_argument("--json", default=None, help="write the description as JSON")
     return parser
 

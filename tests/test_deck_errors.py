@@ -516,6 +516,21 @@ def test_an_infinite_end_time_runs_only_with_a_step_limit(capsys, tmp_path):
         assert json.loads((tmp / "r.json").read_text())["run"]["steps"] == 3
 
 
+def test_info_on_a_deck_without_endtim_takes_end_time_as_run_does(capsys, tmp_path):
+    tmp = MPI.COMM_WORLD.bcast(tmp_path, root=0)
+    deck = tmp / "no_endtim.k"
+    if RANK0:
+        deck.write_text(_deck().replace("*CONTROL_TERMINATION\n     0.001\n", ""))
+    MPI.COMM_WORLD.barrier()
+    assert main(["info", str(deck)]) == 2
+    err = capsys.readouterr().err
+    if RANK0:
+        assert err.startswith(f"fenics-sph: {deck}: field ENDTIM: the end time must be > 0")
+    assert main(["info", str(deck), "--end-time", "2e-3"]) == 0
+    if RANK0:
+        assert "end time: 0.002" in capsys.readouterr().out
+
+
 def test_cli_checks_out_and_json_before_building(capsys, tmp_path):
     tmp = MPI.COMM_WORLD.bcast(tmp_path, root=0)
     deck = str(DECKS / "lasso_sph_test_2d.k")
