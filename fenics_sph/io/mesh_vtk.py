@@ -24,6 +24,7 @@ import numpy.typing as npt
 
 from fenics_sph.io import checkpoint as _ckpt
 from fenics_sph.io.particles_vtk import (
+    ResumableSeries,
     TensorFormat,
     _as_vtk_array,
     _pvd_text,
@@ -46,7 +47,7 @@ _TO_VTK = {
 }
 
 
-class MeshWriter:
+class MeshWriter(ResumableSeries):
     """Write an FE part's mesh in its current configuration as a ParaView time series.
 
     Every :meth:`write` writes ``<name>_<step>.vtu`` (one rank) or the pieces
@@ -96,14 +97,7 @@ class MeshWriter:
         if comm.rank == 0:
             self.directory.mkdir(parents=True, exist_ok=True)
         comm.Barrier()
-        resume = _ckpt.track(self.pvd_path, self)  # a restarted run continues the series
-        if resume is not None:
-            self._times = [float(t) for t in resume["times"]]
-            self._files = [str(f) for f in resume["files"]]
-
-    def series_state(self) -> dict[str, list[float] | list[str]]:
-        """The steps written so far (for a checkpoint)."""
-        return {"times": list(self._times), "files": list(self._files)}
+        self._resume_series()
 
     @property
     def pvd_path(self) -> Path:

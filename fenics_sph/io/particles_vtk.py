@@ -18,6 +18,7 @@ UInt64 headers, no compression), the layout VTK itself writes by default; meshio
 from __future__ import annotations
 
 import os
+from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from enum import StrEnum
 from pathlib import Path
@@ -268,7 +269,36 @@ def _write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-class ParticleWriter:
+class ResumableSeries(ABC):
+    """A ``.pvd`` time series that a checkpoint records and a restarted run continues.
+
+    Subclasses keep the written steps in ``_times`` / ``_files`` and name their collection
+    ``pvd_path``; :meth:`_resume_series` registers the series with the checkpoint module and,
+    inside a restart, takes back the steps the checkpoint had.
+    """
+
+    _times: list[float]
+    _files: list[str]
+
+    @property
+    @abstractmethod
+    def pvd_path(self) -> Path:
+        """Path of the series' ``.pvd`` collection."""
+
+    def _resume_series(self) -> None:
+        from fenics_sph.io import checkpoint as _ckpt
+
+        resume = _ckpt.track(self.pvd_path, self)
+        if resume is not None:
+            self._times = [float(t) for t in resume["times"]]
+            self._files = [str(f) for f in resume["files"]]
+
+    def series_state(self) -> dict[str, list[float] | list[str]]:
+        """The steps written so far (for a checkpoint)."""
+        return {"times": list(self._times), "files": list(self._files)}
+
+
+class ParticleWriter(ResumableSeries):
     """Write particle clouds as a ParaView time series (``.vtu``/``.pvtu`` files and a ``.pvd``).
 
     Positions of 1D and 2D runs are padded to 3D with zeros. A field is written by shape:
@@ -332,16 +362,7 @@ class ParticleWriter:
         errors = [e for e in comm.allgather(error) if e is not None]
         if errors:
             raise OSError("ParticleWriter: " + "; ".join(errors))
-        from fenics_sph.io import checkpoint as _ckpt
-
-        resume = _ckpt.track(self.pvd_path, self)  # a restarted run continues the series
-        if resume is not None:
-            self._times = [float(t) for t in resume["times"]]
-            self._files = [str(f) for f in resume["files"]]
-
-    def series_state(self) -> dict[str, list[float] | list[str]]:
-        """The steps written so far (for a checkpoint)."""
-        return {"times": list(self._times), "files": list(self._files)}
+        self._resume_series()
 
     # -- properties ----------------------------------------------------------------------------
     @property
