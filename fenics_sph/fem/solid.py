@@ -556,10 +556,12 @@ class SolidPart(_NodalPart):
         gbad, orig = self._bad_element(incr, self.n_points)
         if gbad < 0:
             return
+        text, eid = self.describe_element(gbad, orig)
         raise InstabilityError(
-            f"t={t:.6g}: part '{self.name}': element {gbad} (input cell {orig}) has a non-positive "
-            "or NaN volume/Jacobian; reduce the time step (TSSFAC), refine or add hourglass control"
-        )
+            f"t={t:.6g}: {self.part_label}: {text} has a non-positive or NaN volume/Jacobian; "
+            "reduce the time step (TSSFAC), refine or add hourglass control",
+            time=t, entity="element", index=eid, part=self.part_label,
+        )  # fmt: skip
 
     def _apply_bcs(self, t: float, v: np.ndarray) -> None:
         """The velocity conditions on ``v`` in the order added (walls count their impulse)."""
@@ -597,9 +599,11 @@ class SolidPart(_NodalPart):
             dtk = float(dts[k])
         self.dt_element = self._cell_offset + k
         if not dtk > 0.0:
+            eid = self.element_id(k)
             raise InstabilityError(
-                f"part '{self.name}': element {self._cell_offset + k} has a non-positive volume"
-            )
+                f"{self.part_label}: element {eid} has a non-positive volume",
+                entity="element", index=eid, part=self.part_label,
+            )  # fmt: skip
         return dtk
 
     def energies(self) -> dict[str, float]:
@@ -629,6 +633,32 @@ class SolidPart(_NodalPart):
         self._fext_old = (np.zeros_like(self._f), np.zeros_like(self._f))
         for key in self._energy:
             self._energy[key] = 0.0
+
+    # --- checkpoints (state, set_state: see _NodalPart) ---------------------------------------
+    _CELL_STATE = ("_s", "_p", "_e", "_hist", "_qhg", "_c", "_rate")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """:meth:`_NodalPart.state` with the wall impulse and the last pass's time step."""
+        out = super().state()
+        dtc = self._dt_cache
+        out["rank:wall_impulse"] = np.array(self.wall_impulse)
+        out["rank:dt_cache"] = np.array([math.nan, -1.0] if dtc is None else [dtc[0], dtc[1]])
+        return out
+
+    def set_state(self, data: Any) -> None:
+        """:meth:`_NodalPart.set_state`; the external forces of the last pass are recomputed."""
+        super().set_state(data)
+        self.wall_impulse = float(data.share("wall_impulse"))
+        dtc = data.per_rank("dt_cache")
+        if data.ranks == self.comm.size:
+            dtk, k = dtc[self.comm.rank]
+        else:  # the driver takes the minimum over the ranks: give every rank that minimum
+            dtk, k = float(np.nanmin(dtc[:, 0])) if np.isfinite(dtc[:, 0]).any() else math.nan, 0
+        self._dt_cache = None if math.isnan(dtk) or self._n_cells == 0 else (float(dtk), int(k))
+        if self.loads:
+            fp, fn = self._external_forces(data.time)
+            zero = np.zeros_like(self._f)
+            self._fext_old = (zero if fp is None else fp, zero.copy() if fn is None else fn)
 
     # --- output (update_functions, output_fields: see _NodalPart) -----------------------------
     def cell_stress(self) -> _F8:

@@ -22,7 +22,9 @@ from mpi4py import MPI
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph.io import checkpoint as _ckpt
 from fenics_sph.io.particles_vtk import (
+    ResumableSeries,
     TensorFormat,
     _as_vtk_array,
     _pvd_text,
@@ -45,7 +47,7 @@ _TO_VTK = {
 }
 
 
-class MeshWriter:
+class MeshWriter(ResumableSeries):
     """Write an FE part's mesh in its current configuration as a ParaView time series.
 
     Every :meth:`write` writes ``<name>_<step>.vtu`` (one rank) or the pieces
@@ -95,6 +97,7 @@ class MeshWriter:
         if comm.rank == 0:
             self.directory.mkdir(parents=True, exist_ok=True)
         comm.Barrier()
+        self._resume_series()
 
     @property
     def pvd_path(self) -> Path:
@@ -183,6 +186,13 @@ class SeriesIndex:
         self.path = Path(path)
         self.comm = comm
         self._entries: list[tuple[float, int, str]] = []
+        resume = _ckpt.track(self.path, self)  # a restarted run continues the collection
+        if resume is not None:
+            self._entries = [(float(t), int(k), str(f)) for t, k, f in resume["entries"]]
+
+    def series_state(self) -> dict[str, list[tuple[float, int, str]]]:
+        """The rows written so far (for a checkpoint)."""
+        return {"entries": list(self._entries)}
 
     def add(self, t: float, files: Sequence[str | None]) -> None:
         """Record one output time: ``files[k]`` is part k's file (relative path) or None."""

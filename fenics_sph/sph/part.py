@@ -29,6 +29,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from mpi4py import MPI
@@ -37,10 +38,11 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph import _checks
 from fenics_sph._numba_cache import function_address, jit_on_first_call
 from fenics_sph.errors import InstabilityError
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
-from fenics_sph.materials.strength import UPDATE_SIGNATURE
+from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _k
 from fenics_sph.sph import distributed as _dist
 from fenics_sph.sph.approximation import Formulation, formulation_spec
@@ -140,6 +142,9 @@ class SPHPart:
     conserved by the semi-discrete equations for every formulation.
     """
 
+    #: How messages name the part ids (a deck builder sets ``{2: "part 2 'projectile'"}``).
+    part_labels: Mapping[int, str] = MappingProxyType({})
+
     def __init__(
         self,
         particles: ParticleSet,
@@ -162,14 +167,14 @@ class SPHPart:
     ) -> None:
         if not isinstance(particles, ParticleSet):
             raise TypeError(f"SPHPart: particles must be a ParticleSet, got {type(particles)}")
-        if not maxv > 0.0:
-            raise ValueError(f"SPHPart: maxv must be > 0, got {maxv}")
-        if not skin >= 0.0:
-            raise ValueError(f"SPHPart: skin must be >= 0, got {skin}")
-        if not rebalance >= 1.0:
-            raise ValueError(f"SPHPart: rebalance must be >= 1, got {rebalance}")
-        if rebalance_every < 1:
-            raise ValueError(f"SPHPart: rebalance_every must be >= 1, got {rebalance_every}")
+        comm = _checks.communicator("SPHPart", "comm", comm)
+        maxv = _checks.real("SPHPart", "maxv", maxv, gt=0.0, finite=False)
+        skin = _checks.real("SPHPart", "skin", skin, ge=0.0)
+        rebalance = _checks.real("SPHPart", "rebalance", rebalance, ge=1.0)
+        rebalance_every = _checks.integer("SPHPart", "rebalance_every", rebalance_every, ge=1)
+        n_all = comm.allreduce(particles.n, op=MPI.SUM) if comm.size > 1 else particles.n
+        if n_all == 0:
+            raise ValueError(f"SPHPart '{name}': the particle set is empty")
         self.comm = comm
         self.distributed = comm.size > 1
         self.rebalance = float(rebalance)
@@ -205,7 +210,7 @@ class SPHPart:
         part_ids = [int(p) for p in np.unique(ps.part)]
         if self.distributed:
             part_ids = sorted({p for ids in comm.allgather(part_ids) for p in ids})
-        self.materials = self._per_part("materials", materials, part_ids, object)
+        self.materials = self._per_part("materials", materials, part_ids, Material)
         forms = self._per_part("formulation", formulation, part_ids, (Formulation, int))
         smooth = self._per_part(
             "smoothing",
@@ -298,8 +303,20 @@ class SPHPart:
                     f"SPHPart: {what} given for parts {sorted(value)} but the particles also "
                     f"belong to parts {missing}"
                 )
-            return {p: value[p] for p in part_ids}
-        return dict.fromkeys(part_ids, value)
+            out = {p: value[p] for p in part_ids}
+        else:
+            out = dict.fromkeys(part_ids, value)
+        for pid, v in out.items():
+            if not isinstance(v, kind):
+                kinds = kind if isinstance(kind, tuple) else (kind,)
+                names = " or ".join(k.__name__ for k in kinds)
+                hint = ""
+                if kind is Material and hasattr(v, "update"):
+                    hint = f" (wrap the strength model: Material({type(v).__name__}(...)))"
+                raise TypeError(
+                    f"SPHPart: {what} of part {pid} must be a {names}, got {v!r}{hint}"
+                )
+        return out
 
     # -- the Part protocol -------------------------------------------------------------------------
     @property
@@ -468,9 +485,9 @@ class SPHPart:
             grow = float(np.max(h - self._built_h)) if n else 0.0
         return dmax, grow
 
-    def _rebuild(self) -> None:
+    def _rebuild(self, migrate: bool = True) -> None:
         ps = self.ps
-        if self.distributed:
+        if self.distributed and migrate:
             self._redistribute()
             ps = self.ps
         n = self._n
@@ -662,7 +679,14 @@ class SPHPart:
             self._tree = _dist.rcb(ps.x[:n], w, comm, previous=self._tree)
             self._balanced_at = self._steps
             self.n_rebalances += 1
-        dest = self._tree.owners(ps.x[:n])
+        self._move(self._tree.owners(ps.x[:n]))
+        self.comm_seconds += time.perf_counter() - tic
+
+    def _move(self, dest: np.ndarray) -> None:
+        """Send every owned particle with all its state to the rank ``dest`` names (collective)."""
+        comm = self.comm
+        ps = self.ps
+        n = self._n
         refs: list[tuple[Any, str]] = [(ps, k) for k in ps.array_fields()]
         refs += [(self, k) for k in self._STATE] + self._extra
         arrays = [getattr(o, k)[:n] for o, k in refs]
@@ -689,7 +713,6 @@ class SPHPart:
             self._mu_max = np.zeros(m)
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in self._part_ids}
         self._part_mask = {pid: ps.part == pid for pid in self._part_ids}
-        self.comm_seconds += time.perf_counter() - tic
 
     def _advance(self, dt: float) -> None:
         ps = self.ps
@@ -768,13 +791,103 @@ class SPHPart:
         elif info is None:
             return
         gid, pid, what = info
+        label = self.part_labels.get(pid)  # a deck's "part 2 'projectile'"
+        where = f"({label})" if label else f"(part {pid}) of SPH part '{self.name}'"
         raise InstabilityError(
-            f"t={t:.6g}: particle {gid} (part {pid}) of SPH part '{self.name}' has {what}",
+            f"t={t:.6g}: particle {gid} {where} has {what}",
             time=t,
             entity="particle",
             index=gid,
             part=pid,
         )
+
+    # -- checkpoints -------------------------------------------------------------------------------
+    _CKPT_PS = ("x", "v", "m", "rho", "h", "h0", "e", "p", "cs", "s", "eps_p", "part", "active")
+    _CKPT_OWN = ("hist", "_edot", "_evisc", "_mu_max", "f", "_built_x", "_built_h")
+    _TREE = ("axis", "cut", "left", "right", "leaf", "lo", "hi")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint` for the keys).
+
+        Rows by global particle id: the particle fields, material histories, the energy and
+        viscosity terms of the last force pass, forces, and the positions and smoothing
+        lengths of the last neighbour-list build (they decide when the next one comes; the
+        lists are rebuilt from them on restart, so a restart repeats the same pair order).
+        A distributed part adds each particle's rank and the RCB tree.
+        """
+        if self._built_x is None or self._built_h is None:
+            raise RuntimeError(f"SPHPart '{self.name}': no state before the first force pass")
+        n = self._n
+        ps = self.ps
+        out: dict[str, np.ndarray] = {"ids:particles": ps.gid[:n]}
+        for k in self._CKPT_PS:
+            out[f"particles:{k}"] = getattr(ps, k)[:n]
+        for k in self._CKPT_OWN:
+            out[f"particles:{k.lstrip('_')}"] = getattr(self, k)[:n]
+        out["particles:rank"] = np.full(n, self.comm.rank, dtype=np.int32)
+        kind = "rank" if self.distributed else "global"
+        out[f"{kind}:energies"] = np.array([self.viscous_energy, self.plastic_work])
+        out["global:counters"] = np.array(
+            [self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances, self.n_migrated],
+            dtype=np.int64,
+        )
+        if self._tree is not None:
+            for k in self._TREE:
+                out[f"global:tree_{k}"] = getattr(self._tree, k)
+        return out
+
+    def set_state(self, data: Any) -> None:
+        """Continue from a checkpoint's :meth:`state` (a ``StateView``; collective).
+
+        On the rank count of the checkpoint every particle goes back to its rank and the RCB
+        tree is kept; on another one the domains are rebuilt from the positions of the last
+        list build. Then the neighbour lists (and MPI and mirror ghosts) are built at those
+        positions, as the interrupted run had them.
+        """
+        ids = data.ids("particles")
+        n = self._n
+        ps = self.ps
+        if self.distributed:
+            comm = self.comm
+            if data.ranks == comm.size and "global:tree_axis" in data:
+                self._tree = _dist.RCBTree(*(np.asarray(data.value(f"tree_{k}"))
+                                             for k in self._TREE))  # fmt: skip
+                owner = data.column("particles", "rank").astype(np.int32)
+            else:
+                bx = data.column("particles", "built_x")
+                lo = ids.size * comm.rank // comm.size
+                hi = ids.size * (comm.rank + 1) // comm.size
+                self._tree = _dist.rcb(bx[lo:hi], np.ones(hi - lo), comm)
+                owner = self._tree.owners(bx)
+            pos = np.minimum(np.searchsorted(ids, ps.gid[:n]), max(ids.size - 1, 0))
+            self._move(owner[pos])
+            n = self._n
+        r = data.rows("particles", ps.gid[:n])
+        for k in self._CKPT_PS:
+            getattr(ps, k)[:n] = r[k]
+        for k in self._CKPT_OWN:
+            setattr(self, k, np.ascontiguousarray(r[k.lstrip("_")]))
+        # a distributed part's energies are shares of a sum; a part on one rank holds them all
+        if "rank:energies" in data:
+            e = data.share("energies") if self.distributed else data.per_rank("energies").sum(0)
+        else:
+            e = data.value("energies")
+            e = e if not self.distributed or self.comm.rank == 0 else np.zeros_like(e)
+        self.viscous_energy, self.plastic_work = (float(v) for v in e)
+        counters = [int(c) for c in data.value("counters")]
+        # the lists of the last build, at its positions and smoothing lengths
+        x_now = ps.x[:n].copy()
+        h_now = ps.h[:n].copy()
+        ps.x[:n] = self._built_x
+        ps.h[:n] = self._built_h
+        self._rebuild(migrate=False)
+        ps = self.ps
+        ps.x[:n] = x_now
+        ps.h[:n] = h_now
+        self._refresh_ghost_kinematics()
+        self._refresh_ghost_state()
+        self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances = counters[:4]
+        self.n_migrated = counters[4]
 
     # -- output ------------------------------------------------------------------------------------
     def output_fields(self) -> dict[str, np.ndarray]:

@@ -32,6 +32,7 @@ __all__ = [
     "ControlTimestep",
     "Curve",
     "DatabaseAscii",
+    "DatabaseBinaryD3dump",
     "DatabaseBinaryD3plot",
     "Deck",
     "EOSGruneisen",
@@ -1068,6 +1069,13 @@ class DatabaseBinaryD3plot(Entity):
 
 
 @dataclass(frozen=True, kw_only=True)
+class DatabaseBinaryD3dump(Entity):
+    """``*DATABASE_BINARY_D3DUMP``: a restart dump every CYCL steps (a fenics_sph checkpoint)."""
+
+    cycl: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
 class DatabaseAscii(Entity):
     """``*DATABASE_<NAME>`` ASCII histories (GLSTAT, MATSUM, ...): output interval DT.
 
@@ -1125,6 +1133,7 @@ class SPHElements:
         mass: (n,) float64 resolved masses: MASS, or -MASS x the density of the part's material.
         nend: (n,) int64 NEND as written; a card with NEND > NID is expanded into one particle
             per node NID..NEND the deck defines (with NEND 0), so every row is one particle.
+        where: (file, line) of every particle's card (empty if unknown).
     """
 
     nid: IntArray
@@ -1132,6 +1141,7 @@ class SPHElements:
     mass_input: FloatArray
     mass: FloatArray
     nend: IntArray
+    where: tuple[tuple[str, int], ...] = ()
 
     def __len__(self) -> int:
         return int(self.nid.shape[0])
@@ -1185,6 +1195,7 @@ class ShellElements:
         offset: (n,) float64 mid-surface offset of the ``_OFFSET`` card.
         layers: per element, the ``_COMPOSITE`` plies (MID, THICK, B), empty tuples if none.
         options: per element, the keyword options it was read with (for the writer).
+        where: (file, line) of every element's card (empty if unknown).
     """
 
     eid: IntArray
@@ -1195,6 +1206,7 @@ class ShellElements:
     offset: FloatArray
     layers: tuple[tuple[tuple[int, float, float], ...], ...]
     options: tuple[str, ...]
+    where: tuple[tuple[str, int], ...] = ()
 
     def __len__(self) -> int:
         return int(self.eid.shape[0])
@@ -1207,12 +1219,16 @@ class ShellElements:
 
 @dataclass(frozen=True, slots=True)
 class RawBlock:
-    """A keyword block the reader did not interpret, kept verbatim (the writer copies it)."""
+    """A keyword block the reader did not interpret, kept verbatim (the writer copies it).
+
+    ``numbers`` are the line numbers of ``lines`` in ``file`` (empty if unknown).
+    """
 
     keyword: str
     file: str
     line: int
     lines: tuple[str, ...]
+    numbers: tuple[int, ...] = field(default=(), compare=False)
 
 
 # --------------------------------------------------------------------------- deck
@@ -1296,6 +1312,7 @@ class Deck:
     control_bulk_viscosity: ControlBulkViscosity = field(default_factory=ControlBulkViscosity)
     control_hourglass: ControlHourglass = field(default_factory=ControlHourglass)
     d3plot: DatabaseBinaryD3plot | None = None
+    d3dump: DatabaseBinaryD3dump | None = None
     databases: dict[str, DatabaseAscii] = field(default_factory=dict)
     unsupported: list[RawBlock] = field(default_factory=list)
     not_simulated: list[str] = field(default_factory=list)
