@@ -417,33 +417,73 @@ def _lane_hourglass_mode(sc, al, g):
     """Hourglass vector gamma_alpha and rates q'_i alpha of a block, ``g`` = Gamma_alpha.
 
     ``h = sum_a Gamma_alpha a x_a``, ``gamma_alpha a = (Gamma_alpha a - (h . B_a) / V) / 8``
-    and ``q'_i alpha = sum_a gamma_alpha a v_ai``, as loops over the nodes that LLVM unrolls
-    (``g`` a literal tuple: the +-1 fold away); as 14 inlined helper calls a mode, Numba
-    processed each again, a third of the kernel's compile time.
+    and ``q'_i alpha = sum_a gamma_alpha a v_ai``, spelled out over the 8 nodes (``g`` a
+    literal tuple: the +-1 fold away; straight-line code, which LLVM vectorises over the
+    lanes). As 14 inlined helper calls a mode, Numba processed each call again, a third of
+    the kernel's compile time.
     """
     for k in range(_W):
-        h0 = 0.0
-        h1 = 0.0
-        h2 = 0.0
-        for a in range(8):
-            h0 += g[a] * sc[(_RX + a) * _W + k]
-            h1 += g[a] * sc[(_RY + a) * _W + k]
-            h2 += g[a] * sc[(_RZ + a) * _W + k]
+        h0 = (
+            g[0] * sc[(_RX + 0) * _W + k] + g[1] * sc[(_RX + 1) * _W + k]
+            + g[2] * sc[(_RX + 2) * _W + k] + g[3] * sc[(_RX + 3) * _W + k]
+            + g[4] * sc[(_RX + 4) * _W + k] + g[5] * sc[(_RX + 5) * _W + k]
+            + g[6] * sc[(_RX + 6) * _W + k] + g[7] * sc[(_RX + 7) * _W + k]
+        )  # fmt: skip
+        h1 = (
+            g[0] * sc[(_RY + 0) * _W + k] + g[1] * sc[(_RY + 1) * _W + k]
+            + g[2] * sc[(_RY + 2) * _W + k] + g[3] * sc[(_RY + 3) * _W + k]
+            + g[4] * sc[(_RY + 4) * _W + k] + g[5] * sc[(_RY + 5) * _W + k]
+            + g[6] * sc[(_RY + 6) * _W + k] + g[7] * sc[(_RY + 7) * _W + k]
+        )  # fmt: skip
+        h2 = (
+            g[0] * sc[(_RZ + 0) * _W + k] + g[1] * sc[(_RZ + 1) * _W + k]
+            + g[2] * sc[(_RZ + 2) * _W + k] + g[3] * sc[(_RZ + 3) * _W + k]
+            + g[4] * sc[(_RZ + 4) * _W + k] + g[5] * sc[(_RZ + 5) * _W + k]
+            + g[6] * sc[(_RZ + 6) * _W + k] + g[7] * sc[(_RZ + 7) * _W + k]
+        )  # fmt: skip
         rv = sc[_RRV * _W + k]
-        q0 = 0.0
-        q1 = 0.0
-        q2 = 0.0
-        for a in range(8):
-            gm = 0.125 * (g[a] - (h0 * sc[(_RBC + 3 * a) * _W + k]
-                                  + h1 * sc[(_RBC + 3 * a + 1) * _W + k]
-                                  + h2 * sc[(_RBC + 3 * a + 2) * _W + k]) * rv)  # fmt: skip
-            sc[(_RGAM + 8 * al + a) * _W + k] = gm
-            q0 += gm * sc[(_RVX + a) * _W + k]
-            q1 += gm * sc[(_RVY + a) * _W + k]
-            q2 += gm * sc[(_RVZ + a) * _W + k]
-        sc[(_RQD + al) * _W + k] = q0
-        sc[(_RQD + 4 + al) * _W + k] = q1
-        sc[(_RQD + 8 + al) * _W + k] = q2
+        m0 = 0.125 * (g[0] - (h0 * sc[(_RBC + 0) * _W + k] + h1 * sc[(_RBC + 1) * _W + k]
+                            + h2 * sc[(_RBC + 2) * _W + k]) * rv)  # fmt: skip
+        m1 = 0.125 * (g[1] - (h0 * sc[(_RBC + 3) * _W + k] + h1 * sc[(_RBC + 4) * _W + k]
+                            + h2 * sc[(_RBC + 5) * _W + k]) * rv)  # fmt: skip
+        m2 = 0.125 * (g[2] - (h0 * sc[(_RBC + 6) * _W + k] + h1 * sc[(_RBC + 7) * _W + k]
+                            + h2 * sc[(_RBC + 8) * _W + k]) * rv)  # fmt: skip
+        m3 = 0.125 * (g[3] - (h0 * sc[(_RBC + 9) * _W + k] + h1 * sc[(_RBC + 10) * _W + k]
+                            + h2 * sc[(_RBC + 11) * _W + k]) * rv)  # fmt: skip
+        m4 = 0.125 * (g[4] - (h0 * sc[(_RBC + 12) * _W + k] + h1 * sc[(_RBC + 13) * _W + k]
+                            + h2 * sc[(_RBC + 14) * _W + k]) * rv)  # fmt: skip
+        m5 = 0.125 * (g[5] - (h0 * sc[(_RBC + 15) * _W + k] + h1 * sc[(_RBC + 16) * _W + k]
+                            + h2 * sc[(_RBC + 17) * _W + k]) * rv)  # fmt: skip
+        m6 = 0.125 * (g[6] - (h0 * sc[(_RBC + 18) * _W + k] + h1 * sc[(_RBC + 19) * _W + k]
+                            + h2 * sc[(_RBC + 20) * _W + k]) * rv)  # fmt: skip
+        m7 = 0.125 * (g[7] - (h0 * sc[(_RBC + 21) * _W + k] + h1 * sc[(_RBC + 22) * _W + k]
+                            + h2 * sc[(_RBC + 23) * _W + k]) * rv)  # fmt: skip
+        sc[(_RGAM + 8 * al + 0) * _W + k] = m0
+        sc[(_RGAM + 8 * al + 1) * _W + k] = m1
+        sc[(_RGAM + 8 * al + 2) * _W + k] = m2
+        sc[(_RGAM + 8 * al + 3) * _W + k] = m3
+        sc[(_RGAM + 8 * al + 4) * _W + k] = m4
+        sc[(_RGAM + 8 * al + 5) * _W + k] = m5
+        sc[(_RGAM + 8 * al + 6) * _W + k] = m6
+        sc[(_RGAM + 8 * al + 7) * _W + k] = m7
+        sc[(_RQD + al) * _W + k] = (
+            m0 * sc[(_RVX + 0) * _W + k] + m1 * sc[(_RVX + 1) * _W + k]
+            + m2 * sc[(_RVX + 2) * _W + k] + m3 * sc[(_RVX + 3) * _W + k]
+            + m4 * sc[(_RVX + 4) * _W + k] + m5 * sc[(_RVX + 5) * _W + k]
+            + m6 * sc[(_RVX + 6) * _W + k] + m7 * sc[(_RVX + 7) * _W + k]
+        )  # fmt: skip
+        sc[(_RQD + 4 + al) * _W + k] = (
+            m0 * sc[(_RVY + 0) * _W + k] + m1 * sc[(_RVY + 1) * _W + k]
+            + m2 * sc[(_RVY + 2) * _W + k] + m3 * sc[(_RVY + 3) * _W + k]
+            + m4 * sc[(_RVY + 4) * _W + k] + m5 * sc[(_RVY + 5) * _W + k]
+            + m6 * sc[(_RVY + 6) * _W + k] + m7 * sc[(_RVY + 7) * _W + k]
+        )  # fmt: skip
+        sc[(_RQD + 8 + al) * _W + k] = (
+            m0 * sc[(_RVZ + 0) * _W + k] + m1 * sc[(_RVZ + 1) * _W + k]
+            + m2 * sc[(_RVZ + 2) * _W + k] + m3 * sc[(_RVZ + 3) * _W + k]
+            + m4 * sc[(_RVZ + 4) * _W + k] + m5 * sc[(_RVZ + 5) * _W + k]
+            + m6 * sc[(_RVZ + 6) * _W + k] + m7 * sc[(_RVZ + 7) * _W + k]
+        )  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
@@ -771,238 +811,6 @@ def hex1_step(
     return e_int, e_pl, e_hg, e_visc
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH, forceinline=True)
-def _full_chunk(
-    t, nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi,
-    wq, vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,
-):  # fmt: skip
-    """Chunk ``t`` of ``nt`` of :func:`full_step` (serial, one ``prange`` iteration)."""
-    update = update_from_address(update_addr[0], update_addr[1])
-    eos = pressure_from_address(eos_addr[0], eos_addr[1])
-    nc = cells.shape[0]
-    nn = cells.shape[1]
-    nq = wq.shape[0]
-    e_int = 0.0
-    e_pl = 0.0
-    e_visc = 0.0
-    fb = fbuf[t]
-    fb[:, :] = 0.0
-    xm = np.empty((nn, 3))
-    xn = np.empty((nn, 3))
-    ve = np.empty((nn, 3))
-    fe = np.empty((nn, 3))
-    jc = np.empty((nq, 3, 3))
-    dq = np.empty((nq, 3, 3))
-    wqs = np.empty((nq, 3, 3))
-    dvm = np.empty(nq)
-    detc = np.empty(nq)
-    pqs = np.empty(nq)
-    hdt = 0.5 * dt
-    dtm = math.inf
-    dtc = -1
-    for c in range(nc * t // nt, nc * (t + 1) // nt):
-        for a in range(nn):
-            na = cells[c, a]
-            for i in range(3):
-                vi = v[na, i]
-                ve[a, i] = vi
-                xn[a, i] = x[na, i]
-                xm[a, i] = x[na, i] - hdt * vi
-                fe[a, i] = 0.0
-        volm = 0.0
-        vol = 0.0
-        trm = 0.0
-        bad = False
-        for q in range(nq):
-            dn = dndxi[q]
-            j00 = j01 = j02 = j10 = j11 = j12 = j20 = j21 = j22 = 0.0
-            l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
-            for a in range(nn):
-                d0 = dn[a, 0]
-                d1 = dn[a, 1]
-                d2 = dn[a, 2]
-                x0 = xm[a, 0]
-                x1 = xm[a, 1]
-                x2 = xm[a, 2]
-                v0 = ve[a, 0]
-                v1 = ve[a, 1]
-                v2 = ve[a, 2]
-                j00 += x0 * d0
-                j01 += x0 * d1
-                j02 += x0 * d2
-                j10 += x1 * d0
-                j11 += x1 * d1
-                j12 += x1 * d2
-                j20 += x2 * d0
-                j21 += x2 * d1
-                j22 += x2 * d2
-                l00 += v0 * d0
-                l01 += v0 * d1
-                l02 += v0 * d2
-                l10 += v1 * d0
-                l11 += v1 * d1
-                l12 += v1 * d2
-                l20 += v2 * d0
-                l21 += v2 * d1
-                l22 += v2 * d2
-            # current Jacobian J = J_m + dt/2 (sum v (x) dN)
-            jcq = jc[q]
-            jcq[0, 0] = j00 + hdt * l00
-            jcq[0, 1] = j01 + hdt * l01
-            jcq[0, 2] = j02 + hdt * l02
-            jcq[1, 0] = j10 + hdt * l10
-            jcq[1, 1] = j11 + hdt * l11
-            jcq[1, 2] = j12 + hdt * l12
-            jcq[2, 0] = j20 + hdt * l20
-            jcq[2, 1] = j21 + hdt * l21
-            jcq[2, 2] = j22 + hdt * l22
-            # inverse of J_m (cofactors)
-            c00 = j11 * j22 - j12 * j21
-            c01 = j02 * j21 - j01 * j22
-            c02 = j01 * j12 - j02 * j11
-            c10 = j12 * j20 - j10 * j22
-            c11 = j00 * j22 - j02 * j20
-            c12 = j02 * j10 - j00 * j12
-            c20 = j10 * j21 - j11 * j20
-            c21 = j01 * j20 - j00 * j21
-            c22 = j00 * j11 - j01 * j10
-            detm = j00 * c00 + j01 * c10 + j02 * c20
-            det = _det3(jcq)
-            if not (det > 0.0 and detm > 0.0):
-                err[0] = c
-                bad = True
-                detm = 1.0
-                det = 1.0
-            r = 1.0 / detm
-            # grad v = L_ref J_m^-1
-            g00 = (l00 * c00 + l01 * c10 + l02 * c20) * r
-            g01 = (l00 * c01 + l01 * c11 + l02 * c21) * r
-            g02 = (l00 * c02 + l01 * c12 + l02 * c22) * r
-            g10 = (l10 * c00 + l11 * c10 + l12 * c20) * r
-            g11 = (l10 * c01 + l11 * c11 + l12 * c21) * r
-            g12 = (l10 * c02 + l11 * c12 + l12 * c22) * r
-            g20 = (l20 * c00 + l21 * c10 + l22 * c20) * r
-            g21 = (l20 * c01 + l21 * c11 + l22 * c21) * r
-            g22 = (l20 * c02 + l21 * c12 + l22 * c22) * r
-            _sym_skew(g00, g01, g02, g10, g11, g12, g20, g21, g22, dq[q], wqs[q])
-            dvm[q] = detm * wq[q]
-            detc[q] = det
-            volm += dvm[q]
-            vol += det * wq[q]
-            trm += (g00 + g11 + g22) * dvm[q]
-        if selective:
-            trm /= volm
-            for q in range(nq):
-                shift = (trm - (dq[q, 0, 0] + dq[q, 1, 1] + dq[q, 2, 2])) / 3.0
-                for i in range(3):
-                    dq[q, i, i] += shift
-        length = vol ** (1.0 / 3.0)
-        for q in range(nq):
-            k = c * nq + q
-            dk = dq[q]
-            trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
-            rk = rho0 * vol0[c, q] / (detc[q] * wq[q])
-            sk = s[k]
-            if dt > 0.0:
-                dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
-                                          shear, sk, dk, wqs[q], dt, rk, trd, p, e, csound,
-                                          hist[k], k)  # fmt: skip
-                e_int += dw * dvm[q]
-                e_pl += dwp * dvm[q]
-            rate[k] = trd
-            qv = _bulk_viscosity(trd, rk, length, csound[k], q1, q2)
-            e_visc -= qv * trd * dvm[q] * dt
-            pqs[q] = p[k] + qv
-        nqf = 0 if bad else nq  # no forces from a bad cell (its time step is 0)
-        if selective and not bad:
-            # the force must be the transpose of the mean volumetric rate: with tr d_q ->
-            # (sum_r tr d_r dV_r) / V the stress power sum_q p_q tr d_q dV_q pairs with the
-            # mean pressure (sum_q p_q dV_q) / V in the force (B-bar); the point pressures
-            # differ where the point densities do (an EOS), and the energy balance drifted
-            pm = 0.0
-            for q in range(nq):
-                pm += pqs[q] * detc[q] * wq[q]
-            pm /= vol
-            for q in range(nq):
-                pqs[q] = pm
-        for q in range(nqf):
-            k = c * nq + q
-            sk = s[k]
-            # P = dV sigma J^-T; f_a -= P dN_a   (J^-T dV = cof(J) w)
-            jcq = jc[q]
-            j00 = jcq[0, 0]
-            j01 = jcq[0, 1]
-            j02 = jcq[0, 2]
-            j10 = jcq[1, 0]
-            j11 = jcq[1, 1]
-            j12 = jcq[1, 2]
-            j20 = jcq[2, 0]
-            j21 = jcq[2, 1]
-            j22 = jcq[2, 2]
-            # cof(J)[k, j] = det J * J^-1[j, k]; inv entries (row j, col k) as above
-            w = wq[q]
-            i00 = (j11 * j22 - j12 * j21) * w
-            i01 = (j02 * j21 - j01 * j22) * w
-            i02 = (j01 * j12 - j02 * j11) * w
-            i10 = (j12 * j20 - j10 * j22) * w
-            i11 = (j00 * j22 - j02 * j20) * w
-            i12 = (j02 * j10 - j00 * j12) * w
-            i20 = (j10 * j21 - j11 * j20) * w
-            i21 = (j01 * j20 - j00 * j21) * w
-            i22 = (j00 * j11 - j01 * j10) * w
-            pq = pqs[q]
-            s00 = sk[0, 0] - pq
-            s11 = sk[1, 1] - pq
-            s22 = sk[2, 2] - pq
-            s01 = sk[0, 1]
-            s02 = sk[0, 2]
-            s10 = sk[1, 0]
-            s12 = sk[1, 2]
-            s20 = sk[2, 0]
-            s21 = sk[2, 1]
-            # P[i, m] = sum_j sigma[i, j] (det J J^-1)[m, j] w
-            p00 = s00 * i00 + s01 * i01 + s02 * i02
-            p01 = s00 * i10 + s01 * i11 + s02 * i12
-            p02 = s00 * i20 + s01 * i21 + s02 * i22
-            p10 = s10 * i00 + s11 * i01 + s12 * i02
-            p11 = s10 * i10 + s11 * i11 + s12 * i12
-            p12 = s10 * i20 + s11 * i21 + s12 * i22
-            p20 = s20 * i00 + s21 * i01 + s22 * i02
-            p21 = s20 * i10 + s21 * i11 + s22 * i12
-            p22 = s20 * i20 + s21 * i21 + s22 * i22
-            dn = dndxi[q]
-            for a in range(nn):
-                d0 = dn[a, 0]
-                d1 = dn[a, 1]
-                d2 = dn[a, 2]
-                fe[a, 0] -= p00 * d0 + p01 * d1 + p02 * d2
-                fe[a, 1] -= p10 * d0 + p11 * d1 + p12 * d2
-                fe[a, 2] -= p20 * d0 + p21 * d1 + p22 * d2
-        for a in range(nn):
-            na = cells[c, a]
-            fb[na, 0] += fe[a, 0]
-            fb[na, 1] += fe[a, 1]
-            fb[na, 2] += fe[a, 2]
-        # element time step on x^n (fenics_sph.fem.timestep)
-        amax = 0.0
-        for fc in range(faces.shape[0]):
-            amax = max(amax, _area(xn[faces[fc, 0]], xn[faces[fc, 1]], xn[faces[fc, 2]],
-                                   xn[faces[fc, 3]]))  # fmt: skip
-        cmax = 0.0
-        rmin = math.inf
-        for q in range(nq):
-            cmax = max(cmax, csound[c * nq + q])
-            rmin = min(rmin, rate[c * nq + q])
-        length = 0.0 if bad else (vol if nn == 8 else 3.0 * vol) / amax
-        dte = _element_dt(length, cmax, rmin, q1, q2)
-        if dte < dtm:
-            dtm = dte
-            dtc = c
-    dtmin[t] = dtm
-    dtcell[t] = dtc
-    return e_int, e_pl, e_visc
-
-
 @jit_on_first_call(FULL_SIGNATURE, **_STEP_OPTIONS)
 def full_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi, wq,
@@ -1038,19 +846,231 @@ def full_step(
     Returns:
         (internal energy, plastic work, bulk viscosity work) increments.
     """
+    update = update_from_address(update_addr[0], update_addr[1])
+    eos = pressure_from_address(eos_addr[0], eos_addr[1])
+    nc = cells.shape[0]
+    nn = cells.shape[1]
+    nq = wq.shape[0]
     nt = fbuf.shape[0]
     e_int = 0.0
     e_pl = 0.0
     e_visc = 0.0
-    for t in numba.prange(nt):  # t as int64: see hex1_step
-        de_int, de_pl, de_visc = _full_chunk(
-            np.int64(t), nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear,
-            x, v, dt, cells, dndxi, wq, vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2,
-            fbuf, err, faces, dtmin, dtcell,
-        )  # fmt: skip
-        e_int += de_int
-        e_pl += de_pl
-        e_visc += de_visc
+    for t in numba.prange(nt):
+        fb = fbuf[t]
+        fb[:, :] = 0.0
+        xm = np.empty((nn, 3))
+        xn = np.empty((nn, 3))
+        ve = np.empty((nn, 3))
+        fe = np.empty((nn, 3))
+        jc = np.empty((nq, 3, 3))
+        dq = np.empty((nq, 3, 3))
+        wqs = np.empty((nq, 3, 3))
+        dvm = np.empty(nq)
+        detc = np.empty(nq)
+        pqs = np.empty(nq)
+        hdt = 0.5 * dt
+        dtm = math.inf
+        dtc = -1
+        for c in range(nc * t // nt, nc * (t + 1) // nt):
+            for a in range(nn):
+                na = cells[c, a]
+                for i in range(3):
+                    vi = v[na, i]
+                    ve[a, i] = vi
+                    xn[a, i] = x[na, i]
+                    xm[a, i] = x[na, i] - hdt * vi
+                    fe[a, i] = 0.0
+            volm = 0.0
+            vol = 0.0
+            trm = 0.0
+            bad = False
+            for q in range(nq):
+                dn = dndxi[q]
+                j00 = j01 = j02 = j10 = j11 = j12 = j20 = j21 = j22 = 0.0
+                l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
+                for a in range(nn):
+                    d0 = dn[a, 0]
+                    d1 = dn[a, 1]
+                    d2 = dn[a, 2]
+                    x0 = xm[a, 0]
+                    x1 = xm[a, 1]
+                    x2 = xm[a, 2]
+                    v0 = ve[a, 0]
+                    v1 = ve[a, 1]
+                    v2 = ve[a, 2]
+                    j00 += x0 * d0
+                    j01 += x0 * d1
+                    j02 += x0 * d2
+                    j10 += x1 * d0
+                    j11 += x1 * d1
+                    j12 += x1 * d2
+                    j20 += x2 * d0
+                    j21 += x2 * d1
+                    j22 += x2 * d2
+                    l00 += v0 * d0
+                    l01 += v0 * d1
+                    l02 += v0 * d2
+                    l10 += v1 * d0
+                    l11 += v1 * d1
+                    l12 += v1 * d2
+                    l20 += v2 * d0
+                    l21 += v2 * d1
+                    l22 += v2 * d2
+                # current Jacobian J = J_m + dt/2 (sum v (x) dN)
+                jcq = jc[q]
+                jcq[0, 0] = j00 + hdt * l00
+                jcq[0, 1] = j01 + hdt * l01
+                jcq[0, 2] = j02 + hdt * l02
+                jcq[1, 0] = j10 + hdt * l10
+                jcq[1, 1] = j11 + hdt * l11
+                jcq[1, 2] = j12 + hdt * l12
+                jcq[2, 0] = j20 + hdt * l20
+                jcq[2, 1] = j21 + hdt * l21
+                jcq[2, 2] = j22 + hdt * l22
+                # inverse of J_m (cofactors)
+                c00 = j11 * j22 - j12 * j21
+                c01 = j02 * j21 - j01 * j22
+                c02 = j01 * j12 - j02 * j11
+                c10 = j12 * j20 - j10 * j22
+                c11 = j00 * j22 - j02 * j20
+                c12 = j02 * j10 - j00 * j12
+                c20 = j10 * j21 - j11 * j20
+                c21 = j01 * j20 - j00 * j21
+                c22 = j00 * j11 - j01 * j10
+                detm = j00 * c00 + j01 * c10 + j02 * c20
+                det = _det3(jcq)
+                if not (det > 0.0 and detm > 0.0):
+                    err[0] = c
+                    bad = True
+                    detm = 1.0
+                    det = 1.0
+                r = 1.0 / detm
+                # grad v = L_ref J_m^-1
+                g00 = (l00 * c00 + l01 * c10 + l02 * c20) * r
+                g01 = (l00 * c01 + l01 * c11 + l02 * c21) * r
+                g02 = (l00 * c02 + l01 * c12 + l02 * c22) * r
+                g10 = (l10 * c00 + l11 * c10 + l12 * c20) * r
+                g11 = (l10 * c01 + l11 * c11 + l12 * c21) * r
+                g12 = (l10 * c02 + l11 * c12 + l12 * c22) * r
+                g20 = (l20 * c00 + l21 * c10 + l22 * c20) * r
+                g21 = (l20 * c01 + l21 * c11 + l22 * c21) * r
+                g22 = (l20 * c02 + l21 * c12 + l22 * c22) * r
+                _sym_skew(g00, g01, g02, g10, g11, g12, g20, g21, g22, dq[q], wqs[q])
+                dvm[q] = detm * wq[q]
+                detc[q] = det
+                volm += dvm[q]
+                vol += det * wq[q]
+                trm += (g00 + g11 + g22) * dvm[q]
+            if selective:
+                trm /= volm
+                for q in range(nq):
+                    shift = (trm - (dq[q, 0, 0] + dq[q, 1, 1] + dq[q, 2, 2])) / 3.0
+                    for i in range(3):
+                        dq[q, i, i] += shift
+            length = vol ** (1.0 / 3.0)
+            for q in range(nq):
+                k = c * nq + q
+                dk = dq[q]
+                trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
+                rk = rho0 * vol0[c, q] / (detc[q] * wq[q])
+                sk = s[k]
+                if dt > 0.0:
+                    dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
+                                              shear, sk, dk, wqs[q], dt, rk, trd, p, e, csound,
+                                              hist[k], k)  # fmt: skip
+                    e_int += dw * dvm[q]
+                    e_pl += dwp * dvm[q]
+                rate[k] = trd
+                qv = _bulk_viscosity(trd, rk, length, csound[k], q1, q2)
+                e_visc -= qv * trd * dvm[q] * dt
+                pqs[q] = p[k] + qv
+            nqf = 0 if bad else nq  # no forces from a bad cell (its time step is 0)
+            if selective and not bad:
+                # the force must be the transpose of the mean volumetric rate: with tr d_q ->
+                # (sum_r tr d_r dV_r) / V the stress power sum_q p_q tr d_q dV_q pairs with the
+                # mean pressure (sum_q p_q dV_q) / V in the force (B-bar); the point pressures
+                # differ where the point densities do (an EOS), and the energy balance drifted
+                pm = 0.0
+                for q in range(nq):
+                    pm += pqs[q] * detc[q] * wq[q]
+                pm /= vol
+                for q in range(nq):
+                    pqs[q] = pm
+            for q in range(nqf):
+                k = c * nq + q
+                sk = s[k]
+                # P = dV sigma J^-T; f_a -= P dN_a   (J^-T dV = cof(J) w)
+                jcq = jc[q]
+                j00 = jcq[0, 0]
+                j01 = jcq[0, 1]
+                j02 = jcq[0, 2]
+                j10 = jcq[1, 0]
+                j11 = jcq[1, 1]
+                j12 = jcq[1, 2]
+                j20 = jcq[2, 0]
+                j21 = jcq[2, 1]
+                j22 = jcq[2, 2]
+                # cof(J)[k, j] = det J * J^-1[j, k]; inv entries (row j, col k) as above
+                w = wq[q]
+                i00 = (j11 * j22 - j12 * j21) * w
+                i01 = (j02 * j21 - j01 * j22) * w
+                i02 = (j01 * j12 - j02 * j11) * w
+                i10 = (j12 * j20 - j10 * j22) * w
+                i11 = (j00 * j22 - j02 * j20) * w
+                i12 = (j02 * j10 - j00 * j12) * w
+                i20 = (j10 * j21 - j11 * j20) * w
+                i21 = (j01 * j20 - j00 * j21) * w
+                i22 = (j00 * j11 - j01 * j10) * w
+                pq = pqs[q]
+                s00 = sk[0, 0] - pq
+                s11 = sk[1, 1] - pq
+                s22 = sk[2, 2] - pq
+                s01 = sk[0, 1]
+                s02 = sk[0, 2]
+                s10 = sk[1, 0]
+                s12 = sk[1, 2]
+                s20 = sk[2, 0]
+                s21 = sk[2, 1]
+                # P[i, m] = sum_j sigma[i, j] (det J J^-1)[m, j] w
+                p00 = s00 * i00 + s01 * i01 + s02 * i02
+                p01 = s00 * i10 + s01 * i11 + s02 * i12
+                p02 = s00 * i20 + s01 * i21 + s02 * i22
+                p10 = s10 * i00 + s11 * i01 + s12 * i02
+                p11 = s10 * i10 + s11 * i11 + s12 * i12
+                p12 = s10 * i20 + s11 * i21 + s12 * i22
+                p20 = s20 * i00 + s21 * i01 + s22 * i02
+                p21 = s20 * i10 + s21 * i11 + s22 * i12
+                p22 = s20 * i20 + s21 * i21 + s22 * i22
+                dn = dndxi[q]
+                for a in range(nn):
+                    d0 = dn[a, 0]
+                    d1 = dn[a, 1]
+                    d2 = dn[a, 2]
+                    fe[a, 0] -= p00 * d0 + p01 * d1 + p02 * d2
+                    fe[a, 1] -= p10 * d0 + p11 * d1 + p12 * d2
+                    fe[a, 2] -= p20 * d0 + p21 * d1 + p22 * d2
+            for a in range(nn):
+                na = cells[c, a]
+                fb[na, 0] += fe[a, 0]
+                fb[na, 1] += fe[a, 1]
+                fb[na, 2] += fe[a, 2]
+            # element time step on x^n (fenics_sph.fem.timestep)
+            amax = 0.0
+            for fc in range(faces.shape[0]):
+                amax = max(amax, _area(xn[faces[fc, 0]], xn[faces[fc, 1]], xn[faces[fc, 2]],
+                                       xn[faces[fc, 3]]))  # fmt: skip
+            cmax = 0.0
+            rmin = math.inf
+            for q in range(nq):
+                cmax = max(cmax, csound[c * nq + q])
+                rmin = min(rmin, rate[c * nq + q])
+            length = 0.0 if bad else (vol if nn == 8 else 3.0 * vol) / amax
+            dte = _element_dt(length, cmax, rmin, q1, q2)
+            if dte < dtm:
+                dtm = dte
+                dtc = c
+        dtmin[t] = dtm
+        dtcell[t] = dtc
     return e_int, e_pl, e_visc
 
 
