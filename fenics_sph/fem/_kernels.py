@@ -330,8 +330,17 @@ _RFE = 213  # element nodal forces (24)
 _REHG = 237  # hourglass work
 _NROWS = 238
 
+# The lane helpers compile once each for these fixed signatures (at import; from the cache
+# when warm) and LLVM inlines them at every call (``forceinline``: alwaysinline), where the
+# constant rows and permutations fold as before. Inlined by Numba (``inline="always"``) or
+# typed from their literal arguments, every call site was typed and lowered again: about 130
+# copies and a minute of compiling for hex1_step alone (the LLVM share of it was 5 s).
+_PERM = _T.UniTuple(_I8, 8)  # a row of FB_PERM
+_GAMMA = _T.UniTuple(_F8, 8)  # an hourglass base vector Gamma_alpha
+_LANE_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH, "forceinline": True}
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+
+@numba.njit(_T.void(_C1, _I8, _I8, _I8, _I8, _I8, _PERM), **_LANE_OPTIONS)
 def _lane_node(sc, k, rx, ry, rz, rb, p):
     """Row ``a = p[0]`` of the B-matrix of lane ``k``: :func:`_fb_component` three times.
 
@@ -372,7 +381,7 @@ def _lane_node(sc, k, rx, ry, rz, rb, p):
     ) / 12.0  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_T.void(_C1, _I8, _I8, _I8, _I8), **_LANE_OPTIONS)
 def _lane_bmatrices(sc, rx, ry, rz, rb):
     """FB B-matrices of a block's cells into rows ``rb + 3 a + i`` (FB_PERM, spelled out)."""
     for k in range(_W):
@@ -386,7 +395,7 @@ def _lane_bmatrices(sc, rx, ry, rz, rb):
         _lane_node(sc, k, rx, ry, rz, rb, (7, 6, 5, 4, 3, 2, 1, 0))
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_T.void(_C1, _I8, _I8), **_LANE_OPTIONS)
 def _lane_accumulate(sc, k, a):
     """Add node ``a`` of lane ``k`` to V_m, V, sum B.B and sum v (x) B_m (rows _RVOLM...)."""
     g0 = sc[(_RBM + 3 * a) * _W + k]
@@ -412,7 +421,7 @@ def _lane_accumulate(sc, k, a):
     sc[(_RL + 8) * _W + k] += v2 * g2
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_T.void(_C1, _I8, _GAMMA), **_LANE_OPTIONS)
 def _lane_hourglass_mode(sc, al, g):
     """Hourglass vector gamma_alpha and rates q'_i alpha of a block, ``g`` = Gamma_alpha.
 
@@ -486,7 +495,7 @@ def _lane_hourglass_mode(sc, al, g):
         )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_T.void(_C1, _I8, _I8), **_LANE_OPTIONS)
 def _lane_force(sc, k, a):
     """f_ai = -(sigma_ij B_aj + Q_i alpha gamma_alpha a) of lane ``k`` into rows _RFE."""
     b0 = sc[(_RBC + 3 * a) * _W + k]
@@ -506,7 +515,7 @@ def _lane_force(sc, k, a):
         )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_F8(_C1, _I8, _I8, _I8, _I8, _I8), **_LANE_OPTIONS)
 def _lane_area(sc, k, a, b, c, d):
     """:func:`_area` of the face a-b-c-d of lane ``k`` (nodes of the rows _RX, _RY, _RZ)."""
     u0 = sc[(_RX + c) * _W + k] - sc[(_RX + a) * _W + k]
