@@ -28,6 +28,7 @@ from fenics_sph.sph.options import (
 from fenics_sph.sph.part import Box, SPHPart
 from fenics_sph.sph.particles import ParticleSet
 from fenics_sph.sph.symmetry import SymmetryPlane
+from fenics_sph.sph.total_lagrangian import TotalLagrangianSPHPart
 
 __all__ = [
     "CUBIC_SPLINE",
@@ -46,6 +47,7 @@ __all__ = [
     "SPHPart",
     "SmoothingLength",
     "SymmetryPlane",
+    "TotalLagrangianSPHPart",
     "box",
     "build_neighbours",
     "check_regularity",

@@ -1,0 +1,393 @@
+"""Total-Lagrangian SPH solids (LS-DYNA ``*SECTION_SPH`` / ``*CONTROL_SPH`` FORM 7 and 8).
+
+The Eulerian-kernel formulations (FORM 0-3) search neighbours and evaluate kernels in the
+current configuration. Under large isochoric plastic flow an isotropic h with
+dh/dt = (h / d) div v stays about constant while the particle spacing grows in one direction
+(the hoop direction of a Taylor-bar foot doubles): the particles lose their neighbours there
+and separate instead of straining (with the tensile instability of SPH in tension). A
+total-Lagrangian part evaluates everything in the reference configuration instead (Vignjevic,
+Reveles and Campbell 2006, "SPH in a total Lagrangian formalism", CMES 14; Ganzenmueller 2015,
+"An hourglass control algorithm for Lagrangian smooth particle hydrodynamics", CMAME 286):
+
+* neighbours j of i: |X_i - X_j| < 2 h0 (h0 = CSLH dx), found once and never rebuilt;
+* corrected reference gradients g_ij = M_i^{-T} grad W_ij, M_i = sum_j V0_j (X_j - X_i) (x)
+  grad W_ij (FORM 8, renormalized; FORM 7 uses grad W_ij as it is), computed once;
+* F_i = sum_j V0_j (x_j - x_i) (x) g_ij; L = dF/dt F^-1 drives the same pointwise strength
+  models and EOS as the SPH particles and the FE points (Jaumann rate, radial return);
+* P_i = J_i sigma_i F_i^-T and m_i dv_i/dt = sum_j V0_i V0_j (P_i g_ij - P_j g_ji): the pair
+  terms are antisymmetric, so linear momentum is conserved to round-off;
+* Ganzenmueller's hourglass control (the zero-energy modes of the particle-centred F): a
+  spring along x_ij on the error (F_i + F_j) X_ij / 2 - x_ij, of stiffness gamma E V0_i V0_j
+  W_ij / R_ij^2; its work is the part's hourglass energy;
+* Monaghan's artificial viscosity (alpha = Q2, beta = Q1 of ``*CONTROL_BULK_VISCOSITY``)
+  along the current pair direction with the reference kernel slope; its heat goes into the
+  internal energy and is reported as viscous energy.
+
+A part on a communicator of several ranks is not distributed: every rank advances the whole
+part (pass ``comm=MPI.COMM_SELF``; the driver counts it once), so the result does not depend
+on the number of ranks. No symmetry planes: model the whole body.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from mpi4py import MPI
+
+import numpy as np
+import numpy.typing as npt
+
+from fenics_sph import _checks
+from fenics_sph._numba_cache import function_address
+from fenics_sph.errors import InstabilityError
+from fenics_sph.materials.eos import PRESSURE_SIGNATURE, pressure_all
+from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
+from fenics_sph.sph import _total_lagrangian_kernels as _k
+from fenics_sph.sph.kernels import CUBIC_SPLINE
+from fenics_sph.sph.neighbours import NeighbourMode, build_neighbours
+from fenics_sph.sph.options import ArtificialViscosity
+from fenics_sph.sph.particles import ParticleSet
+
+__all__ = ["TotalLagrangianSPHPart"]
+
+
+def _same_part(offsets: np.ndarray, indices: np.ndarray, part: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The CSR lists (n + 1,), (nnz,) without the pairs of particles of different part ids."""
+    n = offsets.shape[0] - 1
+    rows = np.repeat(np.arange(n), np.diff(offsets))
+    keep = part[rows] == part[indices]
+    counts = np.bincount(rows[keep], minlength=n)
+    new = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=new[1:])
+    return new, np.ascontiguousarray(indices[keep], dtype=np.int64)
+
+
+class TotalLagrangianSPHPart:
+    """SPH particles of solid bodies in the total-Lagrangian formulation (FORM 7 / 8).
+
+    Args:
+        particles: the initial (reference) state; its h are the reference smoothing lengths
+            h0 (CSLH times the spacing) and its positions the reference configuration.
+        materials: one material (strength model and EOS) for all particles, or one per part
+            id present. Particles of different part ids are separate bodies: they are not
+            neighbours (a contact or wall must act between them).
+        viscosity: Monaghan's viscosity (LS-DYNA's defaults Q1 = 1.5, Q2 = 0.06 by default).
+        renormalized: correct the reference gradients (FORM 8), else use the plain kernel
+            gradient (FORM 7: F is then not the identity in the reference configuration near a
+            free surface, so that body starts stressed).
+        hourglass: Ganzenmueller's coefficient gamma (0 switches the control off).
+        name: part name for messages and output.
+        comm: the part's communicator; it must be COMM_SELF (every rank holds a copy).
+
+    The semi-discrete equations conserve linear momentum exactly and angular momentum to the
+    consistency of the corrected gradient; the internal, hourglass and kinetic energies with the
+    viscous heat balance the work of the external forces.
+    """
+
+    def __init__(
+        self,
+        particles: ParticleSet,
+        materials: Material | Mapping[int, Material],
+        *,
+        viscosity: ArtificialViscosity | None = None,
+        renormalized: bool = True,
+        hourglass: float = 0.1,
+        name: str = "tlsph",
+        comm: MPI.Comm = MPI.COMM_SELF,
+    ) -> None:
+        where = "TotalLagrangianSPHPart"
+        if not isinstance(particles, ParticleSet):
+            raise TypeError(f"{where}: particles must be a ParticleSet, got {type(particles)}")
+        comm = _checks.communicator(where, "comm", comm)
+        if comm.size != 1:
+            raise ValueError(
+                f"{where}: comm must be MPI.COMM_SELF (the part is replicated on every rank), "
+                f"got a communicator of {comm.size} ranks"
+            )
+        if viscosity is not None and not isinstance(viscosity, ArtificialViscosity):
+            raise TypeError(f"{where}: viscosity must be an ArtificialViscosity, got {viscosity!r}")
+        hourglass = _checks.real(where, "hourglass", hourglass, ge=0.0)
+        ps = particles.owned()
+        if ps.n == 0:
+            raise ValueError(f"{where} '{name}': the particle set is empty")
+        part_ids = [int(p) for p in np.unique(ps.part)]
+        if isinstance(materials, Material):
+            mats = {pid: materials for pid in part_ids}
+        elif isinstance(materials, Mapping):
+            missing = [pid for pid in part_ids if pid not in materials]
+            if missing:
+                raise ValueError(f"{where} '{name}': materials has no entry for part id(s) "
+                                 f"{missing}")  # fmt: skip
+            mats = {pid: materials[pid] for pid in part_ids}
+            for pid, mat in mats.items():
+                if not isinstance(mat, Material):
+                    raise TypeError(f"{where}: materials[{pid}] must be a Material, got {mat!r}")
+        else:
+            raise TypeError(f"{where}: materials must be a Material or a mapping part id -> "
+                            f"Material, got {materials!r}")  # fmt: skip
+        self.comm = comm
+        self.name = name
+        self.materials = mats
+        self.viscosity = viscosity if viscosity is not None else ArtificialViscosity.from_lsdyna()
+        self.renormalized = bool(renormalized)
+        self.hourglass = float(hourglass)
+        self.ps = ps
+        self.dim = ps.dim
+        n = ps.n
+        self._n = n
+        self.X = np.ascontiguousarray(ps.x, dtype=np.float64).copy()
+        self.rho0 = ps.rho.copy()
+        self.vol0 = ps.m / ps.rho
+        self.h0 = ps.h.copy()
+        nl = build_neighbours(self.X, self.h0, support=CUBIC_SPLINE.support,
+                              mode=NeighbourMode.SYMMETRIC)  # fmt: skip
+        self.offsets, self.indices = _same_part(nl.offsets, nl.indices[: nl.n_pairs], ps.part)
+        nnz = self.indices.shape[0]
+        self._g = np.zeros((nnz, 3))
+        self._wd = np.zeros(nnz)
+        self._wv = np.zeros(nnz)
+        self._rev = np.zeros(nnz, np.int64)
+        self.n_singular = int(
+            _k.reference(self.X, self.vol0, self.h0, self.offsets, self.indices, self.dim,
+                         self.renormalized, self._g, self._wd, self._wv, self._rev)
+        )  # fmt: skip
+        if nnz and int(self._rev.min()) < 0:
+            raise RuntimeError(f"{where} '{name}': the reference neighbour lists are not symmetric")
+        self._idx = {pid: np.flatnonzero(ps.part == pid).astype(np.int64) for pid in part_ids}
+        self._shear = np.empty(n)
+        self._young = np.empty(n)
+        n_hist = max(max(int(np.asarray(m.strength.init_hist(1)).shape[1]) for m in mats.values()),
+                     1)  # fmt: skip
+        self.hist = np.zeros((n, n_hist))
+        self._sprops: dict[int, np.ndarray] = {}
+        self._eprops: dict[int, np.ndarray] = {}
+        self._pc: dict[int, float] = {}
+        self._faddr: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._energy_dependent: dict[int, bool] = {}
+        for pid, mat in mats.items():
+            idx = self._idx[pid]
+            strength = mat.strength
+            g = float(strength.shear_modulus())
+            k = float(strength.bulk_modulus()) if hasattr(strength, "bulk_modulus") else 0.0
+            self._shear[idx] = g
+            self._young[idx] = 9.0 * k * g / (3.0 * k + g) if 3.0 * k + g > 0.0 else 2.0 * g
+            h = np.asarray(strength.init_hist(idx.size), dtype=np.float64)
+            self.hist[idx, : h.shape[1]] = h
+            self._sprops[pid] = np.ascontiguousarray(strength.props(), dtype=np.float64)
+            self._eprops[pid] = np.ascontiguousarray(mat.eos.props(), dtype=np.float64)
+            self._pc[pid] = float(mat.pressure_cutoff)
+            self._faddr[pid] = (function_address(strength.update, UPDATE_SIGNATURE),
+                                function_address(mat.eos.pressure, PRESSURE_SIGNATURE))  # fmt: skip
+            self._energy_dependent[pid] = bool(getattr(mat.eos, "energy_dependent", True))
+        # state (3 x 3 tensors)
+        self.F = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        self._Fdot = np.zeros((n, 3, 3))
+        self.P = np.zeros((n, 3, 3))
+        self._stretch = np.ones(n)
+        self.f = np.zeros((n, self.dim))
+        self._f_hg = np.zeros((n, 3))
+        self._edot = np.zeros(n)
+        self._mu_max = np.zeros(n)
+        self._hg_power = np.zeros(n)
+        self._wp = np.zeros(n)
+        self.active = np.ones(n, dtype=np.bool_)
+        self.hourglass_energy = 0.0
+        self.viscous_energy = 0.0
+        self.plastic_work = 0.0
+        self.dt_particle = -1
+        # pressure and sound speed of the initial state
+        for pid, mat in mats.items():
+            idx = self._idx[pid]
+            p = np.empty(idx.size)
+            c = np.empty(idx.size)
+            pressure_all(mat.eos.pressure, ps.rho[idx].copy(), ps.e[idx].copy(),
+                         self._eprops[pid], p, c, self._pc[pid])  # fmt: skip
+            ps.p[idx] = p
+            ps.cs[idx] = c
+
+    @property
+    def formulation(self) -> int:
+        """LS-DYNA's FORM of this part: 8 (renormalized) or 7."""
+        return 8 if self.renormalized else 7
+
+    # -- the Part protocol -----------------------------------------------------------------------
+    @property
+    def n_owned(self) -> int:
+        """Number of particles (all owned: the part is not distributed)."""
+        return self._n
+
+    @property
+    def x(self) -> np.ndarray:
+        """(n, dim) current positions (a view)."""
+        return self.ps.x
+
+    @property
+    def v(self) -> np.ndarray:
+        """(n, dim) velocities (a view)."""
+        return self.ps.v
+
+    @property
+    def m(self) -> np.ndarray:
+        """(n,) masses (a view)."""
+        return self.ps.m
+
+    def constrain(self, t: float, v: np.ndarray) -> None:
+        """No velocity boundary conditions of its own (walls and contacts act on ``v``)."""
+
+    def stable_dt(self) -> float:
+        """min_i s_i h0_i / (c_i + 1.2 (alpha c_i + beta mu_i)), c the P-wave speed.
+
+        s_i is the smallest stretch r_ij / R_ij of the particle's pairs: the current spacing in
+        the most compressed direction, as SPH's criterion uses h.
+        """
+        ps = self.ps
+        c = np.sqrt(ps.cs * ps.cs + 4.0 / 3.0 * self._shear / ps.rho)
+        visc = self.viscosity
+        sig = c + 1.2 * (visc.alpha * c + visc.beta * self._mu_max)
+        dt = self._stretch * self.h0 / sig
+        i = int(np.argmin(dt))
+        self.dt_particle = int(ps.gid[i])
+        return float(dt[i])
+
+    def energies(self) -> dict[str, float]:
+        """Internal energy (sum m e), hourglass energy, viscous heat, plastic work so far."""
+        return {
+            "internal": float(np.sum(self.ps.m * self.ps.e)),
+            "hourglass": self.hourglass_energy,
+            "viscous": self.viscous_energy,
+            "plastic": self.plastic_work,
+        }
+
+    def compute_forces(self, t: float, dt_prev: float) -> None:
+        """Advance the material points over ``dt_prev`` and fill ``f`` at time ``t``."""
+        ps = self.ps
+        _k.kinematics(ps.x, ps.v, self.X, self.vol0, self.offsets, self.indices, self._g,
+                      self.dim, self.F, self._Fdot, self._stretch)  # fmt: skip
+        nbad = 0
+        for pid, idx in self._idx.items():
+            upd, eos = self._faddr[pid]
+            nbad += _k.advance(
+                upd, eos, self._sprops[pid], self._eprops[pid], self._pc[pid], float(dt_prev),
+                idx, self.F, self._Fdot, self.rho0, self._edot, ps.rho, ps.s, ps.e, ps.p, ps.cs,
+                self.hist, self._energy_dependent[pid], self.P, self._wp,
+            )  # fmt: skip
+        if dt_prev > 0.0:
+            self.plastic_work += float(np.sum(self._wp * self.vol0))
+            self.viscous_energy += dt_prev * float(np.sum(ps.m * self._edot))
+        ps.eps_p[:] = self.hist[:, 0]
+        visc = self.viscosity
+        _k.forces(
+            ps.x, ps.v, self.X, self.vol0, ps.m, ps.rho, ps.cs, self.h0, self.P, self.F,
+            self.offsets, self.indices, self._g, self._wd, self._wv, self._rev, self.dim,
+            visc.alpha, visc.beta, visc.eps, self.hourglass, self._young, self.f, self._f_hg,
+            self._edot, self._mu_max, self._hg_power,
+        )  # fmt: skip
+        # the hourglass forces' work over the step: trapezoidal in f, with v^{n-1/2}
+        self.hourglass_energy -= 0.5 * dt_prev * float(np.sum(self._hg_power))
+        self._check(t, int(nbad))
+
+    def _check(self, t: float, nbad: int) -> None:
+        ps = self.ps
+        ok = np.isfinite(self.f).all(axis=1) & np.isfinite(ps.v).all(axis=1) & (ps.rho > 0.0)
+        if nbad == 0 and ok.all():
+            return
+        i = int(np.argmin(ok)) if not ok.all() else int(np.argmin(np.linalg.det(self.F)))
+        raise InstabilityError(
+            f"t={t:.6g}: particle {int(ps.gid[i])} (part {int(ps.part[i])}) of total-Lagrangian "
+            f"SPH part '{self.name}' has det F = {float(np.linalg.det(self.F[i])):.3g} "
+            f"(x={ps.x[i]}, v={ps.v[i]})",
+            time=t,
+            entity="particle",
+            index=int(ps.gid[i]),
+            part=int(ps.part[i]),
+        )
+
+    # -- checkpoints ---------------------------------------------------------------------------
+    _CKPT_PS = ("x", "v", "rho", "e", "p", "cs", "s", "eps_p")
+    _CKPT_OWN = ("hist", "f", "_f_hg", "_edot", "_mu_max", "_stretch", "active")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint` for the keys).
+
+        Rows by global particle id: positions, velocities, the material state, the forces
+        and hourglass forces of the last force pass, the viscous heating rates, and the
+        reference positions (a restart of another body is refused). F, dF/dt and P follow
+        from x and v at the next force pass; the reference lists and gradients from X.
+        """
+        ps = self.ps
+        out: dict[str, np.ndarray] = {"ids:particles": ps.gid[: self._n]}
+        for k in self._CKPT_PS:
+            out[f"particles:{k}"] = getattr(ps, k)
+        for k in self._CKPT_OWN:
+            out[f"particles:{k.lstrip('_')}"] = getattr(self, k)
+        out["particles:X"] = self.X
+        out["global:energies"] = np.array(
+            [self.hourglass_energy, self.viscous_energy, self.plastic_work]
+        )
+        return out
+
+    def set_state(self, data: Any) -> None:
+        """Continue from a checkpoint's :meth:`state` (a ``StateView``).
+
+        Raises:
+            CheckpointError: the checkpoint's reference positions are not this part's.
+        """
+        from fenics_sph.io.checkpoint import CheckpointError
+
+        ps = self.ps
+        r = data.rows("particles", ps.gid[: self._n])
+        scale = float(np.abs(self.X).max()) or 1.0
+        if not np.allclose(r["X"], self.X, rtol=0.0, atol=1e-12 * scale):
+            raise CheckpointError(
+                f"{data.name}: the reference positions of total-Lagrangian SPH part "
+                f"'{self.name}' differ from the checkpoint's (another body): refused"
+            )
+        for k in self._CKPT_PS:
+            getattr(ps, k)[...] = r[k]
+        for k in self._CKPT_OWN:
+            getattr(self, k)[...] = r[k.lstrip("_")]
+        self.hourglass_energy, self.viscous_energy, self.plastic_work = (
+            float(v) for v in data.value("energies")
+        )
+
+    def register_particle_arrays(self, owner: Any, names: tuple[str, ...]) -> None:
+        """Per-particle arrays of walls and contacts: kept as they are (rows never move here)."""
+
+    # -- diagnostics and output -------------------------------------------------------------------
+    def total_mass(self) -> float:
+        """Mass of the part."""
+        return float(self.ps.m.sum())
+
+    def momentum(self) -> npt.NDArray[np.float64]:
+        """(dim,) linear momentum."""
+        return (self.ps.m[:, None] * self.ps.v).sum(axis=0)
+
+    def output_fields(self) -> dict[str, np.ndarray]:
+        """Particle fields for ParaView and CSV output."""
+        ps = self.ps
+        s = ps.s
+        voigt = np.stack(
+            [s[:, 0, 0], s[:, 1, 1], s[:, 2, 2], s[:, 0, 1], s[:, 1, 2], s[:, 0, 2]], axis=1
+        )
+        return {
+            "velocity": ps.v,
+            "density": ps.rho,
+            "pressure": ps.p,
+            "internal_energy": ps.e,
+            "smoothing_length": self.h0 * self._stretch,
+            "plastic_strain": ps.eps_p,
+            "deviatoric_stress": voigt,
+            "sound_speed": ps.cs,
+            "part": ps.part,
+            "id": ps.gid,
+            "active": self.active.astype(np.int8),
+        }
+
+    def open_output(self, directory: Path, *, comm: MPI.Comm) -> Any:
+        """A writer of this part's ParaView series and final CSV (rank 0 of the run writes)."""
+        from fenics_sph.sph.part import _SPHWriter
+
+        return _SPHWriter(self, Path(directory), comm)  # type: ignore[arg-type]
