@@ -136,6 +136,8 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
     )
     for issue in info.not_simulated:
         _say(comm, f"not simulated: {issue}")
+    for warning in info.warnings:
+        _say(comm, f"warning: {warning}", file=sys.stderr)
     if restart is not None and not info.end_time > sim.t:
         _say(comm, f"fenics-sph: the checkpoint is at t = {sim.t:.6g}, past the end time "
                    f"{info.end_time:g}: give a later --end-time", file=sys.stderr)  # fmt: skip

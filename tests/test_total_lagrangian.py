@@ -185,3 +185,102 @@ def test_restart(tmp_path):
     np.testing.assert_allclose(part_b.v, full_part.v, rtol=1e-12, atol=1e-12)
     for key in ("kinetic", "internal", "hourglass", "viscous", "plastic"):
         assert b.energies()[key] == pytest.approx(full.energies()[key], rel=1e-12, abs=1e-300)
+
+
+# --------------------------------------------------------------------------- decks
+
+
+def _bar_deck(nx: int, form: int, *, symmetry: bool = False) -> str:
+    """The free-free bar of ``_bar`` as a deck (mm, ms, g: 1 m/s = 1 mm/ms, 1 GPa = 1e3)."""
+    length = 100.0  # mm
+    dx = length / nx
+    xs = (np.arange(nx) + 0.5) * dx
+    yz = (np.arange(3) + 0.5) * dx
+    nodes, elements, velocities = [], [], []
+    nid = 0
+    for x in xs:
+        for y in yz:
+            for z in yz:
+                nid += 1
+                nodes.append(f"{nid:8d}{x:16.8f}{y:16.8f}{z:16.8f}\n")
+                elements.append(f"{nid:8d}{1:8d}{-(dx**3):16.8e}\n")
+                vx = np.cos(np.pi * x / length)
+                velocities.append(f"{nid:10d}{vx:10.6f}{0.0:10.1f}{0.0:10.1f}\n")
+    plane = (
+        "*BOUNDARY_SPH_SYMMETRY_PLANE\n" + "       0.0" * 3 + "      -1.0" + "       0.0" * 2 + "\n"
+    )
+    return (
+        "*KEYWORD\n*CONTROL_TERMINATION\n    1.0e-3\n*CONTROL_SPH\n"
+        f"         1         0       0.0         3         0{form:10d}\n"
+        "*MAT_ELASTIC\n         1    7.8e-3     2.0e5       0.0\n"
+        "*SECTION_SPH\n         1       1.2\n*PART\nbar\n         1         1         1\n"
+        "*NODE\n" + "".join(nodes) + "*ELEMENT_SPH\n" + "".join(elements)
+        + "*INITIAL_VELOCITY_NODE\n" + "".join(velocities) + (plane if symmetry else "")
+        + "*END\n"
+    )  # fmt: skip
+
+
+def test_deck_form8_builds_a_total_lagrangian_part_with_the_bar_period():
+    from fenics_sph.io.deck_to_model import build_simulation
+    from fenics_sph.io.keyword import parse_deck
+
+    sim, info = build_simulation(parse_deck(_bar_deck(20, 8), source="bar.k"),
+                                 comm=MPI.COMM_WORLD)  # fmt: skip
+    (part,) = sim.parts
+    assert isinstance(part, TotalLagrangianSPHPart) and part.renormalized
+    assert int(info.formulation) == 8 and not info.warnings
+    assert "FORM 8 (total Lagrangian, renormalized)" in info.report()
+    # LS-DYNA's default bulk viscosity, as the Python default
+    assert (part.viscosity.alpha, part.viscosity.beta) == (0.06, 1.5)
+    c = np.sqrt(2.0e5 / 7.8e-3)  # mm / ms
+    exact = 2.0 * 100.0 / c
+    mode = np.cos(np.pi * part.X[:, 0] / 100.0)
+    w = part.m * mode
+    ts, qs = [], []
+    sim.add_callback(lambda s: (ts.append(s.t - 0.5 * s.dt), qs.append(float(w @ part.v[:, 0]))))
+    sim.run(1.5 * exact)
+    t, q = np.array(ts), np.array(qs)
+    k = np.flatnonzero(np.sign(q[1:]) != np.sign(q[:-1]))
+    zeros = t[k] - q[k] * (t[k + 1] - t[k]) / (q[k + 1] - q[k])
+    # the Python bar of the same lattice measured 3.0e-3 (test_bar_period_converges)
+    assert abs(2.0 * (zeros[1] - zeros[0]) / exact - 1.0) < 5e-3
+
+
+@pytest.mark.parametrize("form", [0, 7])
+def test_deck_form_keeps_its_meaning_and_is_warned(form, capsys):
+    from fenics_sph.io.deck_to_model import build_simulation
+    from fenics_sph.io.keyword import parse_deck
+    from fenics_sph.sph.approximation import Formulation
+    from fenics_sph.sph.part import SPHPart
+
+    sim, info = build_simulation(parse_deck(_bar_deck(10, form), source="bar.k"),
+                                 comm=MPI.COMM_WORLD)  # fmt: skip
+    (part,) = sim.parts
+    (warning,) = info.warnings
+    assert f"FORM {form}" in warning and "part(s) 1" in warning
+    assert f"warnings (1):\n  {warning}" in info.report()
+    if form == 0:
+        assert isinstance(part, SPHPart) and info.formulation is Formulation.GATHER
+        assert "does not converge" in warning
+    else:
+        assert isinstance(part, TotalLagrangianSPHPart) and not part.renormalized
+        assert "patch test" in warning
+
+
+def test_deck_form8_refuses_symmetry_planes_and_cli_reports_the_form(tmp_path, capsys):
+    from fenics_sph.cli import main
+    from fenics_sph.io.deck_to_model import build_simulation
+    from fenics_sph.io.keyword import KeywordError, parse_deck
+
+    with pytest.raises(KeywordError, match=r"BOUNDARY_SPH_SYMMETRY_PLANE.*whole body"):
+        build_simulation(parse_deck(_bar_deck(10, 8, symmetry=True), source="bar.k"),
+                         comm=MPI.COMM_WORLD)  # fmt: skip
+    path = Path(MPI.COMM_WORLD.bcast(str(tmp_path), root=0)) / "bar0.k"
+    if MPI.COMM_WORLD.rank == 0:
+        path.write_text(_bar_deck(10, 0))
+    MPI.COMM_WORLD.Barrier()
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    if MPI.COMM_WORLD.rank == 0:
+        assert "formulation: FORM 0 (gather)" in out
+        assert "warnings (1):" in out and "does not converge" in out

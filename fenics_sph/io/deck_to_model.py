@@ -17,6 +17,13 @@ The mapping (LS-DYNA Keyword User's Manual):
   a uniform lattice; HMIN, HMAX clamp h to [HMIN, HMAX] x h0.
 * ``*CONTROL_SPH`` FORM 0-3 (:class:`~fenics_sph.sph.approximation.Formulation`), MAXV,
   BOXID (``*DEFINE_BOX``); NCBS is ignored because the neighbour lists are rebuilt by a skin.
+  FORM 7 and 8 (total Lagrangian, 8 with renormalized gradients) build a
+  :class:`~fenics_sph.sph.total_lagrangian.TotalLagrangianSPHPart` instead: neighbours and
+  kernel gradients in the reference configuration, no symmetry planes (refused), MAXV and
+  BOXID not applied, h fixed at h0 (HMIN, HMAX have no effect); it is not distributed (every
+  rank advances all particles). FORM 0-3 on a solid part (a strength model with G > 0) is
+  reported in ``info.warnings``: at large strain (a Taylor bar's foot) those particles separate
+  instead of straining, and refinement does not converge (FORM 8 does).
 * Materials: MAT_ELASTIC, MAT_PLASTIC_KINEMATIC, MAT_JOHNSON_COOK, MAT_ELASTIC_PLASTIC_HYDRO,
   MAT_NULL; EOS_LINEAR_POLYNOMIAL and EOS_GRUNEISEN (E0 is the initial internal energy per unit
   reference volume, so e = E0 / RO; V0 the initial relative volume, rho = RO / V0, 0 read as 1).
@@ -82,6 +89,7 @@ from fenics_sph.sph.options import ArtificialViscosity, SmoothingLength
 from fenics_sph.sph.part import Box, SPHPart
 from fenics_sph.sph.particles import ParticleSet
 from fenics_sph.sph.symmetry import SymmetryPlane
+from fenics_sph.sph.total_lagrangian import TotalLagrangianSPHPart
 
 __all__ = ["BuildInfo", "DeckIssue", "PartInfo", "SubsetWall", "build_simulation"]
 
@@ -151,7 +159,7 @@ class BuildInfo:
         max_steps: ENDCYC, or None.
         tssfac: Time-step scale factor.
         dt_estimate: The first time step, TSSFAC x the particles' stable step.
-        formulation: The SPH formulation (FORM).
+        formulation: The SPH formulation (FORM 0-3, or 7, 8 for total-Lagrangian SPH).
         viscosity: The artificial viscosity.
         parts: The SPH parts.
         n_particles: Particles in the run.
@@ -168,6 +176,8 @@ class BuildInfo:
         n_elements: Elements of the FE parts.
         fe_mass: Total mass of the FE parts.
         contacts: Names of the contacts built (one per contact card and master part).
+        warnings: Settings of the deck that are run as LS-DYNA means them but are known to
+            give answers that do not converge (``fenics-sph info`` and ``run`` print them).
     """
 
     deck: str = ""
@@ -177,7 +187,7 @@ class BuildInfo:
     max_steps: int | None = None
     tssfac: float = 0.9
     dt_estimate: float = math.nan
-    formulation: Formulation = Formulation.GATHER
+    formulation: Formulation | int = Formulation.GATHER
     viscosity: ArtificialViscosity = field(default_factory=ArtificialViscosity)
     parts: list[PartInfo] = field(default_factory=list)
     n_particles: int = 0
@@ -194,6 +204,7 @@ class BuildInfo:
     n_elements: int = 0
     fe_mass: float = 0.0
     contacts: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
     def report(self) -> str:
         """A human-readable summary (what ``fenics-sph info`` prints)."""
@@ -201,7 +212,7 @@ class BuildInfo:
             f"deck: {self.deck}",
             f"title: {self.title}" if self.title else "title: (none)",
             f"dimension: {self.dim}, formulation: FORM {int(self.formulation)} "
-            f"({self.formulation.name.lower()}), viscosity: alpha {self.viscosity.alpha:g}, "
+            f"({form_label(self.formulation)}), viscosity: alpha {self.viscosity.alpha:g}, "
             f"beta {self.viscosity.beta:g}",
             f"SPH particles: {self.n_particles} in {len(self.parts)} part(s), total mass "
             f"{self.total_mass:.6g}",
@@ -242,6 +253,9 @@ class BuildInfo:
                 f"output: {self.output.directory} (states every {self.output.dt_out:g}, "
                 f"energies every {self.output.dt_history:g})"
             )
+        if self.warnings:
+            lines.append(f"warnings ({len(self.warnings)}):")
+            lines += [f"  {w}" for w in self.warnings]
         lines.append(f"not simulated ({len(self.not_simulated)}):")
         lines += [f"  {issue}" for issue in self.not_simulated] or ["  (nothing)"]
         if self.notes:
@@ -281,10 +295,21 @@ class BuildInfo:
             "n_elements": self.n_elements,
             "fe_mass": self.fe_mass,
             "contacts": list(self.contacts),
+            "warnings": list(self.warnings),
         }
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+_TL_FORMS = {7: "total Lagrangian", 8: "total Lagrangian, renormalized"}
+
+
+def form_label(form: Formulation | int) -> str:
+    """The name of an SPH FORM: ``gather`` ... for 0-3, ``total Lagrangian`` for 7 and 8."""
+    if int(form) in _TL_FORMS:
+        return _TL_FORMS[int(form)]
+    return Formulation(int(form)).name.lower().replace("_", " ")
 
 
 class _Log:
@@ -781,14 +806,15 @@ _DIMS = {3: 3, 2: 2}
 
 @dataclass
 class _SPHBuild:
-    part: SPHPart
+    part: SPHPart | TotalLagrangianSPHPart
     infos: list[PartInfo]
     dim: int
-    formulation: Formulation
+    formulation: Formulation | int
     viscosity: ArtificialViscosity
     planes: int
     x3: FloatArray
     nid: np.ndarray
+    warnings: list[str] = field(default_factory=list)
 
     def owned_group(self) -> _NodeGroup:
         """The particles this rank owns, at their deck coordinates (x, y, z even in 2D)."""
@@ -801,7 +827,7 @@ class _SPHBuild:
         """Number and mass of the particles over the ranks of the part (collective)."""
         part = self.part
         local = (part.n_owned, float(part.m.sum()))
-        if not part.distributed:
+        if not getattr(part, "distributed", False):
             return local
         n, m = zip(*part.comm.allgather(local), strict=True)
         return int(sum(n)), float(math.fsum(m))
@@ -819,10 +845,14 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
     if dim is None:
         raise _fail(csph, deck, f"IDIM {csph.idim} is not supported (3, or 2 for plane strain)",
                     "idim")  # fmt: skip
-    try:
-        formulation = Formulation(csph.form)
-    except ValueError:
-        raise _fail(csph, deck, f"FORM {csph.form} is not supported (0-3)", "form") from None
+    total_lagrangian = csph.form in _TL_FORMS
+    formulation: Formulation | int = int(csph.form)
+    if not total_lagrangian:
+        try:
+            formulation = Formulation(csph.form)
+        except ValueError:
+            raise _fail(csph, deck, f"FORM {csph.form} is not supported (0-3, 7, 8)",
+                        "form") from None  # fmt: skip
     if csph.keyword and csph.ncbs != 1:
         log.note(csph, "CONTROL_SPH", f"NCBS {csph.ncbs} ignored: neighbour lists are rebuilt "
                  "when particles move more than a skin")  # fmt: skip
@@ -865,6 +895,9 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
             smoothing[pid] = SmoothingLength(sec.hmin, sec.hmax)
         except ValueError as err:
             raise _fail(sec, deck, str(err), "hmin") from None
+        if total_lagrangian and (smoothing[pid] != SmoothingLength()):
+            log.note(sec, sec.keyword, f"HMIN/HMAX have no effect with FORM {csph.form}: "
+                     "h stays h0 (the neighbours are the reference ones)")  # fmt: skip
         if sec.death < t_end or sec.start > 0.0:
             log.issue(sec, sec.keyword, "START/DEATH ignored: particles are computed throughout")
         kernels.add(sec.sphkern)
@@ -915,6 +948,11 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
     bulk = deck.control_bulk_viscosity
     viscosity = ArtificialViscosity.from_lsdyna(bulk.q1, bulk.q2)
     maxv = csph.maxv if csph.maxv < 1.0e15 else math.inf
+    warnings = _formulation_warnings(formulation, materials, part_infos)
+    if total_lagrangian:
+        tl = _total_lagrangian(deck, csph, log, ps, materials, viscosity, kernel, planes, maxv,
+                               box, comm)  # fmt: skip
+        return _SPHBuild(tl, part_infos, dim, formulation, viscosity, 0, x3, nid, warnings)
     try:
         sph_part = SPHPart(
             ps, materials, kernel=kernel, formulation=formulation, viscosity=viscosity,
@@ -923,7 +961,60 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
         )  # fmt: skip
     except ValueError as err:
         raise KeywordError(str(err), file=deck.source, keyword="ELEMENT_SPH") from None
-    return _SPHBuild(sph_part, part_infos, dim, formulation, viscosity, len(planes), x3, nid)
+    return _SPHBuild(sph_part, part_infos, dim, formulation, viscosity, len(planes), x3, nid,
+                     warnings)  # fmt: skip
+
+
+def _formulation_warnings(formulation: Formulation | int, materials: dict[int, Material],
+                          infos: list[PartInfo]) -> list[str]:  # fmt: skip
+    """What ``info`` and ``run`` say about a FORM that does not converge on the deck's parts."""
+    solids = [p.pid for p in infos if materials[p.pid].strength.shear_modulus() > 0.0]
+    if not solids:
+        return []
+    ids = ", ".join(map(str, solids))
+    form = int(formulation)
+    if form in (0, 1, 2, 3):
+        return [
+            f"*CONTROL_SPH FORM {form} ({form_label(form)}) on the solid SPH part(s) {ids}: the "
+            "kernel is evaluated in the current configuration with an isotropic h, so at large "
+            "strain (a Taylor bar's foot) the particles lose their hoop neighbours and separate "
+            "instead of straining; the result does not converge under refinement. FORM 8 "
+            "(total Lagrangian, renormalized) converges there (issue 15, "
+            "demos/demo_convergence_taylor.py)"
+        ]
+    if form == 7:
+        return [
+            f"*CONTROL_SPH FORM 7 (total Lagrangian, plain kernel gradient) on part(s) {ids}: "
+            "the gradient fails the patch test at free surfaces, so F is not the identity there "
+            "in the reference state and the body starts stressed; FORM 8 renormalizes it"
+        ]
+    return []
+
+
+def _total_lagrangian(
+    deck: km.Deck, csph: Any, log: _Log, ps: ParticleSet, materials: dict[int, Material],
+    viscosity: ArtificialViscosity, kernel: Any, planes: list[SymmetryPlane],
+    maxv: float, box: Box | None, comm: MPI.Comm,
+) -> TotalLagrangianSPHPart:  # fmt: skip
+    """The total-Lagrangian part of a FORM 7 / 8 deck (replicated on every rank)."""
+    form = int(csph.form)
+    if planes:
+        raise _fail(deck.sph_symmetry_planes[0], deck, f"FORM {form} (total-Lagrangian SPH) has "
+                    "no symmetry planes: model the whole body")  # fmt: skip
+    if kernel is not get_kernel(0):
+        raise KeywordError(f"SPHKERN 1: FORM {form} uses the cubic spline (SPHKERN 0)",
+                           file=deck.source, keyword="SECTION_SPH")  # fmt: skip
+    if math.isfinite(maxv) or box is not None:
+        log.issue(csph, "CONTROL_SPH", f"MAXV / BOXID ignored with FORM {form}: total-Lagrangian "
+                  "particles are never deactivated")  # fmt: skip
+    if comm.size > 1:
+        log.note(csph, "CONTROL_SPH", f"FORM {form}: the total-Lagrangian part is not "
+                 f"distributed; each of the {comm.size} ranks advances all particles")  # fmt: skip
+    try:
+        return TotalLagrangianSPHPart(ps, materials, viscosity=viscosity,
+                                      renormalized=form == 8, name="sph")  # fmt: skip
+    except ValueError as err:
+        raise KeywordError(str(err), file=deck.source, keyword="ELEMENT_SPH") from None
 
 
 def build_simulation(
@@ -1044,6 +1135,7 @@ def build_simulation(
     )  # fmt: skip
     if built is not None:
         info.formulation = built.formulation
+        info.warnings = list(built.warnings)
         info.viscosity = built.viscosity
         info.parts = built.infos
         info.n_particles, info.total_mass = built.count()
