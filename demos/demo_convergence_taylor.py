@@ -1,0 +1,216 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: light
+# ---
+
+# # Taylor bar convergence: total-Lagrangian SPH against bricks
+#
+# The copper rod of ``demos/demo_taylor_bar.py`` and ``demos/demo_taylor_bar_bricks.py``
+# (LS-DYNA's LAW3 test: $L_0 = 32.4$ mm, $R_0 = 3.2$ mm, $U = 227$ m/s onto a rigid wall,
+# bilinear copper $\rho$ 8930 kg/m$^3$, $E$ 117 GPa, $\nu$ 0.35, $\sigma_y$ 0.4 GPa, $E_t$
+# 0.1 GPa, isotropic hardening), run to 80 $\mu$s:
+#
+# * with total-Lagrangian SPH (:class:`fenics_sph.sph.total_lagrangian.TotalLagrangianSPHPart`,
+#   LS-DYNA FORM 8) at three particle spacings, with the defaults: LS-DYNA's bulk viscosity
+#   (Q1 = 1.5, Q2 = 0.06), CSLH 1.2, hourglass coefficient 0.1; the whole rod (TL-SPH has no
+#   symmetry planes);
+# * with one-point hexahedra (the brick demo's settings: stiffness hourglass QM 0.1, LS-DYNA's
+#   bulk viscosity) at three meshes, the reference the issue asks the SPH to converge to.
+#
+# Issue 15 measured that the Eulerian-kernel formulations (FORM 0-3) spread the foot too far
+# with the deck defaults, and more so when refined: the particles lose their hoop neighbours.
+# The goal: SPH length and impact-face diameter converge towards the brick solution, at the
+# finest spacing within 1 % and 2 % of it, with the artificial-viscosity heat at most 3 % of
+# the initial kinetic energy.
+#
+# Measures: the length is the axial extent of the particles plus one layer (of the nodes for
+# the bricks); the face radius is the largest radius of the particles that started in the
+# layer at the wall plus the gap between the outermost lattice points and $R_0$ at the start
+# (the SPH demo's convention), of the nodes that started on z = 0 for the bricks.
+#
+# Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
+# minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
+# spacings of each, seconds), ``--json FILE`` for the figures.
+
+# +
+import argparse
+import math
+import time
+from pathlib import Path
+
+from mpi4py import MPI
+
+import numpy as np
+
+from fenics_sph.coupling.walls import RigidWall
+from fenics_sph.fem import HourglassControl, HourglassType, SolidPart
+from fenics_sph.fem.meshes import cylinder_mesh
+from fenics_sph.io.summary import write_figures
+from fenics_sph.materials.strength import Material, PlasticKinematic
+from fenics_sph.simulation import Simulation
+from fenics_sph.sph.generators import cylinder
+from fenics_sph.sph.total_lagrangian import TotalLagrangianSPHPart
+
+L0, R0, U = 32.4e-3, 3.2e-3, 227.0
+RHO, E, NU, SIGY, ETAN = 8930.0, 117.0e9, 0.35, 0.4e9, 0.1e9
+T_END = 80.0e-6
+
+parser = argparse.ArgumentParser(description="Taylor bar convergence, TL-SPH and bricks")
+parser.add_argument("--sph-dx", default="0.8,0.6,0.45", help="SPH spacings [mm], coarse first")
+parser.add_argument("--brick-n", default="6,8,12", help="cells across the diameter, coarse first")
+parser.add_argument("--t-end", type=float, default=None, help="end time [s] (default 80 us)")
+parser.add_argument("--quick", action="store_true", help="two coarse spacings, 10 us (CI)")
+parser.add_argument("--out", default="demo_out/convergence_taylor", help="output directory")
+parser.add_argument("--json", default=None, help="write the figures as JSON")
+args, _ = parser.parse_known_args()
+if args.quick:
+    args.sph_dx, args.brick_n = "1.2,0.9", "4,6"
+t_end = args.t_end if args.t_end is not None else (10.0e-6 if args.quick else T_END)
+sph_dx = [float(s) * 1e-3 for s in args.sph_dx.split(",")]
+brick_n = [int(s) for s in args.brick_n.split(",")]
+comm = MPI.COMM_WORLD
+rank0 = comm.rank == 0
+out = Path(args.out)
+copper = Material(PlasticKinematic(RHO, e=E, pr=NU, sigy=SIGY, etan=ETAN, beta=1.0))
+ke_exact = 0.5 * RHO * math.pi * R0**2 * L0 * U**2
+# -
+
+# ## The runs
+
+
+# +
+def run_sph(dx: float) -> dict[str, float]:
+    """One TL-SPH run (every rank advances the whole rod; rank 0 reports)."""
+    rod = cylinder((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), R0, L0, dx=dx, density=RHO,
+                   exact_mass=True, velocity=(0.0, 0.0, -U))  # fmt: skip
+    dz = L0 / max(round(L0 / dx), 1)
+    r_offset = R0 - float(np.hypot(rod.x[:, 0], rod.x[:, 1]).max())
+    part = TotalLagrangianSPHPart(rod, copper, name="rod")
+    face = part.X[:, 2] < part.X[:, 2].min() + 0.5 * dz
+    sim = Simulation([part], comm=comm, walls=[RigidWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))],
+                     progress=False)  # fmt: skip
+    tic = time.perf_counter()
+    res = sim.run(t_end)
+    x = part.x
+    en = res.energies
+    return {
+        "spacing": dx, "entities": part.n_owned,
+        "length": float(x[:, 2].max() - x[:, 2].min() + dz),
+        "face_radius": float(np.hypot(x[face, 0], x[face, 1]).max() + r_offset),
+        "ke0": res.history["kinetic"][0], "viscous": en["viscous"], "plastic": en["plastic"],
+        "hourglass": en["hourglass"], "energy_ratio": en["energy_ratio"],
+        "max_plastic_strain": float(part.ps.eps_p.max()), "steps": res.steps,
+        "seconds": time.perf_counter() - tic,
+    }  # fmt: skip
+
+
+def run_bricks(n: int) -> dict[str, float]:
+    """One brick run (the mesh distributed over the ranks)."""
+    nz = max(1, round(L0 / (2.0 * R0 / n)))
+    hourglass = HourglassControl(HourglassType.STIFFNESS, 0.1)
+    mesh = cylinder_mesh(comm, R0, L0, n, nz)
+    part = SolidPart(mesh, copper, hourglass=hourglass, name="rod")
+    part.set_velocity([0.0, 0.0, -U])
+    sim = Simulation([part], comm=comm, walls=[RigidWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))],
+                     progress=False)  # fmt: skip
+    tic = time.perf_counter()
+    res = sim.run(t_end)
+    no = part.n_owned
+    x, x0 = part.x[:no], part.x0[:no]
+    face = np.isclose(x0[:, 2], 0.0)
+    en = res.energies
+    zmax = comm.allreduce(float(x[:, 2].max(initial=-np.inf)), op=MPI.MAX)
+    zmin = comm.allreduce(float(x[:, 2].min(initial=np.inf)), op=MPI.MIN)
+    radius = comm.allreduce(float(np.hypot(x[face, 0], x[face, 1]).max(initial=0.0)), op=MPI.MAX)
+    return {
+        "spacing": 2.0 * R0 / n, "entities": comm.allreduce(part.n_cells, op=MPI.SUM),
+        "length": zmax - zmin, "face_radius": radius, "ke0": res.history["kinetic"][0],
+        "viscous": en["viscous"], "plastic": en["plastic"], "hourglass": en["hourglass"],
+        "energy_ratio": en["energy_ratio"],
+        "max_plastic_strain": comm.allreduce(float(part.history[:, 0].max(initial=0.0)),
+                                             op=MPI.MAX),
+        "steps": res.steps, "seconds": time.perf_counter() - tic,
+    }  # fmt: skip
+
+
+rows: list[tuple[str, dict[str, float]]] = []
+for n in brick_n:  # one heavy run at a time
+    rows.append(("bricks", run_bricks(n)))
+    if rank0:
+        print(f"bricks {n} across: {rows[-1][1]}", flush=True)
+for dx in sph_dx:
+    rows.append(("TL-SPH", run_sph(dx)))
+    if rank0:
+        print(f"TL-SPH dx {dx * 1e3:.3g} mm: {rows[-1][1]}", flush=True)
+# -
+
+# ## Table
+#
+# Differences against the finest brick mesh; the viscous heat against the initial kinetic
+# energy.
+
+# +
+ref = [r for k, r in rows if k == "bricks"][-1]
+figures: dict[str, tuple[float, str]] = {
+    "end_time": (t_end, "s"),
+    "initial_kinetic_energy_exact": (ke_exact, "J"),
+}
+lines = ["| method | spacing [mm] | entities | length [mm] | dL vs bricks | face diameter [mm] "
+         "| dD vs bricks | viscous / KE0 | hourglass / KE0 | energy ratio | max eps_p | steps "
+         "| s |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+for kind, r in rows:
+    dl = r["length"] / ref["length"] - 1.0
+    dd = r["face_radius"] / ref["face_radius"] - 1.0
+    lines.append(
+        f"| {kind} | {r['spacing'] * 1e3:.3g} | {r['entities']:.0f} | {r['length'] * 1e3:.3f} "
+        f"| {100 * dl:+.2f} % | {2e3 * r['face_radius']:.3f} | {100 * dd:+.2f} % "
+        f"| {100 * r['viscous'] / r['ke0']:.2f} % | {100 * r['hourglass'] / r['ke0']:.2f} % "
+        f"| {r['energy_ratio']:.4f} | {r['max_plastic_strain']:.2f} | {r['steps']:.0f} "
+        f"| {r['seconds']:.0f} |"
+    )
+    tag = f"{'sph' if kind == 'TL-SPH' else 'bricks'}_{r['spacing'] * 1e3:.3g}mm"
+    figures[f"{tag}_length"] = (r["length"], "m")
+    figures[f"{tag}_face_diameter"] = (2.0 * r["face_radius"], "m")
+    figures[f"{tag}_viscous_fraction"] = (r["viscous"] / r["ke0"], "1")
+    figures[f"{tag}_energy_ratio"] = (r["energy_ratio"], "1")
+finest = [r for k, r in rows if k == "TL-SPH"][-1]
+figures["finest_sph_length_error"] = (finest["length"] / ref["length"] - 1.0, "1")
+figures["finest_sph_face_diameter_error"] = (finest["face_radius"] / ref["face_radius"] - 1.0, "1")
+figures["finest_sph_viscous_fraction"] = (finest["viscous"] / finest["ke0"], "1")
+if rank0:
+    print("\n".join(lines))
+# -
+
+# ## Plot
+
+# +
+if rank0:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    for kind, marker in (("bricks", "s-"), ("TL-SPH", "o-")):
+        rs = [r for k, r in rows if k == kind]
+        h = [r["spacing"] * 1e3 for r in rs]
+        ax1.plot(h, [r["length"] * 1e3 for r in rs], marker, label=kind)
+        ax2.plot(h, [2e3 * r["face_radius"] for r in rs], marker, label=kind)
+    for ax, what in ((ax1, "final length [mm]"), (ax2, "impact-face diameter [mm]")):
+        ax.set_xlabel("spacing [mm] (bricks: diameter / cells across)")
+        ax.set_ylabel(what)
+        ax.invert_xaxis()
+        ax.legend()
+    fig.suptitle(f"Taylor bar at t = {t_end * 1e6:.0f} us")
+    fig.tight_layout()
+    fig.savefig(out / "convergence_taylor.png", dpi=120)
+    plt.close(fig)
+    print(f"plot: {out / 'convergence_taylor.png'}; table: {out / 'table.md'}")
+    if args.json:
+        write_figures(args.json, figures, quick=args.quick, ranks=comm.size)
+# -
