@@ -29,7 +29,11 @@
 # Measures: the length is the axial extent of the particles plus one layer (of the nodes for
 # the bricks); the face radius is the largest radius of the particles that started in the
 # layer at the wall plus the gap between the outermost lattice points and $R_0$ at the start
-# (the SPH demo's convention), of the nodes that started on z = 0 for the bricks.
+# (the SPH demo's convention), of the nodes that started on z = 0 for the bricks. That
+# measure leaves out the stretch of the half spacing between the outermost particle centres
+# and the surface (the hoop stretch at the rim is above 2), an O(dx) bias; the column
+# "hoop-scaled" takes the outermost ring of the face layer at r R0 / r_0 instead (its centre
+# radius stretched by the particle's own hoop stretch r / r_0 out to the surface R0).
 #
 # Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
 # minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
@@ -96,10 +100,14 @@ def run_sph(dx: float) -> dict[str, float]:
     res = sim.run(t_end)
     x = part.x
     en = res.energies
+    r = np.hypot(x[:, 0], x[:, 1])
+    r0 = np.hypot(part.X[:, 0], part.X[:, 1])
+    rim = face & (r0 > r0[face].max() - 0.5 * dx)
     return {
         "spacing": dx, "entities": part.n_owned,
         "length": float(x[:, 2].max() - x[:, 2].min() + dz),
-        "face_radius": float(np.hypot(x[face, 0], x[face, 1]).max() + r_offset),
+        "face_radius": float(r[face].max() + r_offset),
+        "face_radius_hoop": float((r[rim] * (r0[rim] + r_offset) / r0[rim]).max()),
         "ke0": res.history["kinetic"][0], "viscous": en["viscous"], "plastic": en["plastic"],
         "hourglass": en["hourglass"], "energy_ratio": en["energy_ratio"],
         "max_plastic_strain": float(part.ps.eps_p.max()), "steps": res.steps,
@@ -127,7 +135,8 @@ def run_bricks(n: int) -> dict[str, float]:
     radius = comm.allreduce(float(np.hypot(x[face, 0], x[face, 1]).max(initial=0.0)), op=MPI.MAX)
     return {
         "spacing": 2.0 * R0 / n, "entities": comm.allreduce(part.n_cells, op=MPI.SUM),
-        "length": zmax - zmin, "face_radius": radius, "ke0": res.history["kinetic"][0],
+        "length": zmax - zmin, "face_radius": radius, "face_radius_hoop": radius,
+        "ke0": res.history["kinetic"][0],
         "viscous": en["viscous"], "plastic": en["plastic"], "hourglass": en["hourglass"],
         "energy_ratio": en["energy_ratio"],
         "max_plastic_strain": comm.allreduce(float(part.history[:, 0].max(initial=0.0)),
@@ -159,14 +168,16 @@ figures: dict[str, tuple[float, str]] = {
     "initial_kinetic_energy_exact": (ke_exact, "J"),
 }
 lines = ["| method | spacing [mm] | entities | length [mm] | dL vs bricks | face diameter [mm] "
-         "| dD vs bricks | viscous / KE0 | hourglass / KE0 | energy ratio | max eps_p | steps "
-         "| s |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+         "| dD vs bricks | hoop-scaled dD | viscous / KE0 | hourglass / KE0 | energy ratio "
+         "| max eps_p | steps | s |", "|---" * 14 + "|"]  # fmt: skip
 for kind, r in rows:
     dl = r["length"] / ref["length"] - 1.0
     dd = r["face_radius"] / ref["face_radius"] - 1.0
+    dh = r["face_radius_hoop"] / ref["face_radius"] - 1.0
     lines.append(
         f"| {kind} | {r['spacing'] * 1e3:.3g} | {r['entities']:.0f} | {r['length'] * 1e3:.3f} "
         f"| {100 * dl:+.2f} % | {2e3 * r['face_radius']:.3f} | {100 * dd:+.2f} % "
+        f"| {100 * dh:+.2f} % "
         f"| {100 * r['viscous'] / r['ke0']:.2f} % | {100 * r['hourglass'] / r['ke0']:.2f} % "
         f"| {r['energy_ratio']:.4f} | {r['max_plastic_strain']:.2f} | {r['steps']:.0f} "
         f"| {r['seconds']:.0f} |"
@@ -174,11 +185,16 @@ for kind, r in rows:
     tag = f"{'sph' if kind == 'TL-SPH' else 'bricks'}_{r['spacing'] * 1e3:.3g}mm"
     figures[f"{tag}_length"] = (r["length"], "m")
     figures[f"{tag}_face_diameter"] = (2.0 * r["face_radius"], "m")
+    figures[f"{tag}_face_diameter_hoop"] = (2.0 * r["face_radius_hoop"], "m")
     figures[f"{tag}_viscous_fraction"] = (r["viscous"] / r["ke0"], "1")
     figures[f"{tag}_energy_ratio"] = (r["energy_ratio"], "1")
 finest = [r for k, r in rows if k == "TL-SPH"][-1]
 figures["finest_sph_length_error"] = (finest["length"] / ref["length"] - 1.0, "1")
 figures["finest_sph_face_diameter_error"] = (finest["face_radius"] / ref["face_radius"] - 1.0, "1")
+figures["finest_sph_face_diameter_hoop_error"] = (
+    finest["face_radius_hoop"] / ref["face_radius"] - 1.0,
+    "1",
+)
 figures["finest_sph_viscous_fraction"] = (finest["viscous"] / finest["ke0"], "1")
 if rank0:
     print("\n".join(lines))
@@ -201,6 +217,10 @@ if rank0:
         h = [r["spacing"] * 1e3 for r in rs]
         ax1.plot(h, [r["length"] * 1e3 for r in rs], marker, label=kind)
         ax2.plot(h, [2e3 * r["face_radius"] for r in rs], marker, label=kind)
+        if kind == "TL-SPH":
+            ax2.plot(
+                h, [2e3 * r["face_radius_hoop"] for r in rs], "o--", label="TL-SPH, hoop-scaled"
+            )
     for ax, what in ((ax1, "final length [mm]"), (ax2, "impact-face diameter [mm]")):
         ax.set_xlabel("spacing [mm] (bricks: diameter / cells across)")
         ax.set_ylabel(what)

@@ -173,3 +173,22 @@ def test_water_gate_demo_serial_and_two_ranks(tmp_path):
     g = _run(tmp_path / "mpi", "demo_water_gate.py", "--t-end", "0.01", mpi=2)
     assert g["steps"] == f1["steps"]
     assert g["final_dx_tip"] == pytest.approx(f1["final_dx_tip"], rel=1e-7)
+
+
+def test_convergence_taylor_demo_quick(tmp_path):
+    """TL-SPH (FORM 8 defaults) against bricks, quick mode (10 us, two coarse spacings each):
+    every run carries the exact 239.8 J and closes its energy balance within 1 %; refining the
+    SPH brings its length and face diameter closer to the finer brick mesh; the viscous heat
+    stays below 3 % of the kinetic energy."""
+    f = _run(tmp_path, "demo_convergence_taylor.py", "--quick")
+    assert f["initial_kinetic_energy_exact"] == pytest.approx(239.8, abs=0.05)
+    ref_l, ref_d = f["bricks_1.07mm_length"], f["bricks_1.07mm_face_diameter"]
+    for tag in ("sph_1.2mm", "sph_0.9mm", "bricks_1.6mm", "bricks_1.07mm"):
+        assert abs(f[f"{tag}_energy_ratio"] - 1.0) < 0.01
+        assert f[f"{tag}_viscous_fraction"] < 0.03
+    assert 28e-3 < ref_l < 32.4e-3  # shortened by 10 us of impact
+    dl = [abs(f[f"sph_{h}mm_length"] / ref_l - 1.0) for h in ("1.2", "0.9")]
+    dd = [abs(f[f"sph_{h}mm_face_diameter"] / ref_d - 1.0) for h in ("1.2", "0.9")]
+    assert dl[1] < dl[0] < 0.03
+    assert dd[1] < dd[0] < 0.25
+    assert f["finest_sph_length_error"] == pytest.approx(f["sph_0.9mm_length"] / ref_l - 1.0)
