@@ -13,10 +13,13 @@
 # bilinear copper $\rho$ 8930 kg/m$^3$, $E$ 117 GPa, $\nu$ 0.35, $\sigma_y$ 0.4 GPa, $E_t$
 # 0.1 GPa, isotropic hardening), run to 80 $\mu$s:
 #
-# * with total-Lagrangian SPH (:class:`fenics_sph.sph.total_lagrangian.TotalLagrangianSPHPart`,
-#   LS-DYNA FORM 8) at three particle spacings, with the defaults: LS-DYNA's bulk viscosity
-#   (Q1 = 1.5, Q2 = 0.06), CSLH 1.2, hourglass coefficient 0.1; the whole rod (TL-SPH has no
-#   symmetry planes);
+# * with total-Lagrangian SPH (:class:`fenics_sph.sph.total_lagrangian.TotalLagrangianSPHPart`)
+#   at three particle spacings, each from a deck (written to the output folder as
+#   ``taylor_tlsph_<dx>mm.k`` and run through :func:`fenics_sph.io.build_simulation`, as
+#   ``fenics-sph run`` does): ``*CONTROL_SPH`` FORM 8 and nothing else set, so LS-DYNA's
+#   defaults: bulk viscosity Q1 = 1.5, Q2 = 0.06, CSLH 1.2, and this package's hourglass
+#   coefficient 0.1; the whole rod (TL-SPH has no symmetry planes) on a frictionless
+#   ``*RIGIDWALL_PLANAR``;
 # * with one-point hexahedra (the brick demo's settings: stiffness hourglass QM 0.1, LS-DYNA's
 #   bulk viscosity) at three meshes, the reference the issue asks the SPH to converge to.
 #
@@ -52,6 +55,8 @@ import numpy as np
 from fenics_sph.coupling.walls import RigidWall
 from fenics_sph.fem import HourglassControl, HourglassType, SolidPart
 from fenics_sph.fem.meshes import cylinder_mesh
+from fenics_sph.io.deck_to_model import build_simulation
+from fenics_sph.io.keyword import parse_deck
 from fenics_sph.io.summary import write_figures
 from fenics_sph.materials.strength import Material, PlasticKinematic
 from fenics_sph.simulation import Simulation
@@ -86,16 +91,39 @@ ke_exact = 0.5 * RHO * math.pi * R0**2 * L0 * U**2
 
 
 # +
+def taylor_deck(x: np.ndarray, m: np.ndarray, form: int = 8) -> str:
+    """The rod's particles (x (n, 3), masses (n,)) as an LS-DYNA deck (SI units)."""
+    nodes = "".join(f"{i + 1:8d}{a:16.9e}{b:16.9e}{c:16.9e}\n" for i, (a, b, c) in enumerate(x))
+    elements = "".join(f"{i + 1:8d}{1:8d}{mi:16.9e}\n" for i, mi in enumerate(m))
+    return (
+        "*KEYWORD\n*TITLE\nTaylor bar, copper LAW3, total-Lagrangian SPH\n"
+        f"*CONTROL_TERMINATION\n{t_end:10.3e}\n"
+        f"*CONTROL_SPH\n         1         0    1.0e20         3       150{form:10d}\n"
+        "*MAT_PLASTIC_KINEMATIC\n"
+        f"         1{RHO:10.1f}{E:10.3e}{NU:10.3f}{SIGY:10.3e}{ETAN:10.3e}       1.0\n"
+        "*SECTION_SPH\n         1       1.2\n*PART\nrod\n         1         1         1\n"
+        f"*NODE\n{nodes}*ELEMENT_SPH\n{elements}"
+        f"*INITIAL_VELOCITY\n         0\n       0.0       0.0{-U:10.3f}\n"
+        "*RIGIDWALL_PLANAR\n         0\n" + "       0.0" * 5 + "       1.0\n*END\n"
+    )  # fmt: skip
+
+
 def run_sph(dx: float) -> dict[str, float]:
-    """One TL-SPH run (every rank advances the whole rod; rank 0 reports)."""
+    """One TL-SPH run from a deck (every rank advances the whole rod; rank 0 reports)."""
     rod = cylinder((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), R0, L0, dx=dx, density=RHO,
-                   exact_mass=True, velocity=(0.0, 0.0, -U))  # fmt: skip
+                   exact_mass=True)  # fmt: skip
     dz = L0 / max(round(L0 / dx), 1)
     r_offset = R0 - float(np.hypot(rod.x[:, 0], rod.x[:, 1]).max())
-    part = TotalLagrangianSPHPart(rod, copper, name="rod")
+    text = taylor_deck(rod.x, rod.m)
+    path = out / f"taylor_tlsph_{dx * 1e3:.3g}mm.k"
+    if rank0:
+        out.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    sim, info = build_simulation(parse_deck(text, source=str(path)), comm=comm)
+    (part,) = sim.parts
+    assert isinstance(part, TotalLagrangianSPHPart) and int(info.formulation) == 8
+    assert not info.not_simulated, info.not_simulated
     face = part.X[:, 2] < part.X[:, 2].min() + 0.5 * dz
-    sim = Simulation([part], comm=comm, walls=[RigidWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))],
-                     progress=False)  # fmt: skip
     tic = time.perf_counter()
     res = sim.run(t_end)
     x = part.x
