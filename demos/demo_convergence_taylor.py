@@ -38,6 +38,42 @@
 # "hoop-scaled" takes the outermost ring of the face layer at r R0 / r_0 instead (its centre
 # radius stretched by the particle's own hoop stretch r / r_0 out to the surface R0).
 #
+# ## Measured
+#
+# ``python demos/demo_convergence_taylor.py`` (80 us, 1 rank, 2 threads of a shared host):
+#
+# | method | dx [mm] | n | L [mm] | dL | D [mm] | dD | dD hoop | visc % KE0 | hg % KE0 | E ratio |
+# |---|---|---|---|---|---|---|---|---|---|---|
+# | bricks | 1.07 | 1080 | 21.446 | -0.49 % | 13.840 | -6.76 % | | 1.16 | 2.19 | 1.0014 |
+# | bricks | 0.8 | 2560 | 21.531 | -0.09 % | 14.430 | -2.79 % | | 0.97 | 1.96 | 1.0009 |
+# | bricks | 0.533 | 8784 | 21.551 | 0 | 14.843 | 0 | | 0.82 | 1.52 | 1.0006 |
+# | TL-SPH | 0.8 | 2080 | 22.090 | +2.50 % | 11.466 | -22.75 % | -21.03 % | 2.55 | 3.05 | 1.0022 |
+# | TL-SPH | 0.6 | 4752 | 21.955 | +1.87 % | 11.973 | -19.34 % | -17.99 % | 2.18 | 3.26 | 1.0025 |
+# | TL-SPH | 0.45 | 11808 | 21.843 | +1.36 % | 12.878 | -13.24 % | -13.21 % | 1.56 | 2.90 | 1.0013 |
+#
+# (n: hexahedra or particles; D the impact-face diameter; visc and hg: viscous heat and
+# hourglass energy in % of the initial kinetic energy; the runs took 3, 10, 55 s for the
+# bricks and 22, 90, 395 s for the particles, 2285, 4000, 7455 steps; peak plastic strain
+# 2.00, 2.35, 2.83 and 1.75, 2.08, 2.46.)
+#
+# What it shows, honestly:
+#
+# * TL-SPH converges monotonically towards the bricks, at about first order (length error
+#   2.50, 1.87, 1.36 %: observed order 1.0 then 1.1), with the viscous heat below 3 % of the
+#   kinetic energy at every spacing (2.55 % at the coarsest, 1.56 % at the finest) and energy
+#   ratios within 0.25 %. With FORM 0 and the same defaults the issue measured the opposite:
+#   a foot too wide that widens further under refinement.
+# * The goal at the finest spacing is not reached: the length is 1.36 % long (goal 1 %) and
+#   the face diameter 13 % small (goal 2 %). The TL foot is too stiff at these spacings, not
+#   too soft; the diameter error falls from 23 % to 13 % but would need spacings near 0.2 mm
+#   (about 10^5 particles) at this rate. Part of it is the hourglass control: at dx 0.8 mm a
+#   coefficient of 0.02 instead of the default 0.1 gave a face diameter of 12.24 mm and a
+#   length of 22.00 mm against 11.46 mm and 22.09 mm (Python API, h = 1.2 dx; a measurement,
+#   not a new default: the goal is the defaults).
+# * The brick reference is itself not converged in the face diameter (+4.3 %, +2.9 % per
+#   refinement: the rim node of the face is a corner of the mesh), so "within 2 % of the
+#   finest brick mesh" is a moving target; its length is converged to 0.1 %.
+#
 # Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
 # minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
 # spacings of each, seconds), ``--json FILE`` for the figures.
