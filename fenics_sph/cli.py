@@ -30,7 +30,7 @@ from mpi4py import MPI
 
 from fenics_sph import __version__
 
-__all__ = ["EXIT_DECK_ERROR", "EXIT_UNSTABLE", "main"]
+__all__ = ["EXIT_DECK_ERROR", "EXIT_UNSTABLE", "check_arguments", "main"]
 
 # OpenMP waits: the package's bounded spin (GOMP_SPINCOUNT, see fenics_sph/__init__.py), not
 # the passive waits this module used to set against OMP_WAIT_POLICY=active's endless spin (which
@@ -88,10 +88,15 @@ def _write_json(comm: MPI.Comm, path: str | None, data: dict[str, Any]) -> None:
 
 
 def _info(args: argparse.Namespace, comm: MPI.Comm) -> int:
-    from fenics_sph.io.deck_to_model import build_simulation
+    from fenics_sph.io.deck_to_model import build_simulation, mesh_report, mesh_summary
 
     deck = _read(args.deck, args.strict)
-    _, info = build_simulation(deck, comm=comm, strict=args.strict)
+    mesh = mesh_summary(deck)
+    if mesh is not None:  # an include file: describe it, it cannot be built alone
+        _say(comm, mesh_report(deck, mesh))
+        _write_json(comm, args.json, {"mesh_only": mesh, "warnings": list(deck.warnings)})
+        return 0
+    _, info = build_simulation(deck, comm=comm, strict=args.strict, end_time=args.end_time)
     _say(comm, info.report())
     _write_json(comm, args.json, {"info": info.to_dict()})
     return 0
@@ -136,8 +141,8 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
     )
     for issue in info.not_simulated:
         _say(comm, f"not simulated: {issue}")
-    for warning in info.warnings:
-        _say(comm, f"warning: {warning}", file=sys.stderr)
+    for text in info.warnings + info.formulation_warnings:
+        _say(comm, f"warning: {text}")
     if restart is not None and not info.end_time > sim.t:
         _say(comm, f"fenics-sph: the checkpoint is at t = {sim.t:.6g}, past the end time "
                    f"{info.end_time:g}: give a later --end-time", file=sys.stderr)  # fmt: skip
@@ -198,6 +203,55 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
         },
     )  # fmt: skip
     return 0
+
+
+def _writable_target(path: Path, *, directory: bool) -> str | None:
+    """Why ``path`` cannot be written (as a folder or as a file), or None if it can.
+
+    Checks what exists: the path itself, then the nearest existing parent, which must be a
+    writable folder (the missing ones are created).
+    """
+    if path.exists():
+        if directory and not path.is_dir():
+            return "exists and is not a folder"
+        if not directory and path.is_dir():
+            return "is a folder, not a file"
+        if not os.access(path, os.W_OK | (os.X_OK if directory else 0)):
+            return "is not writable"
+        return None
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"cannot be created: {parent} is not a folder"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"cannot be created: {parent} is not writable"
+    return None
+
+
+def check_arguments(args: argparse.Namespace) -> str | None:
+    """What is wrong with the command line, checked before any deck is read, or None.
+
+    ``--end-time`` must be a number > 0 (``inf`` only for a deck with a step limit, ENDCYC,
+    which the builder checks); ``--out`` a folder that exists and is writable or can be created
+    (not an existing file); ``--json`` a file that can be written.
+
+    Returns:
+        A one-line message naming the option, or None.
+    """
+    end = getattr(args, "end_time", None)
+    if end is not None and not end > 0.0:
+        return f"--end-time must be a time > 0, got {end:g}"
+    out = getattr(args, "out", None)
+    if out is not None:
+        why = _writable_target(Path(out), directory=True)
+        if why:
+            return f"--out {out}: {why}"
+    if getattr(args, "json", None) is not None:
+        why = _writable_target(Path(args.json), directory=False)
+        if why:
+            return f"--json {args.json}: {why}"
+    return None
 
 
 def _restart_file(args: argparse.Namespace, out: Path, comm: MPI.Comm) -> Path | None:
@@ -284,6 +338,8 @@ def _parser() -> argparse.ArgumentParser:
     info = sub.add_parser("info", help="describe what a deck would run")
     info.add_argument("deck", help="LS-DYNA keyword deck (.k)")
     info.add_argument("--strict", action="store_true", help="as for run")
+    info.add_argument("--end-time", type=float, default=None,
+                      help="as for run (a deck without ENDTIM needs one)")  # fmt: skip
     info.add_argument("--json", default=None, help="write the description as JSON")
     return parser
 
@@ -305,6 +361,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = _parser().parse_args(argv)
     comm = MPI.COMM_WORLD
+    problem = comm.bcast(check_arguments(args) if comm.rank == 0 else None, root=0)
+    if problem is not None:
+        _say(comm, f"fenics-sph: {problem}", file=sys.stderr)
+        return EXIT_DECK_ERROR
     try:
         return _COMMANDS[args.command](args, comm)
     except (KeywordError, CheckpointError) as err:

@@ -228,7 +228,7 @@ def test_deck_form8_builds_a_total_lagrangian_part_with_the_bar_period():
                                  comm=MPI.COMM_WORLD)  # fmt: skip
     (part,) = sim.parts
     assert isinstance(part, TotalLagrangianSPHPart) and part.renormalized
-    assert int(info.formulation) == 8 and not info.warnings
+    assert int(info.formulation) == 8 and not info.formulation_warnings
     assert "FORM 8 (total Lagrangian, renormalized)" in info.report()
     # LS-DYNA's default bulk viscosity, as the Python default
     assert (part.viscosity.alpha, part.viscosity.beta) == (0.06, 1.5)
@@ -256,9 +256,10 @@ def test_deck_form_keeps_its_meaning_and_is_warned(form, capsys):
     sim, info = build_simulation(parse_deck(_bar_deck(10, form), source="bar.k"),
                                  comm=MPI.COMM_WORLD)  # fmt: skip
     (part,) = sim.parts
-    (warning,) = info.warnings
+    (warning,) = info.formulation_warnings
     assert f"FORM {form}" in warning and "part(s) 1" in warning
-    assert f"warnings (1):\n  {warning}" in info.report()
+    assert f"formulation warnings (1):\n  {warning}" in info.report()
+    assert info.to_dict()["formulation_warnings"] == [warning]
     if form == 0:
         assert isinstance(part, SPHPart) and info.formulation is Formulation.GATHER
         assert "does not converge" in warning
@@ -283,4 +284,4 @@ def test_deck_form8_refuses_symmetry_planes_and_cli_reports_the_form(tmp_path, c
     out = capsys.readouterr().out
     if MPI.COMM_WORLD.rank == 0:
         assert "formulation: FORM 0 (gather)" in out
-        assert "warnings (1):" in out and "does not converge" in out
+        assert "formulation warnings (1):" in out and "does not converge" in out

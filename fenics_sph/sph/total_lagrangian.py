@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from mpi4py import MPI
@@ -86,6 +87,9 @@ class TotalLagrangianSPHPart:
     consistency of the corrected gradient; the internal, hourglass and kinetic energies with the
     viscous heat balance the work of the external forces.
     """
+
+    #: Names of the part ids for messages (a deck's "part 2 'projectile'"), set by the builder.
+    part_labels: Mapping[int, str] = MappingProxyType({})
 
     def __init__(
         self,
@@ -295,10 +299,14 @@ class TotalLagrangianSPHPart:
         if nbad == 0 and ok.all():
             return
         i = int(np.argmin(ok)) if not ok.all() else int(np.argmin(np.linalg.det(self.F)))
+        pid = int(ps.part[i])
+        label = self.part_labels.get(pid)  # a deck's "part 2 'projectile'"
+        where = (
+            f"({label})" if label else f"(part {pid}) of total-Lagrangian SPH part '{self.name}'"
+        )
         raise InstabilityError(
-            f"t={t:.6g}: particle {int(ps.gid[i])} (part {int(ps.part[i])}) of total-Lagrangian "
-            f"SPH part '{self.name}' has det F = {float(np.linalg.det(self.F[i])):.3g} "
-            f"(x={ps.x[i]}, v={ps.v[i]})",
+            f"t={t:.6g}: particle {int(ps.gid[i])} {where} has det F = "
+            f"{float(np.linalg.det(self.F[i])):.3g} (x={ps.x[i]}, v={ps.v[i]})",
             time=t,
             entity="particle",
             index=int(ps.gid[i]),
