@@ -170,9 +170,18 @@ def test_half_list_forces_match_the_pair_oracle(dim, shuffle):
     alpha, beta = 1.0, 2.0
     spill = np.zeros((numba.get_num_threads(), no, K.forces_width(dim)))
     acc, edot, evisc, mu_max = np.zeros((no, dim)), np.zeros(no), np.zeros(no), np.zeros(no)
+    adiss = np.zeros((no, dim))
     K.forces(CUBIC_SPLINE.theta, CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, cmat,
              form, active, off, idx, no, alpha, beta, 0.01, np.zeros((n, 3, 3)), 0.0,
-             np.ones(n), spill, acc, edot, evisc, mu_max)  # fmt: skip
+             np.ones(n), spill, acc, edot, evisc, mu_max, adiss)  # fmt: skip
+    # the dissipative part: what the same pass without viscosity lacks
+    acc0, adiss0 = np.zeros((no, dim)), np.ones((no, dim))
+    K.forces(CUBIC_SPLINE.theta, CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, cmat,
+             form, active, off, idx, no, 0.0, 0.0, 0.01, np.zeros((n, 3, 3)), 0.0,
+             np.ones(n), spill, acc0, np.zeros(no), np.zeros(no), np.zeros(no),
+             adiss0)  # fmt: skip
+    assert np.abs(adiss0).max() == 0.0 and np.abs(adiss).max() > 0.0
+    assert np.abs(adiss - (acc - acc0)).max() <= 1e-12 * np.abs(acc).max()
     sym = 0.5 * (s + s.transpose(0, 2, 1))
     a_sym = (sym - p[:, None, None] * np.eye(3)) / rho[:, None, None] ** 2
     a_ref, ev_ref, mu_ref = force_oracle(dim, x[:, :dim], h, v[:, :dim], m, rho, cs,
@@ -186,3 +195,28 @@ def test_half_list_forces_match_the_pair_oracle(dim, shuffle):
     assert np.abs(mu_max - mu_ref).max() <= 1e-12 * mu_ref.max()
     assert not np.any(spill)  # the scratch is left zero for the next step
     assert not np.any(acc[~active[:no]])
+
+
+def test_pair_heat_books_minus_the_leapfrog_work_of_the_dissipative_forces():
+    """Rescaled heating over dt sums to ``-kick sum m a . (v^{n-1/2} + v^{n+1/2}) / 2``.
+
+    The force pass's heating pairs the dissipative acceleration with v^{n-1/2}
+    (``sum m edot = -sum m a . v^{n-1/2}``); after :func:`pair_heat` it is the work the
+    leapfrog has that acceleration do, with the viscous share rescaled alike.
+    """
+    rng = np.random.default_rng(5)
+    n, dim = 40, 3
+    m = rng.uniform(0.5, 2.0, n)
+    a = rng.normal(size=(n, dim))
+    v0 = rng.normal(size=(n, dim))
+    v1 = v0 + rng.normal(size=(n, dim))
+    # a per-particle split of the pair heats (any, summing to -sum m a . v0)
+    w = rng.uniform(0.1, 1.0, n)
+    edot = -w / np.sum(m * w) * np.sum(m[:, None] * a * v0)
+    evisc = edot.copy()
+    dt_last, dt = 1.0e-3, 1.2e-3
+    kick = 0.5 * (dt_last + dt)
+    K.pair_heat(a, v0, v1, kick, dt, edot, evisc, n)
+    want = -kick * np.sum(m[:, None] * a * 0.5 * (v0 + v1))
+    assert np.isclose(dt * np.sum(m * edot), want, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(evisc, edot)  # no artificial stress: all of it viscous

@@ -439,8 +439,12 @@ def half_lists(offsets, indices, n_owned):
 
 
 def forces_width(dim: int) -> int:
-    """Scratch slots per row of the force pass: acceleration, heating, viscous heating, mu max."""
-    return dim + 3
+    """Scratch slots per row of the force pass.
+
+    Acceleration, heating, viscous heating, mu max and the dissipative (viscous and artificial
+    stress) part of the acceleration.
+    """
+    return 2 * dim + 3
 
 
 def _make_forces(DIM: int):
@@ -448,12 +452,13 @@ def _make_forces(DIM: int):
     ED = DIM
     EV = DIM + 1
     MU = DIM + 2
+    AD = DIM + 3
     NB = forces_width(DIM)
 
     @numba.njit(parallel=True, fastmath=True, cache=True)
     def kernel(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max,
+        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss,
     ):  # pragma: no cover - jitted  # fmt: skip
         use_as = as_n > 0.0
         use_av = alpha > 0.0 or beta > 0.0
@@ -469,6 +474,9 @@ def _make_forces(DIM: int):
             ed = 0.0
             ev = 0.0
             mumax = 0.0
+            b0 = 0.0
+            b1 = 0.0
+            b2 = 0.0
             fi = form[i]
             avg_i = (fi & AVERAGED) != 0
             ren_i = (fi & RENORMALIZED) != 0
@@ -537,6 +545,9 @@ def _make_forces(DIM: int):
                 evp = 0.0
                 edp = 0.0
                 mu = 0.0
+                y0 = 0.0  # the dissipative part of X_ij
+                y1 = 0.0
+                y2 = 0.0
                 if use_av:
                     # branch-free (mu = 0 for receding pairs): approach is a coin toss per pair
                     # and a mispredicted branch cost more than the arithmetic
@@ -544,9 +555,9 @@ def _make_forces(DIM: int):
                     cbar = 0.5 * (csi + pk[j, PK_CS])
                     pi_ij = 2.0 * (-alpha * cbar * mu + beta * mu * mu) / (rhoi + pk[j, PK_RHO])
                     tv = pi_ij * fbar
-                    x0 -= tv * d0
-                    x1 -= tv * d1
-                    x2 -= tv * d2
+                    y0 -= tv * d0
+                    y1 -= tv * d1
+                    y2 -= tv * d2
                     evp = 0.5 * tv * ux
                 if use_as:
                     wdp = theta(as_dp[i] / hav, DIM)
@@ -562,10 +573,13 @@ def _make_forces(DIM: int):
                         t0 = ff * fbar * (r00 * d0 + r01 * d1 + r02 * d2)
                         t1 = ff * fbar * (r01 * d0 + r11 * d1 + r12 * d2)
                         t2 = ff * fbar * (r02 * d0 + r12 * d1 + r22 * d2)
-                        x0 += t0
-                        x1 += t1
-                        x2 += t2
+                        y0 += t0
+                        y1 += t1
+                        y2 += t2
                         edp = -0.5 * (u0 * t0 + u1 * t1 + u2 * t2)
+                x0 += y0
+                x1 += y1
+                x2 += y2
                 mj = pk[j, PK_M]
                 a0 += mj * x0
                 if DIM > 1:
@@ -575,6 +589,11 @@ def _make_forces(DIM: int):
                 ev += mj * evp
                 ed += mj * edp
                 mumax = max(mumax, -mu)
+                b0 += mj * y0
+                if DIM > 1:
+                    b1 += mj * y1
+                if DIM > 2:
+                    b2 += mj * y2
                 if j < n_owned:  # buf[tid, j, c], not a row view (a reference count a pair)
                     buf[tid, j, 0] -= mi * x0
                     if DIM > 1:
@@ -586,6 +605,12 @@ def _make_forces(DIM: int):
                     if use_av:
                         buf[tid, j, EV] += mi * evp
                         buf[tid, j, MU] = max(buf[tid, j, MU], -mu)
+                    if use_av or use_as:
+                        buf[tid, j, AD] -= mi * y0
+                        if DIM > 1:
+                            buf[tid, j, AD + 1] -= mi * y1
+                        if DIM > 2:
+                            buf[tid, j, AD + 2] -= mi * y2
             buf[tid, i, 0] += a0
             if DIM > 1:
                 buf[tid, i, 1] += a1
@@ -594,6 +619,11 @@ def _make_forces(DIM: int):
             buf[tid, i, ED] += ed
             buf[tid, i, EV] += ev
             buf[tid, i, MU] = max(buf[tid, i, MU], mumax)
+            buf[tid, i, AD] += b0
+            if DIM > 1:
+                buf[tid, i, AD + 1] += b1
+            if DIM > 2:
+                buf[tid, i, AD + 2] += b2
         for i in numba.prange(n_owned):
             s0 = 0.0
             s1 = 0.0
@@ -601,6 +631,9 @@ def _make_forces(DIM: int):
             se = 0.0
             sv = 0.0
             sm = 0.0
+            q0 = 0.0
+            q1 = 0.0
+            q2 = 0.0
             for t in range(nt):
                 s0 += buf[t, i, 0]
                 if DIM > 1:
@@ -610,10 +643,20 @@ def _make_forces(DIM: int):
                 se += buf[t, i, ED]
                 sv += buf[t, i, EV]
                 sm = max(sm, buf[t, i, MU])
+                q0 += buf[t, i, AD]
+                if DIM > 1:
+                    q1 += buf[t, i, AD + 1]
+                if DIM > 2:
+                    q2 += buf[t, i, AD + 2]
                 for c in range(NB):
                     buf[t, i, c] = 0.0
             if not active[i]:
-                s0 = s1 = s2 = se = sv = sm = 0.0
+                s0 = s1 = s2 = se = sv = sm = q0 = q1 = q2 = 0.0
+            adiss[i, 0] = q0
+            if DIM > 1:
+                adiss[i, 1] = q1
+            if DIM > 2:
+                adiss[i, 2] = q2
             acc[i, 0] = s0
             if DIM > 1:
                 acc[i, 1] = s1
@@ -631,7 +674,7 @@ _FORCES = {dim: _make_forces(dim) for dim in (1, 2, 3)}
 
 def forces(
     theta, dtheta, dim, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-    eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max,
+    eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss,
 ):  # fmt: skip
     """Accelerations and the artificial-viscosity/stress heating rates of the owned particles.
 
@@ -655,14 +698,46 @@ def forces(
         edot: (n_owned,) output heating rate per unit mass from viscosity and artificial stress.
         evisc: (n_owned,) output heating rate per unit mass from the viscosity alone.
         mu_max: (n_owned,) output max |mu_ij| (for the viscous time-step criterion).
+        adiss: (n_owned, dim) output: the part of ``acc`` from the viscosity and the artificial
+            stress (whose work ``edot`` books as heat; the driver pairs it with the step's
+            velocities, see :meth:`SPHPart.compute_forces`).
     """
     if buf.shape[2] < forces_width(dim):
         raise ValueError(f"forces: {dim}D needs {forces_width(dim)} scratch slots a row, "
                          f"got {buf.shape[2]}")  # fmt: skip
     _FORCES[dim](
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max,
+        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss,
     )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def pair_heat(adiss, vlast, v, kick, dt, edot, evisc, n):  # pragma: no cover - jitted
+    """Heating rates of a force pass rescaled to the step that pass drove (in place).
+
+    ``edot_i <- (kick edot_i - kick a_i . (v_i - vlast_i) / 2) / dt``: over ``dt`` it books
+    minus the leapfrog work of the dissipative acceleration ``a_i`` (``adiss``, paired with
+    ``vlast`` = v^{n-1/2} in ``edot``), ``kick a_i . (vlast_i + v_i) / 2``, with ``v`` =
+    v^{n+1/2}. ``evisc`` (the viscosity's share) is rescaled by the same factor as ``edot``'s
+    pair part and given the correction in proportion to its share (all of it without
+    artificial stress).
+
+    Args:
+        adiss, vlast, v: (>= n, dim) dissipative acceleration, the velocities it was computed
+            with and the velocities after the step.
+        kick: the velocity update's step ``(dt^{n-1/2} + dt^{n+1/2}) / 2``; dt: ``dt^{n+1/2}``.
+        edot, evisc: (>= n,) heating rates per unit mass, overwritten.
+    """
+    dim = adiss.shape[1]
+    r = kick / dt
+    for i in range(n):
+        c = 0.0
+        for k in range(dim):
+            c += adiss[i, k] * (v[i, k] - vlast[i, k])
+        c *= -0.5 * kick / dt
+        share = min(max(evisc[i] / edot[i], 0.0), 1.0) if edot[i] != 0.0 else 1.0
+        edot[i] = r * edot[i] + c
+        evisc[i] = r * evisc[i] + share * c
 
 
 @numba.njit(parallel=True, fastmath=True, cache=True)

@@ -253,6 +253,12 @@ class SPHPart:
         self._edot = np.zeros(n)
         self._evisc = np.zeros(n)
         self._mu_max = np.zeros(n)
+        # the dissipative acceleration of the last force pass and the velocity it was paired
+        # with (v^{n-1/2}), and that pass's step: its heat is booked with the step's own
+        # velocities at the next pass (see compute_forces)
+        self._adiss = np.zeros((n, self.dim))
+        self._vlast = np.array(ps.v[:n], dtype=np.float64, copy=True)
+        self._dt_last = 0.0
         self._cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
         self._rstress = np.zeros((n, 3, 3))
         self._pk = np.empty((n, _k.PK_WIDTH))
@@ -395,7 +401,9 @@ class SPHPart:
         )  # fmt: skip
         self.n_singular = int(nsing)
         if dt_prev > 0.0:
+            self._pair_heat(dt_prev)
             self._advance(dt_prev)
+        self._dt_last = dt_prev
         self._refresh_ghost_state()
         if self.artificial_stress is not None:
             _k.artificial_stress(
@@ -416,12 +424,31 @@ class SPHPart:
             self.kernel.theta, self.kernel.dtheta, self.dim, support, pk, self._cmat,
             self._form_all, ps.active, self._half[0], self._half[1], n, visc.alpha, visc.beta,
             visc.eps, self._rstress, as_n, self._dp_all, self._fbuf, self._acc, self._edot,
-            self._evisc, self._mu_max,
+            self._evisc, self._mu_max, self._adiss,
         )  # fmt: skip
+        self._vlast[:] = ps.v[:n]
         np.multiply(ps.m[:n, None], self._acc, out=self.f)
         self._check(t)
 
     # -- internals ---------------------------------------------------------------------------
+    def _pair_heat(self, dt: float) -> None:
+        """Book the heat of the last pass's viscosity with the velocities of the step it drove.
+
+        The heating rates ``edot`` of the force pass at t^n pair the dissipative forces with
+        v^{n-1/2}; the leapfrog has them do the work ``kick a . (v^{n-1/2} + v^{n+1/2}) / 2``
+        per unit mass over ``kick = (dt^{n-1/2} + dt^{n+1/2}) / 2``. Booking ``dt^{n+1/2}
+        edot`` instead created ``kick^2 a . a_total / 2`` a particle and step wherever the
+        viscosity decelerates it (a shock): 0.13 % of the energy in the lasso deck's patch
+        against its mirror image, none without viscosity. Here ``edot`` is rescaled to the kick
+        and given the missing ``-kick a . (v^{n+1/2} - v^{n-1/2}) / 2`` (Galilean invariant,
+        and it sums with the pair heats to minus the forces' work exactly).
+        """
+        n = self._n
+        if self._adiss.shape[0] != n or self._vlast.shape[0] != n:
+            return  # no pass yet on these rows
+        kick = 0.5 * (self._dt_last + dt)
+        _k.pair_heat(self._adiss, self._vlast, self.ps.v, kick, dt, self._edot, self._evisc, n)
+
     def _packed(self, n_all: int) -> np.ndarray:
         if self._pk.shape[0] != n_all:
             self._pk = np.empty((n_all, _k.PK_WIDTH))
@@ -641,7 +668,7 @@ class SPHPart:
         return new
 
     _STATE = ("form", "hmin", "hmax", "_evolve_h", "_shear", "hist", "_rho_ref", "_dp",
-              "_edot", "_evisc")  # fmt: skip
+              "_edot", "_evisc", "_adiss", "_vlast")  # fmt: skip
 
     def _redistribute(self) -> None:
         """Rebalance if due, then migrate the particles that left this rank's box (collective)."""
