@@ -9,9 +9,16 @@ One step, for every part (SPH particles, brick and shell parts) with one global 
     x^{n+1} = x^n + dt^{n+1/2} v^{n+1/2}
     dt^{n+3/2} = TSSFAC * min over parts and ranks of part.stable_dt()
 
-Energies are summed like LS-DYNA's glstat: kinetic (from the mean of the two half-step
-velocities), internal, contact, hourglass, wall (stonewall) and external work (gravity and
-prescribed loads); the energy ratio is total / (initial total + external work).
+Energies are summed like LS-DYNA's glstat: kinetic, internal, contact, hourglass, wall
+(stonewall) and external work (gravity and prescribed loads); the energy ratio is
+total / (initial total + external work). The kinetic energy at t^n is the leapfrog's own,
+``sum m v^{n-1/2} . (v^{n-1/2} + dt^{n-1/2} f^n / m) / 2`` (the energy whose changes are the
+forces' work as the internal energy books it, trapezoidal in time), not that of the mean
+velocity ``v^{n-1/2} + dt^{n-1/2} / 2 f^n / m``: that one adds ``dt^2 |f|^2 / (8 m)`` a node,
+which is small and oscillates where forces are smooth but, on an impact or a node pressed on
+a rigid wall, is the push of the body behind it (0.6 % of the lasso deck's energy at its
+impact, 2 % while its patch was pressed on the wall). The first half kick makes the balance
+start ``dt^{1/2}^2 |f^0|^2 / (8 m)`` low; that constant is added to every later row.
 """
 
 from __future__ import annotations
@@ -36,16 +43,32 @@ __all__ = ["Output", "RunSummary", "Simulation"]
 
 @numba.njit(cache=True)
 def _kinetic(v, f, m, half, n):  # pragma: no cover - jitted
-    """Kinetic energy sum_i m_i |v_i + half f_i / m_i|^2 / 2 over the first n rows."""
+    """Kinetic energy sum_i (m_i |v_i|^2 / 2 + half f_i . v_i) over the first n rows.
+
+    That is ``m v . (v + 2 half f / m) / 2``: with ``v`` = v^{n-1/2} and ``half`` =
+    dt^{n-1/2} / 2, the leapfrog's kinetic energy at t^n.
+    """
     dim = v.shape[1]
     acc = 0.0
     for i in range(n):
         w = 0.0
         for c in range(dim):
-            u = v[i, c] + half * f[i, c] / m[i]
-            w += u * u
-        acc += m[i] * w
-    return 0.5 * acc
+            w += v[i, c] * (0.5 * m[i] * v[i, c] + half * f[i, c])
+        acc += w
+    return acc
+
+
+@numba.njit(cache=True)
+def _first_kick_offset(f, m, dt, n):  # pragma: no cover - jitted
+    """sum_i dt^2 |f_i|^2 / (8 m_i) over the first n rows (the first half kick's shortfall)."""
+    dim = f.shape[1]
+    acc = 0.0
+    for i in range(n):
+        w = 0.0
+        for c in range(dim):
+            w += f[i, c] * f[i, c]
+        acc += w / m[i]
+    return dt * dt * acc / 8.0
 
 
 @numba.njit(cache=True)
@@ -214,6 +237,7 @@ class Simulation:
         self._dt_first = math.nan
         self.wall_energy = 0.0
         self.external_work = 0.0
+        self._ke_offset = 0.0  # see kinetic_energy
         self.wall_forces: list[np.ndarray] = [np.zeros(self.dim) for _ in self.walls]
         self._ke = 0.0
         self._t_end: float | None = None
@@ -269,7 +293,11 @@ class Simulation:
         return slice(0, int(part.n_owned))
 
     def kinetic_energy(self) -> float:
-        """Kinetic energy at t^n, from v^n = v^{n-1/2} + dt^{n-1/2} / 2 * f^n / m."""
+        """Kinetic energy at t^n: ``sum m v^{n-1/2} . (v^{n-1/2} + dt^{n-1/2} f^n / m) / 2``.
+
+        The leapfrog's (see the module docstring), plus after the first step the constant
+        ``sum dt^{1/2}^2 |f^0|^2 / (8 m)`` that its first half kick leaves out.
+        """
         items = []
         half = 0.5 * self._dt_prev
         for part in self.parts:
@@ -280,7 +308,17 @@ class Simulation:
         total = 0.0
         for value in self._part_sums(items):
             total += value
-        return total
+        return total + (self._ke_offset if self.step_count > 0 else 0.0)
+
+    def _first_kick(self, dt: float) -> None:
+        """The kinetic-energy offset of the first half kick (collective; before it)."""
+        items = []
+        for part in self.parts:
+            n = int(part.n_owned)
+            items.append((part, _first_kick_offset(part.f, part.m, dt, n)))
+            if getattr(part, "omega", None) is not None:
+                items.append((part, _first_kick_offset(part.moment, part.inertia, dt, n)))
+        self._ke_offset = float(sum(self._part_sums(items)))
 
     def momentum(self) -> np.ndarray:
         """(gdim,) total linear momentum (current velocities)."""
@@ -361,6 +399,8 @@ class Simulation:
         if self._t_end is not None and self.t + dt_new > self._t_end:
             dt_new = max(self._t_end - self.t, 1e-300)
         self.dt = dt_new
+        if self.step_count == 0:
+            self._first_kick(dt_new)
         kick = 0.5 * (self._dt_prev + dt_new)
         # v^{n-1/2}, for the work of the walls (see below)
         v_old = [np.array(p.v[self._owned(p)], copy=True) for p in self.parts] if self.walls else []
@@ -397,11 +437,27 @@ class Simulation:
         self.step_count += 1
         self._dt_prev = dt_new
         self._forces()
+        self._check_contacts()
         self._record()
         if self.step_count % self.checkpoint_every == 0:
             self._keep_good()
         for fn in self._callbacks:
             fn(self)
+
+    def _check_contacts(self) -> None:
+        """Stop when a contact created or lost more than 1 % of the total energy in the step.
+
+        The total is the last recorded one (the same on every rank), floored by the initial
+        total plus the external work, so a run starting at rest is judged by the work done on it.
+        """
+        hist = self.history.get("total")
+        if not hist:
+            return
+        ref = max(abs(hist[-1]), abs(hist[0] + self.external_work))
+        for c in self.contacts:
+            check = getattr(c, "check_energy_jump", None)
+            if check is not None:
+                check(self.t, ref)
 
     def _gravity_power(self) -> float:
         if not np.any(self.gravity):

@@ -139,11 +139,24 @@ def test_lasso_2d_deck_runs_to_its_end_time(tmp_path):
                                rtol=RTOL)  # fmt: skip
     assert isinstance(part.materials[101].strength, PlasticKinematic)
     assert info.end_time == 0.035
+    ratios: list[float] = []
+
+    def ratio(s):  # every step (energies() holds the kinetic energy of the last glstat row)
+        e = s.energies()
+        total = e["total"] - e["kinetic"] + s.kinetic_energy()
+        ratios.append(total / (s.history["total"][0] + e["external_work"]))
+
+    sim.add_callback(ratio)
     res = sim.run(info.end_time)
     e = res.energies
     assert res.time == pytest.approx(0.035, rel=1e-12)
-    assert e["energy_ratio"] == pytest.approx(1.0, abs=0.05)
-    assert e["kinetic"] + e["internal"] + e["wall"] == pytest.approx(ke0, rel=0.05)
+    # a rigid wall creates no energy: at every step, not only at the glstat rows (it was
+    # 1.0072 after the rebound and 1.0228 while the patch was pressed on the wall: the heat of
+    # the viscosity booked with the velocities before the step, the kinetic energy of the mean
+    # velocity); the balance loses a little in the impact (0.9959 at worst)
+    assert max(ratios) <= 1.0 + 1e-3
+    assert min(ratios) >= 0.99
+    assert e["kinetic"] + e["internal"] + e["wall"] == pytest.approx(ke0, rel=1e-3)
     x_min = MPI.COMM_WORLD.allreduce(float(part.x[:, 0].min(initial=np.inf)), op=MPI.MIN)
     assert x_min >= -1e-9  # wall at x = 0
     # rho c v = 0.00271 x 6138 x 50 = 830 MPa > SIGY = 117 MPa: the patch yields
