@@ -87,7 +87,9 @@ def _probes(pts, master, t):
     part.x[:] = pts
     part.v[:] = 0.0
     part.f[:] = 0.0
-    return part, NodesToSurfaceContact(part, master, thickness=t)
+    # the full force from the first pass, and a probe far stiffer than the master: the
+    # penalty stiffness is the master segment's (the geometry is what these tests check)
+    return part, NodesToSurfaceContact(part, master, thickness=t, ignore_initial=False, sfs=1e15)
 
 
 def test_impact_momentum(impact):
@@ -146,7 +148,9 @@ def test_sliding_friction():
     rho, e, dx, g, mu, v0 = 1000.0, 1.0e6, 1.0e-2, 9.81, 0.3, 0.3
     cube = _cube(0.5 * dx, dx, rho, e)
     block = _fixed_block(MPI.COMM_WORLD, e, rho)
-    contact = NodesToSurfaceContact(cube, block, vdc=0.5, fs=mu, fd=mu)
+    # SFS 10: the master's stiffness governs (the cube's own, a fifth of it, lets the elastic
+    # tangential spring ring at 1e-2 v0 after the stop)
+    contact = NodesToSurfaceContact(cube, block, vdc=0.5, fs=mu, fd=mu, sfs=10.0)
     sim = Simulation([cube, block], comm=MPI.COMM_WORLD, contacts=[contact],
                      gravity=[0.0, 0.0, -g], progress=False)  # fmt: skip
     sim.run(0.1)  # settle first
@@ -347,7 +351,9 @@ def test_particle_into_an_acute_edge():
     # SLSFAC = 0.01 and a heavy particle: the bounce takes 40 steps (at SLSFAC = 0.1 and water's
     # density 5: the leapfrog's error on a contact that starts and ends within a period is then
     # 20 %, whatever the geometry)
-    contact = NodesToSurfaceContact(part, brick, thickness=t, penalty_scale=0.01)
+    # SFS 1e3: the particle's own stiffness (E 1 MPa, V^(1/3) = 2 t) would let it through
+    # the 1 mm thickness; the brick's governs, as the test intends
+    contact = NodesToSurfaceContact(part, brick, thickness=t, penalty_scale=0.01, sfs=1e3)
     # TSSFAC = 0.5: a lone free one-point brick's uniform dilatation has 2 / omega = 0.65 L / c
     # (measured 4.3e-5 s against V / A_max / c = 6.5e-5 s; in meshes the two agree)
     sim = Simulation([part, brick], comm=MPI.COMM_WORLD, contacts=[contact], tssfac=0.5,

@@ -289,9 +289,9 @@ def nearest_brute(points, xs, fnodes, fac, dist):
 
 @numba.njit(cache=True, parallel=True)
 def contact_forces(
-    xp, vp, mp, act, thick, fp, xs, vs, fnodes, kseg, mseg, mnode, soft, sofscl_dt2, lo, hi,
-    start, items, origin, h, dims, vdc, fs, fd, dc, dt, ft,
-    cfac, cw, cforce, estore, ediss, omega2, pen,
+    xp, vp, mp, act, thick, fp, xs, vs, fnodes, kseg, kslave, mseg, msum, mnode, soft,
+    sofscl_dt2, lo, hi, start, items, origin, h, dims, vdc, fs, fd, dc, dt, ft, d0, init,
+    cfac, cw, cforce, cfel, estore, ediss, omega2, pen,
 ):  # fmt: skip  # pragma: no cover - jitted
     """Penalty forces on the slave particles (gather form: each particle writes its own rows).
 
@@ -299,12 +299,19 @@ def contact_forces(
     closest point (beside the segment: the distance to the closest edge point, signed by the
     side of the segment's plane the point is on, the tie-break of ``_nearest`` making that the
     outer side wherever a face in front of it meets the edge), penetration
-    ``d = -g > 0``; normal force ``F_n = max(k d - c v_n, 0)`` with ``c = 2 VDC sqrt(k m*)``;
-    Coulomb friction by an elastic tangential spring (stiffness k) capped at ``mu F_n``,
-    ``mu = FD + (FS - FD) exp(-DC |v_t|)``. Outputs per particle: segment ``cfac`` (-1 none),
-    weights ``cw`` (n, 4), the force on the particle ``cforce`` (n, 3), stored energy
-    ``estore`` = k d^2 / 2, dissipated work this step ``ediss``, ``omega2`` = k (1/m_p + 1/m_node)
-    and the penetration ``pen``. Adds ``cforce`` into ``fp``.
+    ``d = -g - d0_i > 0`` with ``d0_i`` the initial penetration still left (``init``: set it
+    from this pass; it only shrinks, LS-DYNA IGNORE = 1); normal force
+    ``F_n = max(k d - c v_n, 0)`` with ``c = 2 VDC sqrt(k m*)``; Coulomb friction by an elastic
+    tangential spring (stiffness k) capped at ``mu F_n``, ``mu = FD + (FS - FD) exp(-DC |v_t|)``.
+
+    Stiffness (``soft``): 0 ``k = min(kseg_f, kslave_i)``; 1 ``max(that, sofscl_dt2
+    m_i mseg_f / (m_i + mseg_f))``; 2 ``sofscl_dt2 m_i msum_f / (m_i + msum_f)``
+    (``sofscl_dt2`` already holds the scale over dt^2). Outputs per particle: segment ``cfac``
+    (-1 none), weights ``cw`` (n, 4), the force on the particle ``cforce`` (n, 3), its elastic
+    part ``k d n`` ``cfel`` (n, 3), stored energy ``estore`` = k d^2 / 2,
+    dissipated power times dt ``ediss``, ``omega2`` = k (1/m_p + 1/m_node) for every particle
+    within reach of a segment (in contact or not: the step must be stable before the contact
+    starts) and the penetration ``pen``. Adds ``cforce`` into ``fp``.
     """
     n = xp.shape[0]
     nn = fnodes.shape[1]
@@ -316,6 +323,9 @@ def contact_forces(
         pen[i] = 0.0
         for c in range(3):
             cforce[i, c] = 0.0
+            cfel[i, c] = 0.0
+        if init:
+            d0[i] = 0.0
         if not act[i]:
             continue
         w = cw[i]
@@ -326,7 +336,14 @@ def contact_forces(
                                  w, cp, nrm)  # fmt: skip
         if f < 0:
             ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
+            d0[i] = 0.0
             continue
+        k = min(kseg[f], kslave[i])
+        if soft == 1:
+            k = max(k, sofscl_dt2 * mp[i] * mseg[f] / (mp[i] + mseg[f]))
+        elif soft == 2:
+            k = sofscl_dt2 * mp[i] * msum[f] / (mp[i] + msum[f])
+        omega2[i] = k * (1.0 / mp[i] + 1.0 / mnode[f])
         s = 0.0
         for c in range(3):
             s += (xp[i, c] - cp[c]) * nrm[c]
@@ -342,13 +359,18 @@ def contact_forces(
                 nrm[c] = sign * (xp[i, c] - cp[c]) / dist
             dist *= sign
         d = t - dist
-        if d <= 0.0 or d > 2.0 * t:
+        if d > 2.0 * t:
+            ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
+            d0[i] = 0.0
+            continue
+        if init:
+            d0[i] = max(d, 0.0)
+        elif d < d0[i]:
+            d0[i] = max(d, 0.0)  # the initial penetration is given up as the particle leaves
+        d -= d0[i]
+        if d <= 0.0:
             ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
             continue
-        if soft == 1:
-            k = sofscl_dt2 * min(mp[i], mseg[f])
-        else:
-            k = kseg[f]
         vr = np.empty(3)
         vn = 0.0
         for c in range(3):
@@ -358,6 +380,8 @@ def contact_forces(
             vr[c] = vp[i, c] - vsc
             vn += vr[c] * nrm[c]
         fn = k * d
+        for c in range(3):
+            cfel[i, c] = fn * nrm[c]
         diss = 0.0
         if vdc > 0.0:
             mstar = mp[i] * mseg[f] / (mp[i] + mseg[f])
@@ -399,7 +423,68 @@ def contact_forces(
         estore[i] = 0.5 * k * d * d
         ediss[i] = diss
         pen[i] = d
-        omega2[i] = k * (1.0 / mp[i] + 1.0 / mnode[f])
+
+
+@numba.njit(cache=True, parallel=True)
+def contact_work(
+    xp, xprev, xs, xsprev, fnodes, cfac, cw, cforce, cfel, pfac, pw, pforce, pfel, estore,
+    uprev, resid, dwork, jump,
+):  # fmt: skip  # pragma: no cover - jitted
+    """Trapezoidal work of the contact pairs over the step, then this pass becomes the previous.
+
+    The pair of particle ``i`` (force ``F`` on it, ``-N_a F`` on the segment nodes) did the work
+    ``F . (dx_i - sum_a N_a dx_a)``; with the forces of the last pass (``pfac``, ``pw``,
+    ``pforce``) and of this one averaged, the contact energy ``dwork_i`` = minus that work is
+    the increment that, with the kinetic energy from the mean of the half-step velocities, sums
+    to a constant (the leapfrog's discrete energy balance). The same work of the elastic part
+    ``k d n`` alone, less the change of the spring's energy ``k d^2 / 2``, is what the spring did
+    not store: it is summed over a contact event in ``resid`` and, when the pair separates,
+    reported in ``jump_i`` (then ``resid_i`` restarts): the energy that event created (< 0) or
+    lost (> 0). Summed over an event, not per step, because the onset and the release of a
+    resolved contact err by about the same amount with opposite signs.
+
+    Args:
+        xp, xprev: (n, 3) particle positions now and at the last pass (``xprev`` overwritten).
+        xs, xsprev: (ns, 3) surface nodes now and at the last pass (not overwritten here).
+        cfac, cw, cforce: segment, weights (n, 4) and force of this pass.
+        pfac, pw, pforce: the same of the last pass (overwritten with this pass).
+        estore, uprev: (n,) stored penalty energy now and at the last pass (``uprev`` updated).
+        cfel, pfel: (n, 3) elastic normal force of this and the last pass (``pfel`` updated).
+        resid: (n,) the residual of the current event (updated).
+        dwork, jump: (n,) outputs.
+    """
+    nn = fnodes.shape[1]
+    for i in numba.prange(xp.shape[0]):
+        wsum = 0.0
+        wel = 0.0
+        for side in range(2):
+            f = pfac[i] if side == 0 else cfac[i]
+            if f < 0:
+                continue
+            for c in range(3):
+                du = xp[i, c] - xprev[i, c]
+                for a in range(nn):
+                    wa = pw[i, a] if side == 0 else cw[i, a]
+                    node = fnodes[f, a]
+                    du -= wa * (xs[node, c] - xsprev[node, c])
+                fc = pforce[i, c] if side == 0 else cforce[i, c]
+                wsum += fc * du
+                fe = pfel[i, c] if side == 0 else cfel[i, c]
+                wel += fe * du
+        dwork[i] = -0.5 * wsum
+        resid[i] += -0.5 * wel - (estore[i] - uprev[i])
+        jump[i] = 0.0
+        if cfac[i] < 0:
+            jump[i] = resid[i]
+            resid[i] = 0.0
+        uprev[i] = estore[i]
+        pfac[i] = cfac[i]
+        for a in range(4):
+            pw[i, a] = cw[i, a]
+        for c in range(3):
+            pforce[i, c] = cforce[i, c]
+            pfel[i, c] = cfel[i, c]
+            xprev[i, c] = xp[i, c]
 
 
 @numba.njit(cache=True)

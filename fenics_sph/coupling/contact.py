@@ -12,15 +12,38 @@ The penalty force ``F = k d n`` acts on the particle; the
 reaction ``-N_a(xi) F`` goes to the segment's nodes with the shape functions at the closest
 point, so linear momentum balances to round-off. Penalty stiffness (LS-DYNA SOFT):
 
-* ``soft=0``: ``k = SLSFAC K A^2 / V`` (K bulk modulus of the master element, A segment area,
-  V element volume);
-* ``soft=1``: ``k = SOFSCL m* / dt^2`` with ``m*`` the smaller of the particle mass and the
-  segment's mean nodal mass, dt the first time step (then frozen, so the energy is conserved).
+* ``soft=0``: the smaller of the master's and the slave's stiffness (LS-DYNA's rule),
+  ``k = min(SLSFAC SFM K_m A^2 / V, SLSFAC SFS K_s V_i^(1/3))`` with K_m the bulk modulus of the
+  master element, A the segment area, V the element volume, K_s the particle's bulk modulus and
+  ``V_i = m_i / rho_i`` its volume (a particle is a cube of side ``V_i^(1/3)``: ``A^2/V`` of its
+  face). The master's alone gave a 64 mg particle of a 10 MPa solid against a 70 GPa slab a
+  spring that reversed its velocity in one step and created 20 % of the energy.
+* ``soft=1``: the larger of that and ``SOFSCL m* / dt^2`` with ``m* = m_i m_n / (m_i + m_n)``
+  the reduced mass of the particle and the segment's mean nodal mass ``m_n`` (the mass of the
+  pair's oscillation: ``omega dt = sqrt(SOFSCL)``, stable by construction);
+* ``soft=2`` (LS-DYNA's segment-based form for a node): ``k = 0.5 SLSFAC m* / dt^2`` with
+  ``m* = m_i m_s / (m_i + m_s)`` and ``m_s`` the segment's mass (the sum of its nodal masses).
+
+dt is the first time step, then frozen, so the stiffness stays constant. An initial
+penetration (found at the first pass) is not pushed out: it is subtracted from the
+penetration and given up as the particle leaves (LS-DYNA IGNORE = 1; IGNORE = 0 moves the node
+instead).
+
+``stable_dt()`` is ``0.5 / omega``, ``omega^2 = k (1/m_i + 1/m_node)``, over every particle
+within reach of a segment (before it touches, so the step is bounded when the contact starts):
+a quarter of the stability limit, so that a pair bouncing within a few steps stays accurate. The
+contact energy is the trapezoidal work of the pair forces, ``-(F^n + F^{n+1}) / 2 . (dx_i -
+sum_a N_a dx_a)``: with the driver's kinetic energy (the leapfrog's, see
+:mod:`fenics_sph.simulation`) it is the leapfrog's own energy balance, so the glstat total
+stays constant whatever the stiffness (to the change of the step between steps). The work
+of a pair's elastic force that its spring did not store, summed over one contact event (touch
+to release), is the energy the event created or lost; :meth:`check_energy_jump` stops the run
+when the events ending in one step exceed 1 % of the total energy.
 
 Viscous damping ``c = 2 VDC sqrt(k m*)`` (VDC a fraction of critical: LS-DYNA's VDC = 20 % is
 ``vdc=0.2``) and Coulomb friction ``mu = FD + (FS - FD) exp(-DC |v_t|)`` with an elastic
-tangential spring. ``energy()`` is the stored penalty energy plus the work dissipated by damping
-and friction (LS-DYNA counts both in the contact energy), so the glstat balance stays closed.
+tangential spring. ``energy()`` is the integrated work (stored penalty energy plus the work
+dissipated by damping and friction: LS-DYNA counts both in the contact energy).
 
 MPI: the boundary surface (all ranks' facets, with global node numbers) is small and replicated
 on every rank, sorted by the reference centroids so every partition holds it in the same order;
@@ -47,6 +70,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fenics_sph.coupling import _contact_kernels as _ck
+from fenics_sph.errors import InstabilityError
 
 __all__ = ["NodesToSurfaceContact"]
 
@@ -97,8 +121,11 @@ class NodesToSurfaceContact:
     Args:
         slave: the SPH part (replicated on every rank, 3D).
         master: the brick part (:class:`fenics_sph.fem.SolidPart`, distributed by DOLFINx).
-        penalty_scale: SLSFAC (``soft=0``) or SOFSCL (``soft=1``), default 0.1.
-        soft: 0 (element stiffness) or 1 (mass and time-step stiffness).
+        penalty_scale: SLSFAC (``soft=0`` and ``soft=2``) or SOFSCL (``soft=1``), default 0.1.
+        soft: 0 (element stiffness), 1 (mass and time-step stiffness) or 2 (segment mass).
+        sfs, sfm: scale factors of the slave and master stiffness (LS-DYNA SFS, SFM).
+        ignore_initial: subtract the penetrations found at the first pass (LS-DYNA IGNORE = 1);
+            False pushes them out with the full penalty force from the first step.
         thickness: contact thickness of every particle; default ITHK = 1, ``(m/rho)^(1/3) / 2``.
         vdc: viscous damping, a fraction of critical (LS-DYNA VDC / 100).
         fs, fd, dc: static and dynamic Coulomb coefficients and the exponential decay
@@ -126,6 +153,9 @@ class NodesToSurfaceContact:
         *,
         penalty_scale: float = 0.1,
         soft: int = 0,
+        sfs: float = 1.0,
+        sfm: float = 1.0,
+        ignore_initial: bool = True,
         thickness: float | None = None,
         vdc: float = 0.0,
         fs: float = 0.0,
@@ -134,8 +164,12 @@ class NodesToSurfaceContact:
         skin: float | None = None,
         name: str = "contact",
     ) -> None:
-        if soft not in (0, 1):
-            raise ValueError(f"NodesToSurfaceContact '{name}': SOFT must be 0 or 1, got {soft}")
+        if soft not in (0, 1, 2):
+            raise ValueError(f"NodesToSurfaceContact '{name}': SOFT must be 0, 1 or 2, got {soft}")
+        if not (sfs > 0.0 and sfm > 0.0):
+            raise ValueError(
+                f"NodesToSurfaceContact '{name}': SFS and SFM must be > 0, got {sfs}, {sfm}"
+            )
         if not penalty_scale > 0.0:
             raise ValueError(
                 f"NodesToSurfaceContact '{name}': SLSFAC/SOFSCL must be > 0, got {penalty_scale}"
@@ -152,7 +186,12 @@ class NodesToSurfaceContact:
         self.master = master
         self.comm: MPI.Comm = master.comm
         self.soft = int(soft)
-        self.scale = float(penalty_scale)
+        self.ignore_initial = bool(ignore_initial)
+        # SLSFAC: the given scale for SOFT 0 and 2; LS-DYNA's default with SOFT 1 (the SOFT 0
+        # stiffness it is compared with); ``scale`` is the master's, SFM included
+        self.slsfac = 0.1 if self.soft == 1 else float(penalty_scale)
+        self.sofscl = float(penalty_scale)
+        self.scale = self.slsfac * float(sfm)
         self.vdc, self.fs, self.fd, self.dc = float(vdc), float(fs), float(fd), float(dc)
         n = slave.x.shape[0]
         if thickness is None:
@@ -179,7 +218,26 @@ class NodesToSurfaceContact:
         self._pad = 2.0 * tmax + self.skin
         self._setup_surface()
         self._ft = np.zeros((n, 3))
+        self._kslave = self._slave_stiffness(slave, n, self.slsfac * float(sfs))
+        # per-particle history: remaining initial penetration, and the last pass's position,
+        # segment, weights, force and stored energy (for the trapezoidal work)
+        self._d0 = np.zeros(n)
+        self._xprev = np.ascontiguousarray(slave.x[:n], dtype=np.float64).copy()
+        self._pfac = np.full(n, -1, dtype=np.int32)
+        self._pw = np.zeros((n, 4))
+        self._pforce = np.zeros((n, 3))
+        self._pfel = np.zeros((n, 3))
+        self._uprev = np.zeros(n)
+        self._resid = np.zeros(n)
         self._size_step_arrays(n)
+        self._xsprev = self.surface_x.copy()
+        self._passes = 0
+        self._dt_frozen = False
+        self.work_energy = 0.0
+        self.last_jump = 0.0
+        self.jump_particle = -1
+        self.jump_segment = -1
+        self._w2max = 0.0
         self._rs = np.zeros_like(self.surface_x)
         self._xs_build = np.full_like(self.surface_x, np.inf)
         self._dt_soft = 0.0
@@ -193,9 +251,27 @@ class NodesToSurfaceContact:
         # migrates with them and the facet reactions and totals are summed over the ranks
         self._dist = bool(getattr(slave, "distributed", False))
         if self._dist:
-            slave.register_particle_arrays(self, ("thickness", "_ft"))
+            slave.register_particle_arrays(
+                self, ("thickness", "_ft", "_kslave", "_d0", "_xprev", "_pfac", "_pw", "_pforce",
+                       "_pfel", "_uprev", "_resid"),
+            )  # fmt: skip
 
     # --- setup ---------------------------------------------------------------------------------
+    @staticmethod
+    def _slave_stiffness(slave: Any, n: int, scale: float) -> np.ndarray:
+        """(n,) ``SLSFAC SFS K_i V_i^(1/3)`` of the particles (inf where no material is known)."""
+        mats = getattr(slave, "materials", None)
+        if mats is None:
+            mats = getattr(getattr(slave, "_part", None), "materials", None)
+        if not mats or n == 0:
+            return np.full(n, np.inf)
+        pid = np.asarray(slave.ps.part[:n])
+        bulk = np.full(n, np.inf)
+        for p, mat in mats.items():
+            bulk[pid == p] = float(mat.bulk_modulus())
+        vol = np.asarray(slave.m[:n]) / np.asarray(slave.ps.rho[:n])
+        return np.ascontiguousarray(scale * bulk * np.cbrt(vol), dtype=np.float64)
+
     def _setup_surface(self) -> None:
         """Replicate the exterior facets (global node ids, outward cyclic order) on all ranks."""
         master = self.master
@@ -264,10 +340,12 @@ class NodesToSurfaceContact:
         order = np.lexsort((cen[:, 2], cen[:, 1], cen[:, 0]))
         gids, xf, kseg, mnode = gids[order], xf[order], kseg[order], mnode[order]
         sgid, inv = np.unique(gids.ravel(), return_inverse=True)
+        self._sgid = sgid
         self.facet_nodes: _I4 = np.ascontiguousarray(inv.reshape(-1, nn), dtype=np.int32)
         self._kseg = np.ascontiguousarray(kseg)
         self._mseg = np.ascontiguousarray(mnode.mean(axis=1))
         self._mnode = np.ascontiguousarray(mnode.min(axis=1))
+        self._msum = np.ascontiguousarray(mnode.sum(axis=1))
         ns = sgid.size
         self.surface_x: _F8 = np.zeros((ns, 3))
         self.surface_x[inv] = xf.reshape(-1, 3)
@@ -341,23 +419,33 @@ class NodesToSurfaceContact:
 
         Args:
             t: current time.
-            dt: the last time step (for damping/friction work and the SOFT=1 stiffness).
+            dt: the last time step (for damping/friction work and the SOFT=1, 2 stiffness).
         """
         with dolfinx.common.Timer("~SPH: contact"):
             self._refresh()
-            if self.soft == 1 and self._dt_soft == 0.0:
-                dt_est = dt if dt > 0.0 else self._estimate_dt()
-                self._dt_soft = dt_est
-            sofscl_dt2 = self.scale / self._dt_soft**2 if self.soft == 1 else 0.0
+            if self.rebuilds == 0:
+                self._build_grid()
+            if self.soft in (1, 2) and not self._dt_frozen:
+                # the first pass (t = 0) has no step yet: an estimate, replaced by the first
+                # step taken, then frozen so the stiffness (and the energy) stays constant
+                self._dt_soft = dt if dt > 0.0 else self._estimate_dt()
+                self._dt_frozen = dt > 0.0
+            if self.soft == 1:
+                sofscl_dt2 = self.sofscl / self._dt_soft**2
+            elif self.soft == 2:
+                sofscl_dt2 = 0.5 * self.slsfac / self._dt_soft**2
+            else:
+                sofscl_dt2 = 0.0
             s = self.slave
             if self._dist:
                 self._fit_slave()
             _ck.contact_forces(
                 s.x, s.v, s.m, s.active, self.thickness, s.f, self.surface_x, self.surface_v,
-                self.facet_nodes, self._kseg, self._mseg, self._mnode, self.soft, sofscl_dt2,
-                self._lo, self._hi, self._start, self._items, self._origin, self._h, self._dims,
-                self.vdc, self.fs, self.fd, self.dc, float(dt), self._ft, self._cfac, self._cw,
-                self._cforce, self._estore, self._ediss, self._omega2, self._pen,
+                self.facet_nodes, self._kseg, self._kslave, self._mseg, self._msum, self._mnode,
+                self.soft, sofscl_dt2, self._lo, self._hi, self._start, self._items, self._origin,
+                self._h, self._dims, self.vdc, self.fs, self.fd, self.dc, float(dt), self._ft,
+                self._d0, self._passes == 0 and self.ignore_initial, self._cfac, self._cw,
+                self._cforce, self._cfel, self._estore, self._ediss, self._omega2, self._pen,
             )  # fmt: skip
             _ck.scatter_reactions(self._cfac, self._cw, self._cforce, self.facet_nodes, self._rs)
             if self._dist:
@@ -365,17 +453,73 @@ class NodesToSurfaceContact:
                 self.comm.Allreduce(MPI.IN_PLACE, self._rs, op=MPI.SUM)
             if self._own_dofs.size:
                 self.master.f[self._own_dofs] += self._rs[self._own_sidx]
+            seg_before = self._pfac.copy()
+            _ck.contact_work(
+                s.x, self._xprev, self.surface_x, self._xsprev, self.facet_nodes, self._cfac,
+                self._cw, self._cforce, self._cfel, self._pfac, self._pw, self._pforce,
+                self._pfel, self._estore, self._uprev, self._resid, self._dwork, self._jump,
+            )  # fmt: skip
+            self._xsprev[:] = self.surface_x
+            self._passes += 1
+            nloc = self._jump.shape[0]
+            worst = int(np.argmax(np.abs(self._jump))) if nloc else -1
+            wval = float(abs(self._jump[worst])) if nloc else 0.0
+            gid = int(s.ps.gid[worst]) if nloc else -1
+            seg = int(self._cfac[worst]) if nloc else -1
+            if seg < 0 and nloc:
+                seg = int(seg_before[worst])  # it left the segment in this step
             tot = np.array([self._estore.sum(), self._ediss.sum(),
-                            *self._cforce.sum(axis=0), np.count_nonzero(self._cfac >= 0)])
+                            *self._cforce.sum(axis=0), np.count_nonzero(self._cfac >= 0),
+                            self._dwork.sum(), self._jump.sum()])  # fmt: skip
             pen = float(self._pen.max()) if self._pen.size else 0.0
+            w2 = float(self._omega2.max()) if self._omega2.size else 0.0
             if self._dist:
                 tot = self.comm.allreduce(tot, op=MPI.SUM)
                 pen = self.comm.allreduce(pen, op=MPI.MAX)
+                w2 = self.comm.allreduce(w2, op=MPI.MAX)
+                # the worst pair over the ranks (ties: the lowest particle id)
+                wval, gid, seg = min(self.comm.allgather((-wval, gid, seg)))
+                wval = -wval
             self.stored_energy = float(tot[0])
             self.dissipated_energy += float(tot[1])
             self.force = tot[2:5]
             self.max_penetration = pen
             self.n_contacts = int(tot[5])
+            self.work_energy += float(tot[6])
+            self.last_jump = float(tot[7])
+            self.jump_particle, self.jump_segment = gid, seg
+            self._w2max = w2
+
+    def check_energy_jump(self, t: float, total: float, *, limit: float = 0.01) -> None:
+        """Stop the run when the contact events ending in the last step erred by > 1 %.
+
+        That is, when they created or lost more than ``limit`` x ``total``.
+
+        Args:
+            t: current time (for the message).
+            total: the total energy of the run (the same on every rank).
+            limit: the fraction of ``total`` allowed in one step (1 %).
+
+        Raises:
+            InstabilityError: naming the contact, the particle (global id) and the segment.
+        """
+        jump = self.last_jump
+        if not abs(jump) > limit * abs(total):
+            return
+        seg = self.jump_segment
+        nodes = (", ".join(str(int(g)) for g in self._sgid[self.facet_nodes[seg]])
+                 if seg >= 0 else "?")  # fmt: skip
+        what = "created" if jump < 0.0 else "lost"
+        raise InstabilityError(
+            f"t={t:.6g}: contact '{self.name}' {what} {abs(jump):.3e} of energy in one step "
+            f"({100.0 * abs(jump) / abs(total):.3g} % of the total {abs(total):.3e}), most at "
+            f"particle {self.jump_particle} against segment {seg} (nodes {nodes}): the penalty "
+            "spring is too stiff for the time step; use SOFT = 1 or a smaller SLSFAC/SFS/SFM",
+            time=t,
+            entity="particle",
+            index=self.jump_particle,
+            part=self.name,
+        )
 
     def _fit_slave(self) -> None:
         """Per-step arrays sized to the particles this rank owns now (they migrate)."""
@@ -388,25 +532,44 @@ class NodesToSurfaceContact:
         self._cfac = np.full(n, -1, dtype=np.int32)
         self._cw = np.zeros((n, 4))
         self._cforce = np.zeros((n, 3))
+        self._cfel = np.zeros((n, 3))
         self._estore = np.zeros(n)
         self._ediss = np.zeros(n)
         self._omega2 = np.zeros(n)
         self._pen = np.zeros(n)
+        self._dwork = np.zeros(n)
+        self._jump = np.zeros(n)
 
     def _estimate_dt(self) -> float:
         local = float(self.master.stable_dt())
+        sdt = getattr(self.slave, "stable_dt", None)
+        if sdt is not None:
+            local = min(local, float(sdt()))
         return 0.9 * float(self.comm.allreduce(local, op=MPI.MIN))
 
     def energy(self) -> float:
-        """Stored penalty energy plus the damping and friction work (the same on every rank)."""
-        return self.stored_energy + self.dissipated_energy
+        """The contact energy: the integrated work of the pair forces (the same on every rank).
+
+        It is the stored penalty energy plus the damping and friction work, to the
+        ``O(omega^2 dt^2)`` of the time integration; negative where the contact created energy.
+        """
+        return self.work_energy
+
+    #: ``stable_dt() = OMEGA_DT / omega``: the leapfrog is stable to ``omega dt = 2``, but a pair
+    #: that bounces within a few steps errs by about ``(omega dt)^2 / 8`` of its energy per event
+    OMEGA_DT = 0.5
 
     def stable_dt(self) -> float:
-        """``2 / omega`` of the stiffest pair in contact (SOFT=0; SOFT=1 is stable by design)."""
-        if self.soft == 1 or self.n_contacts == 0:
-            return math.inf
-        w2 = float(self._omega2.max()) if self._omega2.size else 0.0
-        return 2.0 / math.sqrt(w2) if w2 > 0.0 else math.inf
+        """``OMEGA_DT / omega`` of the stiffest pair within reach of the surface (inf if none).
+
+        ``omega^2 = k (1/m_i + 1/m_node)``. The stability limit is ``2 / omega``; the bound is
+        a quarter of it, so a pair's event stays accurate, not merely stable: with SFS = SFM =
+        1e5 on the issue's script, a bounce at ``omega dt`` = 1.8 created 112 % of the total
+        energy, at 0.9 1.5 %, at 0.45 none beyond 1 %. SOFT 1 has ``omega dt = sqrt(SOFSCL)``
+        = 0.32 by construction and is not held back.
+        """
+        w2 = self._w2max
+        return self.OMEGA_DT / math.sqrt(w2) if w2 > 0.0 else math.inf
 
     # --- queries -------------------------------------------------------------------------------
     def nearest(self, points: npt.ArrayLike, radius: float) -> tuple[_I4, _F8, _F8, _F8]:
