@@ -33,29 +33,32 @@
 # The demo therefore also prints the prediction for the *faceted* sphere that the particles
 # actually form: the impact of the mass m on a spring whose stiffness grows layer by layer,
 # dF/d(delta) = 1 / (1/(2 E* a_N) + 1/(N k_p)), with N the particles of the layers reached,
-# a_N = sqrt(N dx^2 / pi) and k_p = SLSFAC K A^2 / V the penalty spring of each particle (in
-# series with the elastic bodies). Measured at dx = R/6 (20 x 20 x 10 hexahedra, 327 steps):
+# a_N = sqrt(N dx^2 / pi) and k_p the penalty spring of each particle (SOFT = 0: the smaller of
+# the block face's SLSFAC K A^2 / V and the particle's SLSFAC K_s V_i^(1/3); here the particle's)
+# in series with the elastic bodies. Measured at dx = R/6 (20 x 20 x 10 hexahedra, 327 steps):
 #
 # | SLSFAC | t / t_Hertz | faceted model | F / F_Hertz | faceted model | penetration / thickness |
 # |---|---|---|---|---|---|
-# | 0.1 | 1.003 | 1.008 | 0.825 | 0.846 | 0.56 |
-# | 0.3 | 0.819 | 0.820 | 1.003 | 1.041 | 0.23 |
-# | 1 | 0.740 | 0.743 | 1.096 | 1.149 | 0.08 |
-# | 3 | 0.720 | 0.719 | 1.143 | 1.187 | 0.03 |
+# | 0.1 | 1.192 | 1.197 | 0.708 | 0.713 | 0.86 |
+# | 0.3 | 0.899 | 0.901 | 0.914 | 0.948 | 0.38 |
+# | 1 | 0.765 | 0.770 | 1.065 | 1.108 | 0.14 |
+# | 3 | 0.728 | 0.729 | 1.124 | 1.171 | 0.05 |
 #
-# The contact time follows the faceted model within 0.5 % over a 30-fold range of the penalty
-# (the peak force lies 3-5 % below it: the sphere's own compliance and the artificial viscosity,
-# which removes 8 % of the rebound speed). At SLSFAC = 1 it also follows the model when the
-# resolution changes: R/dx = 4, 8 gave 0.689, 0.747 of Hertz's time (model 0.674, 0.761), 10 and
-# 30 block cells across 0.705, 0.764 (model 0.725, 0.760). So the 26 % shortfall against Hertz
-# is the faceted bottom, not the contact or the block. An SPH sphere dropped on a rigid
-# stonewall (no penalty, no block) measured 0.681 of its Hertz time at R/dx = 6 and 0.701 at 8
-# (model 0.660, 0.688); the artificial viscosity switched off changed the time by 1 %.
-# LS-DYNA's SLSFAC = 0.1 "agrees" with Hertz only because its soft penalty springs (half the
-# punch stiffness) happen to offset the blunt bottom: the demo uses SLSFAC = 1 (``--slsfac``),
-# where the contact is within 5 % of the bodies' own stiffness. Hertz itself is approached only
-# when dx is well below the indentation (dx ~ R/30 and finer). SLSFAC = 10 was unstable (energy
-# ratio 2.4): the penalty frequency then matches the particles' own and the two add up.
+# The contact time follows the faceted model within 0.7 % over a 30-fold range of the penalty (the
+# peak force lies 1-4 % below it: the sphere's own compliance and the artificial viscosity, which
+# removes 7 % of the rebound speed). (The figures below, at 4, 8, 10 and 30, are of the block's
+# stiffness alone, before the particle's joined the SOFT = 0 rule.) At SLSFAC = 1 it also followed
+# the model when the resolution changes: R/dx = 4, 8 gave 0.689, 0.747 of Hertz's time (model 0.674,
+# 0.761), 10 and 30 block cells across 0.705, 0.764 (model 0.725, 0.760). So the shortfall against
+# Hertz (24 % now) is the faceted bottom, not the contact or the block. An SPH sphere dropped on a
+# rigid stonewall (no penalty, no block) measured 0.681 of its Hertz time at R/dx = 6 and 0.701 at 8
+# (model 0.660, 0.688); the artificial viscosity switched off changed the time by 1 %. LS-DYNA's
+# SLSFAC = 0.1 gives soft penalty springs that lengthen the contact (19 % beyond Hertz's
+# time): the demo uses SLSFAC = 1 (``--slsfac``), where the
+# contact is within 5 % of the bodies' own stiffness. Hertz itself is approached only when dx is
+# well below the indentation (dx ~ R/30 and finer). SLSFAC = 10 was unstable (energy ratio 2.4)
+# before the contact's time-step bound: the penalty frequency then matches the particles' own and
+# the two add up.
 #
 # Run ``python demos/demo_sphere_on_block.py`` (about a minute on 2 threads: the printed table);
 # it writes the contact force history (``contact_force.csv``), ParaView files
@@ -150,7 +153,8 @@ contact = NodesToSurfaceContact(ball, block, penalty_scale=args.slsfac)
 # ## The faceted sphere's prediction
 #
 # The particles' layers above the lowest one (heights and counts) and the penalty spring of one
-# particle on a top face of the block, k_p = SLSFAC K A^2 / V (the contact's SOFT = 0 rule).
+# particle on a top face of the block, the contact's SOFT = 0 rule: the smaller of the face's
+# SLSFAC K A^2 / V and the particle's SLSFAC K_s V_i^(1/3).
 
 # +
 z_rel = np.round((ps.x[:, 2] - ps.x[:, 2].min()) / dx, 6)
@@ -158,7 +162,12 @@ layer_z, layer_n = np.unique(z_rel, return_counts=True)
 below = layer_z * dx < 0.5 * R  # the lower part of the sphere, where the layers widen
 layer_z, layer_n = layer_z[below], layer_n[below]
 area = (width / nc) ** 2
-k_particle = args.slsfac * block.material.bulk_modulus() * area**2 / (area * depth / nz)
+# the smaller of the block face's spring and the particle's own, K_s V_i^(1/3) (SOFT = 0)
+k_particle = args.slsfac * min(
+    block.material.bulk_modulus() * area**2 / (area * depth / nz),
+    Elastic(args.rho, e=args.e_sphere, pr=args.nu_sphere).bulk_modulus()
+    * float(np.cbrt(ps.m.mean() / args.rho)),
+)
 
 
 def faceted_impact(m: float, v: float, heights: np.ndarray, counts: np.ndarray,

@@ -95,7 +95,7 @@ def test_shipped_deck_builds_the_counts_and_masses_of_its_text():
     # one contact: the particles (SSTYP 3, part 1) against part 2, SOFT 1, VDC 10 %
     (contact,) = sim.contacts
     assert contact.master is plate and contact.slave is sph
-    assert (contact.soft, contact.scale, contact.vdc, contact.fs) == (1, 0.3, 0.1, 0.1)
+    assert (contact.soft, contact.sofscl, contact.vdc, contact.fs) == (1, 0.3, 0.1, 0.1)
     assert info.not_simulated == []
     # the first step: TSSFAC 0.8 x the smaller of the particles' and the hexahedra's steps
     dt_sph = COMM.allreduce(sph.stable_dt(), op=MPI.MIN)

@@ -98,12 +98,12 @@ def test_sphere_on_block_demo_serial_and_two_ranks(tmp_path):
     particle gets through the contact thickness, the sphere rebounds with most of its speed and
     the energy balance holds within 1 %; two ranks give the serial answer.
 
-    The contact time is 26 % shorter than Hertz's because the lattice sphere's lowest layer is a
+    The contact time is 24 % shorter than Hertz's because the lattice sphere's lowest layer is a
     flat punch wider than Hertz's contact: against the impact on the faceted sphere's own spring
     (flat layers in series with the penalty springs, computed by the demo from the particle
-    positions and SLSFAC) it agrees within 3 % (measured 0.4 % here; 0.5 % over SLSFAC 0.1-3,
-    2-3 % at 4 and 8 particles per radius and 10 cells), and the peak force within 10 % (the
-    sphere's own compliance and viscosity put it 4.6 % below)."""
+    positions and SLSFAC) it agrees within 3 % (measured 0.7 % here; 0.7 % over SLSFAC 0.1-3),
+    and the peak force within 10 % (the sphere's own compliance and viscosity put it 3.9 %
+    below)."""
     f = _run(tmp_path, "demo_sphere_on_block.py")
     assert abs(f["peak_force_ratio"] - 1.0) < 0.25
     assert abs(f["contact_time_ratio_faceted"] - 1.0) < 0.03

@@ -1110,12 +1110,16 @@ def build_contacts(
             log.issue(c, kw, f"{name}: MSTYP {c.mstyp} is not supported (2 part set, 3 part): "
                       "not simulated")  # fmt: skip
             continue
-        if c.soft not in (0, 1):
+        if c.soft not in (0, 1, 2):
             log.issue(c, kw, f"{name}: SOFT {c.soft} is not supported: SOFT 1 is used")
-        soft = 0 if c.soft == 0 else 1
-        scale = 0.1 * c.sfm if soft == 0 else c.sofscl
-        if soft == 1 and (c.sfs != 1.0 or c.sfm != 1.0):
-            log.note(c, kw, f"{name}: SFS/SFM ignored with SOFT 1 (the stiffness is SOFSCL m/dt^2)")
+        soft = c.soft if c.soft in (0, 1, 2) else 1
+        if soft == 2:
+            log.note(c, kw, f"{name}: SOFT 2 gives the segment-based stiffness "
+                     "(0.5 SLSFAC m*/dt^2) to the nodes-to-surface search, not LS-DYNA's "
+                     "segment-to-segment search")  # fmt: skip
+        # SLSFAC: LS-DYNA's default 0.1; SOFT 1 takes the larger of SOFT 0's stiffness (with
+        # SFS, SFM) and SOFSCL m*/dt^2
+        scale = c.sofscl if soft == 1 else 0.1
         if c.bt > 0.0 or c.dt < end_time:
             log.issue(c, kw, f"{name}: BT/DT ignored: the contact acts for the whole run")
         if c.sboxid or c.mboxid:
@@ -1139,7 +1143,8 @@ def build_contacts(
             label = f"part {mpid}" if len(merged) == 1 else "parts " + "+".join(map(str, merged))
             try:
                 out.append(kind(
-                    slave, master, penalty_scale=scale, soft=soft, thickness=thickness,
+                    slave, master, penalty_scale=scale, soft=soft, sfs=c.sfs, sfm=c.sfm,
+                    thickness=thickness,
                     vdc=c.vdc / 100.0, fs=c.fs, fd=c.fd, dc=c.dc,
                     name=f"{name} ({label}{', shell faces' if kind is ShellFacesContact else ''})",
                 ))  # fmt: skip
