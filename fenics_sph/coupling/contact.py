@@ -571,6 +571,61 @@ class NodesToSurfaceContact:
         w2 = self._w2max
         return self.OMEGA_DT / math.sqrt(w2) if w2 > 0.0 else math.inf
 
+    # --- checkpoints ---------------------------------------------------------------------------
+    #: the per-particle arrays a checkpoint keeps (the history of the last pass among them)
+    _CKPT_SLAVE = ("thickness", "_ft", "_kslave", "_d0", "_xprev", "_pfac", "_pw", "_pforce",
+                   "_pfel", "_uprev", "_resid")  # fmt: skip
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The contact's state (see :mod:`fenics_sph.io.checkpoint`).
+
+        By slave particle id: thickness, tangential force history, stiffness, the initial
+        penetration left, the last pass's position, segment, weights, forces and stored energy
+        (the trapezoidal work of the next pass needs them), the event residual, the ``omega^2``
+        of the last pass; the totals (the integrated work among them); the surface of the last
+        grid build (the grid is rebuilt from it) and of the last pass.
+        """
+        n = self.slave.x.shape[0]
+        out = {"ids:slave": self.slave.ps.gid[:n], "slave:omega2": self._omega2[:n]}
+        for k in self._CKPT_SLAVE:
+            out[f"slave:{k.lstrip('_')}"] = getattr(self, k)[:n]
+        out.update({
+            "global:totals": np.array([self.stored_energy, self.dissipated_energy,
+                                       self.max_penetration, self._dt_soft, *self.force,
+                                       self.work_energy, self.last_jump, self._w2max]),
+            "global:counts": np.array([self.n_contacts, self.rebuilds, self._passes,
+                                       int(self._dt_frozen), self.jump_particle,
+                                       self.jump_segment], dtype=np.int64),
+            "global:xs_build": self._xs_build,
+            "global:xs_prev": self._xsprev,
+        })  # fmt: skip
+        return out
+
+    def set_state(self, data: Any) -> None:
+        """Continue from a checkpoint's :meth:`state` (after the slave part's ``set_state``)."""
+        n = self.slave.x.shape[0]
+        r = data.rows("slave", self.slave.ps.gid[:n])
+        for k in self._CKPT_SLAVE:
+            dtype = np.int32 if k == "_pfac" else np.float64
+            setattr(self, k, np.ascontiguousarray(r[k.lstrip("_")], dtype=dtype))
+        self._size_step_arrays(n)
+        self._omega2[:] = r["omega2"]
+        tot = [float(v) for v in data.value("totals")]
+        self.stored_energy, self.dissipated_energy, self.max_penetration, self._dt_soft = tot[:4]
+        self.force = np.array(tot[4:7])
+        self.work_energy, self.last_jump, self._w2max = tot[7:10]
+        counts = [int(c) for c in data.value("counts")]
+        self.n_contacts, rebuilds, self._passes = counts[:3]
+        self._dt_frozen = bool(counts[3])
+        self.jump_particle, self.jump_segment = counts[4:6]
+        self._gather_surface()
+        xs = self.surface_x.copy()
+        self.surface_x[:] = data.value("xs_build")
+        self._build_grid()  # the grid of the last build, at its positions
+        self.surface_x[:] = xs
+        self._xsprev = np.ascontiguousarray(data.value("xs_prev"), dtype=np.float64)
+        self.rebuilds = rebuilds
+
     # --- queries -------------------------------------------------------------------------------
     def nearest(self, points: npt.ArrayLike, radius: float) -> tuple[_I4, _F8, _F8, _F8]:
         """Nearest segment within ``radius`` of every point (grid search on the current surface).
