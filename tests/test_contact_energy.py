@@ -116,7 +116,7 @@ def test_issue_script_every_soft(soft):
 
 
 def test_contact_step_bound_controls_a_stiff_contact():
-    """SFS = SFM = 1e5: the contact's 0.5 / omega is below the parts' step and bounds it, and
+    """SFS = SFM = 1e5: the contact's 0.8 / omega is below the parts' step and bounds it, and
     the run stays within 1 % (with the bound ignored it stops, see below)."""
     sim, _, _ = _issue_script(MPI.COMM_WORLD, 0, sfs=1e5, sfm=1e5)
     part_dt = []

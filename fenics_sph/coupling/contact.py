@@ -29,9 +29,9 @@ penetration (found at the first pass) is not pushed out: it is subtracted from t
 penetration and given up as the particle leaves (LS-DYNA IGNORE = 1; IGNORE = 0 moves the node
 instead).
 
-``stable_dt()`` is ``0.5 / omega``, ``omega^2 = k (1/m_i + 1/m_node)``, over every particle
+``stable_dt()`` is ``0.8 / omega``, ``omega^2 = k (1/m_i + 1/m_node)``, over every particle
 within reach of a segment (before it touches, so the step is bounded when the contact starts):
-a quarter of the stability limit, so that a pair bouncing within a few steps stays accurate. The
+0.4 of the stability limit, so that a pair bouncing within a few steps stays accurate. The
 contact energy is the trapezoidal work of the pair forces, ``-(F^n + F^{n+1}) / 2 . (dx_i -
 sum_a N_a dx_a)``: with the driver's kinetic energy (the leapfrog's, see
 :mod:`fenics_sph.simulation`) it is the leapfrog's own energy balance, so the glstat total
@@ -557,16 +557,17 @@ class NodesToSurfaceContact:
 
     #: ``stable_dt() = OMEGA_DT / omega``: the leapfrog is stable to ``omega dt = 2``, but a pair
     #: that bounces within a few steps errs by about ``(omega dt)^2 / 8`` of its energy per event
-    OMEGA_DT = 0.5
+    OMEGA_DT = 0.8
 
     def stable_dt(self) -> float:
         """``OMEGA_DT / omega`` of the stiffest pair within reach of the surface (inf if none).
 
         ``omega^2 = k (1/m_i + 1/m_node)``. The stability limit is ``2 / omega``; the bound is
-        a quarter of it, so a pair's event stays accurate, not merely stable: with SFS = SFM =
-        1e5 on the issue's script, a bounce at ``omega dt`` = 1.8 created 112 % of the total
-        energy, at 0.9 1.5 %, at 0.45 none beyond 1 %. SOFT 1 has ``omega dt = sqrt(SOFSCL)``
-        = 0.32 by construction and is not held back.
+        0.4 of it (0.36 after TSSFAC 0.9), so a pair's event stays accurate, not merely
+        stable: with SFS = SFM = 1e5 on the issue's script (SOFT 0) the energy ratio deviated
+        by 8e-4 at the bound 0.5 / omega, 2.4e-3 at 0.8 / omega, and at 1.0 / omega an event
+        created more than 1 % (the run stopped). SOFT 1 has ``omega dt`` about
+        ``sqrt(SOFSCL)`` (0.32 at the default 0.1, 0.55 at 0.3) and is not held back.
         """
         w2 = self._w2max
         return self.OMEGA_DT / math.sqrt(w2) if w2 > 0.0 else math.inf
@@ -596,8 +597,10 @@ class NodesToSurfaceContact:
             "global:counts": np.array([self.n_contacts, self.rebuilds, self._passes,
                                        int(self._dt_frozen), self.jump_particle,
                                        self.jump_segment], dtype=np.int64),
-            "global:xs_build": self._xs_build,
-            "global:xs_prev": self._xsprev,
+            # by segment corner (nf, nn, 3): the segments' order is the same on every partition,
+            # the surface nodes' (by global node number) is not
+            "global:xs_build": self._xs_build[self.facet_nodes],
+            "global:xs_prev": self._xsprev[self.facet_nodes],
         })  # fmt: skip
         return out
 
@@ -620,10 +623,11 @@ class NodesToSurfaceContact:
         self.jump_particle, self.jump_segment = counts[4:6]
         self._gather_surface()
         xs = self.surface_x.copy()
-        self.surface_x[:] = data.value("xs_build")
+        self.surface_x[self.facet_nodes] = data.value("xs_build")
         self._build_grid()  # the grid of the last build, at its positions
         self.surface_x[:] = xs
-        self._xsprev = np.ascontiguousarray(data.value("xs_prev"), dtype=np.float64)
+        self._xsprev = np.empty_like(xs)
+        self._xsprev[self.facet_nodes] = data.value("xs_prev")
         self.rebuilds = rebuilds
 
     # --- queries -------------------------------------------------------------------------------
