@@ -141,7 +141,7 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
     )
     for issue in info.not_simulated:
         _say(comm, f"not simulated: {issue}")
-    for text in info.warnings:
+    for text in info.warnings + info.formulation_warnings:
         _say(comm, f"warning: {text}")
     if restart is not None and not info.end_time > sim.t:
         _say(comm, f"fenics-sph: the checkpoint is at t = {sim.t:.6g}, past the end time "

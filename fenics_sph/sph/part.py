@@ -258,6 +258,12 @@ class SPHPart:
         self._edot = np.zeros(n)
         self._evisc = np.zeros(n)
         self._mu_max = np.zeros(n)
+        # the dissipative acceleration of the last force pass and the velocity it was paired
+        # with (v^{n-1/2}), and that pass's step: its heat is booked with the step's own
+        # velocities at the next pass (see compute_forces)
+        self._adiss = np.zeros((n, self.dim))
+        self._vlast = np.array(ps.v[:n], dtype=np.float64, copy=True)
+        self._dt_last = 0.0
         self._cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
         self._rstress = np.zeros((n, 3, 3))
         self._pk = np.empty((n, _k.PK_WIDTH))
@@ -412,7 +418,9 @@ class SPHPart:
         )  # fmt: skip
         self.n_singular = int(nsing)
         if dt_prev > 0.0:
+            self._pair_heat(dt_prev)
             self._advance(dt_prev)
+        self._dt_last = dt_prev
         self._refresh_ghost_state()
         if self.artificial_stress is not None:
             _k.artificial_stress(
@@ -433,12 +441,31 @@ class SPHPart:
             self.kernel.theta, self.kernel.dtheta, self.dim, support, pk, self._cmat,
             self._form_all, ps.active, self._half[0], self._half[1], n, visc.alpha, visc.beta,
             visc.eps, self._rstress, as_n, self._dp_all, self._fbuf, self._acc, self._edot,
-            self._evisc, self._mu_max,
+            self._evisc, self._mu_max, self._adiss,
         )  # fmt: skip
+        self._vlast[:] = ps.v[:n]
         np.multiply(ps.m[:n, None], self._acc, out=self.f)
         self._check(t)
 
     # -- internals ---------------------------------------------------------------------------
+    def _pair_heat(self, dt: float) -> None:
+        """Book the heat of the last pass's viscosity with the velocities of the step it drove.
+
+        The heating rates ``edot`` of the force pass at t^n pair the dissipative forces with
+        v^{n-1/2}; the leapfrog has them do the work ``kick a . (v^{n-1/2} + v^{n+1/2}) / 2``
+        per unit mass over ``kick = (dt^{n-1/2} + dt^{n+1/2}) / 2``. Booking ``dt^{n+1/2}
+        edot`` instead created ``kick^2 a . a_total / 2`` a particle and step wherever the
+        viscosity decelerates it (a shock): 0.13 % of the energy in the lasso deck's patch
+        against its mirror image, none without viscosity. Here ``edot`` is rescaled to the kick
+        and given the missing ``-kick a . (v^{n+1/2} - v^{n-1/2}) / 2`` (Galilean invariant,
+        and it sums with the pair heats to minus the forces' work exactly).
+        """
+        n = self._n
+        if self._adiss.shape[0] != n or self._vlast.shape[0] != n:
+            return  # no pass yet on these rows
+        kick = 0.5 * (self._dt_last + dt)
+        _k.pair_heat(self._adiss, self._vlast, self.ps.v, kick, dt, self._edot, self._evisc, n)
+
     def _packed(self, n_all: int) -> np.ndarray:
         if self._pk.shape[0] != n_all:
             self._pk = np.empty((n_all, _k.PK_WIDTH))
@@ -658,7 +685,7 @@ class SPHPart:
         return new
 
     _STATE = ("form", "hmin", "hmax", "_evolve_h", "_shear", "hist", "_rho_ref", "_dp",
-              "_edot", "_evisc")  # fmt: skip
+              "_edot", "_evisc", "_adiss", "_vlast")  # fmt: skip
 
     def _redistribute(self) -> None:
         """Rebalance if due, then migrate the particles that left this rank's box (collective)."""
@@ -803,7 +830,8 @@ class SPHPart:
 
     # -- checkpoints -------------------------------------------------------------------------------
     _CKPT_PS = ("x", "v", "m", "rho", "h", "h0", "e", "p", "cs", "s", "eps_p", "part", "active")
-    _CKPT_OWN = ("hist", "_edot", "_evisc", "_mu_max", "f", "_built_x", "_built_h")
+    _CKPT_OWN = ("hist", "_edot", "_evisc", "_mu_max", "f", "_built_x", "_built_h", "_adiss",
+                 "_vlast")  # fmt: skip
     _TREE = ("axis", "cut", "left", "right", "leaf", "lo", "hi")
 
     def state(self) -> dict[str, np.ndarray]:
@@ -831,6 +859,7 @@ class SPHPart:
             [self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances, self.n_migrated],
             dtype=np.int64,
         )
+        out["global:dt_last"] = np.array([self._dt_last])  # the heat's kick (see _pair_heat)
         if self._tree is not None:
             for k in self._TREE:
                 out[f"global:tree_{k}"] = getattr(self._tree, k)
@@ -875,6 +904,7 @@ class SPHPart:
             e = e if not self.distributed or self.comm.rank == 0 else np.zeros_like(e)
         self.viscous_energy, self.plastic_work = (float(v) for v in e)
         counters = [int(c) for c in data.value("counters")]
+        self._dt_last = float(data.value("dt_last")[0])
         # the lists of the last build, at its positions and smoothing lengths
         x_now = ps.x[:n].copy()
         h_now = ps.h[:n].copy()

@@ -1,0 +1,300 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: light
+# ---
+
+# # Taylor bar convergence: total-Lagrangian SPH against bricks
+#
+# The copper rod of ``demos/demo_taylor_bar.py`` and ``demos/demo_taylor_bar_bricks.py``
+# (LS-DYNA's LAW3 test: $L_0 = 32.4$ mm, $R_0 = 3.2$ mm, $U = 227$ m/s onto a rigid wall,
+# bilinear copper $\rho$ 8930 kg/m$^3$, $E$ 117 GPa, $\nu$ 0.35, $\sigma_y$ 0.4 GPa, $E_t$
+# 0.1 GPa, isotropic hardening), run to 80 $\mu$s:
+#
+# * with total-Lagrangian SPH (:class:`fenics_sph.sph.total_lagrangian.TotalLagrangianSPHPart`)
+#   at three particle spacings, each from a deck (written to the output folder as
+#   ``taylor_tlsph_<dx>mm.k`` and run through :func:`fenics_sph.io.build_simulation`, as
+#   ``fenics-sph run`` does): ``*CONTROL_SPH`` FORM 8 and nothing else set, so LS-DYNA's
+#   defaults: bulk viscosity Q1 = 1.5, Q2 = 0.06, CSLH 1.2, and this package's hourglass
+#   coefficient 0.1; the whole rod (TL-SPH has no symmetry planes) on a frictionless
+#   ``*RIGIDWALL_PLANAR``;
+# * with one-point hexahedra (the brick demo's settings: stiffness hourglass QM 0.1, LS-DYNA's
+#   bulk viscosity) at three meshes, the reference the issue asks the SPH to converge to.
+#
+# Issue 15 measured that the Eulerian-kernel formulations (FORM 0-3) spread the foot too far
+# with the deck defaults, and more so when refined: the particles lose their hoop neighbours.
+# The goal: SPH length and impact-face diameter converge towards the brick solution, at the
+# finest spacing within 1 % and 2 % of it, with the artificial-viscosity heat at most 3 % of
+# the initial kinetic energy.
+#
+# Measures: the length is the axial extent of the particles plus one layer (of the nodes for
+# the bricks); the face radius is the largest radius of the particles that started in the
+# layer at the wall plus the gap between the outermost lattice points and $R_0$ at the start
+# (the SPH demo's convention), of the nodes that started on z = 0 for the bricks. That
+# measure leaves out the stretch of the half spacing between the outermost particle centres
+# and the surface (the hoop stretch at the rim is above 2), an O(dx) bias; the column
+# "hoop-scaled" takes the outermost ring of the face layer at r R0 / r_0 instead (its centre
+# radius stretched by the particle's own hoop stretch r / r_0 out to the surface R0).
+#
+# ## Measured
+#
+# ``python demos/demo_convergence_taylor.py`` (80 us, 1 rank, 2 threads of a shared host):
+#
+# | method | dx [mm] | n | L [mm] | dL | D [mm] | dD | dD hoop | visc % KE0 | hg % KE0 | E ratio |
+# |---|---|---|---|---|---|---|---|---|---|---|
+# | bricks | 1.07 | 1080 | 21.446 | -0.49 % | 13.840 | -6.76 % | | 1.16 | 2.19 | 1.0014 |
+# | bricks | 0.8 | 2560 | 21.531 | -0.09 % | 14.430 | -2.79 % | | 0.97 | 1.96 | 1.0009 |
+# | bricks | 0.533 | 8784 | 21.551 | 0 | 14.843 | 0 | | 0.82 | 1.52 | 1.0006 |
+# | TL-SPH | 0.8 | 2080 | 22.090 | +2.50 % | 11.466 | -22.75 % | -21.03 % | 2.55 | 3.05 | 1.0022 |
+# | TL-SPH | 0.6 | 4752 | 21.955 | +1.87 % | 11.973 | -19.34 % | -17.99 % | 2.18 | 3.26 | 1.0025 |
+# | TL-SPH | 0.45 | 11808 | 21.843 | +1.36 % | 12.878 | -13.24 % | -13.21 % | 1.56 | 2.90 | 1.0013 |
+#
+# (n: hexahedra or particles; D the impact-face diameter; visc and hg: viscous heat and
+# hourglass energy in % of the initial kinetic energy; the runs took 3, 10, 55 s for the
+# bricks and 22, 90, 395 s for the particles, 2285, 4000, 7455 steps; peak plastic strain
+# 2.00, 2.35, 2.83 and 1.75, 2.08, 2.46.)
+#
+# What it shows, honestly:
+#
+# * TL-SPH converges monotonically towards the bricks, at about first order (length error
+#   2.50, 1.87, 1.36 %: observed order 1.0 then 1.1), with the viscous heat below 3 % of the
+#   kinetic energy at every spacing (2.55 % at the coarsest, 1.56 % at the finest) and energy
+#   ratios within 0.25 %. With FORM 0 and the same defaults the issue measured the opposite:
+#   a foot too wide that widens further under refinement.
+# * The goal at the finest spacing is not reached: the length is 1.36 % long (goal 1 %) and
+#   the face diameter 13 % small (goal 2 %). The TL foot is too stiff at these spacings, not
+#   too soft; the diameter error falls from 23 % to 13 % but would need spacings near 0.2 mm
+#   (about 10^5 particles) at this rate. Part of it is the hourglass control: at dx 0.8 mm a
+#   coefficient of 0.02 instead of the default 0.1 gave a face diameter of 12.24 mm and a
+#   length of 22.00 mm against 11.46 mm and 22.09 mm (Python API, h = 1.2 dx; a measurement,
+#   not a new default: the goal is the defaults).
+# * The brick reference is itself not converged in the face diameter (+4.3 %, +2.9 % per
+#   refinement: the rim node of the face is a corner of the mesh), so "within 2 % of the
+#   finest brick mesh" is a moving target; its length is converged to 0.1 %.
+#
+# Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
+# minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
+# spacings of each, seconds), ``--json FILE`` for the figures.
+
+# +
+import argparse
+import math
+import time
+from pathlib import Path
+
+from mpi4py import MPI
+
+import numpy as np
+
+from fenics_sph.coupling.walls import RigidWall
+from fenics_sph.fem import HourglassControl, HourglassType, SolidPart
+from fenics_sph.fem.meshes import cylinder_mesh
+from fenics_sph.io.deck_to_model import build_simulation
+from fenics_sph.io.keyword import parse_deck
+from fenics_sph.io.summary import write_figures
+from fenics_sph.materials.strength import Material, PlasticKinematic
+from fenics_sph.simulation import Simulation
+from fenics_sph.sph.generators import cylinder
+from fenics_sph.sph.total_lagrangian import TotalLagrangianSPHPart
+
+L0, R0, U = 32.4e-3, 3.2e-3, 227.0
+RHO, E, NU, SIGY, ETAN = 8930.0, 117.0e9, 0.35, 0.4e9, 0.1e9
+T_END = 80.0e-6
+
+parser = argparse.ArgumentParser(description="Taylor bar convergence, TL-SPH and bricks")
+parser.add_argument("--sph-dx", default="0.8,0.6,0.45", help="SPH spacings [mm], coarse first")
+parser.add_argument("--brick-n", default="6,8,12", help="cells across the diameter, coarse first")
+parser.add_argument("--t-end", type=float, default=None, help="end time [s] (default 80 us)")
+parser.add_argument("--quick", action="store_true", help="two coarse spacings, 10 us (CI)")
+parser.add_argument("--out", default="demo_out/convergence_taylor", help="output directory")
+parser.add_argument("--json", default=None, help="write the figures as JSON")
+args, _ = parser.parse_known_args()
+if args.quick:
+    args.sph_dx, args.brick_n = "1.2,0.9", "4,6"
+t_end = args.t_end if args.t_end is not None else (10.0e-6 if args.quick else T_END)
+sph_dx = [float(s) * 1e-3 for s in args.sph_dx.split(",")]
+brick_n = [int(s) for s in args.brick_n.split(",")]
+comm = MPI.COMM_WORLD
+rank0 = comm.rank == 0
+out = Path(args.out)
+copper = Material(PlasticKinematic(RHO, e=E, pr=NU, sigy=SIGY, etan=ETAN, beta=1.0))
+ke_exact = 0.5 * RHO * math.pi * R0**2 * L0 * U**2
+# -
+
+# ## The runs
+
+
+# +
+def taylor_deck(x: np.ndarray, m: np.ndarray, form: int = 8) -> str:
+    """The rod's particles (x (n, 3), masses (n,)) as an LS-DYNA deck (SI units)."""
+    nodes = "".join(f"{i + 1:8d}{a:16.9e}{b:16.9e}{c:16.9e}\n" for i, (a, b, c) in enumerate(x))
+    elements = "".join(f"{i + 1:8d}{1:8d}{mi:16.9e}\n" for i, mi in enumerate(m))
+    return (
+        "*KEYWORD\n*TITLE\nTaylor bar, copper LAW3, total-Lagrangian SPH\n"
+        f"*CONTROL_TERMINATION\n{t_end:10.3e}\n"
+        f"*CONTROL_SPH\n         1         0    1.0e20         3       150{form:10d}\n"
+        "*MAT_PLASTIC_KINEMATIC\n"
+        f"         1{RHO:10.1f}{E:10.3e}{NU:10.3f}{SIGY:10.3e}{ETAN:10.3e}       1.0\n"
+        "*SECTION_SPH\n         1       1.2\n*PART\nrod\n         1         1         1\n"
+        f"*NODE\n{nodes}*ELEMENT_SPH\n{elements}"
+        f"*INITIAL_VELOCITY\n         0\n       0.0       0.0{-U:10.3f}\n"
+        "*RIGIDWALL_PLANAR\n         0\n" + "       0.0" * 5 + "       1.0\n*END\n"
+    )  # fmt: skip
+
+
+def run_sph(dx: float) -> dict[str, float]:
+    """One TL-SPH run from a deck (every rank advances the whole rod; rank 0 reports)."""
+    rod = cylinder((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), R0, L0, dx=dx, density=RHO,
+                   exact_mass=True)  # fmt: skip
+    dz = L0 / max(round(L0 / dx), 1)
+    r_offset = R0 - float(np.hypot(rod.x[:, 0], rod.x[:, 1]).max())
+    text = taylor_deck(rod.x, rod.m)
+    path = out / f"taylor_tlsph_{dx * 1e3:.3g}mm.k"
+    if rank0:
+        out.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    sim, info = build_simulation(parse_deck(text, source=str(path)), comm=comm)
+    (part,) = sim.parts
+    assert isinstance(part, TotalLagrangianSPHPart) and int(info.formulation) == 8
+    assert not info.not_simulated, info.not_simulated
+    face = part.X[:, 2] < part.X[:, 2].min() + 0.5 * dz
+    tic = time.perf_counter()
+    res = sim.run(t_end)
+    x = part.x
+    en = res.energies
+    r = np.hypot(x[:, 0], x[:, 1])
+    r0 = np.hypot(part.X[:, 0], part.X[:, 1])
+    rim = face & (r0 > r0[face].max() - 0.5 * dx)
+    return {
+        "spacing": dx, "entities": part.n_owned,
+        "length": float(x[:, 2].max() - x[:, 2].min() + dz),
+        "face_radius": float(r[face].max() + r_offset),
+        "face_radius_hoop": float((r[rim] * (r0[rim] + r_offset) / r0[rim]).max()),
+        "ke0": res.history["kinetic"][0], "viscous": en["viscous"], "plastic": en["plastic"],
+        "hourglass": en["hourglass"], "energy_ratio": en["energy_ratio"],
+        "max_plastic_strain": float(part.ps.eps_p.max()), "steps": res.steps,
+        "seconds": time.perf_counter() - tic,
+    }  # fmt: skip
+
+
+def run_bricks(n: int) -> dict[str, float]:
+    """One brick run (the mesh distributed over the ranks)."""
+    nz = max(1, round(L0 / (2.0 * R0 / n)))
+    hourglass = HourglassControl(HourglassType.STIFFNESS, 0.1)
+    mesh = cylinder_mesh(comm, R0, L0, n, nz)
+    part = SolidPart(mesh, copper, hourglass=hourglass, name="rod")
+    part.set_velocity([0.0, 0.0, -U])
+    sim = Simulation([part], comm=comm, walls=[RigidWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))],
+                     progress=False)  # fmt: skip
+    tic = time.perf_counter()
+    res = sim.run(t_end)
+    no = part.n_owned
+    x, x0 = part.x[:no], part.x0[:no]
+    face = np.isclose(x0[:, 2], 0.0)
+    en = res.energies
+    zmax = comm.allreduce(float(x[:, 2].max(initial=-np.inf)), op=MPI.MAX)
+    zmin = comm.allreduce(float(x[:, 2].min(initial=np.inf)), op=MPI.MIN)
+    radius = comm.allreduce(float(np.hypot(x[face, 0], x[face, 1]).max(initial=0.0)), op=MPI.MAX)
+    return {
+        "spacing": 2.0 * R0 / n, "entities": comm.allreduce(part.n_cells, op=MPI.SUM),
+        "length": zmax - zmin, "face_radius": radius, "face_radius_hoop": radius,
+        "ke0": res.history["kinetic"][0],
+        "viscous": en["viscous"], "plastic": en["plastic"], "hourglass": en["hourglass"],
+        "energy_ratio": en["energy_ratio"],
+        "max_plastic_strain": comm.allreduce(float(part.history[:, 0].max(initial=0.0)),
+                                             op=MPI.MAX),
+        "steps": res.steps, "seconds": time.perf_counter() - tic,
+    }  # fmt: skip
+
+
+rows: list[tuple[str, dict[str, float]]] = []
+for n in brick_n:  # one heavy run at a time
+    rows.append(("bricks", run_bricks(n)))
+    if rank0:
+        print(f"bricks {n} across: {rows[-1][1]}", flush=True)
+for dx in sph_dx:
+    rows.append(("TL-SPH", run_sph(dx)))
+    if rank0:
+        print(f"TL-SPH dx {dx * 1e3:.3g} mm: {rows[-1][1]}", flush=True)
+# -
+
+# ## Table
+#
+# Differences against the finest brick mesh; the viscous heat against the initial kinetic
+# energy.
+
+# +
+ref = [r for k, r in rows if k == "bricks"][-1]
+figures: dict[str, tuple[float, str]] = {
+    "end_time": (t_end, "s"),
+    "initial_kinetic_energy_exact": (ke_exact, "J"),
+}
+lines = ["| method | spacing [mm] | entities | length [mm] | dL vs bricks | face diameter [mm] "
+         "| dD vs bricks | hoop-scaled dD | viscous / KE0 | hourglass / KE0 | energy ratio "
+         "| max eps_p | steps | s |", "|---" * 14 + "|"]  # fmt: skip
+for kind, r in rows:
+    dl = r["length"] / ref["length"] - 1.0
+    dd = r["face_radius"] / ref["face_radius"] - 1.0
+    dh = r["face_radius_hoop"] / ref["face_radius"] - 1.0
+    lines.append(
+        f"| {kind} | {r['spacing'] * 1e3:.3g} | {r['entities']:.0f} | {r['length'] * 1e3:.3f} "
+        f"| {100 * dl:+.2f} % | {2e3 * r['face_radius']:.3f} | {100 * dd:+.2f} % "
+        f"| {100 * dh:+.2f} % "
+        f"| {100 * r['viscous'] / r['ke0']:.2f} % | {100 * r['hourglass'] / r['ke0']:.2f} % "
+        f"| {r['energy_ratio']:.4f} | {r['max_plastic_strain']:.2f} | {r['steps']:.0f} "
+        f"| {r['seconds']:.0f} |"
+    )
+    tag = f"{'sph' if kind == 'TL-SPH' else 'bricks'}_{r['spacing'] * 1e3:.3g}mm"
+    figures[f"{tag}_length"] = (r["length"], "m")
+    figures[f"{tag}_face_diameter"] = (2.0 * r["face_radius"], "m")
+    figures[f"{tag}_face_diameter_hoop"] = (2.0 * r["face_radius_hoop"], "m")
+    figures[f"{tag}_viscous_fraction"] = (r["viscous"] / r["ke0"], "1")
+    figures[f"{tag}_energy_ratio"] = (r["energy_ratio"], "1")
+finest = [r for k, r in rows if k == "TL-SPH"][-1]
+figures["finest_sph_length_error"] = (finest["length"] / ref["length"] - 1.0, "1")
+figures["finest_sph_face_diameter_error"] = (finest["face_radius"] / ref["face_radius"] - 1.0, "1")
+figures["finest_sph_face_diameter_hoop_error"] = (
+    finest["face_radius_hoop"] / ref["face_radius"] - 1.0,
+    "1",
+)
+figures["finest_sph_viscous_fraction"] = (finest["viscous"] / finest["ke0"], "1")
+if rank0:
+    print("\n".join(lines))
+# -
+
+# ## Plot
+
+# +
+if rank0:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    for kind, marker in (("bricks", "s-"), ("TL-SPH", "o-")):
+        rs = [r for k, r in rows if k == kind]
+        h = [r["spacing"] * 1e3 for r in rs]
+        ax1.plot(h, [r["length"] * 1e3 for r in rs], marker, label=kind)
+        ax2.plot(h, [2e3 * r["face_radius"] for r in rs], marker, label=kind)
+        if kind == "TL-SPH":
+            ax2.plot(
+                h, [2e3 * r["face_radius_hoop"] for r in rs], "o--", label="TL-SPH, hoop-scaled"
+            )
+    for ax, what in ((ax1, "final length [mm]"), (ax2, "impact-face diameter [mm]")):
+        ax.set_xlabel("spacing [mm] (bricks: diameter / cells across)")
+        ax.set_ylabel(what)
+        ax.invert_xaxis()
+        ax.legend()
+    fig.suptitle(f"Taylor bar at t = {t_end * 1e6:.0f} us")
+    fig.tight_layout()
+    fig.savefig(out / "convergence_taylor.png", dpi=120)
+    plt.close(fig)
+    print(f"plot: {out / 'convergence_taylor.png'}; table: {out / 'table.md'}")
+    if args.json:
+        write_figures(args.json, figures, quick=args.quick, ranks=comm.size)
+# -
