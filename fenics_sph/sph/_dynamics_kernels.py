@@ -212,120 +212,114 @@ def _make_velocity_gradient(DIM: int):
     B12 = B00 + DIM + 1
     B22 = B00 + 2 * DIM - 1
 
-    @numba.njit(fastmath=FASTMATH, cache=True, forceinline=True)
-    def pairs(dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, i, tid):
-        """The pairs of owned particle i: its row and its owned neighbours' rows of buf[tid]."""
-        r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = 0.0
-        b00 = b01 = b02 = b11 = b12 = b22 = 0.0
-        fi = form[i]
-        avg_i = (fi & AVERAGED) != 0
-        xi0 = pk[i, 0]
-        xi1 = pk[i, 1]
-        xi2 = pk[i, 2]
-        vi0 = pk[i, PK_V]
-        vi1 = pk[i, PK_V + 1]
-        vi2 = pk[i, PK_V + 2]
-        hi = pk[i, PK_H]
-        mi = pk[i, PK_M]
-        ihi = 1.0 / hi
-        ihd1_i = _ihd1(hi, DIM)
-        for k in range(offsets[i], offsets[i + 1]):
-            j = indices[k]
-            if not active[j]:
-                continue
-            live, d0, d1, d2, _r2, fij, fji, _hav = _pair_terms(
-                dtheta, DIM, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_i, avg_i
-            )
-            if not live:
-                continue
-            u0 = pk[j, PK_V] - vi0
-            u1 = pk[j, PK_V + 1] - vi1 if DIM > 1 else 0.0
-            u2 = pk[j, PK_V + 2] - vi2 if DIM > 2 else 0.0
-            # u (x) d once for both sides (the zero products fold away below 3D)
-            o00 = u0 * d0
-            o01 = u0 * d1
-            o02 = u0 * d2
-            o10 = u1 * d0
-            o11 = u1 * d1
-            o12 = u1 * d2
-            o20 = u2 * d0
-            o21 = u2 * d1
-            o22 = u2 * d2
-            wi = pk[j, PK_M] * fij
-            wj = mi * fji
-            owned_j = j < n_owned
-            r00 += wi * o00
-            r01 += wi * o01
-            r02 += wi * o02
-            r10 += wi * o10
-            r11 += wi * o11
-            r12 += wi * o12
-            r20 += wi * o20
-            r21 += wi * o21
-            r22 += wi * o22
-            # buf[tid, j, c], not a row view: a view per pair costs a reference count
-            if owned_j:
-                buf[tid, j, 0] += wj * o00
-                if DIM > 1:
-                    buf[tid, j, 1] += wj * o01
-                    buf[tid, j, DIM] += wj * o10
-                    buf[tid, j, DIM + 1] += wj * o11
-                if DIM > 2:
-                    buf[tid, j, 2] += wj * o02
-                    buf[tid, j, 5] += wj * o12
-                    buf[tid, j, 6] += wj * o20
-                    buf[tid, j, 7] += wj * o21
-                    buf[tid, j, 8] += wj * o22
-            if need_b:
-                c00 = d0 * d0
-                c01 = d0 * d1
-                c02 = d0 * d2
-                c11 = d1 * d1
-                c12 = d1 * d2
-                c22 = d2 * d2
-                b00 -= wi * c00
-                b01 -= wi * c01
-                b02 -= wi * c02
-                b11 -= wi * c11
-                b12 -= wi * c12
-                b22 -= wi * c22
-                if owned_j:
-                    buf[tid, j, B00] -= wj * c00
-                    if DIM > 1:
-                        buf[tid, j, B01] -= wj * c01
-                        buf[tid, j, B11] -= wj * c11
-                    if DIM > 2:
-                        buf[tid, j, B02] -= wj * c02
-                        buf[tid, j, B12] -= wj * c12
-                        buf[tid, j, B22] -= wj * c22
-        buf[tid, i, 0] += r00
-        buf[tid, i, B00] += b00
-        if DIM > 1:
-            buf[tid, i, 1] += r01
-            buf[tid, i, DIM] += r10
-            buf[tid, i, DIM + 1] += r11
-            buf[tid, i, B01] += b01
-            buf[tid, i, B11] += b11
-        if DIM > 2:
-            buf[tid, i, 2] += r02
-            buf[tid, i, 5] += r12
-            buf[tid, i, 6] += r20
-            buf[tid, i, 7] += r21
-            buf[tid, i, 8] += r22
-            buf[tid, i, B02] += b02
-            buf[tid, i, B12] += b12
-            buf[tid, i, B22] += b22
-
     @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
     def kernel(
         dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
     ):  # pragma: no cover - jitted
-        # the pair loop a serial function: the parallel lowering then handles a call, not
-        # the loop (it typed and lowered the loop body again, most of the kernel's compile)
         for i in numba.prange(n_owned):
-            if active[i]:
-                pairs(dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf,
-                      np.int64(i), np.int64(numba.get_thread_id()))  # fmt: skip
+            if not active[i]:
+                continue
+            tid = numba.get_thread_id()
+            r00 = r01 = r02 = r10 = r11 = r12 = r20 = r21 = r22 = 0.0
+            b00 = b01 = b02 = b11 = b12 = b22 = 0.0
+            fi = form[i]
+            avg_i = (fi & AVERAGED) != 0
+            xi0 = pk[i, 0]
+            xi1 = pk[i, 1]
+            xi2 = pk[i, 2]
+            vi0 = pk[i, PK_V]
+            vi1 = pk[i, PK_V + 1]
+            vi2 = pk[i, PK_V + 2]
+            hi = pk[i, PK_H]
+            mi = pk[i, PK_M]
+            ihi = 1.0 / hi
+            ihd1_i = _ihd1(hi, DIM)
+            for k in range(offsets[i], offsets[i + 1]):
+                j = indices[k]
+                if not active[j]:
+                    continue
+                live, d0, d1, d2, _r2, fij, fji, _hav = _pair_terms(
+                    dtheta, DIM, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_i, avg_i
+                )
+                if not live:
+                    continue
+                u0 = pk[j, PK_V] - vi0
+                u1 = pk[j, PK_V + 1] - vi1 if DIM > 1 else 0.0
+                u2 = pk[j, PK_V + 2] - vi2 if DIM > 2 else 0.0
+                # u (x) d once for both sides (the zero products fold away below 3D)
+                o00 = u0 * d0
+                o01 = u0 * d1
+                o02 = u0 * d2
+                o10 = u1 * d0
+                o11 = u1 * d1
+                o12 = u1 * d2
+                o20 = u2 * d0
+                o21 = u2 * d1
+                o22 = u2 * d2
+                wi = pk[j, PK_M] * fij
+                wj = mi * fji
+                owned_j = j < n_owned
+                r00 += wi * o00
+                r01 += wi * o01
+                r02 += wi * o02
+                r10 += wi * o10
+                r11 += wi * o11
+                r12 += wi * o12
+                r20 += wi * o20
+                r21 += wi * o21
+                r22 += wi * o22
+                # buf[tid, j, c], not a row view: a view per pair costs a reference count
+                if owned_j:
+                    buf[tid, j, 0] += wj * o00
+                    if DIM > 1:
+                        buf[tid, j, 1] += wj * o01
+                        buf[tid, j, DIM] += wj * o10
+                        buf[tid, j, DIM + 1] += wj * o11
+                    if DIM > 2:
+                        buf[tid, j, 2] += wj * o02
+                        buf[tid, j, 5] += wj * o12
+                        buf[tid, j, 6] += wj * o20
+                        buf[tid, j, 7] += wj * o21
+                        buf[tid, j, 8] += wj * o22
+                if need_b:
+                    c00 = d0 * d0
+                    c01 = d0 * d1
+                    c02 = d0 * d2
+                    c11 = d1 * d1
+                    c12 = d1 * d2
+                    c22 = d2 * d2
+                    b00 -= wi * c00
+                    b01 -= wi * c01
+                    b02 -= wi * c02
+                    b11 -= wi * c11
+                    b12 -= wi * c12
+                    b22 -= wi * c22
+                    if owned_j:
+                        buf[tid, j, B00] -= wj * c00
+                        if DIM > 1:
+                            buf[tid, j, B01] -= wj * c01
+                            buf[tid, j, B11] -= wj * c11
+                        if DIM > 2:
+                            buf[tid, j, B02] -= wj * c02
+                            buf[tid, j, B12] -= wj * c12
+                            buf[tid, j, B22] -= wj * c22
+            buf[tid, i, 0] += r00
+            buf[tid, i, B00] += b00
+            if DIM > 1:
+                buf[tid, i, 1] += r01
+                buf[tid, i, DIM] += r10
+                buf[tid, i, DIM + 1] += r11
+                buf[tid, i, B01] += b01
+                buf[tid, i, B11] += b11
+            if DIM > 2:
+                buf[tid, i, 2] += r02
+                buf[tid, i, 5] += r12
+                buf[tid, i, 6] += r20
+                buf[tid, i, 7] += r21
+                buf[tid, i, 8] += r22
+                buf[tid, i, B02] += b02
+                buf[tid, i, B12] += b12
+                buf[tid, i, B22] += b22
         nt = buf.shape[0]
         nsing = 0
         for i in numba.prange(n_owned):
