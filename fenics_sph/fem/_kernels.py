@@ -584,171 +584,6 @@ def _material_point(
     return dw, dwp
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH, forceinline=True)
-def _hex1_chunk(
-    t, nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells,
-    vol0, rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm, q1, q2, fbuf, err, dtmin, dtcell,
-):  # fmt: skip
-    """Chunk ``t`` of ``nt`` of :func:`hex1_step` (serial, one ``prange`` iteration)."""
-    update = update_from_address(update_addr[0], update_addr[1])
-    eos = pressure_from_address(eos_addr[0], eos_addr[1])
-    nc = cells.shape[0]
-    e_int = 0.0
-    e_pl = 0.0
-    e_hg = 0.0
-    e_visc = 0.0
-    fb = fbuf[t]
-    fb[:, :] = 0.0
-    sc = np.zeros(_NROWS * _W)
-    dk = np.empty((3, 3))
-    wk = np.empty((3, 3))
-    hdt = 0.5 * dt
-    c0 = nc * t // nt
-    c1 = nc * (t + 1) // nt
-    dtm = math.inf
-    dtc = -1
-    for cb in range(c0, c1, _W):
-        nk = min(_W, c1 - cb)
-        # --- gather (the lanes past the range repeat its last cell) ---------------------
-        for a in range(8):
-            for k in range(_W):
-                na = cells[min(cb + k, c1 - 1), a]
-                sc[(_RX + a) * _W + k] = x[na, 0]
-                sc[(_RY + a) * _W + k] = x[na, 1]
-                sc[(_RZ + a) * _W + k] = x[na, 2]
-                sc[(_RVX + a) * _W + k] = v[na, 0]
-                sc[(_RVY + a) * _W + k] = v[na, 1]
-                sc[(_RVZ + a) * _W + k] = v[na, 2]
-        for i in range(24 * _W):
-            sc[_RMX * _W + i] = sc[_RX * _W + i] - hdt * sc[_RVX * _W + i]
-        # --- lanes: B-matrices, volumes, grad v, face areas ----------------------------
-        _lane_bmatrices(sc, _RMX, _RMY, _RMZ, _RBM)
-        _lane_bmatrices(sc, _RX, _RY, _RZ, _RBC)
-        for r in range(_RVOLM, _RBB + 1):
-            for k in range(_W):
-                sc[r * _W + k] = 0.0
-        for k in range(_W):
-            _lane_accumulate(sc, k, 0)
-            _lane_accumulate(sc, k, 1)
-            _lane_accumulate(sc, k, 2)
-            _lane_accumulate(sc, k, 3)
-            _lane_accumulate(sc, k, 4)
-            _lane_accumulate(sc, k, 5)
-            _lane_accumulate(sc, k, 6)
-            _lane_accumulate(sc, k, 7)
-        for k in range(_W):
-            volm = sc[_RVOLM * _W + k]
-            vol = sc[_RVOL * _W + k]
-            bad = not (vol > 0.0 and volm > 0.0)
-            sc[_RBAD * _W + k] = 1.0 if bad else 0.0
-            sc[_RVOL * _W + k] = 1.0 if bad else vol
-            sc[_RVOLM * _W + k] = 1.0 if bad else volm
-            sc[_RRV * _W + k] = 1.0 / (1.0 if bad else vol)
-            sc[_RAMAX * _W + k] = max(
-                max(_lane_area(sc, k, 0, 1, 2, 3), _lane_area(sc, k, 4, 5, 6, 7)),
-                max(_lane_area(sc, k, 0, 1, 5, 4), _lane_area(sc, k, 1, 2, 6, 5)),
-                max(_lane_area(sc, k, 2, 3, 7, 6), _lane_area(sc, k, 3, 0, 4, 7)),
-            )
-        if hg_kind != HG_NONE:
-            # hourglass shape vectors gamma and rates q' (with the current B and V)
-            for r in range(_RQD, _RGAM):
-                for k in range(_W):
-                    sc[r * _W + k] = 0.0
-            _lane_hourglass_mode(sc, 0, (1.0, 1.0, -1.0, -1.0, -1.0, -1.0, 1.0, 1.0))
-            _lane_hourglass_mode(sc, 1, (1.0, -1.0, -1.0, 1.0, -1.0, 1.0, 1.0, -1.0))
-            _lane_hourglass_mode(sc, 2, (1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0))
-            _lane_hourglass_mode(sc, 3, (-1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0))
-        # --- cell by cell: material point, bulk viscosity, time step --------------------
-        for k in range(nk):
-            c = cb + k
-            if sc[_RBAD * _W + k] != 0.0:
-                err[0] = c
-            vol = sc[_RVOL * _W + k]
-            volm = sc[_RVOLM * _W + k]
-            r = 1.0 / volm
-            lr = _RL * _W + k
-            _sym_skew(sc[lr] * r, sc[lr + _W] * r, sc[lr + 2 * _W] * r, sc[lr + 3 * _W] * r,
-                      sc[lr + 4 * _W] * r, sc[lr + 5 * _W] * r, sc[lr + 6 * _W] * r,
-                      sc[lr + 7 * _W] * r, sc[lr + 8 * _W] * r, dk, wk)  # fmt: skip
-            trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
-            rk = rho0 * vol0[c] / vol
-            sk = s[c]
-            if dt > 0.0:
-                dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
-                                          shear, sk, dk, wk, dt, rk, trd, p, e, csound,
-                                          hist[c], c)  # fmt: skip
-                e_int += dw * volm
-                e_pl += dwp * volm
-            rate[c] = trd
-            cs = csound[c]
-            q = 0.0
-            if trd < 0.0:  # the cube root only where the viscosity acts
-                q = _bulk_viscosity(trd, rk, vol ** (1.0 / 3.0), cs, q1, q2)
-                e_visc -= q * trd * volm * dt
-            pq = p[c] + q
-            sc[_RSIG * _W + k] = sk[0, 0] - pq
-            sc[(_RSIG + 1) * _W + k] = sk[0, 1]
-            sc[(_RSIG + 2) * _W + k] = sk[0, 2]
-            sc[(_RSIG + 3) * _W + k] = sk[1, 0]
-            sc[(_RSIG + 4) * _W + k] = sk[1, 1] - pq
-            sc[(_RSIG + 5) * _W + k] = sk[1, 2]
-            sc[(_RSIG + 6) * _W + k] = sk[2, 0]
-            sc[(_RSIG + 7) * _W + k] = sk[2, 1]
-            sc[(_RSIG + 8) * _W + k] = sk[2, 2] - pq
-            if hg_kind == HG_VISCOUS:
-                sc[_RHGC * _W + k] = qm * rk * cs * vol ** (2.0 / 3.0) / 4.0
-            elif hg_kind == HG_STIFFNESS:
-                sc[_RHGC * _W + k] = qm * (8.0 / 9.0) * young * sc[_RBB * _W + k] * (
-                    sc[_RRV * _W + k] * dt)  # fmt: skip
-            if hg_kind != HG_NONE:
-                for i in range(3):
-                    for al in range(4):
-                        sc[(_RQ + 4 * i + al) * _W + k] = qhg[c, i, al]
-            length = vol / sc[_RAMAX * _W + k] if sc[_RBAD * _W + k] == 0.0 else 0.0
-            dte = _element_dt(length, cs, trd, q1, q2)
-            if dte < dtm:
-                dtm = dte
-                dtc = c
-        # --- lanes: hourglass forces, nodal forces --------------------------------------
-        for k in range(_W):
-            sc[_REHG * _W + k] = 0.0
-        if hg_kind != HG_NONE:
-            for rr in range(12):
-                for k in range(_W):
-                    qd = sc[(_RQD + rr) * _W + k]
-                    qo = sc[(_RQ + rr) * _W + k]
-                    qnew = sc[_RHGC * _W + k] * qd
-                    if hg_kind == HG_STIFFNESS:
-                        qnew += qo
-                    sc[_REHG * _W + k] += 0.5 * (qo + qnew) * qd * dt
-                    sc[(_RQ + rr) * _W + k] = qnew
-        for k in range(_W):
-            _lane_force(sc, k, 0)
-            _lane_force(sc, k, 1)
-            _lane_force(sc, k, 2)
-            _lane_force(sc, k, 3)
-            _lane_force(sc, k, 4)
-            _lane_force(sc, k, 5)
-            _lane_force(sc, k, 6)
-            _lane_force(sc, k, 7)
-        # --- cell by cell: scatter, hourglass state -------------------------------------
-        for k in range(nk):
-            c = cb + k
-            for a in range(8):
-                na = cells[c, a]
-                fb[na, 0] += sc[(_RFE + 3 * a) * _W + k]
-                fb[na, 1] += sc[(_RFE + 3 * a + 1) * _W + k]
-                fb[na, 2] += sc[(_RFE + 3 * a + 2) * _W + k]
-            if hg_kind != HG_NONE:
-                for i in range(3):
-                    for al in range(4):
-                        qhg[c, i, al] = sc[(_RQ + 4 * i + al) * _W + k]
-                e_hg += sc[_REHG * _W + k]
-    dtmin[t] = dtm
-    dtcell[t] = dtc
-    return e_int, e_pl, e_hg, e_visc
-
-
 @jit_on_first_call(HEX1_SIGNATURE, **_STEP_OPTIONS)
 def hex1_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells, vol0,
@@ -805,18 +640,162 @@ def hex1_step(
     e_pl = 0.0
     e_hg = 0.0
     e_visc = 0.0
-    # t as int64: the prange index is typed int64 here and uint64 in the parallel
-    # lowering, and the chunk compiled for both (two minutes of a cold start)
+    # the chunk body stays in the prange loop: called as a serial function (forceinline
+    # or not) the one-point step ran 20-25 % slower (2.7 against 2.2 ms at 20^3, 1 thread);
+    # with the lane helpers compiled once (fixed signatures) it costs ~8 s of cold compile
+    update = update_from_address(update_addr[0], update_addr[1])
+    eos = pressure_from_address(eos_addr[0], eos_addr[1])
+    nc = cells.shape[0]
     for t in numba.prange(nt):
-        de_int, de_pl, de_hg, de_visc = _hex1_chunk(
-            np.int64(t), nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear,
-            young, x, v, dt, cells, vol0, rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm,
-            q1, q2, fbuf, err, dtmin, dtcell,
-        )  # fmt: skip
-        e_int += de_int
-        e_pl += de_pl
-        e_hg += de_hg
-        e_visc += de_visc
+        fb = fbuf[t]
+        fb[:, :] = 0.0
+        sc = np.zeros(_NROWS * _W)
+        dk = np.empty((3, 3))
+        wk = np.empty((3, 3))
+        hdt = 0.5 * dt
+        c0 = nc * t // nt
+        c1 = nc * (t + 1) // nt
+        dtm = math.inf
+        dtc = -1
+        for cb in range(c0, c1, _W):
+            nk = min(_W, c1 - cb)
+            # --- gather (the lanes past the range repeat its last cell) ---------------------
+            for a in range(8):
+                for k in range(_W):
+                    na = cells[min(cb + k, c1 - 1), a]
+                    sc[(_RX + a) * _W + k] = x[na, 0]
+                    sc[(_RY + a) * _W + k] = x[na, 1]
+                    sc[(_RZ + a) * _W + k] = x[na, 2]
+                    sc[(_RVX + a) * _W + k] = v[na, 0]
+                    sc[(_RVY + a) * _W + k] = v[na, 1]
+                    sc[(_RVZ + a) * _W + k] = v[na, 2]
+            for i in range(24 * _W):
+                sc[_RMX * _W + i] = sc[_RX * _W + i] - hdt * sc[_RVX * _W + i]
+            # --- lanes: B-matrices, volumes, grad v, face areas ----------------------------
+            _lane_bmatrices(sc, _RMX, _RMY, _RMZ, _RBM)
+            _lane_bmatrices(sc, _RX, _RY, _RZ, _RBC)
+            for r in range(_RVOLM, _RBB + 1):
+                for k in range(_W):
+                    sc[r * _W + k] = 0.0
+            for k in range(_W):
+                _lane_accumulate(sc, k, 0)
+                _lane_accumulate(sc, k, 1)
+                _lane_accumulate(sc, k, 2)
+                _lane_accumulate(sc, k, 3)
+                _lane_accumulate(sc, k, 4)
+                _lane_accumulate(sc, k, 5)
+                _lane_accumulate(sc, k, 6)
+                _lane_accumulate(sc, k, 7)
+            for k in range(_W):
+                volm = sc[_RVOLM * _W + k]
+                vol = sc[_RVOL * _W + k]
+                bad = not (vol > 0.0 and volm > 0.0)
+                sc[_RBAD * _W + k] = 1.0 if bad else 0.0
+                sc[_RVOL * _W + k] = 1.0 if bad else vol
+                sc[_RVOLM * _W + k] = 1.0 if bad else volm
+                sc[_RRV * _W + k] = 1.0 / (1.0 if bad else vol)
+                sc[_RAMAX * _W + k] = max(
+                    max(_lane_area(sc, k, 0, 1, 2, 3), _lane_area(sc, k, 4, 5, 6, 7)),
+                    max(_lane_area(sc, k, 0, 1, 5, 4), _lane_area(sc, k, 1, 2, 6, 5)),
+                    max(_lane_area(sc, k, 2, 3, 7, 6), _lane_area(sc, k, 3, 0, 4, 7)),
+                )
+            if hg_kind != HG_NONE:
+                # hourglass shape vectors gamma and rates q' (with the current B and V)
+                for r in range(_RQD, _RGAM):
+                    for k in range(_W):
+                        sc[r * _W + k] = 0.0
+                _lane_hourglass_mode(sc, 0, (1.0, 1.0, -1.0, -1.0, -1.0, -1.0, 1.0, 1.0))
+                _lane_hourglass_mode(sc, 1, (1.0, -1.0, -1.0, 1.0, -1.0, 1.0, 1.0, -1.0))
+                _lane_hourglass_mode(sc, 2, (1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0))
+                _lane_hourglass_mode(sc, 3, (-1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0))
+            # --- cell by cell: material point, bulk viscosity, time step --------------------
+            for k in range(nk):
+                c = cb + k
+                if sc[_RBAD * _W + k] != 0.0:
+                    err[0] = c
+                vol = sc[_RVOL * _W + k]
+                volm = sc[_RVOLM * _W + k]
+                r = 1.0 / volm
+                lr = _RL * _W + k
+                _sym_skew(sc[lr] * r, sc[lr + _W] * r, sc[lr + 2 * _W] * r, sc[lr + 3 * _W] * r,
+                          sc[lr + 4 * _W] * r, sc[lr + 5 * _W] * r, sc[lr + 6 * _W] * r,
+                          sc[lr + 7 * _W] * r, sc[lr + 8 * _W] * r, dk, wk)  # fmt: skip
+                trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
+                rk = rho0 * vol0[c] / vol
+                sk = s[c]
+                if dt > 0.0:
+                    dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
+                                              shear, sk, dk, wk, dt, rk, trd, p, e, csound,
+                                              hist[c], c)  # fmt: skip
+                    e_int += dw * volm
+                    e_pl += dwp * volm
+                rate[c] = trd
+                cs = csound[c]
+                q = 0.0
+                if trd < 0.0:  # the cube root only where the viscosity acts
+                    q = _bulk_viscosity(trd, rk, vol ** (1.0 / 3.0), cs, q1, q2)
+                    e_visc -= q * trd * volm * dt
+                pq = p[c] + q
+                sc[_RSIG * _W + k] = sk[0, 0] - pq
+                sc[(_RSIG + 1) * _W + k] = sk[0, 1]
+                sc[(_RSIG + 2) * _W + k] = sk[0, 2]
+                sc[(_RSIG + 3) * _W + k] = sk[1, 0]
+                sc[(_RSIG + 4) * _W + k] = sk[1, 1] - pq
+                sc[(_RSIG + 5) * _W + k] = sk[1, 2]
+                sc[(_RSIG + 6) * _W + k] = sk[2, 0]
+                sc[(_RSIG + 7) * _W + k] = sk[2, 1]
+                sc[(_RSIG + 8) * _W + k] = sk[2, 2] - pq
+                if hg_kind == HG_VISCOUS:
+                    sc[_RHGC * _W + k] = qm * rk * cs * vol ** (2.0 / 3.0) / 4.0
+                elif hg_kind == HG_STIFFNESS:
+                    sc[_RHGC * _W + k] = qm * (8.0 / 9.0) * young * sc[_RBB * _W + k] * (
+                        sc[_RRV * _W + k] * dt)  # fmt: skip
+                if hg_kind != HG_NONE:
+                    for i in range(3):
+                        for al in range(4):
+                            sc[(_RQ + 4 * i + al) * _W + k] = qhg[c, i, al]
+                length = vol / sc[_RAMAX * _W + k] if sc[_RBAD * _W + k] == 0.0 else 0.0
+                dte = _element_dt(length, cs, trd, q1, q2)
+                if dte < dtm:
+                    dtm = dte
+                    dtc = c
+            # --- lanes: hourglass forces, nodal forces --------------------------------------
+            for k in range(_W):
+                sc[_REHG * _W + k] = 0.0
+            if hg_kind != HG_NONE:
+                for rr in range(12):
+                    for k in range(_W):
+                        qd = sc[(_RQD + rr) * _W + k]
+                        qo = sc[(_RQ + rr) * _W + k]
+                        qnew = sc[_RHGC * _W + k] * qd
+                        if hg_kind == HG_STIFFNESS:
+                            qnew += qo
+                        sc[_REHG * _W + k] += 0.5 * (qo + qnew) * qd * dt
+                        sc[(_RQ + rr) * _W + k] = qnew
+            for k in range(_W):
+                _lane_force(sc, k, 0)
+                _lane_force(sc, k, 1)
+                _lane_force(sc, k, 2)
+                _lane_force(sc, k, 3)
+                _lane_force(sc, k, 4)
+                _lane_force(sc, k, 5)
+                _lane_force(sc, k, 6)
+                _lane_force(sc, k, 7)
+            # --- cell by cell: scatter, hourglass state -------------------------------------
+            for k in range(nk):
+                c = cb + k
+                for a in range(8):
+                    na = cells[c, a]
+                    fb[na, 0] += sc[(_RFE + 3 * a) * _W + k]
+                    fb[na, 1] += sc[(_RFE + 3 * a + 1) * _W + k]
+                    fb[na, 2] += sc[(_RFE + 3 * a + 2) * _W + k]
+                if hg_kind != HG_NONE:
+                    for i in range(3):
+                        for al in range(4):
+                            qhg[c, i, al] = sc[(_RQ + 4 * i + al) * _W + k]
+                    e_hg += sc[_REHG * _W + k]
+        dtmin[t] = dtm
+        dtcell[t] = dtc
     return e_int, e_pl, e_hg, e_visc
 
 
