@@ -87,7 +87,7 @@ from fenics_sph.materials.strength import (
 from fenics_sph.simulation import Output, Simulation
 from fenics_sph.sph.approximation import Formulation
 from fenics_sph.sph.kernels import get_kernel
-from fenics_sph.sph.options import ArtificialViscosity, SmoothingLength
+from fenics_sph.sph.options import ArtificialConductivity, ArtificialViscosity, SmoothingLength
 from fenics_sph.sph.part import Box, SPHPart
 from fenics_sph.sph.particles import ParticleSet
 from fenics_sph.sph.symmetry import SymmetryPlane
@@ -1093,7 +1093,7 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
         sph_part = SPHPart(
             ps, materials, kernel=kernel, formulation=formulation, viscosity=viscosity,
             smoothing=smoothing, symmetry_planes=tuple(planes), maxv=maxv, box=box, name="sph",
-            comm=comm,
+            comm=comm, conductivity=ArtificialConductivity(0.0),  # LS-DYNA has none
         )  # fmt: skip
     sph_part.part_labels = labels
     return _SPHBuild(sph_part, part_infos, dim, formulation, viscosity, len(planes), x3, nid,

@@ -20,6 +20,7 @@ from fenics_sph.sph.neighbours import (
     build_neighbours,
 )
 from fenics_sph.sph.options import (
+    ArtificialConductivity,
     ArtificialStress,
     ArtificialViscosity,
     DensityUpdate,
@@ -34,6 +35,7 @@ __all__ = [
     "CUBIC_SPLINE",
     "QUINTIC_SPLINE",
     "WENDLAND_C2",
+    "ArtificialConductivity",
     "ArtificialStress",
     "ArtificialViscosity",
     "Box",

@@ -441,10 +441,10 @@ def half_lists(offsets, indices, n_owned):
 def forces_width(dim: int) -> int:
     """Scratch slots per row of the force pass.
 
-    Acceleration, heating, viscous heating, mu max and the dissipative (viscous and artificial
-    stress) part of the acceleration.
+    Acceleration, heating, viscous heating, mu max, the dissipative (viscous and artificial
+    stress) part of the acceleration and the conduction heating.
     """
-    return 2 * dim + 3
+    return 2 * dim + 4
 
 
 def _make_forces(DIM: int):
@@ -453,14 +453,17 @@ def _make_forces(DIM: int):
     EV = DIM + 1
     MU = DIM + 2
     AD = DIM + 3
+    CD = 2 * DIM + 3
     NB = forces_width(DIM)
 
     @numba.njit(parallel=True, fastmath=True, cache=True)
     def kernel(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss,
+        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
+        pres, econd,
     ):  # pragma: no cover - jitted  # fmt: skip
         use_as = as_n > 0.0
+        use_cd = alpha_u > 0.0
         use_av = alpha > 0.0 or beta > 0.0
         nt = buf.shape[0]
         # buf arrives zeroed (the reduction below zeroes what it reads): one parallel region less
@@ -477,6 +480,7 @@ def _make_forces(DIM: int):
             b0 = 0.0
             b1 = 0.0
             b2 = 0.0
+            cd = 0.0
             fi = form[i]
             avg_i = (fi & AVERAGED) != 0
             ren_i = (fi & RENORMALIZED) != 0
@@ -498,6 +502,8 @@ def _make_forces(DIM: int):
             csi = pk[i, PK_CS]
             rhoi = pk[i, PK_RHO]
             mi = pk[i, PK_M]
+            ei = eint[i] if use_cd else 0.0
+            pi = pres[i] if use_cd else 0.0
             for k in range(offsets[i], offsets[i + 1]):
                 j = indices[k]
                 if not active[j]:
@@ -581,6 +587,13 @@ def _make_forces(DIM: int):
                 x1 += y1
                 x2 += y2
                 mj = pk[j, PK_M]
+                ecp = 0.0
+                if use_cd:
+                    # Price (2008): alpha_u v_sig (e_i - e_j) / rho_ij (x_ij / r) . gbar_ij
+                    rhob = 0.5 * (rhoi + pk[j, PK_RHO])
+                    vsu = math.sqrt(abs(pi - pres[j]) / rhob)
+                    ecp = alpha_u * vsu * (ei - eint[j]) / rhob * fbar * math.sqrt(r2)
+                    cd += mj * ecp
                 a0 += mj * x0
                 if DIM > 1:
                     a1 += mj * x1
@@ -605,6 +618,8 @@ def _make_forces(DIM: int):
                     if use_av:
                         buf[tid, j, EV] += mi * evp
                         buf[tid, j, MU] = max(buf[tid, j, MU], -mu)
+                    if use_cd:
+                        buf[tid, j, CD] -= mi * ecp
                     if use_av or use_as:
                         buf[tid, j, AD] -= mi * y0
                         if DIM > 1:
@@ -620,6 +635,7 @@ def _make_forces(DIM: int):
             buf[tid, i, EV] += ev
             buf[tid, i, MU] = max(buf[tid, i, MU], mumax)
             buf[tid, i, AD] += b0
+            buf[tid, i, CD] += cd
             if DIM > 1:
                 buf[tid, i, AD + 1] += b1
             if DIM > 2:
@@ -634,6 +650,7 @@ def _make_forces(DIM: int):
             q0 = 0.0
             q1 = 0.0
             q2 = 0.0
+            sc = 0.0
             for t in range(nt):
                 s0 += buf[t, i, 0]
                 if DIM > 1:
@@ -641,6 +658,7 @@ def _make_forces(DIM: int):
                 if DIM > 2:
                     s2 += buf[t, i, 2]
                 se += buf[t, i, ED]
+                sc += buf[t, i, CD]
                 sv += buf[t, i, EV]
                 sm = max(sm, buf[t, i, MU])
                 q0 += buf[t, i, AD]
@@ -651,7 +669,7 @@ def _make_forces(DIM: int):
                 for c in range(NB):
                     buf[t, i, c] = 0.0
             if not active[i]:
-                s0 = s1 = s2 = se = sv = sm = q0 = q1 = q2 = 0.0
+                s0 = s1 = s2 = se = sv = sm = q0 = q1 = q2 = sc = 0.0
             adiss[i, 0] = q0
             if DIM > 1:
                 adiss[i, 1] = q1
@@ -665,6 +683,7 @@ def _make_forces(DIM: int):
             edot[i] = se + sv
             evisc[i] = sv
             mu_max[i] = sm
+            econd[i] = sc
 
     return kernel
 
@@ -674,7 +693,8 @@ _FORCES = {dim: _make_forces(dim) for dim in (1, 2, 3)}
 
 def forces(
     theta, dtheta, dim, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-    eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss,
+    eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint, pres,
+    econd,
 ):  # fmt: skip
     """Accelerations and the artificial-viscosity/stress heating rates of the owned particles.
 
@@ -701,13 +721,19 @@ def forces(
         adiss: (n_owned, dim) output: the part of ``acc`` from the viscosity and the artificial
             stress (whose work ``edot`` books as heat; the driver pairs it with the step's
             velocities, see :meth:`SPHPart.compute_forces`).
+        alpha_u: artificial conductivity coefficient (Price 2008; 0 switches it off, and then
+            ``eint`` and ``pres`` are not read).
+        eint, pres: (n,) specific internal energies and pressures (owned and ghosts).
+        econd: (n_owned,) output conduction heating rate per unit mass (not in ``edot``: it is
+            no force's work and needs no pairing with velocities); sum_i m_i econd_i = 0.
     """
     if buf.shape[2] < forces_width(dim):
         raise ValueError(f"forces: {dim}D needs {forces_width(dim)} scratch slots a row, "
                          f"got {buf.shape[2]}")  # fmt: skip
     _FORCES[dim](
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss,
+        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
+        pres, econd,
     )  # fmt: skip
 
 

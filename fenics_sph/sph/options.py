@@ -6,6 +6,7 @@ import enum
 from dataclasses import dataclass
 
 __all__ = [
+    "ArtificialConductivity",
     "ArtificialStress",
     "ArtificialViscosity",
     "DensityUpdate",
@@ -50,6 +51,32 @@ class ArtificialViscosity:
     def none(cls) -> ArtificialViscosity:
         """No artificial viscosity."""
         return cls(alpha=0.0, beta=0.0)
+
+
+@dataclass(frozen=True)
+class ArtificialConductivity:
+    """Price's (2008) artificial conductivity: thermal diffusion of the specific internal energy.
+
+    ``de_i/dt += sum_j m_j alpha_u v_sig,ij (e_i - e_j) / rho_ij (x_ij / r_ij) . gbar_ij`` with
+    ``rho_ij = (rho_i + rho_j) / 2``, ``v_sig,ij = sqrt(|p_i - p_j| / rho_ij)`` and gbar the
+    symmetric kernel gradient (x_ij . gbar_ij < 0, so heat flows from hot to cold). The pair
+    terms are antisymmetric (m_i de_i = -m_j de_j), so total energy is conserved to round-off.
+    It smooths the jump of e (and so of p) that SPH leaves at a contact discontinuity, where
+    the pressure is continuous and v_sig vanishes once the blip is gone (D. J. Price, J.
+    Comput. Phys. 227 (2008) 10040-10057, eq. 28).
+
+    LS-DYNA has no such keyword: a deck's SPH parts get none; the Python API turns it on for
+    parts whose materials are all fluids (no strength) with an energy-dependent EOS.
+
+    Attributes:
+        alpha: coefficient alpha_u (>= 0, 1 in Price 2008).
+    """
+
+    alpha: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.alpha >= 0.0:
+            raise ValueError(f"ArtificialConductivity: alpha must be >= 0, got {self.alpha}")
 
 
 @dataclass(frozen=True)

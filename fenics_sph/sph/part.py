@@ -49,6 +49,7 @@ from fenics_sph.sph.approximation import Formulation, formulation_spec
 from fenics_sph.sph.kernels import CUBIC_SPLINE, Kernel
 from fenics_sph.sph.neighbours import NeighbourMode, NeighbourSearch
 from fenics_sph.sph.options import (
+    ArtificialConductivity,
     ArtificialStress,
     ArtificialViscosity,
     DensityUpdate,
@@ -119,6 +120,11 @@ class SPHPart:
         formulation: one formulation (LS-DYNA FORM 0-3) or one per part id.
         viscosity: Monaghan artificial viscosity.
         artificial_stress: Monaghan's artificial stress, or None.
+        conductivity: Price's artificial conductivity (thermal diffusion of the internal
+            energy, see :class:`ArtificialConductivity`). None, the default, gives alpha_u 1
+            when every material is a fluid (no strength) with an energy-dependent EOS, and
+            none otherwise; ``ArtificialConductivity(0.0)`` switches it off. LS-DYNA has no
+            such term: the deck reader passes 0.
         smoothing: smoothing-length law, one or one per part id.
         density: continuity equation (LS-DYNA's) or summation density.
         symmetry_planes: mirror planes (``*BOUNDARY_SPH_SYMMETRY_PLANE``).
@@ -154,6 +160,7 @@ class SPHPart:
         formulation: Formulation | int | Mapping[int, Formulation | int] = Formulation.GATHER,
         viscosity: ArtificialViscosity | None = None,
         artificial_stress: ArtificialStress | None = None,
+        conductivity: ArtificialConductivity | None = None,
         smoothing: SmoothingLength | Mapping[int, SmoothingLength] | None = None,
         density: DensityUpdate = DensityUpdate.CONTINUITY,
         symmetry_planes: tuple[SymmetryPlane, ...] = (),
@@ -257,6 +264,7 @@ class SPHPart:
         self._lgrad = np.zeros((n, 3, 3))
         self._edot = np.zeros(n)
         self._evisc = np.zeros(n)
+        self._econd = np.zeros(n)
         self._mu_max = np.zeros(n)
         # the dissipative acceleration of the last force pass and the velocity it was paired
         # with (v^{n-1/2}), and that pass's step: its heat is booked with the step's own
@@ -297,7 +305,26 @@ class SPHPart:
                   function_address(m.eos.pressure, PRESSURE_SIGNATURE))
             for pid, m in self.materials.items()
         }  # fmt: skip
+        self.conductivity = (
+            conductivity if conductivity is not None else self._default_conductivity()
+        )
+        if not isinstance(self.conductivity, ArtificialConductivity):
+            raise TypeError(f"SPHPart '{name}': conductivity must be an ArtificialConductivity "
+                            f"or None, got {conductivity!r}")  # fmt: skip
         self._update_eos()
+
+    def _default_conductivity(self) -> ArtificialConductivity:
+        """alpha_u 1 where every material is a fluid with an energy-dependent EOS, else 0.
+
+        The term diffuses e wherever p jumps; in a solid (strength) or a barotropic fluid
+        (p independent of e) it has no contact discontinuity to mend and would only heat.
+        """
+        fluid = all(
+            float(m.strength.shear_modulus()) == 0.0
+            and bool(getattr(m.eos, "energy_dependent", True))
+            for m in self.materials.values()
+        )
+        return ArtificialConductivity(1.0 if fluid else 0.0)
 
     # -- configuration ---------------------------------------------------------------------------
     @staticmethod
@@ -319,9 +346,7 @@ class SPHPart:
                 hint = ""
                 if kind is Material and hasattr(v, "update"):
                     hint = f" (wrap the strength model: Material({type(v).__name__}(...)))"
-                raise TypeError(
-                    f"SPHPart: {what} of part {pid} must be a {names}, got {v!r}{hint}"
-                )
+                raise TypeError(f"SPHPart: {what} of part {pid} must be a {names}, got {v!r}{hint}")
         return out
 
     # -- the Part protocol -------------------------------------------------------------------------
@@ -419,6 +444,8 @@ class SPHPart:
         self.n_singular = int(nsing)
         if dt_prev > 0.0:
             self._pair_heat(dt_prev)
+            if self.conductivity.alpha > 0.0:
+                self._edot += self._econd  # (no force's work: booked over dt as it is)
             self._advance(dt_prev)
         self._dt_last = dt_prev
         self._refresh_ghost_state()
@@ -441,7 +468,8 @@ class SPHPart:
             self.kernel.theta, self.kernel.dtheta, self.dim, support, pk, self._cmat,
             self._form_all, ps.active, self._half[0], self._half[1], n, visc.alpha, visc.beta,
             visc.eps, self._rstress, as_n, self._dp_all, self._fbuf, self._acc, self._edot,
-            self._evisc, self._mu_max, self._adiss,
+            self._evisc, self._mu_max, self._adiss, self.conductivity.alpha, ps.e, ps.p,
+            self._econd,
         )  # fmt: skip
         self._vlast[:] = ps.v[:n]
         np.multiply(ps.m[:n, None], self._acc, out=self.f)
@@ -685,7 +713,7 @@ class SPHPart:
         return new
 
     _STATE = ("form", "hmin", "hmax", "_evolve_h", "_shear", "hist", "_rho_ref", "_dp",
-              "_edot", "_evisc", "_adiss", "_vlast")  # fmt: skip
+              "_edot", "_evisc", "_adiss", "_vlast", "_econd")  # fmt: skip
 
     def _redistribute(self) -> None:
         """Rebalance if due, then migrate the particles that left this rank's box (collective)."""
@@ -831,7 +859,7 @@ class SPHPart:
     # -- checkpoints -------------------------------------------------------------------------------
     _CKPT_PS = ("x", "v", "m", "rho", "h", "h0", "e", "p", "cs", "s", "eps_p", "part", "active")
     _CKPT_OWN = ("hist", "_edot", "_evisc", "_mu_max", "f", "_built_x", "_built_h", "_adiss",
-                 "_vlast")  # fmt: skip
+                 "_vlast", "_econd")  # fmt: skip
     _TREE = ("axis", "cut", "left", "right", "leaf", "lo", "hi")
 
     def state(self) -> dict[str, np.ndarray]:
