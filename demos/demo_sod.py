@@ -26,8 +26,26 @@
 #   8 : 1 density jump, where the continuity equation lets the first right-hand particle reach
 #   a negative density (measured).
 # * Monaghan's artificial viscosity $\alpha = 0.5$, $\beta = 1$ (half the usual (1, 2): sharper
-#   shock, a small ripple behind it); no artificial conductivity (the library has none), so the
-#   contact shows the usual SPH pressure blip.
+#   shock, a small ripple behind it).
+# * Price's (2008) artificial conductivity $\alpha_u = 1$, the library's default for a gas
+#   (``ArtificialConductivity``): it diffuses $e$ where $p$ jumps and so removes the pressure
+#   spike SPH leaves at the contact. It does not remove the offset of the plateaus on either
+#   side of the contact with the gather formulation at CSLH 1.2 (0.307 left, 0.3015 right;
+#   exact 0.3031), which comes from the kernel's lattice moments (below).
+#
+# ## Gather, CSLH 1.2, viscosity (1, 2), no calibration: L1(rho) x 1e3 (measured)
+#
+# | | 450 | 900 | 1800 | order 900-1800 |
+# |---|---|---|---|---|
+# | no conductivity (``--conductivity 0``) | 5.06 | | | |
+# | conductivity 1 (default) | 5.40 | 4.38 | 4.05 | 0.11 |
+# | conductivity 1, masses calibrated | 5.13 | 4.12 | 3.77 | 0.13 |
+# | conductivity 1, renormalized gather (FORM 1) | 5.69 | 4.06 | 2.86 | 0.51 |
+#
+# Where the error sits at 1800 (conductivity 1): 0.35 in the undisturbed left state (the
+# summation density of the lattice is 1.0018 times the prescribed one), 1.28 in the fan, 0.83
+# on the plateau left of the contact, 0.69 at the contact, 0.72 at the shock (which halves
+# with each refinement). Renormalisation (FORM 1) puts both plateaus at 0.3033-0.3039.
 # * Symmetry planes at $x = \pm 0.5$ (mirror ghosts: closed, free-slip ends; the waves do not
 #   reach them by $t = 0.2$).
 #
@@ -75,7 +93,7 @@ from fenics_sph.materials.strength import Material, Null
 from fenics_sph.simulation import Output, Simulation
 from fenics_sph.sph.approximation import Formulation
 from fenics_sph.sph.kernels import CUBIC_SPLINE
-from fenics_sph.sph.options import ArtificialViscosity, DensityUpdate
+from fenics_sph.sph.options import ArtificialConductivity, ArtificialViscosity, DensityUpdate
 from fenics_sph.sph.part import SPHPart
 from fenics_sph.sph.particles import ParticleSet
 from fenics_sph.sph.symmetry import SymmetryPlane
@@ -96,6 +114,9 @@ parser.add_argument(
 )
 parser.add_argument("--alpha", type=float, default=0.5, help="linear Monaghan viscosity")
 parser.add_argument("--beta", type=float, default=1.0, help="quadratic Monaghan viscosity")
+parser.add_argument(
+    "--conductivity", type=float, default=1.0, help="artificial conductivity alpha_u (Price 2008)"
+)
 parser.add_argument(
     "--calibrate",
     action=argparse.BooleanOptionalAction,
@@ -147,6 +168,7 @@ part = SPHPart(
     Material(Null(1.0, mu=0.0, pc=-np.inf), IdealGas(1.0, gamma=GAMMA)),
     formulation=formulation,
     viscosity=ArtificialViscosity(args.alpha, args.beta),
+    conductivity=ArtificialConductivity(args.conductivity),
     density=DensityUpdate.SUMMATION,
     symmetry_planes=(SymmetryPlane((-0.5,), (1.0,)), SymmetryPlane((0.5,), (-1.0,))),
     name="gas",
@@ -155,6 +177,7 @@ if rank0:
     print(
         f"Sod: {part.n_owned} particles ({n_left} + {n_right}), CSLH {args.cslh:g}, "
         f"formulation {formulation.name}, viscosity ({args.alpha:g}, {args.beta:g}), "
+        f"conductivity {args.conductivity:g}, "
         f"lattice sum {lattice_sum:.6f} ({'calibrated' if args.calibrate else 'not calibrated'})"
     )
 # -
@@ -243,5 +266,6 @@ if rank0:
     if args.json:
         write_figures(args.json, figures, n=n, cslh=args.cslh, formulation=formulation.name,
                       alpha=args.alpha, beta=args.beta, calibrate=args.calibrate,
+                      conductivity=args.conductivity,
                       ranks=comm.size)  # fmt: skip
 # -
