@@ -37,7 +37,8 @@
 #
 # | | 450 | 900 | 1800 | order 900-1800 |
 # |---|---|---|---|---|
-# | no conductivity (``--conductivity 0``) | 5.06 | | | |
+# | no conductivity (``--conductivity 0``) | 5.06 | 4.17 | 3.94 | 0.08 |
+# | conductivity 0.5 | 5.32 | 4.32 | 4.02 | 0.10 |
 # | conductivity 1 (default) | 5.40 | 4.38 | 4.05 | 0.11 |
 # | conductivity 1, masses calibrated | 5.13 | 4.12 | 3.77 | 0.13 |
 # | conductivity 1, renormalized gather (FORM 1) | 5.69 | 4.06 | 2.86 | 0.51 |
@@ -46,6 +47,9 @@
 # summation density of the lattice is 1.0018 times the prescribed one), 1.28 in the fan, 0.83
 # on the plateau left of the contact, 0.69 at the contact, 0.72 at the shock (which halves
 # with each refinement). Renormalisation (FORM 1) puts both plateaus at 0.3033-0.3039.
+# At this demo's defaults (averaged, CSLH 2, viscosity (0.5, 1), calibrated) the conductivity
+# costs density accuracy at the contact, which it widens: L1(rho) x 1e3 at 1800 is 2.30
+# without, 2.56 with alpha_u 0.5 and 2.70 with 1 (4.58, 3.29 at 450, 900).
 # * Symmetry planes at $x = \pm 0.5$ (mirror ghosts: closed, free-slip ends; the waves do not
 #   reach them by $t = 0.2$).
 #
