@@ -115,3 +115,22 @@ def test_conductivity_default_on_for_gases_off_for_solids():
     assert solid.conductivity.alpha == 0.0
     solid.compute_forces(0.0, 0.0)
     assert np.all(solid._econd == 0.0)
+
+
+def test_distributed_conduction_rates_are_the_serial_ones():
+    """On the ranks of COMM_WORLD the conduction rates of every particle (by global id) equal
+    the brute-force pair sum of the whole cloud (MPI ghosts carry e and p)."""
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    ps = _cloud(2, 10, seed=5)
+    ref = _reference(ps.owned(), 1.0, averaged=False)
+    part = SPHPart(ps, Material(Null(1.0, mu=0.0, pc=-np.inf), IdealGas(1.0, gamma=GAMMA)),
+                   comm=comm)  # fmt: skip
+    part.compute_forces(0.0, 0.0)
+    gid = np.concatenate(comm.allgather(part.ps.gid[: part.n_owned]))
+    rates = np.concatenate(comm.allgather(part._econd[: part.n_owned].copy()))
+    assert np.array_equal(np.sort(gid), np.arange(ps.n))
+    out = np.empty(ps.n)
+    out[gid] = rates
+    np.testing.assert_allclose(out, ref, rtol=0.0, atol=1e-12 * float(np.max(np.abs(ref))))
