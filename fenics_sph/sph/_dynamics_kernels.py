@@ -17,7 +17,8 @@ is antisymmetric under i <-> j, so linear momentum is conserved exactly (to roun
 every formulation whose lists are symmetric, and the stress work balances the kinetic energy
 change of the semi-discrete system.
 
-The ``form`` array holds per-particle flags: bit 0 = averaged hbar, bit 1 = renormalised.
+The ``form`` array holds per-particle flags: bit 0 = averaged hbar, bit 1 = renormalised,
+bit 2 = grad-h (``C_i = I / Omega_i``, set by the driver from :func:`summation_density`).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from fenics_sph.materials.strength import update_from_address
 
 AVERAGED = 1
 RENORMALIZED = 2
+GRADH = 4
 
 
 @numba.njit(inline="always")
@@ -329,6 +331,7 @@ def _make_velocity_gradient(DIM: int):
                     buf[t, i, c] = 0.0
             act = active[i]
             ren = act and (form[i] & RENORMALIZED) != 0
+            gh = act and not ren and (form[i] & GRADH) != 0
             if ren:
                 irho = 1.0 / pk[i, PK_RHO]
                 b = np.zeros((3, 3))
@@ -342,7 +345,7 @@ def _make_velocity_gradient(DIM: int):
                     b[2, 2] = buf[0, i, B22] * irho
                 if not invert_transpose(b, DIM, cmat[i]):  # identity when singular
                     nsing += 1
-            elif need_b:
+            elif need_b and not gh:
                 # (without renormalised particles C stays the identity it was made: the owned
                 # rows are never written otherwise)
                 for a in range(3):
@@ -357,6 +360,8 @@ def _make_velocity_gradient(DIM: int):
                     if ren:
                         for f in range(DIM):
                             val += buf[0, i, a * DIM + f] * cmat[i, e, f]
+                    elif gh:  # C = I / Omega
+                        val = buf[0, i, a * DIM + e] * cmat[i, 0, 0]
                     else:
                         val = buf[0, i, a * DIM + e]
                     lgrad[i, a, e] = val * irho
@@ -483,7 +488,7 @@ def _make_forces(DIM: int):
             cd = 0.0
             fi = form[i]
             avg_i = (fi & AVERAGED) != 0
-            ren_i = (fi & RENORMALIZED) != 0
+            ren_i = (fi & (RENORMALIZED | GRADH)) != 0
             ai00 = pk[i, PK_A]
             ai11 = pk[i, PK_A + 1]
             ai22 = pk[i, PK_A + 2]
@@ -524,7 +529,7 @@ def _make_forces(DIM: int):
                     gi1 = fij * d1
                     gi2 = fij * d2
                 # -G_ji = C_j (fji d)
-                if (fj & RENORMALIZED) != 0:
+                if (fj & (RENORMALIZED | GRADH)) != 0:
                     gj0 = fji * (cmat[j, 0, 0] * d0 + cmat[j, 0, 1] * d1 + cmat[j, 0, 2] * d2)
                     gj1 = fji * (cmat[j, 1, 0] * d0 + cmat[j, 1, 1] * d1 + cmat[j, 1, 2] * d2)
                     gj2 = fji * (cmat[j, 2, 0] * d0 + cmat[j, 2, 1] * d1 + cmat[j, 2, 2] * d2)
@@ -767,12 +772,23 @@ def pair_heat(adiss, vlast, v, kick, dt, edot, evisc, n):  # pragma: no cover - 
 
 
 @numba.njit(parallel=True, fastmath=True, cache=True)
-def summation_density(theta, dim, support, x, m, h, form, active, offsets, indices, n_owned, out):
-    """rho_i = sum_j m_j W(x_i - x_j, hbar_ij), self term included (out: (n_owned,))."""
+def summation_density(
+    theta, dtheta, dim, support, x, m, h, form, active, offsets, indices, n_owned, out, omega
+):  # pragma: no cover - jitted
+    """rho_i = sum_j m_j W(x_i - x_j, hbar_ij), self term included (out: (n_owned,)).
+
+    ``omega`` (n_owned,) gets the grad-h factor of the gather particles (Springel and
+    Hernquist 2002, Price 2012 eq. 29) for h_i ~ rho_i^(-1/d): ``Omega_i = 1 - (dh_i/drho_i)
+    drho_i/dh_i = 1 - sum_j m_j (d theta(q) + q theta'(q)) / (d rho_i h_i^d)``, clamped to
+    [0.5, 2] (a particle with few neighbours has Omega near 0); 1 for averaged particles.
+    On a lattice at CSLH 1.2 (cubic spline, 1D) it is 1.0205: without it the pressure
+    gradient is 2 % too steep for the density the summation gives.
+    """
     for i in numba.prange(n_owned):
         hi = h[i]
         avg = (form[i] & AVERAGED) != 0
         acc = m[i] * theta(0.0, dim) * _ihd(hi, dim)
+        dacc = m[i] * dim * theta(0.0, dim)
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
             if not active[j]:
@@ -784,8 +800,15 @@ def summation_density(theta, dim, support, x, m, h, form, active, offsets, indic
             hb = 0.5 * (hi + h[j]) if avg else hi
             q = math.sqrt(r2) / hb
             if q < support:
-                acc += m[j] * theta(q, dim) * _ihd(hb, dim)
+                th = theta(q, dim)
+                acc += m[j] * th * _ihd(hb, dim)
+                dacc += m[j] * (dim * th + q * dtheta(q, dim))
         out[i] = acc
+        if avg:
+            omega[i] = 1.0
+        else:
+            om = 1.0 - dacc * _ihd(hi, dim) / (dim * acc)
+            omega[i] = min(max(om, 0.5), 2.0)
 
 
 @numba.njit(cache=True)

@@ -238,6 +238,10 @@ class SPHPart:
                 _k.RENORMALIZED if spec.renormalized else 0
             )
             self._any_gather |= spec.ci != 0.5
+            # the summation density's own gradient (grad-h terms) where it is i's h alone
+            if (self.density is DensityUpdate.SUMMATION and spec.ci != 0.5
+                    and not spec.renormalized and smooth[pid].evolve):  # fmt: skip
+                flag |= _k.GRADH
             self.form[sel] = flag
             self.hmin[sel] = smooth[pid].hmin
             self.hmax[sel] = smooth[pid].hmax
@@ -273,6 +277,8 @@ class SPHPart:
         self._vlast = np.array(ps.v[:n], dtype=np.float64, copy=True)
         self._dt_last = 0.0
         self._cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        self._gradh = bool(np.any(self.form & _k.GRADH))
+        self._omega = np.ones(n)
         self._rstress = np.zeros((n, 3, 3))
         self._pk = np.empty((n, _k.PK_WIDTH))
         self._fbuf = np.empty((0, 0, 6))
@@ -312,6 +318,42 @@ class SPHPart:
             raise TypeError(f"SPHPart '{name}': conductivity must be an ArtificialConductivity "
                             f"or None, got {conductivity!r}")  # fmt: skip
         self._update_eos()
+        if self.density is DensityUpdate.SUMMATION:
+            self._calibrate_masses()
+
+    def _calibrate_masses(self) -> None:
+        """Scale each part's masses so its summation density is the given one (collective).
+
+        On a lattice the kernel's discrete zeroth moment is not 1 (1.0018 for the cubic
+        spline at CSLH 1.2 in 1D), so the summation density of the initial particles would
+        exceed the prescribed density by that factor everywhere, and the error would not fall
+        with refinement. The masses of a part are divided by the median over its particles
+        of (summation density / given density): one factor a part, so equal masses stay
+        equal, and particles with a cut support (free surfaces) do not move it. The lists,
+        ghosts included, are built here at the initial positions.
+        """
+        self._rebuild(migrate=False)
+        ps = self.ps
+        n = self._n
+        nl = self._nlist
+        rho = np.empty(n)
+        omega = np.empty(n)
+        _k.summation_density(
+            self.kernel.theta, self.kernel.dtheta, self.dim, self.kernel.support, ps.x, ps.m,
+            ps.h, self._form_all, ps.active, nl.offsets, nl.indices, n, rho, omega,
+        )  # fmt: skip
+        for pid in self._part_ids:
+            idx = self._part_idx[pid]
+            ratio = rho[idx] / ps.rho[idx]
+            if self.distributed:
+                ratio = np.concatenate(self.comm.allgather(ratio))
+            if ratio.size:
+                ps.m[idx] /= float(np.median(ratio))
+        if self._exchange is not None:
+            self._exchange.exchange([ps.m], n)
+        g = self._ghosts
+        if g.n:
+            ps.m[n + self._n_mpi :] = ps.m[g.src]
 
     def _default_conductivity(self) -> ArtificialConductivity:
         """alpha_u 1 where every material is a fluid with an energy-dependent EOS, else 0.
@@ -667,7 +709,7 @@ class SPHPart:
         # (C only matters where some particle is renormalised: the MPI ghosts' come with
         # their state, the owned rows are the identity otherwise)
         refresh_state(g.src, g.q, nb, ps.rho, ps.h, ps.p, ps.cs, ps.e, ps.active, ps.s,
-                      self._cmat, self._need_b or self.distributed)  # fmt: skip
+                      self._cmat, self._need_b or self._gradh or self.distributed)  # fmt: skip
 
     # -- distribution over ranks ---------------------------------------------------------------
     def register_particle_arrays(self, owner: Any, names: tuple[str, ...]) -> None:
@@ -766,6 +808,7 @@ class SPHPart:
             self._acc = np.zeros((m, self.dim))
             self._lgrad = np.zeros((m, 3, 3))
             self._mu_max = np.zeros(m)
+            self._omega = np.ones(m)
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in self._part_ids}
         self._part_mask = {pid: ps.part == pid for pid in self._part_ids}
 
@@ -780,9 +823,14 @@ class SPHPart:
             rho_prev = ps.rho[:n].copy()
             nl = self._nlist
             _k.summation_density(
-                self.kernel.theta, self.dim, self.kernel.support, ps.x, ps.m, ps.h,
-                self._form_all, ps.active, nl.offsets, nl.indices, n, ps.rho,
+                self.kernel.theta, self.kernel.dtheta, self.dim, self.kernel.support, ps.x,
+                ps.m, ps.h, self._form_all, ps.active, nl.offsets, nl.indices, n, ps.rho,
+                self._omega,
             )  # fmt: skip
+            if self._gradh:
+                # C = I / Omega for the force pass at these positions and the next L
+                gh = (self.form & _k.GRADH) != 0
+                self._cmat[:n][gh] = np.eye(3)[None] / self._omega[gh, None, None]
         for pid, mask in self._part_mask.items():
             mat = self.materials[pid]
             mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
