@@ -25,57 +25,43 @@
 # * Summation density $\rho_i = \sum_j m_j W_{ij}$ with $h \propto 1/\rho$: it resolves the
 #   8 : 1 density jump, where the continuity equation lets the first right-hand particle reach
 #   a negative density (measured).
-# * Monaghan's artificial viscosity $\alpha = 0.5$, $\beta = 1$ (half the usual (1, 2): sharper
-#   shock, a small ripple behind it).
-# * Price's (2008) artificial conductivity $\alpha_u = 1$, the library's default for a gas
-#   (``ArtificialConductivity``): it diffuses $e$ where $p$ jumps and so removes the pressure
-#   spike SPH leaves at the contact. It does not remove the offset of the plateaus on either
-#   side of the contact with the gather formulation at CSLH 1.2 (0.307 left, 0.3015 right;
-#   exact 0.3031), which comes from the kernel's lattice moments (below).
-#
-# ## Gather, CSLH 1.2, viscosity (1, 2), no calibration: L1(rho) x 1e3 (measured)
-#
-# | | 450 | 900 | 1800 | order 900-1800 |
-# |---|---|---|---|---|
-# | no conductivity (``--conductivity 0``) | 5.06 | 4.17 | 3.94 | 0.08 |
-# | conductivity 0.5 | 5.32 | 4.32 | 4.02 | 0.10 |
-# | conductivity 1 (default) | 5.40 | 4.38 | 4.05 | 0.11 |
-# | conductivity 1, masses calibrated | 5.13 | 4.12 | 3.77 | 0.13 |
-# | conductivity 1, renormalized gather (FORM 1) | 5.69 | 4.06 | 2.86 | 0.51 |
-#
-# Where the error sits at 1800 (conductivity 1): 0.35 in the undisturbed left state (the
-# summation density of the lattice is 1.0018 times the prescribed one), 1.28 in the fan, 0.83
-# on the plateau left of the contact, 0.69 at the contact, 0.72 at the shock (which halves
-# with each refinement). Renormalisation (FORM 1) puts both plateaus at 0.3033-0.3039.
-# At this demo's defaults (averaged, CSLH 2, viscosity (0.5, 1), calibrated) the conductivity
-# costs density accuracy at the contact, which it widens: L1(rho) x 1e3 at 1800 is 2.30
-# without, 2.56 with alpha_u 0.5 and 2.70 with 1 (4.58, 3.29 at 450, 900).
+# * Gather formulation (FORM 0), CSLH 1.2, Monaghan's viscosity (1, 2): the library's and
+#   LS-DYNA's defaults.
+# * The summation density's own equations (library defaults with ``DensityUpdate.SUMMATION``):
+#   each part's masses are scaled once so that the summation density of the initial lattice
+#   is the given one, and the pressure gradient and the energy equation of the gather
+#   particles carry the grad-h factor $1/\Omega_i$, $\Omega_i = 1 - \frac{\partial h_i}
+#   {\partial \rho_i} \sum_j m_j \frac{\partial W_{ij}}{\partial h_i}$ (Springel and Hernquist
+#   2002; Price 2012).
 # * Symmetry planes at $x = \pm 0.5$ (mirror ghosts: closed, free-slip ends; the waves do not
 #   reach them by $t = 0.2$).
 #
-# ## Options chosen to lower the error (measured L1(rho) x 1e3; viscosity (1, 2) unless noted)
+# ## Why: the cubic spline's lattice moments at CSLH 1.2
 #
-# | formulation, CSLH | 450 | 900 | 1800 |
-# |---|---|---|---|
-# | gather (FORM 0), 1.2 | 5.1 | 4.2 | |
-# | averaged (FORM 2), 1.2 | 4.4 | 3.8 | |
-# | averaged, 1.2, masses calibrated | 4.1 | 3.6 | 3.6 |
-# | averaged, 2.0 | 4.2 | 2.9 | 2.3 |
-# | renormalized averaged (FORM 3), 2.0 | 5.1 | 3.3 | |
-# | averaged, 2.0, viscosity (0.5, 1) (default here) | 3.7 | 2.7 | 2.3 |
+# On a uniform 1D lattice $\sum_j V_j W_{ij} = 1.0018$ and $\sum_j V_j (x_j - x_i) \partial_x
+# W_{ij} = 1.022$ instead of 1. Since $h/\Delta x$ stays fixed as the gas expands ($h \propto
+# 1/\rho$), neither shrinks with resolution: without the two corrections the density was
+# 0.18 % high everywhere (a constant 3.5e-4 of L1 from the undisturbed left state alone), the
+# pressure gradient 2 % steep, so the fan ran 1 % fast and the plateaus on the two sides of
+# the contact sat at different pressures (0.3074 and 0.3020; exact 0.3031): the "contact
+# blip". The second moment is the grad-h factor: on the lattice $\Omega = 1.0205 = 1.022 /
+# 1.0018$, so with it the gradient is consistent with the summation density. With both,
+# the plateaus are at 0.3026 and 0.3032 and no spike is left at the contact.
 #
-# With CSLH = 1.2 the error stops falling with resolution. On a uniform 1D lattice the cubic
-# spline's discrete moments are off: $\sum_j V_j W_{ij} = 1.0018$ and
-# $\sum_j V_j (x_j - x_i) \partial_x W_{ij} = 1.022$ instead of 1. The first moment scales the
-# discrete pressure gradient, so the rarefaction runs about 1 % fast. The SPH fan matched the
-# exact one at $t = 0.2025$, not 0.2, for n = 450 and for n = 1800. Since $h/\Delta x$ stays
-# fixed as the gas expands ($h \propto 1/\rho$), this error does not shrink with resolution.
-# For CSLH = 2 both moments are exactly 1 on the lattice and the error converges. At the
-# default n = 450 it is no lower than with calibrated CSLH 1.2; the default is CSLH 2 because
-# its error keeps falling as n grows.
-# ``--calibrate`` (on by default) also divides the masses by the lattice sum
-# $\sum_j V_j W_{ij}$, so that the summation density of the initial lattice is the prescribed
-# density for any CSLH (no change at CSLH = 2).
+# ## Measured L1(rho) x 1e3 (gather, CSLH 1.2, viscosity (1, 2); ``--n``)
+#
+# | | 450 | 900 | 1800 | order 900-1800 |
+# |---|---|---|---|---|
+# | before (no grad-h, no mass calibration) | 5.06 | 4.17 | 3.94 | 0.08 |
+# | grad-h and calibrated masses (default) | 3.93 | 2.07 | 1.08 | 0.94 |
+# | ... with conductivity alpha_u 1 (``--conductivity 1``) | 4.50 | 2.49 | 1.38 | 0.85 |
+# | before, with conductivity alpha_u 1 | 5.40 | 4.38 | 4.05 | 0.11 |
+# | before, renormalized gather (FORM 1), alpha_u 1 | 5.69 | 4.06 | 2.86 | 0.51 |
+#
+# Price's (2008) artificial conductivity (``ArtificialConductivity``, off by default as in
+# LS-DYNA, which has none) diffuses $e$ where $p$ jumps; here it only widens the contact.
+# The former defaults of this demo (averaged, CSLH 2, viscosity (0.5, 1), chosen by a search
+# on this case; averaged particles get no grad-h term) gave 3.7, 2.7, 2.3.
 #
 # Run with ``python demos/demo_sod.py`` (a few seconds), ``--n 1800`` for a finer tube,
 # ``mpiexec -n 2 python demos/demo_sod.py`` in parallel (the 1D part is not distributed: each
@@ -109,23 +95,23 @@ T_END = 0.2
 
 parser = argparse.ArgumentParser(description="Sod's shock tube with SPH")
 parser.add_argument("--n", type=int, default=450, help="number of particles (8 : 1 left : right)")
-parser.add_argument("--cslh", type=float, default=2.0, help="h over the particle spacing")
+parser.add_argument("--cslh", type=float, default=1.2, help="h over the particle spacing")
 parser.add_argument(
     "--formulation",
     choices=[f.name.lower() for f in Formulation],
-    default="averaged",
+    default="gather",
     help="SPH formulation (LS-DYNA FORM 0-3)",
 )
-parser.add_argument("--alpha", type=float, default=0.5, help="linear Monaghan viscosity")
-parser.add_argument("--beta", type=float, default=1.0, help="quadratic Monaghan viscosity")
+parser.add_argument("--alpha", type=float, default=1.0, help="linear Monaghan viscosity")
+parser.add_argument("--beta", type=float, default=2.0, help="quadratic Monaghan viscosity")
 parser.add_argument(
-    "--conductivity", type=float, default=1.0, help="artificial conductivity alpha_u (Price 2008)"
+    "--conductivity", type=float, default=0.0, help="artificial conductivity alpha_u (Price 2008)"
 )
 parser.add_argument(
     "--calibrate",
     action=argparse.BooleanOptionalAction,
-    default=True,
-    help="scale the masses so that the initial summation density is exact",
+    default=False,
+    help="divide the masses by the lattice sum here (no change: the part calibrates itself)",
 )
 parser.add_argument("--t-end", type=float, default=T_END, help="end time")
 parser.add_argument("--out", default="demo_out/sod", help="output directory")
@@ -143,8 +129,9 @@ out = Path(args.out)
 #
 # Cell-centred lattices on both sides, equal masses $m = \rho_L \Delta x_L = \rho_R
 # \Delta x_R$, $h = \mathrm{CSLH}\, m / \rho$. The lattice sum $S = \sum_k \Delta x\,
-# W(k \Delta x, \mathrm{CSLH}\, \Delta x)$ depends on CSLH only, so one factor calibrates both
-# sides.
+# W(k \Delta x, \mathrm{CSLH}\, \Delta x)$ depends on CSLH only; the part divides its masses by
+# the median of (summation density / given density), which is $S$ here, so ``--calibrate``
+# (dividing by $S$ beforehand) changes nothing.
 
 # +
 n_left = round(args.n * 8 / 9)

@@ -105,11 +105,13 @@ def test_hot_spot_cools_and_neighbours_warm(dim):
     assert float(np.sum(m[others] * rates[others])) == pytest.approx(-m[ih] * rates[ih], rel=1e-13)
 
 
-def test_conductivity_default_on_for_gases_off_for_solids():
-    """The default: alpha_u 1 for an ideal gas without strength, none for an elastic solid."""
+def test_conductivity_is_off_by_default_and_switched_on_by_the_option():
+    """No conduction unless asked (as in LS-DYNA), for a gas and a solid alike."""
     gas = _rates(_cloud(1, 20, seed=1), Formulation.GATHER, None)
-    assert gas.conductivity.alpha == 1.0
-    assert np.any(gas._econd != 0.0)
+    assert gas.conductivity.alpha == 0.0
+    assert np.all(gas._econd == 0.0)
+    on = _rates(_cloud(1, 20, seed=1), Formulation.GATHER, 1.0)
+    assert np.any(on._econd != 0.0)
     ps = _cloud(1, 20, seed=1)
     solid = SPHPart(ps, Material(Elastic(1.0, e=10.0, pr=0.3), IdealGas(1.0, gamma=GAMMA)))
     assert solid.conductivity.alpha == 0.0
@@ -126,7 +128,7 @@ def test_distributed_conduction_rates_are_the_serial_ones():
     ps = _cloud(2, 10, seed=5)
     ref = _reference(ps.owned(), 1.0, averaged=False)
     part = SPHPart(ps, Material(Null(1.0, mu=0.0, pc=-np.inf), IdealGas(1.0, gamma=GAMMA)),
-                   comm=comm)  # fmt: skip
+                   conductivity=ArtificialConductivity(1.0), comm=comm)  # fmt: skip
     part.compute_forces(0.0, 0.0)
     gid = np.concatenate(comm.allgather(part.ps.gid[: part.n_owned]))
     rates = np.concatenate(comm.allgather(part._econd[: part.n_owned].copy()))

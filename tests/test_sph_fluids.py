@@ -40,7 +40,12 @@ def _same_on_all_ranks(value: float) -> float:
 
 
 # --- (a) Sod's shock tube ------------------------------------------------------------------------
-def _sod_l1(n: int, cslh: float = 2.0) -> float:
+def _sod_l1(
+    n: int,
+    cslh: float = 2.0,
+    formulation: Formulation = Formulation.AVERAGED,
+    viscosity: ArtificialViscosity | None = None,
+) -> float:
     """L1(rho) at t = 0.2 of Sod's tube with n equal-mass particles (8 : 1 left : right)."""
     n_left = round(n * 8 / 9)
     n_right = n - n_left
@@ -55,8 +60,8 @@ def _sod_l1(n: int, cslh: float = 2.0) -> float:
     part = SPHPart(
         gas,
         Material(Null(1.0, mu=0.0, pc=-np.inf), IdealGas(1.0, gamma=1.4)),
-        formulation=Formulation.AVERAGED,
-        viscosity=ArtificialViscosity(0.5, 1.0),
+        formulation=formulation,
+        viscosity=viscosity if viscosity is not None else ArtificialViscosity(0.5, 1.0),
         density=DensityUpdate.SUMMATION,
         symmetry_planes=(SymmetryPlane((-0.5,), (1.0,)), SymmetryPlane((0.5,), (-1.0,))),
     )
@@ -71,16 +76,30 @@ def test_sod_density_error_and_convergence():
 
     6e-3 bounds the measured 3.7e-3 (averaged formulation, CSLH 2, viscosity (0.5, 1)) with room
     for round-off and small changes in the time stepping. A wrong EOS, energy equation or
-    viscosity moves the star state or the shock by more than that. With CSLH 2 the cubic
-    spline's lattice moments are exact and the error falls as the particles are refined:
-    3.7e-3 -> 2.7e-3 (-26 %) measured. With CSLH 1.2 it stalls (-7 %): the first lattice
-    moment there is 1.022, so the rarefaction runs 1 % fast at every resolution. Requiring
-    -15 % catches a discretisation whose error has stopped converging.
+    viscosity moves the star state or the shock by more than that. Requiring -15 % catches a
+    discretisation whose error has stopped converging (averaged particles get no grad-h
+    term, and at CSLH 2 the mass calibration changes nothing).
     """
     e450 = _sod_l1(450)
     e900 = _sod_l1(900)
     assert e450 <= 6.0e-3, f"L1(rho) = {e450:.3e} with 450 particles"
     assert e900 < 0.85 * e450, f"L1(rho): {e450:.3e} (450) -> {e900:.3e} (900)"
+
+
+def test_sod_gather_cslh_1_2_converges_with_the_defaults():
+    """Sod with gather (FORM 0), CSLH 1.2 and the default viscosity (1, 2): L1(rho) falls at an
+    observed order >= 0.8 from 900 to 1800 particles and is below 2e-3 at 1800 (issue 15).
+
+    Measured 2.49e-3 and 1.38e-3 (order 0.85; 4.50e-3 at 450). Before the grad-h terms and the
+    mass calibration it stalled at 4.17e-3, 3.94e-3 (order 0.08): the cubic spline's lattice
+    moments at CSLH 1.2 (sum V W = 1.0018, first moment 1.022, Omega = 1.0205) gave a density
+    0.18 % high and a pressure gradient 2 % steep at every resolution.
+    """
+    e900 = _sod_l1(900, 1.2, Formulation.GATHER, ArtificialViscosity())
+    e1800 = _sod_l1(1800, 1.2, Formulation.GATHER, ArtificialViscosity())
+    order = float(np.log2(e900 / e1800))
+    assert e1800 < 2.0e-3, f"L1(rho) = {e1800:.3e} with 1800 particles"
+    assert order >= 0.8, f"L1(rho): {e900:.3e} (900) -> {e1800:.3e} (1800), order {order:.2f}"
 
 
 # --- (b) a resting water column ------------------------------------------------------------------

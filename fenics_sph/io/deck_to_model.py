@@ -1102,40 +1102,28 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
 
 def _formulation_warnings(formulation: Formulation | int, materials: dict[int, Material],
                           infos: list[PartInfo]) -> list[str]:  # fmt: skip
-    """What ``info`` and ``run`` say about settings that do not converge on the deck's parts."""
-    notes = []
-    gases = [p.pid for p in infos if materials[p.pid].strength.shear_modulus() == 0.0
-             and bool(getattr(materials[p.pid].eos, "energy_dependent", True))]  # fmt: skip
-    if gases:
-        notes.append(
-            f"fluid SPH part(s) {', '.join(map(str, gases))} with an energy-dependent EOS run "
-            "without artificial conductivity, as LS-DYNA has none: a contact discontinuity "
-            "keeps a pressure blip (Sod's tube); the Python API's SPHPart adds Price's "
-            "conductivity there by default (ArtificialConductivity)"
-        )
+    """What ``info`` and ``run`` say about a FORM that does not converge on the deck's parts."""
     solids = [p.pid for p in infos if materials[p.pid].strength.shear_modulus() > 0.0]
     if not solids:
-        return notes
+        return []
     ids = ", ".join(map(str, solids))
     form = int(formulation)
     if form in (0, 1, 2, 3):
         return [
-            *notes,
             f"*CONTROL_SPH FORM {form} ({form_label(form)}) on the solid SPH part(s) {ids}: the "
             "kernel is evaluated in the current configuration with an isotropic h, so at large "
             "strain (a Taylor bar's foot) the particles lose their hoop neighbours and separate "
             "instead of straining; the result does not converge under refinement. FORM 8 "
             "(total Lagrangian, renormalized) converges there (issue 15, "
-            "demos/demo_convergence_taylor.py)",
+            "demos/demo_convergence_taylor.py)"
         ]
     if form == 7:
         return [
-            *notes,
             f"*CONTROL_SPH FORM 7 (total Lagrangian, plain kernel gradient) on part(s) {ids}: "
             "the gradient fails the patch test at free surfaces, so F is not the identity there "
-            "in the reference state and the body starts stressed; FORM 8 renormalizes it",
+            "in the reference state and the body starts stressed; FORM 8 renormalizes it"
         ]
-    return notes
+    return []
 
 
 def _total_lagrangian(

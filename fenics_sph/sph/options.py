@@ -65,8 +65,10 @@ class ArtificialConductivity:
     the pressure is continuous and v_sig vanishes once the blip is gone (D. J. Price, J.
     Comput. Phys. 227 (2008) 10040-10057, eq. 28).
 
-    LS-DYNA has no such keyword: a deck's SPH parts get none; the Python API turns it on for
-    parts whose materials are all fluids (no strength) with an energy-dependent EOS.
+    LS-DYNA has no such keyword, and neither a deck nor ``SPHPart`` gets it unless asked. On
+    Sod's tube (gather, CSLH 1.2, summation density with its grad-h terms) the contact shows no
+    pressure blip without it, and alpha_u 1 widens the contact: L1(rho) 2.07e-3 / 1.08e-3 at
+    900 / 1800 particles without, 2.49e-3 / 1.38e-3 with (demos/demo_sod.py).
 
     Attributes:
         alpha: coefficient alpha_u (>= 0, 1 in Price 2008).

@@ -121,12 +121,13 @@ class SPHPart:
         viscosity: Monaghan artificial viscosity.
         artificial_stress: Monaghan's artificial stress, or None.
         conductivity: Price's artificial conductivity (thermal diffusion of the internal
-            energy, see :class:`ArtificialConductivity`). None, the default, gives alpha_u 1
-            when every material is a fluid (no strength) with an energy-dependent EOS, and
-            none otherwise; ``ArtificialConductivity(0.0)`` switches it off. LS-DYNA has no
-            such term: the deck reader passes 0.
+            energy, see :class:`ArtificialConductivity`), or None (the default, as LS-DYNA,
+            which has no such term).
+        density: continuity equation (LS-DYNA's) or summation density. With the summation
+            density each part's masses are scaled once so that the summation density of the
+            initial particles is the given density, and the gather particles get the grad-h
+            terms (Springel and Hernquist 2002): C_i = I / Omega_i in the pair loops.
         smoothing: smoothing-length law, one or one per part id.
-        density: continuity equation (LS-DYNA's) or summation density.
         symmetry_planes: mirror planes (``*BOUNDARY_SPH_SYMMETRY_PLANE``).
         maxv: particles faster than this are deactivated (``*CONTROL_SPH`` MAXV).
         box: particles outside it are deactivated (``*CONTROL_SPH`` BOXID).
@@ -312,7 +313,7 @@ class SPHPart:
             for pid, m in self.materials.items()
         }  # fmt: skip
         self.conductivity = (
-            conductivity if conductivity is not None else self._default_conductivity()
+            conductivity if conductivity is not None else ArtificialConductivity(0.0)
         )
         if not isinstance(self.conductivity, ArtificialConductivity):
             raise TypeError(f"SPHPart '{name}': conductivity must be an ArtificialConductivity "
@@ -354,19 +355,6 @@ class SPHPart:
         g = self._ghosts
         if g.n:
             ps.m[n + self._n_mpi :] = ps.m[g.src]
-
-    def _default_conductivity(self) -> ArtificialConductivity:
-        """alpha_u 1 where every material is a fluid with an energy-dependent EOS, else 0.
-
-        The term diffuses e wherever p jumps; in a solid (strength) or a barotropic fluid
-        (p independent of e) it has no contact discontinuity to mend and would only heat.
-        """
-        fluid = all(
-            float(m.strength.shear_modulus()) == 0.0
-            and bool(getattr(m.eos, "energy_dependent", True))
-            for m in self.materials.values()
-        )
-        return ArtificialConductivity(1.0 if fluid else 0.0)
 
     # -- configuration ---------------------------------------------------------------------------
     @staticmethod
