@@ -173,13 +173,14 @@ def test_half_list_forces_match_the_pair_oracle(dim, shuffle):
     adiss = np.zeros((no, dim))
     K.forces(CUBIC_SPLINE.theta, CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, cmat,
              form, active, off, idx, no, alpha, beta, 0.01, np.zeros((n, 3, 3)), 0.0,
-             np.ones(n), spill, acc, edot, evisc, mu_max, adiss)  # fmt: skip
+             np.ones(n), spill, acc, edot, evisc, mu_max, adiss, 0.0, np.zeros(n), p,
+             np.zeros(no))  # fmt: skip
     # the dissipative part: what the same pass without viscosity lacks
     acc0, adiss0 = np.zeros((no, dim)), np.ones((no, dim))
     K.forces(CUBIC_SPLINE.theta, CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk, cmat,
              form, active, off, idx, no, 0.0, 0.0, 0.01, np.zeros((n, 3, 3)), 0.0,
              np.ones(n), spill, acc0, np.zeros(no), np.zeros(no), np.zeros(no),
-             adiss0)  # fmt: skip
+             adiss0, 0.0, np.zeros(n), p, np.zeros(no))  # fmt: skip
     assert np.abs(adiss0).max() == 0.0 and np.abs(adiss).max() > 0.0
     assert np.abs(adiss - (acc - acc0)).max() <= 1e-12 * np.abs(acc).max()
     sym = 0.5 * (s + s.transpose(0, 2, 1))
