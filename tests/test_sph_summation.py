@@ -9,6 +9,8 @@ with the summation density.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -81,3 +83,44 @@ def test_summation_density_omega_against_a_finite_difference_in_h():
     drho = (rho_of(h + dh)[0] - rho_of(h - dh)[0]) / (2 * dh)
     expected = np.clip(1.0 + h / rho * drho, 0.5, 2.0)
     np.testing.assert_allclose(omega, expected, rtol=1e-6)
+
+
+def _sod_sim(out, n: int = 90):
+    from mpi4py import MPI
+
+    from fenics_sph.simulation import Output, Simulation
+    from fenics_sph.sph.options import ArtificialConductivity
+
+    n_left = round(n * 8 / 9)
+    n_right = n - n_left
+    x = np.concatenate([-0.5 + (np.arange(n_left) + 0.5) * 0.5 / n_left,
+                        (np.arange(n_right) + 0.5) * 0.5 / n_right])  # fmt: skip
+    rho = np.where(x < 0.0, 1.0, 0.125)
+    p = np.where(x < 0.0, 1.0, 0.1)
+    m = 0.5 / n_left
+    gas = ParticleSet(1, x.reshape(-1, 1), None, m, rho, 1.2 * m / rho, e=p / (0.4 * rho))
+    part = SPHPart(gas, Material(Null(1.0, mu=0.0, pc=-np.inf), IdealGas(1.0, gamma=1.4)),
+                   density=DensityUpdate.SUMMATION, conductivity=ArtificialConductivity(1.0),
+                   symmetry_planes=(SymmetryPlane((-0.5,), (1.0,)),
+                                    SymmetryPlane((0.5,), (-1.0,))))  # fmt: skip
+    return Simulation([part], comm=MPI.COMM_WORLD, output=Output(out, dt_out=1.0),
+                      progress=False), part  # fmt: skip
+
+
+def test_a_restarted_summation_density_run_is_the_uninterrupted_run(tmp_path):
+    """Omega (in C) and the conduction rates survive a checkpoint: 40 steps straight and
+    20 + 20 with a restart give the same particles to 1e-12."""
+    from mpi4py import MPI
+
+    d = Path(MPI.COMM_WORLD.bcast(str(tmp_path), root=0))
+    full, pf = _sod_sim(d / "full")
+    ref = full.run(0.2, max_steps=40)
+    first, _ = _sod_sim(d / "cont")
+    half = first.run(0.2, max_steps=20)
+    again, pa = _sod_sim(d / "cont")
+    again.restart(half.checkpoint)
+    res = again.run(0.2, max_steps=20)
+    assert res.steps == ref.steps == 40 and res.time == ref.time
+    for a, b in ((pa.x, pf.x), (pa.v, pf.v), (pa.ps.rho[: pa.n_owned], pf.ps.rho[: pf.n_owned]),
+                 (pa.ps.e[: pa.n_owned], pf.ps.e[: pf.n_owned])):  # fmt: skip
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * float(np.abs(b).max()))

@@ -743,7 +743,7 @@ class SPHPart:
         return new
 
     _STATE = ("form", "hmin", "hmax", "_evolve_h", "_shear", "hist", "_rho_ref", "_dp",
-              "_edot", "_evisc", "_adiss", "_vlast", "_econd")  # fmt: skip
+              "_edot", "_evisc", "_adiss", "_vlast", "_econd", "_omega")  # fmt: skip
 
     def _redistribute(self) -> None:
         """Rebalance if due, then migrate the particles that left this rank's box (collective)."""
@@ -796,9 +796,16 @@ class SPHPart:
             self._acc = np.zeros((m, self.dim))
             self._lgrad = np.zeros((m, 3, 3))
             self._mu_max = np.zeros(m)
-            self._omega = np.ones(m)
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in self._part_ids}
         self._part_mask = {pid: ps.part == pid for pid in self._part_ids}
+        self._apply_gradh()
+
+    def _apply_gradh(self) -> None:
+        """C_i = I / Omega_i on the owned grad-h rows (the next L and force pass read it)."""
+        if self._gradh:
+            n = self._n
+            gh = (self.form[:n] & _k.GRADH) != 0
+            self._cmat[:n][gh] = np.eye(3)[None] / self._omega[:n][gh, None, None]
 
     def _advance(self, dt: float) -> None:
         ps = self.ps
@@ -815,10 +822,7 @@ class SPHPart:
                 ps.m, ps.h, self._form_all, ps.active, nl.offsets, nl.indices, n, ps.rho,
                 self._omega,
             )  # fmt: skip
-            if self._gradh:
-                # C = I / Omega for the force pass at these positions and the next L
-                gh = (self.form & _k.GRADH) != 0
-                self._cmat[:n][gh] = np.eye(3)[None] / self._omega[gh, None, None]
+            self._apply_gradh()  # for the force pass at these positions and the next L
         for pid, mask in self._part_mask.items():
             mat = self.materials[pid]
             mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
@@ -895,7 +899,7 @@ class SPHPart:
     # -- checkpoints -------------------------------------------------------------------------------
     _CKPT_PS = ("x", "v", "m", "rho", "h", "h0", "e", "p", "cs", "s", "eps_p", "part", "active")
     _CKPT_OWN = ("hist", "_edot", "_evisc", "_mu_max", "f", "_built_x", "_built_h", "_adiss",
-                 "_vlast", "_econd")  # fmt: skip
+                 "_vlast", "_econd", "_omega")  # fmt: skip
     _TREE = ("axis", "cut", "left", "right", "leaf", "lo", "hi")
 
     def state(self) -> dict[str, np.ndarray]:
@@ -978,6 +982,7 @@ class SPHPart:
         ps = self.ps
         ps.x[:n] = x_now
         ps.h[:n] = h_now
+        self._apply_gradh()
         self._refresh_ghost_kinematics()
         self._refresh_ghost_state()
         self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances = counters[:4]
