@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from mpi4py import MPI
+
 import numpy as np
 import pytest
 
@@ -37,17 +39,22 @@ def _lattice_moments(cslh: float) -> tuple[float, float]:
 
 @pytest.mark.parametrize("cslh", [1.2, 1.5, 2.0])
 def test_lattice_density_is_exact_and_omega_is_the_moment_ratio(cslh):
-    """A closed tube at rest: the summation density equals the given one, and Omega = M1 / S."""
+    """A closed tube at rest: the summation density equals the given one, and Omega = M1 / S
+    (on every rank when distributed: the median and the ghosts' C cross the ranks)."""
     n = 60
     dx = 1.0 / n
     x = (np.arange(n) + 0.5) * dx
     rho0 = 2.0
     ps = ParticleSet(1, x.reshape(-1, 1), None, rho0 * dx, np.full(n, rho0),
                      np.full(n, cslh * dx), e=np.full(n, 2.5))  # fmt: skip
-    part = SPHPart(ps, Material(Null(1.0, mu=0.0, pc=-np.inf), IdealGas(1.0, gamma=1.4)),
-                   formulation=Formulation.GATHER, density=DensityUpdate.SUMMATION,
-                   symmetry_planes=(SymmetryPlane((0.0,), (1.0,)),
-                                    SymmetryPlane((1.0,), (-1.0,))))  # fmt: skip
+    part = SPHPart(
+        ps,
+        Material(Null(1.0, mu=0.0, pc=-np.inf), IdealGas(1.0, gamma=1.4)),
+        formulation=Formulation.GATHER,
+        density=DensityUpdate.SUMMATION,
+        symmetry_planes=(SymmetryPlane((0.0,), (1.0,)), SymmetryPlane((1.0,), (-1.0,))),
+        comm=MPI.COMM_WORLD,
+    )  # fmt: skip (distributed under mpiexec)
     s, m1 = _lattice_moments(cslh)
     assert part.m[0] == pytest.approx(rho0 * dx / s, rel=EPS)
     part.compute_forces(0.0, 0.0)
