@@ -86,6 +86,5 @@ def main() -> None:
                           cells=nc, dx=dx)  # fmt: skip
 
 
-
 if __name__ == "__main__":
     main()

@@ -151,10 +151,15 @@ parser.add_argument("--thickness", type=float, default=3.0e-3, help="plate thick
 parser.add_argument("--cells", type=int, default=24, help="shell elements along a side (even)")
 parser.add_argument("--nip", type=int, default=3, help="through-thickness points (NIP)")
 parser.add_argument("--slsfac", type=float, default=0.1, help="contact penalty scale SLSFAC")
-parser.add_argument("--free", action="store_true",
-                    help="edges free (a check: the total momentum is then conserved)")
-parser.add_argument("--t-end", type=float, default=400e-6,
-                    help="end time [s]: the contact (about 150 us) and some vibration")
+parser.add_argument(
+    "--free", action="store_true", help="edges free (a check: the total momentum is then conserved)"
+)
+parser.add_argument(
+    "--t-end",
+    type=float,
+    default=400e-6,
+    help="end time [s]: the contact (about 150 us) and some vibration",
+)
 parser.add_argument("--out", default="demo_out/projectile_shell", help="output directory")
 parser.add_argument("--json", default=None, help="write the figures as JSON")
 args, _ = parser.parse_known_args()
@@ -257,6 +262,8 @@ def clearance() -> float:
     zs = t0[None, :, 2] + u * (t1 - t0)[None, :, 2] + w * (t2 - t0)[None, :, 2]
     gap = np.where(inside, p[:, None, 2] - zs, np.inf).min(axis=1)
     return float(gap.min())
+
+
 # -
 
 # ## Run, recording the history
@@ -366,10 +373,12 @@ if rank0:
           f"(plastic {e_ball['plastic']:.3f}, {e_plate['plastic']:.3f}); hourglass "
           f"{e['hourglass']:.3f}; contact {e['contact']:.3f}; energy ratio in "
           f"[{ratio.min():.4f}, {ratio.max():.4f}]")  # fmt: skip
-    print(f"contact impulse {state['impulse']:.5e} N s vs projectile momentum change "
-          f"{p_end - p_start:.5e} N s (error {impulse_error:.2e} of m v0); total momentum "
-          f"drift {state['drift'] / (mass * v0):.2e} of m v0"
-          f"{' (edges free: conserved)' if args.free else ' (edges clamped: not conserved)'}")
+    print(
+        f"contact impulse {state['impulse']:.5e} N s vs projectile momentum change "
+        f"{p_end - p_start:.5e} N s (error {impulse_error:.2e} of m v0); total momentum "
+        f"drift {state['drift'] / (mass * v0):.2e} of m v0"
+        f"{' (edges free: conserved)' if args.free else ' (edges clamped: not conserved)'}"
+    )
     print(f"particles through the plate: {'YES' if through else 'none'} (closest centre "
           f"{figures['min_clearance_mid_surface'][0] * 1e3:.3f} mm above the mid-surface; "
           f"max penetration / contact thickness "

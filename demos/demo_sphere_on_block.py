@@ -170,8 +170,9 @@ k_particle = args.slsfac * min(
 )
 
 
-def faceted_impact(m: float, v: float, heights: np.ndarray, counts: np.ndarray,
-                   steps: int = 4000) -> tuple[float, float, np.ndarray]:
+def faceted_impact(
+    m: float, v: float, heights: np.ndarray, counts: np.ndarray, steps: int = 4000
+) -> tuple[float, float, np.ndarray]:
     """Contact time, peak force and force history (k, 2: t, F) of a mass ``m`` at speed ``v``
     on the faceted sphere.
 
@@ -270,7 +271,9 @@ figures = {
     "contact_time_ratio_faceted": (t_contact / t_facet, "1"),
     "rebound_speed_ratio": (v_out / v0, "1"),
     "max_penetration_over_thickness": (
-        max(hist["penetration"]) / float(contact.thickness.min()), "1"),
+        max(hist["penetration"]) / float(contact.thickness.min()),
+        "1",
+    ),
     "energy_ratio_min": (float(ratio.min()), "1"),
     "energy_ratio_max": (float(ratio.max()), "1"),
     "wall_seconds": (wall, "s"),

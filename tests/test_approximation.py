@@ -343,8 +343,13 @@ def test_plain_gradient_converges_at_second_order(dim: int, form: Formulation) -
         for h in hs:
             x = _lattice_around(x0, h, h / 1.2)
             ps = ParticleSet(dim=1, x=x, v=None, m=h / 1.2, rho=1.0, h=h)
-            g = gradient(ps, _nlist(ps, kernel, form, n_query=1), np.sin(x @ kvec + 0.3),
-                         kernel=kernel, formulation=form)[0]
+            g = gradient(
+                ps,
+                _nlist(ps, kernel, form, n_query=1),
+                np.sin(x @ kvec + 0.3),
+                kernel=kernel,
+                formulation=form,
+            )[0]
             exact = kvec * np.cos(x0 @ kvec + 0.3)
             stalled.append(np.linalg.norm(g - exact) / np.linalg.norm(exact))
         assert abs(np.polyfit(np.log(hs[-2:]), np.log(stalled[-2:]), 1)[0]) < 0.1

@@ -116,8 +116,10 @@ def test_info_reports_the_fe_part_and_the_contact_of_the_shipped_deck(capsys):
         e, nu, rho = 210000.0, 0.3, 7.85e-3
         c = (e * (1 - nu) / ((1 + nu) * (1 - 2 * nu)) / rho) ** 0.5
         assert "FE parts: 1, 1728 element(s), 2500 node(s), total mass 13.5648" in out
-        assert ("part 2 'plate (one-point hexahedra, mild steel)': 1728 solid element(s), 2500 "
-                "nodes, mass 13.5648, ELFORM 1 -> one_point, *MAT_PLASTIC_KINEMATIC 2") in out
+        assert (
+            "part 2 'plate (one-point hexahedra, mild steel)': 1728 solid element(s), 2500 "
+            "nodes, mass 13.5648, ELFORM 1 -> one_point, *MAT_PLASTIC_KINEMATIC 2"
+        ) in out
         assert f"c {c:.4g}, stable dt {1.0 / c:.4g}, hourglass stiffness QM 1" in out
         assert "384 fixed node(s)" in out
         assert "contacts: 1 (contact 1 (part 2))" in out

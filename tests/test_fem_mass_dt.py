@@ -119,7 +119,7 @@ def test_stable_dt_of_the_force_pass_equals_the_formula(cell, form):
     distort(msh, 0.05)
     part = SolidPart(msh, STEEL, element=form, bulk_viscosity=(1.5, 0.06))
     x0 = part.x0
-    part.v[:] = 50.0 * np.stack([-x0[:, 0] * x0[:, 1], np.sin(3 * x0[:, 2]), -x0[:, 2] ** 2], 1)
+    part.v[:] = 50.0 * np.stack([-x0[:, 0] * x0[:, 1], np.sin(3 * x0[:, 2]), -(x0[:, 2] ** 2)], 1)
     dt = 0.5 * comm.allreduce(part.stable_dt(), op=MPI.MIN)
     for n in range(3):
         part.compute_forces(n * dt, dt if n else 0.0)

@@ -70,9 +70,9 @@ def test_lattice_on_cell_faces_and_exact_radius(dim, mode):
         assert_same(nl, brute_force_neighbours(x, h, 2.0, mode))
         # Integer vectors v with 0 < |v| < 1 / spacing; interior points have all of them.
         k = round(1.0 / spacing)
-        v = np.stack(
-            np.meshgrid(*([np.arange(-k, k + 1)] * dim), indexing="ij"), axis=-1
-        ).reshape(-1, dim)
+        v = np.stack(np.meshgrid(*([np.arange(-k, k + 1)] * dim), indexing="ij"), axis=-1).reshape(
+            -1, dim
+        )
         expected = int(np.count_nonzero((0 < (v**2).sum(1)) & ((v**2).sum(1) < k * k)))
         interior = np.all((x > k * spacing - 1e-9) & (x < (m - 1 - k) * spacing + 1e-9), axis=1)
         assert interior.any()

@@ -59,5 +59,7 @@ def test_particles_bounce_off_shell_face(side):
     assert drift < 1e-10
     assert worst > 0.5 * THICK
     assert side * cube.v[:, 2].mean() > 0.0  # bounced back
-    print(f"side {side}: momentum drift {drift:.2e}, closest centre {worst:.4e} m, "
-          f"contacts {max(hits)}, rebound {side * cube.v[:, 2].mean():.3f} m/s")
+    print(
+        f"side {side}: momentum drift {drift:.2e}, closest centre {worst:.4e} m, "
+        f"contacts {max(hits)}, rebound {side * cube.v[:, 2].mean():.3f} m/s"
+    )

@@ -191,8 +191,10 @@ def test_free_vibration_energy_balance(plate):
     _, _, _, sim = plate
     h = sim.history
     total = np.array(h["total"])
-    print(f"plate: energy drift {np.max(np.abs(total / total[0] - 1.0)):.2e}, hourglass "
-          f"{max(h['hourglass']) / total[0]:.2e} of the total")
+    print(
+        f"plate: energy drift {np.max(np.abs(total / total[0] - 1.0)):.2e}, hourglass "
+        f"{max(h['hourglass']) / total[0]:.2e} of the total"
+    )
     assert np.max(np.abs(total / total[0] - 1.0)) < 0.01
     assert max(h["internal"]) > 0.4 * total[0]
     assert max(h["hourglass"]) < 0.01 * total[0]
@@ -263,8 +265,10 @@ def test_elastoplastic_plate_impulse():
     assert work > 0.0
     balance = e["kinetic"] + e["internal"] + e["hourglass"]
     eps = _owned_max(part, part._hist[:, 0])
-    print(f"plastic plate: balance / work - 1 = {balance / work - 1.0:+.2e}, plastic work "
-          f"{e['plastic'] / work:.3f} of the work, max eps_p {eps:.4f}")
+    print(
+        f"plastic plate: balance / work - 1 = {balance / work - 1.0:+.2e}, plastic work "
+        f"{e['plastic'] / work:.3f} of the work, max eps_p {eps:.4f}"
+    )
     assert abs(balance / work - 1.0) < 0.01
     assert e["plastic"] > 0.5 * work
     assert 1e-3 < eps < 0.5

@@ -448,8 +448,17 @@ def _shell_chunk(
                 szz1 = s[q, 2, 2] - pn
                 sxy1 = s[q, 0, 1]
                 wgt = wz[g] * ht * area
-                ei += wgt * dt * 0.5 * ((sxx0 + sxx1) * exx + (syy0 + syy1) * eyy
-                                        + 2.0 * (sxy0 + sxy1) * exy + (szz0 + szz1) * ezz)
+                ei += (
+                    wgt
+                    * dt
+                    * 0.5
+                    * (
+                        (sxx0 + sxx1) * exx
+                        + (syy0 + syy1) * eyy
+                        + 2.0 * (sxy0 + sxy1) * exy
+                        + (szz0 + szz1) * ezz
+                    )
+                )
                 epl += wgt * dwp
                 # the increment, computed in the mid-step frame, to the current frame
                 ixx = s[q, 0, 0] - dv0
@@ -552,16 +561,24 @@ def _shell_chunk(
                 vx += ve[a, 0] * cn
                 vy += ve[a, 1] * cn
                 vz += ve[a, 2] * cn
-            wex += 0.5 * dt * ((fp_old[c, 0] + fpx) * vx + (fp_old[c, 1] + fpy) * vy
-                               + (fp_old[c, 2] + fpz) * vz)
+            wex += (
+                0.5
+                * dt
+                * (
+                    (fp_old[c, 0] + fpx) * vx
+                    + (fp_old[c, 1] + fpy) * vy
+                    + (fp_old[c, 2] + fpz) * vz
+                )
+            )
         fp_old[c, 0] = fpx
         fp_old[c, 1] = fpy
         fp_old[c, 2] = fpz
         for a in range(nn):
             k = cells[c, a]
             for i in range(3):
-                fb[k, i] += (fl[a, 0] * e[0, i] + fl[a, 1] * e[1, i] + fl[a, 2] * e[2, i]
-                             + cn * fp_old[c, i])
+                fb[k, i] += (
+                    fl[a, 0] * e[0, i] + fl[a, 1] * e[1, i] + fl[a, 2] * e[2, i] + cn * fp_old[c, i]
+                )
                 mb[k, i] += ml[a, 0] * e[0, i] + ml[a, 1] * e[1, i]
     out[0] = ei
     out[1] = epl

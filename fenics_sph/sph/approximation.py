@@ -195,8 +195,17 @@ def interpolate(
     f2 = arr.reshape(particles.n, -1)
     out = np.empty((nlist.n_query, f2.shape[1]))
     _k.interpolate_kernel(
-        kernel.theta, particles.x, particles.h, _weights(particles), f2,
-        nlist.offsets, nlist.indices, spec.ci, spec.cj, norm, out,
+        kernel.theta,
+        particles.x,
+        particles.h,
+        _weights(particles),
+        f2,
+        nlist.offsets,
+        nlist.indices,
+        spec.ci,
+        spec.cj,
+        norm,
+        out,
     )
     return out.reshape((nlist.n_query, *arr.shape[1:]))
 
@@ -241,35 +250,81 @@ def gradient(
     if arr.ndim == 1 and not spec.renormalized:
         out = np.empty((nq, dim))
         _GRAD_SCALAR[dim](
-            kernel.dtheta, particles.x, particles.h, w, arr,
-            nlist.offsets, nlist.indices, spec.ci, spec.cj, out,
+            kernel.dtheta,
+            particles.x,
+            particles.h,
+            w,
+            arr,
+            nlist.offsets,
+            nlist.indices,
+            spec.ci,
+            spec.cj,
+            out,
         )
         return out
     if arr.ndim == 1 and dim in _GRAD_SCALAR_RENORMALIZED:
         out = np.empty((nq, dim))
         _GRAD_SCALAR_RENORMALIZED[dim](
-            kernel.dtheta, particles.x, particles.h, w, arr, nlist.offsets, nlist.indices,
-            spec.ci, spec.cj, np.empty(nq, dtype=np.bool_), out,
+            kernel.dtheta,
+            particles.x,
+            particles.h,
+            w,
+            arr,
+            nlist.offsets,
+            nlist.indices,
+            spec.ci,
+            spec.cj,
+            np.empty(nq, dtype=np.bool_),
+            out,
         )
         return out
     if dim == 3 and arr.shape == (particles.n, 3):
         out = np.empty((nq, 3, 3))
         _k.velocity_gradient_3d(
-            kernel.dtheta, particles.x, particles.h, w, arr, nlist.offsets, nlist.indices,
-            spec.ci, spec.cj, spec.renormalized, np.empty(nq, dtype=np.bool_), out,
+            kernel.dtheta,
+            particles.x,
+            particles.h,
+            w,
+            arr,
+            nlist.offsets,
+            nlist.indices,
+            spec.ci,
+            spec.cj,
+            spec.renormalized,
+            np.empty(nq, dtype=np.bool_),
+            out,
         )
         return out
     f2 = arr.reshape(particles.n, -1)
     out3 = np.empty((nq, f2.shape[1], dim))
     if spec.renormalized:
         _k.gradient_field_renormalized(
-            kernel.dtheta, particles.x, particles.h, w, f2, nlist.offsets, nlist.indices,
-            spec.ci, spec.cj, np.empty((nq, dim, dim)), np.empty(nq, dtype=np.bool_), out3,
+            kernel.dtheta,
+            particles.x,
+            particles.h,
+            w,
+            f2,
+            nlist.offsets,
+            nlist.indices,
+            spec.ci,
+            spec.cj,
+            np.empty((nq, dim, dim)),
+            np.empty(nq, dtype=np.bool_),
+            out3,
         )
     else:
         _k.gradient_field(
-            kernel.dtheta, particles.x, particles.h, w, f2,
-            nlist.offsets, nlist.indices, spec.ci, spec.cj, -1.0, out3,
+            kernel.dtheta,
+            particles.x,
+            particles.h,
+            w,
+            f2,
+            nlist.offsets,
+            nlist.indices,
+            spec.ci,
+            spec.cj,
+            -1.0,
+            out3,
         )
     return out3.reshape((nq, *arr.shape[1:], dim))
 
@@ -306,8 +361,17 @@ def symmetric_gradient(
     f2 = arr.reshape(particles.n, -1)
     out = np.empty((nlist.n_query, f2.shape[1], particles.dim))
     _k.gradient_field(
-        kernel.dtheta, particles.x, particles.h, _weights(particles), f2,
-        nlist.offsets, nlist.indices, spec.ci, spec.cj, 1.0, out,
+        kernel.dtheta,
+        particles.x,
+        particles.h,
+        _weights(particles),
+        f2,
+        nlist.offsets,
+        nlist.indices,
+        spec.ci,
+        spec.cj,
+        1.0,
+        out,
     )
     return out.reshape((nlist.n_query, *arr.shape[1:], particles.dim))
 
@@ -343,8 +407,16 @@ def correction_matrices(
     out = np.empty((nq, dim, dim))
     regular = np.empty(nq, dtype=np.bool_)
     _k.correction_kernel(
-        kernel.dtheta, particles.x, particles.h, _weights(particles),
-        nlist.offsets, nlist.indices, spec.ci, spec.cj, out, regular,
+        kernel.dtheta,
+        particles.x,
+        particles.h,
+        _weights(particles),
+        nlist.offsets,
+        nlist.indices,
+        spec.ci,
+        spec.cj,
+        out,
+        regular,
     )
     if return_singular:
         return out, ~regular
