@@ -22,7 +22,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import jit_on_first_call, pin_dispatcher_uuid
+from fenics_sph._numba_cache import FASTMATH, jit_on_first_call, pin_dispatcher_uuid
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
 
@@ -64,8 +64,8 @@ HEX_FACES = np.array(
 )
 TET_FACES = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]], dtype=np.int64)
 
-#: Fast-math flags without ``nnan``/``ninf``: the kernels must still see NaN volumes.
-_FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+#: The package-wide fast-math flags (no ``nnan``/``ninf``: the kernels must see NaN volumes).
+_FASTMATH = FASTMATH
 
 #: Hourglass control kinds as integers for the kernels.
 HG_NONE = 0
@@ -330,10 +330,31 @@ _RFE = 213  # element nodal forces (24)
 _REHG = 237  # hourglass work
 _NROWS = 238
 
+# The lane helpers compile once each for these fixed signatures (at import; from the cache
+# when warm) and LLVM inlines them at every call (``forceinline``: alwaysinline), where the
+# constant rows and permutations fold as before. Inlined by Numba (``inline="always"``) or
+# typed from their literal arguments, every call site was typed and lowered again: about 130
+# copies and a minute of compiling for hex1_step alone (the LLVM share of it was 5 s).
+_PERM = _T.UniTuple(_I8, 8)  # a row of FB_PERM
+_GAMMA = _T.UniTuple(_F8, 8)  # an hourglass base vector Gamma_alpha
+_LANE_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH, "forceinline": True}
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
-def _lane_component(sc, k, ry, rz, p):
-    """:func:`_fb_component` of lane ``k`` from the scratch rows ``ry + a`` and ``rz + a``."""
+
+@numba.njit(_T.void(_C1, _I8, _I8, _I8, _I8, _I8, _PERM), **_LANE_OPTIONS)
+def _lane_node(sc, k, rx, ry, rz, rb, p):
+    """Row ``a = p[0]`` of the B-matrix of lane ``k``: :func:`_fb_component` three times.
+
+    Written out on the 18 coordinates it reads, not as three inlined calls of a component
+    helper: Numba processed every inlined call again (48 of them in the two B-matrices), a
+    large part of the kernel's compile time, for the same machine code.
+    """
+    a = p[0]
+    x1 = sc[(rx + p[1]) * _W + k]
+    x2 = sc[(rx + p[2]) * _W + k]
+    x3 = sc[(rx + p[3]) * _W + k]
+    x4 = sc[(rx + p[4]) * _W + k]
+    x5 = sc[(rx + p[5]) * _W + k]
+    x7 = sc[(rx + p[7]) * _W + k]
     y1 = sc[(ry + p[1]) * _W + k]
     y2 = sc[(ry + p[2]) * _W + k]
     y3 = sc[(ry + p[3]) * _W + k]
@@ -346,21 +367,21 @@ def _lane_component(sc, k, ry, rz, p):
     z4 = sc[(rz + p[4]) * _W + k]
     z5 = sc[(rz + p[5]) * _W + k]
     z7 = sc[(rz + p[7]) * _W + k]
-    return (
+    sc[(rb + 3 * a) * _W + k] = (
         y1 * ((z5 - z2) - (z3 - z4)) + y2 * (z1 - z3) + y3 * ((z2 - z7) - (z4 - z1))
         + y4 * ((z7 - z5) - (z1 - z3)) + y5 * (z4 - z1) + y7 * (z3 - z4)
     ) / 12.0  # fmt: skip
+    sc[(rb + 3 * a + 1) * _W + k] = (
+        z1 * ((x5 - x2) - (x3 - x4)) + z2 * (x1 - x3) + z3 * ((x2 - x7) - (x4 - x1))
+        + z4 * ((x7 - x5) - (x1 - x3)) + z5 * (x4 - x1) + z7 * (x3 - x4)
+    ) / 12.0  # fmt: skip
+    sc[(rb + 3 * a + 2) * _W + k] = (
+        x1 * ((y5 - y2) - (y3 - y4)) + x2 * (y1 - y3) + x3 * ((y2 - y7) - (y4 - y1))
+        + x4 * ((y7 - y5) - (y1 - y3)) + x5 * (y4 - y1) + x7 * (y3 - y4)
+    ) / 12.0  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
-def _lane_node(sc, k, rx, ry, rz, rb, p):
-    a = p[0]
-    sc[(rb + 3 * a) * _W + k] = _lane_component(sc, k, ry, rz, p)
-    sc[(rb + 3 * a + 1) * _W + k] = _lane_component(sc, k, rz, rx, p)
-    sc[(rb + 3 * a + 2) * _W + k] = _lane_component(sc, k, rx, ry, p)
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_T.void(_C1, _I8, _I8, _I8, _I8), **_LANE_OPTIONS)
 def _lane_bmatrices(sc, rx, ry, rz, rb):
     """FB B-matrices of a block's cells into rows ``rb + 3 a + i`` (FB_PERM, spelled out)."""
     for k in range(_W):
@@ -374,7 +395,7 @@ def _lane_bmatrices(sc, rx, ry, rz, rb):
         _lane_node(sc, k, rx, ry, rz, rb, (7, 6, 5, 4, 3, 2, 1, 0))
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_T.void(_C1, _I8, _I8), **_LANE_OPTIONS)
 def _lane_accumulate(sc, k, a):
     """Add node ``a`` of lane ``k`` to V_m, V, sum B.B and sum v (x) B_m (rows _RVOLM...)."""
     g0 = sc[(_RBM + 3 * a) * _W + k]
@@ -400,49 +421,81 @@ def _lane_accumulate(sc, k, a):
     sc[(_RL + 8) * _W + k] += v2 * g2
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
-def _lane_gdot(sc, k, r, g):
-    """sum_a g[a] * row (r + a) of lane ``k``, ``g`` a literal tuple (the +-1 fold away)."""
-    return (
-        g[0] * sc[r * _W + k] + g[1] * sc[(r + 1) * _W + k] + g[2] * sc[(r + 2) * _W + k]
-        + g[3] * sc[(r + 3) * _W + k] + g[4] * sc[(r + 4) * _W + k] + g[5] * sc[(r + 5) * _W + k]
-        + g[6] * sc[(r + 6) * _W + k] + g[7] * sc[(r + 7) * _W + k]
-    )  # fmt: skip
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
-def _lane_gamma(sc, k, al, a, ga, h0, h1, h2, rv):
-    """gamma_alpha a = (Gamma_alpha a - (h . B_a) / V) / 8 of lane ``k``, stored and returned."""
-    gm = 0.125 * (ga - (h0 * sc[(_RBC + 3 * a) * _W + k] + h1 * sc[(_RBC + 3 * a + 1) * _W + k]
-                        + h2 * sc[(_RBC + 3 * a + 2) * _W + k]) * rv)  # fmt: skip
-    sc[(_RGAM + 8 * al + a) * _W + k] = gm
-    return gm
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_T.void(_C1, _I8, _GAMMA), **_LANE_OPTIONS)
 def _lane_hourglass_mode(sc, al, g):
-    """Hourglass vector gamma_alpha and rates q'_i alpha of a block, ``g`` = Gamma_alpha."""
+    """Hourglass vector gamma_alpha and rates q'_i alpha of a block, ``g`` = Gamma_alpha.
+
+    ``h = sum_a Gamma_alpha a x_a``, ``gamma_alpha a = (Gamma_alpha a - (h . B_a) / V) / 8``
+    and ``q'_i alpha = sum_a gamma_alpha a v_ai``, spelled out over the 8 nodes (``g`` a
+    literal tuple: the +-1 fold away; straight-line code, which LLVM vectorises over the
+    lanes). As 14 inlined helper calls a mode, Numba processed each call again, a third of
+    the kernel's compile time.
+    """
     for k in range(_W):
-        h0 = _lane_gdot(sc, k, _RX, g)
-        h1 = _lane_gdot(sc, k, _RY, g)
-        h2 = _lane_gdot(sc, k, _RZ, g)
+        h0 = (
+            g[0] * sc[(_RX + 0) * _W + k] + g[1] * sc[(_RX + 1) * _W + k]
+            + g[2] * sc[(_RX + 2) * _W + k] + g[3] * sc[(_RX + 3) * _W + k]
+            + g[4] * sc[(_RX + 4) * _W + k] + g[5] * sc[(_RX + 5) * _W + k]
+            + g[6] * sc[(_RX + 6) * _W + k] + g[7] * sc[(_RX + 7) * _W + k]
+        )  # fmt: skip
+        h1 = (
+            g[0] * sc[(_RY + 0) * _W + k] + g[1] * sc[(_RY + 1) * _W + k]
+            + g[2] * sc[(_RY + 2) * _W + k] + g[3] * sc[(_RY + 3) * _W + k]
+            + g[4] * sc[(_RY + 4) * _W + k] + g[5] * sc[(_RY + 5) * _W + k]
+            + g[6] * sc[(_RY + 6) * _W + k] + g[7] * sc[(_RY + 7) * _W + k]
+        )  # fmt: skip
+        h2 = (
+            g[0] * sc[(_RZ + 0) * _W + k] + g[1] * sc[(_RZ + 1) * _W + k]
+            + g[2] * sc[(_RZ + 2) * _W + k] + g[3] * sc[(_RZ + 3) * _W + k]
+            + g[4] * sc[(_RZ + 4) * _W + k] + g[5] * sc[(_RZ + 5) * _W + k]
+            + g[6] * sc[(_RZ + 6) * _W + k] + g[7] * sc[(_RZ + 7) * _W + k]
+        )  # fmt: skip
         rv = sc[_RRV * _W + k]
-        gm = (
-            _lane_gamma(sc, k, al, 0, g[0], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 1, g[1], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 2, g[2], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 3, g[3], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 4, g[4], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 5, g[5], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 6, g[6], h0, h1, h2, rv),
-            _lane_gamma(sc, k, al, 7, g[7], h0, h1, h2, rv),
-        )
-        sc[(_RQD + al) * _W + k] = _lane_gdot(sc, k, _RVX, gm)
-        sc[(_RQD + 4 + al) * _W + k] = _lane_gdot(sc, k, _RVY, gm)
-        sc[(_RQD + 8 + al) * _W + k] = _lane_gdot(sc, k, _RVZ, gm)
+        m0 = 0.125 * (g[0] - (h0 * sc[(_RBC + 0) * _W + k] + h1 * sc[(_RBC + 1) * _W + k]
+                            + h2 * sc[(_RBC + 2) * _W + k]) * rv)  # fmt: skip
+        m1 = 0.125 * (g[1] - (h0 * sc[(_RBC + 3) * _W + k] + h1 * sc[(_RBC + 4) * _W + k]
+                            + h2 * sc[(_RBC + 5) * _W + k]) * rv)  # fmt: skip
+        m2 = 0.125 * (g[2] - (h0 * sc[(_RBC + 6) * _W + k] + h1 * sc[(_RBC + 7) * _W + k]
+                            + h2 * sc[(_RBC + 8) * _W + k]) * rv)  # fmt: skip
+        m3 = 0.125 * (g[3] - (h0 * sc[(_RBC + 9) * _W + k] + h1 * sc[(_RBC + 10) * _W + k]
+                            + h2 * sc[(_RBC + 11) * _W + k]) * rv)  # fmt: skip
+        m4 = 0.125 * (g[4] - (h0 * sc[(_RBC + 12) * _W + k] + h1 * sc[(_RBC + 13) * _W + k]
+                            + h2 * sc[(_RBC + 14) * _W + k]) * rv)  # fmt: skip
+        m5 = 0.125 * (g[5] - (h0 * sc[(_RBC + 15) * _W + k] + h1 * sc[(_RBC + 16) * _W + k]
+                            + h2 * sc[(_RBC + 17) * _W + k]) * rv)  # fmt: skip
+        m6 = 0.125 * (g[6] - (h0 * sc[(_RBC + 18) * _W + k] + h1 * sc[(_RBC + 19) * _W + k]
+                            + h2 * sc[(_RBC + 20) * _W + k]) * rv)  # fmt: skip
+        m7 = 0.125 * (g[7] - (h0 * sc[(_RBC + 21) * _W + k] + h1 * sc[(_RBC + 22) * _W + k]
+                            + h2 * sc[(_RBC + 23) * _W + k]) * rv)  # fmt: skip
+        sc[(_RGAM + 8 * al + 0) * _W + k] = m0
+        sc[(_RGAM + 8 * al + 1) * _W + k] = m1
+        sc[(_RGAM + 8 * al + 2) * _W + k] = m2
+        sc[(_RGAM + 8 * al + 3) * _W + k] = m3
+        sc[(_RGAM + 8 * al + 4) * _W + k] = m4
+        sc[(_RGAM + 8 * al + 5) * _W + k] = m5
+        sc[(_RGAM + 8 * al + 6) * _W + k] = m6
+        sc[(_RGAM + 8 * al + 7) * _W + k] = m7
+        sc[(_RQD + al) * _W + k] = (
+            m0 * sc[(_RVX + 0) * _W + k] + m1 * sc[(_RVX + 1) * _W + k]
+            + m2 * sc[(_RVX + 2) * _W + k] + m3 * sc[(_RVX + 3) * _W + k]
+            + m4 * sc[(_RVX + 4) * _W + k] + m5 * sc[(_RVX + 5) * _W + k]
+            + m6 * sc[(_RVX + 6) * _W + k] + m7 * sc[(_RVX + 7) * _W + k]
+        )  # fmt: skip
+        sc[(_RQD + 4 + al) * _W + k] = (
+            m0 * sc[(_RVY + 0) * _W + k] + m1 * sc[(_RVY + 1) * _W + k]
+            + m2 * sc[(_RVY + 2) * _W + k] + m3 * sc[(_RVY + 3) * _W + k]
+            + m4 * sc[(_RVY + 4) * _W + k] + m5 * sc[(_RVY + 5) * _W + k]
+            + m6 * sc[(_RVY + 6) * _W + k] + m7 * sc[(_RVY + 7) * _W + k]
+        )  # fmt: skip
+        sc[(_RQD + 8 + al) * _W + k] = (
+            m0 * sc[(_RVZ + 0) * _W + k] + m1 * sc[(_RVZ + 1) * _W + k]
+            + m2 * sc[(_RVZ + 2) * _W + k] + m3 * sc[(_RVZ + 3) * _W + k]
+            + m4 * sc[(_RVZ + 4) * _W + k] + m5 * sc[(_RVZ + 5) * _W + k]
+            + m6 * sc[(_RVZ + 6) * _W + k] + m7 * sc[(_RVZ + 7) * _W + k]
+        )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_T.void(_C1, _I8, _I8), **_LANE_OPTIONS)
 def _lane_force(sc, k, a):
     """f_ai = -(sigma_ij B_aj + Q_i alpha gamma_alpha a) of lane ``k`` into rows _RFE."""
     b0 = sc[(_RBC + 3 * a) * _W + k]
@@ -462,7 +515,7 @@ def _lane_force(sc, k, a):
         )  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+@numba.njit(_F8(_C1, _I8, _I8, _I8, _I8, _I8), **_LANE_OPTIONS)
 def _lane_area(sc, k, a, b, c, d):
     """:func:`_area` of the face a-b-c-d of lane ``k`` (nodes of the rows _RX, _RY, _RZ)."""
     u0 = sc[(_RX + c) * _W + k] - sc[(_RX + a) * _W + k]
@@ -531,6 +584,171 @@ def _material_point(
     return dw, dwp
 
 
+@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH, forceinline=True)
+def _hex1_chunk(
+    t, nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells,
+    vol0, rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm, q1, q2, fbuf, err, dtmin, dtcell,
+):  # fmt: skip
+    """Chunk ``t`` of ``nt`` of :func:`hex1_step` (serial, one ``prange`` iteration)."""
+    update = update_from_address(update_addr[0], update_addr[1])
+    eos = pressure_from_address(eos_addr[0], eos_addr[1])
+    nc = cells.shape[0]
+    e_int = 0.0
+    e_pl = 0.0
+    e_hg = 0.0
+    e_visc = 0.0
+    fb = fbuf[t]
+    fb[:, :] = 0.0
+    sc = np.zeros(_NROWS * _W)
+    dk = np.empty((3, 3))
+    wk = np.empty((3, 3))
+    hdt = 0.5 * dt
+    c0 = nc * t // nt
+    c1 = nc * (t + 1) // nt
+    dtm = math.inf
+    dtc = -1
+    for cb in range(c0, c1, _W):
+        nk = min(_W, c1 - cb)
+        # --- gather (the lanes past the range repeat its last cell) ---------------------
+        for a in range(8):
+            for k in range(_W):
+                na = cells[min(cb + k, c1 - 1), a]
+                sc[(_RX + a) * _W + k] = x[na, 0]
+                sc[(_RY + a) * _W + k] = x[na, 1]
+                sc[(_RZ + a) * _W + k] = x[na, 2]
+                sc[(_RVX + a) * _W + k] = v[na, 0]
+                sc[(_RVY + a) * _W + k] = v[na, 1]
+                sc[(_RVZ + a) * _W + k] = v[na, 2]
+        for i in range(24 * _W):
+            sc[_RMX * _W + i] = sc[_RX * _W + i] - hdt * sc[_RVX * _W + i]
+        # --- lanes: B-matrices, volumes, grad v, face areas ----------------------------
+        _lane_bmatrices(sc, _RMX, _RMY, _RMZ, _RBM)
+        _lane_bmatrices(sc, _RX, _RY, _RZ, _RBC)
+        for r in range(_RVOLM, _RBB + 1):
+            for k in range(_W):
+                sc[r * _W + k] = 0.0
+        for k in range(_W):
+            _lane_accumulate(sc, k, 0)
+            _lane_accumulate(sc, k, 1)
+            _lane_accumulate(sc, k, 2)
+            _lane_accumulate(sc, k, 3)
+            _lane_accumulate(sc, k, 4)
+            _lane_accumulate(sc, k, 5)
+            _lane_accumulate(sc, k, 6)
+            _lane_accumulate(sc, k, 7)
+        for k in range(_W):
+            volm = sc[_RVOLM * _W + k]
+            vol = sc[_RVOL * _W + k]
+            bad = not (vol > 0.0 and volm > 0.0)
+            sc[_RBAD * _W + k] = 1.0 if bad else 0.0
+            sc[_RVOL * _W + k] = 1.0 if bad else vol
+            sc[_RVOLM * _W + k] = 1.0 if bad else volm
+            sc[_RRV * _W + k] = 1.0 / (1.0 if bad else vol)
+            sc[_RAMAX * _W + k] = max(
+                max(_lane_area(sc, k, 0, 1, 2, 3), _lane_area(sc, k, 4, 5, 6, 7)),
+                max(_lane_area(sc, k, 0, 1, 5, 4), _lane_area(sc, k, 1, 2, 6, 5)),
+                max(_lane_area(sc, k, 2, 3, 7, 6), _lane_area(sc, k, 3, 0, 4, 7)),
+            )
+        if hg_kind != HG_NONE:
+            # hourglass shape vectors gamma and rates q' (with the current B and V)
+            for r in range(_RQD, _RGAM):
+                for k in range(_W):
+                    sc[r * _W + k] = 0.0
+            _lane_hourglass_mode(sc, 0, (1.0, 1.0, -1.0, -1.0, -1.0, -1.0, 1.0, 1.0))
+            _lane_hourglass_mode(sc, 1, (1.0, -1.0, -1.0, 1.0, -1.0, 1.0, 1.0, -1.0))
+            _lane_hourglass_mode(sc, 2, (1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0))
+            _lane_hourglass_mode(sc, 3, (-1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0))
+        # --- cell by cell: material point, bulk viscosity, time step --------------------
+        for k in range(nk):
+            c = cb + k
+            if sc[_RBAD * _W + k] != 0.0:
+                err[0] = c
+            vol = sc[_RVOL * _W + k]
+            volm = sc[_RVOLM * _W + k]
+            r = 1.0 / volm
+            lr = _RL * _W + k
+            _sym_skew(sc[lr] * r, sc[lr + _W] * r, sc[lr + 2 * _W] * r, sc[lr + 3 * _W] * r,
+                      sc[lr + 4 * _W] * r, sc[lr + 5 * _W] * r, sc[lr + 6 * _W] * r,
+                      sc[lr + 7 * _W] * r, sc[lr + 8 * _W] * r, dk, wk)  # fmt: skip
+            trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
+            rk = rho0 * vol0[c] / vol
+            sk = s[c]
+            if dt > 0.0:
+                dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
+                                          shear, sk, dk, wk, dt, rk, trd, p, e, csound,
+                                          hist[c], c)  # fmt: skip
+                e_int += dw * volm
+                e_pl += dwp * volm
+            rate[c] = trd
+            cs = csound[c]
+            q = 0.0
+            if trd < 0.0:  # the cube root only where the viscosity acts
+                q = _bulk_viscosity(trd, rk, vol ** (1.0 / 3.0), cs, q1, q2)
+                e_visc -= q * trd * volm * dt
+            pq = p[c] + q
+            sc[_RSIG * _W + k] = sk[0, 0] - pq
+            sc[(_RSIG + 1) * _W + k] = sk[0, 1]
+            sc[(_RSIG + 2) * _W + k] = sk[0, 2]
+            sc[(_RSIG + 3) * _W + k] = sk[1, 0]
+            sc[(_RSIG + 4) * _W + k] = sk[1, 1] - pq
+            sc[(_RSIG + 5) * _W + k] = sk[1, 2]
+            sc[(_RSIG + 6) * _W + k] = sk[2, 0]
+            sc[(_RSIG + 7) * _W + k] = sk[2, 1]
+            sc[(_RSIG + 8) * _W + k] = sk[2, 2] - pq
+            if hg_kind == HG_VISCOUS:
+                sc[_RHGC * _W + k] = qm * rk * cs * vol ** (2.0 / 3.0) / 4.0
+            elif hg_kind == HG_STIFFNESS:
+                sc[_RHGC * _W + k] = qm * (8.0 / 9.0) * young * sc[_RBB * _W + k] * (
+                    sc[_RRV * _W + k] * dt)  # fmt: skip
+            if hg_kind != HG_NONE:
+                for i in range(3):
+                    for al in range(4):
+                        sc[(_RQ + 4 * i + al) * _W + k] = qhg[c, i, al]
+            length = vol / sc[_RAMAX * _W + k] if sc[_RBAD * _W + k] == 0.0 else 0.0
+            dte = _element_dt(length, cs, trd, q1, q2)
+            if dte < dtm:
+                dtm = dte
+                dtc = c
+        # --- lanes: hourglass forces, nodal forces --------------------------------------
+        for k in range(_W):
+            sc[_REHG * _W + k] = 0.0
+        if hg_kind != HG_NONE:
+            for rr in range(12):
+                for k in range(_W):
+                    qd = sc[(_RQD + rr) * _W + k]
+                    qo = sc[(_RQ + rr) * _W + k]
+                    qnew = sc[_RHGC * _W + k] * qd
+                    if hg_kind == HG_STIFFNESS:
+                        qnew += qo
+                    sc[_REHG * _W + k] += 0.5 * (qo + qnew) * qd * dt
+                    sc[(_RQ + rr) * _W + k] = qnew
+        for k in range(_W):
+            _lane_force(sc, k, 0)
+            _lane_force(sc, k, 1)
+            _lane_force(sc, k, 2)
+            _lane_force(sc, k, 3)
+            _lane_force(sc, k, 4)
+            _lane_force(sc, k, 5)
+            _lane_force(sc, k, 6)
+            _lane_force(sc, k, 7)
+        # --- cell by cell: scatter, hourglass state -------------------------------------
+        for k in range(nk):
+            c = cb + k
+            for a in range(8):
+                na = cells[c, a]
+                fb[na, 0] += sc[(_RFE + 3 * a) * _W + k]
+                fb[na, 1] += sc[(_RFE + 3 * a + 1) * _W + k]
+                fb[na, 2] += sc[(_RFE + 3 * a + 2) * _W + k]
+            if hg_kind != HG_NONE:
+                for i in range(3):
+                    for al in range(4):
+                        qhg[c, i, al] = sc[(_RQ + 4 * i + al) * _W + k]
+                e_hg += sc[_REHG * _W + k]
+    dtmin[t] = dtm
+    dtcell[t] = dtc
+    return e_int, e_pl, e_hg, e_visc
+
+
 @jit_on_first_call(HEX1_SIGNATURE, **_STEP_OPTIONS)
 def hex1_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells, vol0,
@@ -582,164 +800,23 @@ def hex1_step(
     Returns:
         (internal energy, plastic work, hourglass work, bulk viscosity work) increments.
     """
-    update = update_from_address(update_addr[0], update_addr[1])
-    eos = pressure_from_address(eos_addr[0], eos_addr[1])
-    nc = cells.shape[0]
     nt = fbuf.shape[0]
     e_int = 0.0
     e_pl = 0.0
     e_hg = 0.0
     e_visc = 0.0
+    # t as int64: the prange index is typed int64 here and uint64 in the parallel
+    # lowering, and the chunk compiled for both (two minutes of a cold start)
     for t in numba.prange(nt):
-        fb = fbuf[t]
-        fb[:, :] = 0.0
-        sc = np.zeros(_NROWS * _W)
-        dk = np.empty((3, 3))
-        wk = np.empty((3, 3))
-        hdt = 0.5 * dt
-        c0 = nc * t // nt
-        c1 = nc * (t + 1) // nt
-        dtm = math.inf
-        dtc = -1
-        for cb in range(c0, c1, _W):
-            nk = min(_W, c1 - cb)
-            # --- gather (the lanes past the range repeat its last cell) ---------------------
-            for a in range(8):
-                for k in range(_W):
-                    na = cells[min(cb + k, c1 - 1), a]
-                    sc[(_RX + a) * _W + k] = x[na, 0]
-                    sc[(_RY + a) * _W + k] = x[na, 1]
-                    sc[(_RZ + a) * _W + k] = x[na, 2]
-                    sc[(_RVX + a) * _W + k] = v[na, 0]
-                    sc[(_RVY + a) * _W + k] = v[na, 1]
-                    sc[(_RVZ + a) * _W + k] = v[na, 2]
-            for i in range(24 * _W):
-                sc[_RMX * _W + i] = sc[_RX * _W + i] - hdt * sc[_RVX * _W + i]
-            # --- lanes: B-matrices, volumes, grad v, face areas ----------------------------
-            _lane_bmatrices(sc, _RMX, _RMY, _RMZ, _RBM)
-            _lane_bmatrices(sc, _RX, _RY, _RZ, _RBC)
-            for r in range(_RVOLM, _RBB + 1):
-                for k in range(_W):
-                    sc[r * _W + k] = 0.0
-            for k in range(_W):
-                _lane_accumulate(sc, k, 0)
-                _lane_accumulate(sc, k, 1)
-                _lane_accumulate(sc, k, 2)
-                _lane_accumulate(sc, k, 3)
-                _lane_accumulate(sc, k, 4)
-                _lane_accumulate(sc, k, 5)
-                _lane_accumulate(sc, k, 6)
-                _lane_accumulate(sc, k, 7)
-            for k in range(_W):
-                volm = sc[_RVOLM * _W + k]
-                vol = sc[_RVOL * _W + k]
-                bad = not (vol > 0.0 and volm > 0.0)
-                sc[_RBAD * _W + k] = 1.0 if bad else 0.0
-                sc[_RVOL * _W + k] = 1.0 if bad else vol
-                sc[_RVOLM * _W + k] = 1.0 if bad else volm
-                sc[_RRV * _W + k] = 1.0 / (1.0 if bad else vol)
-                sc[_RAMAX * _W + k] = max(
-                    max(_lane_area(sc, k, 0, 1, 2, 3), _lane_area(sc, k, 4, 5, 6, 7)),
-                    max(_lane_area(sc, k, 0, 1, 5, 4), _lane_area(sc, k, 1, 2, 6, 5)),
-                    max(_lane_area(sc, k, 2, 3, 7, 6), _lane_area(sc, k, 3, 0, 4, 7)),
-                )
-            if hg_kind != HG_NONE:
-                # hourglass shape vectors gamma and rates q' (with the current B and V)
-                for r in range(_RQD, _RGAM):
-                    for k in range(_W):
-                        sc[r * _W + k] = 0.0
-                _lane_hourglass_mode(sc, 0, (1.0, 1.0, -1.0, -1.0, -1.0, -1.0, 1.0, 1.0))
-                _lane_hourglass_mode(sc, 1, (1.0, -1.0, -1.0, 1.0, -1.0, 1.0, 1.0, -1.0))
-                _lane_hourglass_mode(sc, 2, (1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0))
-                _lane_hourglass_mode(sc, 3, (-1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0))
-            # --- cell by cell: material point, bulk viscosity, time step --------------------
-            for k in range(nk):
-                c = cb + k
-                if sc[_RBAD * _W + k] != 0.0:
-                    err[0] = c
-                vol = sc[_RVOL * _W + k]
-                volm = sc[_RVOLM * _W + k]
-                r = 1.0 / volm
-                lr = _RL * _W + k
-                _sym_skew(sc[lr] * r, sc[lr + _W] * r, sc[lr + 2 * _W] * r, sc[lr + 3 * _W] * r,
-                          sc[lr + 4 * _W] * r, sc[lr + 5 * _W] * r, sc[lr + 6 * _W] * r,
-                          sc[lr + 7 * _W] * r, sc[lr + 8 * _W] * r, dk, wk)  # fmt: skip
-                trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
-                rk = rho0 * vol0[c] / vol
-                sk = s[c]
-                if dt > 0.0:
-                    dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
-                                              shear, sk, dk, wk, dt, rk, trd, p, e, csound,
-                                              hist[c], c)  # fmt: skip
-                    e_int += dw * volm
-                    e_pl += dwp * volm
-                rate[c] = trd
-                cs = csound[c]
-                q = 0.0
-                if trd < 0.0:  # the cube root only where the viscosity acts
-                    q = _bulk_viscosity(trd, rk, vol ** (1.0 / 3.0), cs, q1, q2)
-                    e_visc -= q * trd * volm * dt
-                pq = p[c] + q
-                sc[_RSIG * _W + k] = sk[0, 0] - pq
-                sc[(_RSIG + 1) * _W + k] = sk[0, 1]
-                sc[(_RSIG + 2) * _W + k] = sk[0, 2]
-                sc[(_RSIG + 3) * _W + k] = sk[1, 0]
-                sc[(_RSIG + 4) * _W + k] = sk[1, 1] - pq
-                sc[(_RSIG + 5) * _W + k] = sk[1, 2]
-                sc[(_RSIG + 6) * _W + k] = sk[2, 0]
-                sc[(_RSIG + 7) * _W + k] = sk[2, 1]
-                sc[(_RSIG + 8) * _W + k] = sk[2, 2] - pq
-                if hg_kind == HG_VISCOUS:
-                    sc[_RHGC * _W + k] = qm * rk * cs * vol ** (2.0 / 3.0) / 4.0
-                elif hg_kind == HG_STIFFNESS:
-                    sc[_RHGC * _W + k] = qm * (8.0 / 9.0) * young * sc[_RBB * _W + k] * (
-                        sc[_RRV * _W + k] * dt)  # fmt: skip
-                if hg_kind != HG_NONE:
-                    for i in range(3):
-                        for al in range(4):
-                            sc[(_RQ + 4 * i + al) * _W + k] = qhg[c, i, al]
-                length = vol / sc[_RAMAX * _W + k] if sc[_RBAD * _W + k] == 0.0 else 0.0
-                dte = _element_dt(length, cs, trd, q1, q2)
-                if dte < dtm:
-                    dtm = dte
-                    dtc = c
-            # --- lanes: hourglass forces, nodal forces --------------------------------------
-            for k in range(_W):
-                sc[_REHG * _W + k] = 0.0
-            if hg_kind != HG_NONE:
-                for rr in range(12):
-                    for k in range(_W):
-                        qd = sc[(_RQD + rr) * _W + k]
-                        qo = sc[(_RQ + rr) * _W + k]
-                        qnew = sc[_RHGC * _W + k] * qd
-                        if hg_kind == HG_STIFFNESS:
-                            qnew += qo
-                        sc[_REHG * _W + k] += 0.5 * (qo + qnew) * qd * dt
-                        sc[(_RQ + rr) * _W + k] = qnew
-            for k in range(_W):
-                _lane_force(sc, k, 0)
-                _lane_force(sc, k, 1)
-                _lane_force(sc, k, 2)
-                _lane_force(sc, k, 3)
-                _lane_force(sc, k, 4)
-                _lane_force(sc, k, 5)
-                _lane_force(sc, k, 6)
-                _lane_force(sc, k, 7)
-            # --- cell by cell: scatter, hourglass state -------------------------------------
-            for k in range(nk):
-                c = cb + k
-                for a in range(8):
-                    na = cells[c, a]
-                    fb[na, 0] += sc[(_RFE + 3 * a) * _W + k]
-                    fb[na, 1] += sc[(_RFE + 3 * a + 1) * _W + k]
-                    fb[na, 2] += sc[(_RFE + 3 * a + 2) * _W + k]
-                if hg_kind != HG_NONE:
-                    for i in range(3):
-                        for al in range(4):
-                            qhg[c, i, al] = sc[(_RQ + 4 * i + al) * _W + k]
-                    e_hg += sc[_REHG * _W + k]
-        dtmin[t] = dtm
-        dtcell[t] = dtc
+        de_int, de_pl, de_hg, de_visc = _hex1_chunk(
+            np.int64(t), nt, update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear,
+            young, x, v, dt, cells, vol0, rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm,
+            q1, q2, fbuf, err, dtmin, dtcell,
+        )  # fmt: skip
+        e_int += de_int
+        e_pl += de_pl
+        e_hg += de_hg
+        e_visc += de_visc
     return e_int, e_pl, e_hg, e_visc
 
 
@@ -1143,7 +1220,9 @@ def _area(xa, xb, xc, xd):
     return 0.5 * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy", fastmath=_FASTMATH)
+# serial: it runs before the first force pass only (the force kernels return the lengths
+# after that), and a parallel region cost seconds of compiling in every cold start
+@numba.njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
 def characteristic_lengths(x, cells, is_hex, out, perm, hex_faces, tet_faces, nchunk):
     """LS-DYNA characteristic element lengths on the current configuration.
 

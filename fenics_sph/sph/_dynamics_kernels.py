@@ -28,6 +28,7 @@ import math
 import numba
 import numpy as np
 
+from fenics_sph._numba_cache import FASTMATH, jit_on_first_call
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
 
@@ -213,7 +214,7 @@ def _make_velocity_gradient(DIM: int):
     B12 = B00 + DIM + 1
     B22 = B00 + 2 * DIM - 1
 
-    @numba.njit(parallel=True, fastmath=True, cache=True)
+    @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
     def kernel(
         dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
     ):  # pragma: no cover - jitted
@@ -461,7 +462,7 @@ def _make_forces(DIM: int):
     CD = 2 * DIM + 3
     NB = forces_width(DIM)
 
-    @numba.njit(parallel=True, fastmath=True, cache=True)
+    @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
     def kernel(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
         eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
@@ -771,7 +772,7 @@ def pair_heat(adiss, vlast, v, kick, dt, edot, evisc, n):  # pragma: no cover - 
         evisc[i] = r * evisc[i] + share * c
 
 
-@numba.njit(parallel=True, fastmath=True, cache=True)
+@numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
 def summation_density(
     theta, dtheta, dim, support, x, m, h, form, active, offsets, indices, n_owned, out, omega
 ):  # pragma: no cover - jitted
@@ -977,7 +978,88 @@ _ADVANCE_SIGNATURE = _T.float64(
 )  # fmt: skip
 
 
-@numba.njit(_ADVANCE_SIGNATURE, parallel=True, fastmath=True, cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH, forceinline=True)
+def _advance_block(
+    blk, scratch, hscratch, update_addr, eos_addr, sprops, eprops, pc, mask, dim, dt, lgrad, edot,
+    rho_prev, rho, h, h0, hmin, hmax, evolve_h, continuity, s, e, p, cs, hist, m, energy_dependent,
+    x, pk,
+):  # fmt: skip
+    """Block ``blk`` of :func:`advance_state` (serial: one ``prange`` iteration), its work."""
+    update_fn = update_from_address(update_addr[0], update_addr[1])
+    eos_fn = pressure_from_address(eos_addr[0], eos_addr[1])
+    n = mask.shape[0]
+    inv_d = 1.0 / dim
+    nh = hist.shape[1]
+    ss = scratch[blk, 0]
+    dd = scratch[blk, 1]
+    ww = scratch[blk, 2]
+    hh = hscratch[blk]
+    wb = 0.0
+    lo_i, hi_i = _block(blk, n)
+    for i in range(lo_i, hi_i):
+        if not mask[i]:
+            continue
+        tr = 0.0
+        for a in range(3):
+            tr += lgrad[i, a, a]
+            for b in range(3):
+                la = lgrad[i, a, b]
+                lb = lgrad[i, b, a]
+                dd[a, b] = 0.5 * (la + lb)
+                ww[a, b] = 0.5 * (la - lb)
+        old = rho_prev[i]
+        if continuity:
+            new = old * (2.0 - dt * tr) / (2.0 + dt * tr)
+            rho[i] = new
+        else:
+            new = rho[i]
+        rmid = 0.5 * (old + new)
+        if evolve_h[i]:
+            ratio = old / new
+            if dim == 1:
+                hn = h[i] * ratio
+            elif dim == 2:
+                hn = h[i] * math.sqrt(ratio)
+            else:
+                hn = h[i] * ratio**inv_d
+            lo = hmin[i] * h0[i]
+            hi = hmax[i] * h0[i]
+            h[i] = lo if hn < lo else (hi if hn > hi else hn)
+        for a in range(3):
+            for b in range(3):
+                ss[a, b] = s[i, a, b]
+        for c in range(nh):
+            hh[c] = hist[i, c]
+        dwp = update_fn(ss, dd, ww, dt, rmid, e[i], sprops, hh)
+        wb += dwp * m[i] / rmid
+        # s_mid : D (D symmetric), then s^{n+1} back in place
+        sd = 0.0
+        for a in range(3):
+            for b in range(3):
+                sd += 0.5 * (s[i, a, b] + ss[a, b]) * dd[a, b]
+                s[i, a, b] = ss[a, b]
+        for c in range(nh):
+            hist[i, c] = hh[c]
+        p_old = p[i]
+        e_old = e[i]
+        if energy_dependent:
+            e_pred = e_old + dt * ((sd - p_old * tr) / rmid + edot[i])
+            pp, _c = eos_fn(new, e_pred, eprops)
+            pp = max(pp, pc)
+            e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
+            pn, cn = eos_fn(new, e_new, eprops)
+        else:
+            pn, cn = eos_fn(new, e_old, eprops)
+            pp = max(pn, pc)
+            e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
+        e[i] = e_new
+        p[i] = max(pn, pc)
+        cs[i] = cn
+        _pack_state(pk, i, x, h, rho, cs, s, p, dim)  # for the force pass
+    return wb
+
+
+@jit_on_first_call(_ADVANCE_SIGNATURE, parallel=True, fastmath=FASTMATH, cache=True)
 def advance_state(
     update_addr,
     eos_addr,
@@ -1033,10 +1115,6 @@ def advance_state(
         The plastic work dissipated over the step (sum of the update's work per volume times
         the particle volume m / rho_mid).
     """
-    update_fn = update_from_address(update_addr[0], update_addr[1])
-    eos_fn = pressure_from_address(eos_addr[0], eos_addr[1])
-    n = mask.shape[0]
-    inv_d = 1.0 / dim
     nh = hist.shape[1]
     # the update works on a block's own 3 x 3 scratch (s, D, W) and history row: no D and W
     # arrays through memory, and no array view (a reference count) a particle
@@ -1044,73 +1122,12 @@ def advance_state(
     hscratch = np.zeros((_N_BLOCKS, nh))
     bwork = np.zeros(_N_BLOCKS)
     for blk in numba.prange(_N_BLOCKS):
-        ss = scratch[blk, 0]
-        dd = scratch[blk, 1]
-        ww = scratch[blk, 2]
-        hh = hscratch[blk]
-        wb = 0.0
-        lo_i, hi_i = _block(blk, n)
-        for i in range(lo_i, hi_i):
-            if not mask[i]:
-                continue
-            tr = 0.0
-            for a in range(3):
-                tr += lgrad[i, a, a]
-                for b in range(3):
-                    la = lgrad[i, a, b]
-                    lb = lgrad[i, b, a]
-                    dd[a, b] = 0.5 * (la + lb)
-                    ww[a, b] = 0.5 * (la - lb)
-            old = rho_prev[i]
-            if continuity:
-                new = old * (2.0 - dt * tr) / (2.0 + dt * tr)
-                rho[i] = new
-            else:
-                new = rho[i]
-            rmid = 0.5 * (old + new)
-            if evolve_h[i]:
-                ratio = old / new
-                if dim == 1:
-                    hn = h[i] * ratio
-                elif dim == 2:
-                    hn = h[i] * math.sqrt(ratio)
-                else:
-                    hn = h[i] * ratio**inv_d
-                lo = hmin[i] * h0[i]
-                hi = hmax[i] * h0[i]
-                h[i] = lo if hn < lo else (hi if hn > hi else hn)
-            for a in range(3):
-                for b in range(3):
-                    ss[a, b] = s[i, a, b]
-            for c in range(nh):
-                hh[c] = hist[i, c]
-            dwp = update_fn(ss, dd, ww, dt, rmid, e[i], sprops, hh)
-            wb += dwp * m[i] / rmid
-            # s_mid : D (D symmetric), then s^{n+1} back in place
-            sd = 0.0
-            for a in range(3):
-                for b in range(3):
-                    sd += 0.5 * (s[i, a, b] + ss[a, b]) * dd[a, b]
-                    s[i, a, b] = ss[a, b]
-            for c in range(nh):
-                hist[i, c] = hh[c]
-            p_old = p[i]
-            e_old = e[i]
-            if energy_dependent:
-                e_pred = e_old + dt * ((sd - p_old * tr) / rmid + edot[i])
-                pp, _c = eos_fn(new, e_pred, eprops)
-                pp = max(pp, pc)
-                e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
-                pn, cn = eos_fn(new, e_new, eprops)
-            else:
-                pn, cn = eos_fn(new, e_old, eprops)
-                pp = max(pn, pc)
-                e_new = e_old + dt * ((sd - 0.5 * (p_old + pp) * tr) / rmid + edot[i])
-            e[i] = e_new
-            p[i] = max(pn, pc)
-            cs[i] = cn
-            _pack_state(pk, i, x, h, rho, cs, s, p, dim)  # for the force pass
-        bwork[blk] = wb
+        # blk as int64: the prange index is uint64 in the parallel lowering (two compiles)
+        bwork[blk] = _advance_block(
+            np.int64(blk), scratch, hscratch, update_addr, eos_addr, sprops, eprops, pc, mask, dim,
+            dt, lgrad, edot, rho_prev, rho, h, h0, hmin, hmax, evolve_h, continuity, s, e, p, cs,
+            hist, m, energy_dependent, x, pk,
+        )  # fmt: skip
     work = 0.0
     for blk in range(_N_BLOCKS):
         work += bwork[blk]
