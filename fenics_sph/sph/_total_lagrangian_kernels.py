@@ -334,7 +334,7 @@ def forces(
     f_hg,
     edot,
     mu_max,
-    hg_power,
+    a_visc,
 ):  # pragma: no cover - jitted
     """Internal, hourglass and viscous forces of every particle (gather form).
 
@@ -345,9 +345,12 @@ def forces(
         offsets, indices, g, wd, wv, rev: the reference lists and their pair data.
         alpha, beta, eps: Monaghan's viscosity; hg_coef: Ganzenmueller's gamma; young: (n,)
             Young's moduli.
-        f: (n, dim) out, total force; f_hg: (n, 3) in: the previous step's hourglass forces,
-            out: this step's; edot: (n,) out, viscous heating rate per unit mass;
-        mu_max: (n,) out, max |mu_ij|; hg_power: (n,) out, (f_hg_old + f_hg_new) . v_i.
+        f: (n, dim) out, total force; f_hg: (n, 3) out, the hourglass forces;
+        edot: (n,) out, viscous heating rate per unit mass (with v^{n-1/2});
+        mu_max: (n,) out, max |mu_ij|;
+        a_visc: (n, dim) out, the viscous part of f / m (whose work ``edot`` books as heat with
+            v^{n-1/2}; the part pairs it with the step's velocities, see
+            :func:`fenics_sph.sph._dynamics_kernels.pair_heat`).
     """
     n = offsets.shape[0] - 1
     for i in numba.prange(n):
@@ -359,6 +362,9 @@ def forces(
         h2_ = 0.0
         heat = 0.0
         mum = 0.0
+        fv0 = 0.0
+        fv1 = 0.0
+        fv2 = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
             kr = rev[k]
@@ -423,27 +429,24 @@ def forces(
                 mum = max(mum, -mu)
                 # w~_ij = |w_ij| (x_j - x_i) / r points from i to j: the force pushes i away
                 cv = m[i] * m[j] * pi_ij * wd[k] / r
-                fi0 -= cv * xr0
-                fi1 -= cv * xr1
-                fi2 -= cv * xr2
+                fv0 -= cv * xr0
+                fv1 -= cv * xr1
+                fv2 -= cv * xr2
                 # heat 1/2 m_j Pi w~_ij . (v_i - v_j)
                 heat += 0.5 * m[j] * pi_ij * wd[k] * (-vx) / r
-        ph = f_hg[i, 0] * v[i, 0]
-        if dim > 1:
-            ph += f_hg[i, 1] * v[i, 1]
-        if dim > 2:
-            ph += f_hg[i, 2] * v[i, 2]
+        fi0 += fv0
+        fi1 += fv1
+        fi2 += fv2
         f_hg[i, 0] = h0_
         f_hg[i, 1] = h1_
         f_hg[i, 2] = h2_
-        ph += h0_ * v[i, 0]
         f[i, 0] = fi0 + h0_
+        a_visc[i, 0] = fv0 / m[i]
         if dim > 1:
-            ph += h1_ * v[i, 1]
             f[i, 1] = fi1 + h1_
+            a_visc[i, 1] = fv1 / m[i]
         if dim > 2:
-            ph += h2_ * v[i, 2]
             f[i, 2] = fi2 + h2_
-        hg_power[i] = ph
+            a_visc[i, 2] = fv2 / m[i]
         edot[i] = heat
         mu_max[i] = mum

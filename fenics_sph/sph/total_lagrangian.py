@@ -45,6 +45,7 @@ from fenics_sph._numba_cache import function_address
 from fenics_sph.errors import InstabilityError
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE, pressure_all
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
+from fenics_sph.sph import _dynamics_kernels as _dk
 from fenics_sph.sph import _total_lagrangian_kernels as _k
 from fenics_sph.sph.kernels import CUBIC_SPLINE
 from fenics_sph.sph.neighbours import NeighbourMode, build_neighbours
@@ -195,10 +196,16 @@ class TotalLagrangianSPHPart:
         self._f_hg = np.zeros((n, 3))
         self._edot = np.zeros(n)
         self._mu_max = np.zeros(n)
-        self._hg_power = np.zeros(n)
         self._wp = np.zeros(n)
+        # the viscous acceleration of the last force pass, the velocities v^{n-1/2} it (and its
+        # hourglass forces) were paired with, and that pass's dt^{n-1/2}: their work is booked
+        # with the velocities of the step they drove at the next pass (see compute_forces)
+        self._avisc = np.zeros((n, self.dim))
+        self._vlast = np.array(ps.v[:n], dtype=np.float64, copy=True)
+        self._dt_last = 0.0
+        self._heat_scratch = np.zeros(n)
         self.active = np.ones(n, dtype=np.bool_)
-        self.hourglass_energy = 0.0
+        self.hourglass_energy = 0.0  # minus the work of the hourglass forces of finished steps
         self.viscous_energy = 0.0
         self.plastic_work = 0.0
         self.dt_particle = -1
@@ -257,17 +264,47 @@ class TotalLagrangianSPHPart:
         return float(dt[i])
 
     def energies(self) -> dict[str, float]:
-        """Internal energy (sum m e), hourglass energy, viscous heat, plastic work so far."""
+        """Internal energy, hourglass energy, viscous heat, plastic work at t^n.
+
+        The hourglass energy and the viscous heat are minus the leapfrog work of their forces
+        (see :meth:`compute_forces`), and include the first half, ``dt^{n-1/2} / 2 f^n .
+        v^{n-1/2}``, of the work of the forces of t^n, which the driver's kinetic energy at t^n
+        holds; the internal energy is ``sum m e`` plus that half step of the viscous heat.
+        """
+        ps = self.ps
+        n = self._n
+        half = 0.5 * self._dt_last
+        heat = half * float(np.dot(ps.m[:n], self._edot[:n]))
+        hg = -half * float(np.sum(self._f_hg[:n, : self.dim] * self._vlast))
         return {
-            "internal": float(np.sum(self.ps.m * self.ps.e)),
-            "hourglass": self.hourglass_energy,
-            "viscous": self.viscous_energy,
+            "internal": float(np.sum(ps.m * ps.e)) + heat,
+            "hourglass": self.hourglass_energy + hg,
+            "viscous": self.viscous_energy + heat,
             "plastic": self.plastic_work,
         }
 
     def compute_forces(self, t: float, dt_prev: float) -> None:
-        """Advance the material points over ``dt_prev`` and fill ``f`` at time ``t``."""
+        """Advance the material points over ``dt_prev`` and fill ``f`` at time ``t``.
+
+        The dissipative forces of the pass at t^n (viscosity and hourglass control) were
+        computed with v^{n-1/2}; the leapfrog has them do the work ``kick f . (v^{n-1/2} +
+        v^{n+1/2}) / 2`` over ``kick = (dt^{n-1/2} + dt^{n+1/2}) / 2``, the work the driver's
+        kinetic energy (``m v^{n-1/2} . (v^{n-1/2} + dt^{n-1/2} f^n / m) / 2``) loses to them.
+        This pass (``dt_prev`` = dt^{n+1/2}) books that work: the hourglass forces' into the
+        hourglass energy, the viscosity's as heat (``edot`` rescaled to the kick, see
+        :func:`~fenics_sph.sph._dynamics_kernels.pair_heat`) into the internal energy over the
+        step. Booking ``dt^{n+1/2}`` times the v^{n-1/2} heating rate instead created ``kick^2
+        a_visc . a / 2`` a particle and step: a first-order error of the energy balance.
+        """
         ps = self.ps
+        n = self._n
+        if dt_prev > 0.0:
+            kick = 0.5 * (self._dt_last + dt_prev)
+            fh = self._f_hg[:n, : self.dim]
+            self.hourglass_energy -= 0.5 * kick * float(np.sum(fh * (self._vlast + ps.v[:n])))
+            self._heat_scratch[:] = self._edot  # all of it is the viscosity's
+            _dk.pair_heat(self._avisc, self._vlast, ps.v, kick, dt_prev, self._edot,
+                          self._heat_scratch, n)  # fmt: skip
         _k.kinematics(ps.x, ps.v, self.X, self.vol0, self.offsets, self.indices, self._g,
                       self.dim, self.F, self._Fdot, self._stretch)  # fmt: skip
         nbad = 0
@@ -287,10 +324,10 @@ class TotalLagrangianSPHPart:
             ps.x, ps.v, self.X, self.vol0, ps.m, ps.rho, ps.cs, self.h0, self.P, self.F,
             self.offsets, self.indices, self._g, self._wd, self._wv, self._rev, self.dim,
             visc.alpha, visc.beta, visc.eps, self.hourglass, self._young, self.f, self._f_hg,
-            self._edot, self._mu_max, self._hg_power,
+            self._edot, self._mu_max, self._avisc,
         )  # fmt: skip
-        # the hourglass forces' work over the step: trapezoidal in f, with v^{n-1/2}
-        self.hourglass_energy -= 0.5 * dt_prev * float(np.sum(self._hg_power))
+        self._vlast[:] = ps.v[:n]
+        self._dt_last = float(dt_prev)
         self._check(t, int(nbad))
 
     def _check(self, t: float, nbad: int) -> None:
@@ -315,15 +352,17 @@ class TotalLagrangianSPHPart:
 
     # -- checkpoints ---------------------------------------------------------------------------
     _CKPT_PS = ("x", "v", "rho", "e", "p", "cs", "s", "eps_p")
-    _CKPT_OWN = ("hist", "f", "_f_hg", "_edot", "_mu_max", "_stretch", "active")
+    _CKPT_OWN = ("hist", "f", "_f_hg", "_edot", "_mu_max", "_stretch", "active", "_avisc",
+                 "_vlast")  # fmt: skip
 
     def state(self) -> dict[str, np.ndarray]:
         """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint` for the keys).
 
-        Rows by global particle id: positions, velocities, the material state, the forces
-        and hourglass forces of the last force pass, the viscous heating rates, and the
-        reference positions (a restart of another body is refused). F, dF/dt and P follow
-        from x and v at the next force pass; the reference lists and gradients from X.
+        Rows by global particle id: positions, velocities, the material state, the forces,
+        hourglass forces, viscous accelerations and heating rates of the last force pass and
+        the velocities it used, and the reference positions (a restart of another body is
+        refused); the energies and that pass's dt^{n-1/2}. F, dF/dt and P follow from x and v
+        at the next force pass; the reference lists and gradients from X.
         """
         ps = self.ps
         out: dict[str, np.ndarray] = {"ids:particles": ps.gid[: self._n]}
@@ -335,6 +374,7 @@ class TotalLagrangianSPHPart:
         out["global:energies"] = np.array(
             [self.hourglass_energy, self.viscous_energy, self.plastic_work]
         )
+        out["global:dt_last"] = np.array([self._dt_last])  # the dissipative work's kick
         return out
 
     def set_state(self, data: Any) -> None:
@@ -360,6 +400,7 @@ class TotalLagrangianSPHPart:
         self.hourglass_energy, self.viscous_energy, self.plastic_work = (
             float(v) for v in data.value("energies")
         )
+        self._dt_last = float(data.value("dt_last")[0])
 
     def register_particle_arrays(self, owner: Any, names: tuple[str, ...]) -> None:
         """Per-particle arrays of walls and contacts: kept as they are (rows never move here)."""
