@@ -8,7 +8,8 @@
 * bodies of different part ids are not neighbours;
 * energy: kinetic + internal + hourglass of a vibrating elastic bar (viscous heat included in
   the internal energy) stays within the leapfrog bound (omega dt)^2 / 2 of its initial value,
-  and the error falls as dt^2;
+  and the error falls as dt^2; the heat and the hourglass energy of a strongly dissipating
+  body are the leapfrog work of their forces;
 * the period of the fundamental longitudinal mode of a free-free bar with PR = 0 (the 3D bar
   is then exactly 1D: T = 2 L / sqrt(E / rho)) converges at second order in dx;
 * a checkpoint continued in a new Simulation reproduces the uninterrupted run.
@@ -159,6 +160,27 @@ def test_energy_balance():
         assert e["viscous"] > 0.0
         devs.append(dev)
     assert devs[1] < devs[0] / 3.0
+
+
+def test_dissipative_work_is_the_leapfrogs():
+    """A soft block with random velocities gives a third of its energy to the viscosity (and
+    some to the hourglass control) in 200 steps; kinetic + internal + hourglass energy stays its
+    initial value to 5e-5: the heat and the hourglass energy are the leapfrog work of their
+    forces. Booking dt^{n+1/2} times the heating rate of v^{n-1/2} missed kick^2 a_visc . a / 2
+    a particle and step: 0.4 % here."""
+    dx = 0.1 / 6
+    ps = box([0.0, 0.0, 0.0], [0.1, 0.1, 0.1], dx=dx, density=RHO)
+    ps.v[:] = 20.0 * np.random.default_rng(3).uniform(-1.0, 1.0, ps.v.shape)
+    part = TotalLagrangianSPHPart(ps, Material(Elastic(RHO, e=E * 1e-4, pr=0.3)),
+                                  viscosity=ArtificialViscosity(alpha=1.0, beta=2.0),
+                                  hourglass=0.5)  # fmt: skip
+    sim = Simulation([part], comm=MPI.COMM_SELF, progress=False, dt_max=2e-6)
+    sim.run(np.inf, max_steps=200)
+    e = sim.energies()
+    e0 = sim.history["total"][0]
+    assert e["viscous"] > 0.3 * e0
+    assert e["hourglass"] > 0.03 * e0
+    assert np.abs(np.array(sim.history["energy_ratio"]) - 1.0).max() < 5e-5
 
 
 def test_restart(tmp_path):
