@@ -315,6 +315,8 @@ def contact_forces(
     """
     n = xp.shape[0]
     nn = fnodes.shape[1]
+    # the body a serial function: the parallel lowering then types and lowers a call, not
+    # the whole contact law again
     for i in numba.prange(n):
         cfac[i] = -1
         estore[i] = 0.0
