@@ -246,9 +246,7 @@ class Simulation:
             dt_init = _checks.real("Simulation", "dt_init", dt_init, gt=0.0)
         dt_max = _checks.real("Simulation", "dt_max", dt_max, gt=0.0, finite=False)
         dt_min_ratio = _checks.real("Simulation", "dt_min_ratio", dt_min_ratio, ge=0.0, le=1.0)
-        checkpoint_every = _checks.integer(
-            "Simulation", "checkpoint_every", checkpoint_every, ge=1
-        )
+        checkpoint_every = _checks.integer("Simulation", "checkpoint_every", checkpoint_every, ge=1)
         if output is not None and not isinstance(output, Output):
             raise TypeError(f"Simulation: output must be an Output or None, got {output!r}")
         self.walls = list(walls)
