@@ -17,7 +17,8 @@ is antisymmetric under i <-> j, so linear momentum is conserved exactly (to roun
 every formulation whose lists are symmetric, and the stress work balances the kinetic energy
 change of the semi-discrete system.
 
-The ``form`` array holds per-particle flags: bit 0 = averaged hbar, bit 1 = renormalised.
+The ``form`` array holds per-particle flags: bit 0 = averaged hbar, bit 1 = renormalised,
+bit 2 = grad-h (``C_i = I / Omega_i``, set by the driver from :func:`summation_density`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from fenics_sph.materials.strength import update_from_address
 
 AVERAGED = 1
 RENORMALIZED = 2
+GRADH = 4
 
 
 @numba.njit(inline="always")
@@ -330,6 +332,7 @@ def _make_velocity_gradient(DIM: int):
                     buf[t, i, c] = 0.0
             act = active[i]
             ren = act and (form[i] & RENORMALIZED) != 0
+            gh = act and not ren and (form[i] & GRADH) != 0
             if ren:
                 irho = 1.0 / pk[i, PK_RHO]
                 b = np.zeros((3, 3))
@@ -343,7 +346,7 @@ def _make_velocity_gradient(DIM: int):
                     b[2, 2] = buf[0, i, B22] * irho
                 if not invert_transpose(b, DIM, cmat[i]):  # identity when singular
                     nsing += 1
-            elif need_b:
+            elif need_b and not gh:
                 # (without renormalised particles C stays the identity it was made: the owned
                 # rows are never written otherwise)
                 for a in range(3):
@@ -358,6 +361,8 @@ def _make_velocity_gradient(DIM: int):
                     if ren:
                         for f in range(DIM):
                             val += buf[0, i, a * DIM + f] * cmat[i, e, f]
+                    elif gh:  # C = I / Omega
+                        val = buf[0, i, a * DIM + e] * cmat[i, 0, 0]
                     else:
                         val = buf[0, i, a * DIM + e]
                     lgrad[i, a, e] = val * irho
@@ -442,10 +447,10 @@ def half_lists(offsets, indices, n_owned):
 def forces_width(dim: int) -> int:
     """Scratch slots per row of the force pass.
 
-    Acceleration, heating, viscous heating, mu max and the dissipative (viscous and artificial
-    stress) part of the acceleration.
+    Acceleration, heating, viscous heating, mu max, the dissipative (viscous and artificial
+    stress) part of the acceleration and the conduction heating.
     """
-    return 2 * dim + 3
+    return 2 * dim + 4
 
 
 def _make_forces(DIM: int):
@@ -454,14 +459,17 @@ def _make_forces(DIM: int):
     EV = DIM + 1
     MU = DIM + 2
     AD = DIM + 3
+    CD = 2 * DIM + 3
     NB = forces_width(DIM)
 
     @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
     def kernel(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss,
+        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
+        pres, econd,
     ):  # pragma: no cover - jitted  # fmt: skip
         use_as = as_n > 0.0
+        use_cd = alpha_u > 0.0
         use_av = alpha > 0.0 or beta > 0.0
         nt = buf.shape[0]
         # buf arrives zeroed (the reduction below zeroes what it reads): one parallel region less
@@ -478,9 +486,10 @@ def _make_forces(DIM: int):
             b0 = 0.0
             b1 = 0.0
             b2 = 0.0
+            cd = 0.0
             fi = form[i]
             avg_i = (fi & AVERAGED) != 0
-            ren_i = (fi & RENORMALIZED) != 0
+            ren_i = (fi & (RENORMALIZED | GRADH)) != 0
             ai00 = pk[i, PK_A]
             ai11 = pk[i, PK_A + 1]
             ai22 = pk[i, PK_A + 2]
@@ -499,6 +508,8 @@ def _make_forces(DIM: int):
             csi = pk[i, PK_CS]
             rhoi = pk[i, PK_RHO]
             mi = pk[i, PK_M]
+            ei = eint[i] if use_cd else 0.0
+            pi = pres[i] if use_cd else 0.0
             for k in range(offsets[i], offsets[i + 1]):
                 j = indices[k]
                 if not active[j]:
@@ -519,7 +530,7 @@ def _make_forces(DIM: int):
                     gi1 = fij * d1
                     gi2 = fij * d2
                 # -G_ji = C_j (fji d)
-                if (fj & RENORMALIZED) != 0:
+                if (fj & (RENORMALIZED | GRADH)) != 0:
                     gj0 = fji * (cmat[j, 0, 0] * d0 + cmat[j, 0, 1] * d1 + cmat[j, 0, 2] * d2)
                     gj1 = fji * (cmat[j, 1, 0] * d0 + cmat[j, 1, 1] * d1 + cmat[j, 1, 2] * d2)
                     gj2 = fji * (cmat[j, 2, 0] * d0 + cmat[j, 2, 1] * d1 + cmat[j, 2, 2] * d2)
@@ -582,6 +593,13 @@ def _make_forces(DIM: int):
                 x1 += y1
                 x2 += y2
                 mj = pk[j, PK_M]
+                ecp = 0.0
+                if use_cd:
+                    # Price (2008): alpha_u v_sig (e_i - e_j) / rho_ij (x_ij / r) . gbar_ij
+                    rhob = 0.5 * (rhoi + pk[j, PK_RHO])
+                    vsu = math.sqrt(abs(pi - pres[j]) / rhob)
+                    ecp = alpha_u * vsu * (ei - eint[j]) / rhob * fbar * math.sqrt(r2)
+                    cd += mj * ecp
                 a0 += mj * x0
                 if DIM > 1:
                     a1 += mj * x1
@@ -606,6 +624,8 @@ def _make_forces(DIM: int):
                     if use_av:
                         buf[tid, j, EV] += mi * evp
                         buf[tid, j, MU] = max(buf[tid, j, MU], -mu)
+                    if use_cd:
+                        buf[tid, j, CD] -= mi * ecp
                     if use_av or use_as:
                         buf[tid, j, AD] -= mi * y0
                         if DIM > 1:
@@ -621,6 +641,7 @@ def _make_forces(DIM: int):
             buf[tid, i, EV] += ev
             buf[tid, i, MU] = max(buf[tid, i, MU], mumax)
             buf[tid, i, AD] += b0
+            buf[tid, i, CD] += cd
             if DIM > 1:
                 buf[tid, i, AD + 1] += b1
             if DIM > 2:
@@ -635,6 +656,7 @@ def _make_forces(DIM: int):
             q0 = 0.0
             q1 = 0.0
             q2 = 0.0
+            sc = 0.0
             for t in range(nt):
                 s0 += buf[t, i, 0]
                 if DIM > 1:
@@ -642,6 +664,7 @@ def _make_forces(DIM: int):
                 if DIM > 2:
                     s2 += buf[t, i, 2]
                 se += buf[t, i, ED]
+                sc += buf[t, i, CD]
                 sv += buf[t, i, EV]
                 sm = max(sm, buf[t, i, MU])
                 q0 += buf[t, i, AD]
@@ -652,7 +675,7 @@ def _make_forces(DIM: int):
                 for c in range(NB):
                     buf[t, i, c] = 0.0
             if not active[i]:
-                s0 = s1 = s2 = se = sv = sm = q0 = q1 = q2 = 0.0
+                s0 = s1 = s2 = se = sv = sm = q0 = q1 = q2 = sc = 0.0
             adiss[i, 0] = q0
             if DIM > 1:
                 adiss[i, 1] = q1
@@ -666,6 +689,7 @@ def _make_forces(DIM: int):
             edot[i] = se + sv
             evisc[i] = sv
             mu_max[i] = sm
+            econd[i] = sc
 
     return kernel
 
@@ -675,7 +699,8 @@ _FORCES = {dim: _make_forces(dim) for dim in (1, 2, 3)}
 
 def forces(
     theta, dtheta, dim, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-    eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss,
+    eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint, pres,
+    econd,
 ):  # fmt: skip
     """Accelerations and the artificial-viscosity/stress heating rates of the owned particles.
 
@@ -702,13 +727,19 @@ def forces(
         adiss: (n_owned, dim) output: the part of ``acc`` from the viscosity and the artificial
             stress (whose work ``edot`` books as heat; the driver pairs it with the step's
             velocities, see :meth:`SPHPart.compute_forces`).
+        alpha_u: artificial conductivity coefficient (Price 2008; 0 switches it off, and then
+            ``eint`` and ``pres`` are not read).
+        eint, pres: (n,) specific internal energies and pressures (owned and ghosts).
+        econd: (n_owned,) output conduction heating rate per unit mass (not in ``edot``: it is
+            no force's work and needs no pairing with velocities); sum_i m_i econd_i = 0.
     """
     if buf.shape[2] < forces_width(dim):
         raise ValueError(f"forces: {dim}D needs {forces_width(dim)} scratch slots a row, "
                          f"got {buf.shape[2]}")  # fmt: skip
     _FORCES[dim](
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
-        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss,
+        eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
+        pres, econd,
     )  # fmt: skip
 
 
@@ -742,12 +773,23 @@ def pair_heat(adiss, vlast, v, kick, dt, edot, evisc, n):  # pragma: no cover - 
 
 
 @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
-def summation_density(theta, dim, support, x, m, h, form, active, offsets, indices, n_owned, out):
-    """rho_i = sum_j m_j W(x_i - x_j, hbar_ij), self term included (out: (n_owned,))."""
+def summation_density(
+    theta, dtheta, dim, support, x, m, h, form, active, offsets, indices, n_owned, out, omega
+):  # pragma: no cover - jitted
+    """rho_i = sum_j m_j W(x_i - x_j, hbar_ij), self term included (out: (n_owned,)).
+
+    ``omega`` (n_owned,) gets the grad-h factor of the gather particles (Springel and
+    Hernquist 2002, Price 2012 eq. 29) for h_i ~ rho_i^(-1/d): ``Omega_i = 1 - (dh_i/drho_i)
+    drho_i/dh_i = 1 - sum_j m_j (d theta(q) + q theta'(q)) / (d rho_i h_i^d)``, clamped to
+    [0.5, 2] (a particle with few neighbours has Omega near 0); 1 for averaged particles.
+    On a lattice at CSLH 1.2 (cubic spline, 1D) it is 1.0205: without it the pressure
+    gradient is 2 % too steep for the density the summation gives.
+    """
     for i in numba.prange(n_owned):
         hi = h[i]
         avg = (form[i] & AVERAGED) != 0
         acc = m[i] * theta(0.0, dim) * _ihd(hi, dim)
+        dacc = m[i] * dim * theta(0.0, dim)
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
             if not active[j]:
@@ -759,8 +801,15 @@ def summation_density(theta, dim, support, x, m, h, form, active, offsets, indic
             hb = 0.5 * (hi + h[j]) if avg else hi
             q = math.sqrt(r2) / hb
             if q < support:
-                acc += m[j] * theta(q, dim) * _ihd(hb, dim)
+                th = theta(q, dim)
+                acc += m[j] * th * _ihd(hb, dim)
+                dacc += m[j] * (dim * th + q * dtheta(q, dim))
         out[i] = acc
+        if avg:
+            omega[i] = 1.0
+        else:
+            om = 1.0 - dacc * _ihd(hi, dim) / (dim * acc)
+            omega[i] = min(max(om, 0.5), 2.0)
 
 
 @numba.njit(cache=True)

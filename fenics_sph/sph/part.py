@@ -49,6 +49,7 @@ from fenics_sph.sph.approximation import Formulation, formulation_spec
 from fenics_sph.sph.kernels import CUBIC_SPLINE, Kernel
 from fenics_sph.sph.neighbours import NeighbourMode, NeighbourSearch
 from fenics_sph.sph.options import (
+    ArtificialConductivity,
     ArtificialStress,
     ArtificialViscosity,
     DensityUpdate,
@@ -119,8 +120,14 @@ class SPHPart:
         formulation: one formulation (LS-DYNA FORM 0-3) or one per part id.
         viscosity: Monaghan artificial viscosity.
         artificial_stress: Monaghan's artificial stress, or None.
+        conductivity: Price's artificial conductivity (thermal diffusion of the internal
+            energy, see :class:`ArtificialConductivity`), or None (the default, as LS-DYNA,
+            which has no such term).
+        density: continuity equation (LS-DYNA's) or summation density. With the summation
+            density each part's masses are scaled once so that the summation density of the
+            initial particles is the given density, and the gather particles get the grad-h
+            terms (Springel and Hernquist 2002): C_i = I / Omega_i in the pair loops.
         smoothing: smoothing-length law, one or one per part id.
-        density: continuity equation (LS-DYNA's) or summation density.
         symmetry_planes: mirror planes (``*BOUNDARY_SPH_SYMMETRY_PLANE``).
         maxv: particles faster than this are deactivated (``*CONTROL_SPH`` MAXV).
         box: particles outside it are deactivated (``*CONTROL_SPH`` BOXID).
@@ -154,6 +161,7 @@ class SPHPart:
         formulation: Formulation | int | Mapping[int, Formulation | int] = Formulation.GATHER,
         viscosity: ArtificialViscosity | None = None,
         artificial_stress: ArtificialStress | None = None,
+        conductivity: ArtificialConductivity | None = None,
         smoothing: SmoothingLength | Mapping[int, SmoothingLength] | None = None,
         density: DensityUpdate = DensityUpdate.CONTINUITY,
         symmetry_planes: tuple[SymmetryPlane, ...] = (),
@@ -231,6 +239,10 @@ class SPHPart:
                 _k.RENORMALIZED if spec.renormalized else 0
             )
             self._any_gather |= spec.ci != 0.5
+            # the summation density's own gradient (grad-h terms) where it is i's h alone
+            if (self.density is DensityUpdate.SUMMATION and spec.ci != 0.5
+                    and not spec.renormalized and smooth[pid].evolve):  # fmt: skip
+                flag |= _k.GRADH
             self.form[sel] = flag
             self.hmin[sel] = smooth[pid].hmin
             self.hmax[sel] = smooth[pid].hmax
@@ -257,6 +269,7 @@ class SPHPart:
         self._lgrad = np.zeros((n, 3, 3))
         self._edot = np.zeros(n)
         self._evisc = np.zeros(n)
+        self._econd = np.zeros(n)
         self._mu_max = np.zeros(n)
         # the dissipative acceleration of the last force pass and the velocity it was paired
         # with (v^{n-1/2}), and that pass's step: its heat is booked with the step's own
@@ -265,6 +278,8 @@ class SPHPart:
         self._vlast = np.array(ps.v[:n], dtype=np.float64, copy=True)
         self._dt_last = 0.0
         self._cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        self._gradh = bool(np.any(self.form & _k.GRADH))
+        self._omega = np.ones(n)
         self._rstress = np.zeros((n, 3, 3))
         self._pk = np.empty((n, _k.PK_WIDTH))
         self._fbuf = np.empty((0, 0, 6))
@@ -297,7 +312,49 @@ class SPHPart:
                   function_address(m.eos.pressure, PRESSURE_SIGNATURE))
             for pid, m in self.materials.items()
         }  # fmt: skip
+        self.conductivity = (
+            conductivity if conductivity is not None else ArtificialConductivity(0.0)
+        )
+        if not isinstance(self.conductivity, ArtificialConductivity):
+            raise TypeError(f"SPHPart '{name}': conductivity must be an ArtificialConductivity "
+                            f"or None, got {conductivity!r}")  # fmt: skip
         self._update_eos()
+        if self.density is DensityUpdate.SUMMATION:
+            self._calibrate_masses()
+
+    def _calibrate_masses(self) -> None:
+        """Scale each part's masses so its summation density is the given one (collective).
+
+        On a lattice the kernel's discrete zeroth moment is not 1 (1.0018 for the cubic
+        spline at CSLH 1.2 in 1D), so the summation density of the initial particles would
+        exceed the prescribed density by that factor everywhere, and the error would not fall
+        with refinement. The masses of a part are divided by the median over its particles
+        of (summation density / given density): one factor a part, so equal masses stay
+        equal, and particles with a cut support (free surfaces) do not move it. The lists,
+        ghosts included, are built here at the initial positions.
+        """
+        self._rebuild(migrate=False)
+        ps = self.ps
+        n = self._n
+        nl = self._nlist
+        rho = np.empty(n)
+        omega = np.empty(n)
+        _k.summation_density(
+            self.kernel.theta, self.kernel.dtheta, self.dim, self.kernel.support, ps.x, ps.m,
+            ps.h, self._form_all, ps.active, nl.offsets, nl.indices, n, rho, omega,
+        )  # fmt: skip
+        for pid in self._part_ids:
+            idx = self._part_idx[pid]
+            ratio = rho[idx] / ps.rho[idx]
+            if self.distributed:
+                ratio = np.concatenate(self.comm.allgather(ratio))
+            if ratio.size:
+                ps.m[idx] /= float(np.median(ratio))
+        if self._exchange is not None:
+            self._exchange.exchange([ps.m], n)
+        g = self._ghosts
+        if g.n:
+            ps.m[n + self._n_mpi :] = ps.m[g.src]
 
     # -- configuration ---------------------------------------------------------------------------
     @staticmethod
@@ -319,9 +376,7 @@ class SPHPart:
                 hint = ""
                 if kind is Material and hasattr(v, "update"):
                     hint = f" (wrap the strength model: Material({type(v).__name__}(...)))"
-                raise TypeError(
-                    f"SPHPart: {what} of part {pid} must be a {names}, got {v!r}{hint}"
-                )
+                raise TypeError(f"SPHPart: {what} of part {pid} must be a {names}, got {v!r}{hint}")
         return out
 
     # -- the Part protocol -------------------------------------------------------------------------
@@ -419,6 +474,8 @@ class SPHPart:
         self.n_singular = int(nsing)
         if dt_prev > 0.0:
             self._pair_heat(dt_prev)
+            if self.conductivity.alpha > 0.0:
+                self._edot += self._econd  # (no force's work: booked over dt as it is)
             self._advance(dt_prev)
         self._dt_last = dt_prev
         self._refresh_ghost_state()
@@ -441,7 +498,8 @@ class SPHPart:
             self.kernel.theta, self.kernel.dtheta, self.dim, support, pk, self._cmat,
             self._form_all, ps.active, self._half[0], self._half[1], n, visc.alpha, visc.beta,
             visc.eps, self._rstress, as_n, self._dp_all, self._fbuf, self._acc, self._edot,
-            self._evisc, self._mu_max, self._adiss,
+            self._evisc, self._mu_max, self._adiss, self.conductivity.alpha, ps.e, ps.p,
+            self._econd,
         )  # fmt: skip
         self._vlast[:] = ps.v[:n]
         np.multiply(ps.m[:n, None], self._acc, out=self.f)
@@ -639,7 +697,7 @@ class SPHPart:
         # (C only matters where some particle is renormalised: the MPI ghosts' come with
         # their state, the owned rows are the identity otherwise)
         refresh_state(g.src, g.q, nb, ps.rho, ps.h, ps.p, ps.cs, ps.e, ps.active, ps.s,
-                      self._cmat, self._need_b or self.distributed)  # fmt: skip
+                      self._cmat, self._need_b or self._gradh or self.distributed)  # fmt: skip
 
     # -- distribution over ranks ---------------------------------------------------------------
     def register_particle_arrays(self, owner: Any, names: tuple[str, ...]) -> None:
@@ -685,7 +743,7 @@ class SPHPart:
         return new
 
     _STATE = ("form", "hmin", "hmax", "_evolve_h", "_shear", "hist", "_rho_ref", "_dp",
-              "_edot", "_evisc", "_adiss", "_vlast")  # fmt: skip
+              "_edot", "_evisc", "_adiss", "_vlast", "_econd", "_omega")  # fmt: skip
 
     def _redistribute(self) -> None:
         """Rebalance if due, then migrate the particles that left this rank's box (collective)."""
@@ -740,6 +798,14 @@ class SPHPart:
             self._mu_max = np.zeros(m)
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in self._part_ids}
         self._part_mask = {pid: ps.part == pid for pid in self._part_ids}
+        self._apply_gradh()
+
+    def _apply_gradh(self) -> None:
+        """C_i = I / Omega_i on the owned grad-h rows (the next L and force pass read it)."""
+        if self._gradh:
+            n = self._n
+            gh = (self.form[:n] & _k.GRADH) != 0
+            self._cmat[:n][gh] = np.eye(3)[None] / self._omega[:n][gh, None, None]
 
     def _advance(self, dt: float) -> None:
         ps = self.ps
@@ -752,9 +818,11 @@ class SPHPart:
             rho_prev = ps.rho[:n].copy()
             nl = self._nlist
             _k.summation_density(
-                self.kernel.theta, self.dim, self.kernel.support, ps.x, ps.m, ps.h,
-                self._form_all, ps.active, nl.offsets, nl.indices, n, ps.rho,
+                self.kernel.theta, self.kernel.dtheta, self.dim, self.kernel.support, ps.x,
+                ps.m, ps.h, self._form_all, ps.active, nl.offsets, nl.indices, n, ps.rho,
+                self._omega,
             )  # fmt: skip
+            self._apply_gradh()  # for the force pass at these positions and the next L
         for pid, mask in self._part_mask.items():
             mat = self.materials[pid]
             mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
@@ -831,7 +899,7 @@ class SPHPart:
     # -- checkpoints -------------------------------------------------------------------------------
     _CKPT_PS = ("x", "v", "m", "rho", "h", "h0", "e", "p", "cs", "s", "eps_p", "part", "active")
     _CKPT_OWN = ("hist", "_edot", "_evisc", "_mu_max", "f", "_built_x", "_built_h", "_adiss",
-                 "_vlast")  # fmt: skip
+                 "_vlast", "_econd", "_omega")  # fmt: skip
     _TREE = ("axis", "cut", "left", "right", "leaf", "lo", "hi")
 
     def state(self) -> dict[str, np.ndarray]:
@@ -914,6 +982,7 @@ class SPHPart:
         ps = self.ps
         ps.x[:n] = x_now
         ps.h[:n] = h_now
+        self._apply_gradh()
         self._refresh_ghost_kinematics()
         self._refresh_ghost_state()
         self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances = counters[:4]
