@@ -14,6 +14,7 @@ EXTRAS ?= [dolfinx]
 VENV_FLAGS ?=
 VPY := $(VENV)/bin/python
 NP ?= 2
+WORKERS ?= 2
 DEMO_OUT ?= demo_out
 # the deck `make demo` runs (regenerate it with demos/decks/make_projectile_plate.py)
 DEMO_DECK ?= demos/decks/sph_projectile_plate.k
@@ -63,12 +64,13 @@ lint: venv
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
 
+# the serial suite in WORKERS pytest-xdist processes (one per core; WORKERS=0 runs it in one)
 test-serial: venv
-	$(VPY) -m pytest -q -p no:cacheprovider
+	$(VPY) -m pytest -q -p no:cacheprovider -n $(WORKERS)
 
 test-mpi: venv
 	NUMBA_NUM_THREADS=1 $(VENV)/bin/mpiexec -n $(NP) $(VPY) -m mpi4py -m pytest -q \
-	  -p no:cacheprovider -m "not serial"
+	  -p no:cacheprovider -m "not serial" --timeout 900 --timeout-method thread
 
 test: lint test-serial test-mpi
 
