@@ -5,13 +5,18 @@
   every rank), so nothing a test or the library writes relative to the current folder (a
   ``Simulation`` without ``Output`` that goes unstable writes ``fenics_sph_out/``) lands in the
   clone.
-- Hypothesis keeps no example database (it would write ``.hypothesis/`` into the clone).
+- Hypothesis keeps no example database, and its other storage (the ``constants`` cache it
+  writes even without a database) goes to a temporary folder removed at exit, not to
+  ``.hypothesis/`` in the clone.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import sys
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -19,9 +24,13 @@ from mpi4py import MPI
 
 import pytest
 from hypothesis import settings
+from hypothesis.configuration import set_hypothesis_home_dir
 
 sys.path.insert(0, str(Path(__file__).parent))
 
+_HYPOTHESIS_HOME = tempfile.mkdtemp(prefix="fenics_sph_hypothesis_")
+atexit.register(shutil.rmtree, _HYPOTHESIS_HOME, ignore_errors=True)
+set_hypothesis_home_dir(_HYPOTHESIS_HOME)
 settings.register_profile("fenics_sph", database=None)
 settings.load_profile("fenics_sph")
 
