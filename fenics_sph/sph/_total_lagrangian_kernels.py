@@ -29,6 +29,7 @@ import numpy as np
 
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
+from fenics_sph.sph._dynamics_kernels import invert_transpose
 from fenics_sph.sph.kernels import CUBIC_SPLINE
 
 __all__ = ["advance", "forces", "kinematics", "reference"]
@@ -109,10 +110,8 @@ def reference(X, vol, h0, offsets, indices, dim, renormalize, g, wd, wv, rev):  
                     break
         if not renormalize:
             continue
-        for a in range(dim, 3):
-            mm[a, a] = 1.0
-        det = _inv3(mm, mi)
-        if not abs(det) > 1e-12:
+        # M_i^{-T} with the Eulerian renormalization's own inverse and singularity test
+        if not invert_transpose(mm, dim, mi):
             bad[i] = 1
             continue
         for k in range(offsets[i], offsets[i + 1]):
@@ -120,7 +119,7 @@ def reference(X, vol, h0, offsets, indices, dim, renormalize, g, wd, wv, rev):  
             w1 = g[k, 1]
             w2 = g[k, 2]
             for a in range(3):
-                g[k, a] = mi[0, a] * w0 + mi[1, a] * w1 + mi[2, a] * w2
+                g[k, a] = mi[a, 0] * w0 + mi[a, 1] * w1 + mi[a, 2] * w2
     return bad.sum()
 
 
