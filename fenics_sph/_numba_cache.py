@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+import os
+import types
 from typing import Any
 
 import numba
@@ -15,10 +17,14 @@ from numba.extending import intrinsic
 
 __all__ = [
     "FASTMATH",
+    "PARALLEL_MIN_ENV",
     "function_address",
     "function_from_address",
     "jit_on_first_call",
+    "jit_variants",
+    "parallel_min",
     "pin_dispatcher_uuid",
+    "set_parallel_min",
 ]
 
 #: The one fast-math flag set of every FE and SPH kernel: LLVM may reassociate, contract into
@@ -141,5 +147,146 @@ def jit_on_first_call(signature: Any, **options: Any) -> Any:
 
     def wrap(py_func: Any) -> _FirstCallKernel:
         return _FirstCallKernel(py_func, signature, options)
+
+    return wrap
+
+
+#: Environment variable: the work size from which a kernel of :func:`jit_variants` runs its
+#: parallel variant (see :func:`parallel_min`); ``0`` runs every kernel in parallel.
+PARALLEL_MIN_ENV = "FENICS_SPH_PARALLEL_MIN"
+
+#: Default of :data:`PARALLEL_MIN_ENV`: below about 50 000 rows (particles, cells, nodes or
+#: neighbour-list entries) a step of a kernel takes well under a millisecond on one thread,
+#: and its parallel variant costs about three times the compile time of the serial one
+#: (``hex1_step``: 35 s against 11 s on a loaded 2-core host), seconds that a small run never
+#: wins back from its threads.
+PARALLEL_MIN_DEFAULT = 50_000
+
+
+def _parallel_min_from_env() -> int:
+    raw = os.environ.get(PARALLEL_MIN_ENV, "").strip()
+    if not raw:
+        return PARALLEL_MIN_DEFAULT
+    try:
+        value = int(raw)
+    except ValueError:
+        raise ValueError(
+            f"environment variable {PARALLEL_MIN_ENV}={raw!r}: expected a non-negative integer"
+        ) from None
+    if value < 0:
+        raise ValueError(f"environment variable {PARALLEL_MIN_ENV}={raw!r}: must be >= 0")
+    return value
+
+
+_PARALLEL_MIN = [_parallel_min_from_env()]
+
+
+def parallel_min() -> int:
+    """The work size from which kernels run their parallel (``prange``) variant.
+
+    The work size of a call is the largest leading dimension of its array arguments. Set by
+    the environment variable ``FENICS_SPH_PARALLEL_MIN`` (default
+    :data:`PARALLEL_MIN_DEFAULT`) or :func:`set_parallel_min`. With one Numba thread every
+    kernel runs its serial variant.
+    """
+    return _PARALLEL_MIN[0]
+
+
+def set_parallel_min(n: int | None) -> None:
+    """Set :func:`parallel_min` (``None``: back to the environment variable or the default).
+
+    Args:
+        n: the smallest work size that runs in parallel; 0 runs every kernel in parallel, a
+            huge value none.
+    """
+    if n is None:
+        _PARALLEL_MIN[0] = _parallel_min_from_env()
+        return
+    if int(n) < 0:
+        raise ValueError(f"set_parallel_min: n = {n} must be >= 0")
+    _PARALLEL_MIN[0] = int(n)
+
+
+def _renamed_copy(py_func: Any, suffix: str) -> Any:
+    """The same code, globals and closure under another qualname (its own cache index).
+
+    Numba's cache index key holds neither ``parallel`` nor the other flags: two dispatchers of
+    one function with different options would overwrite each other's cache entries.
+    """
+    copy = types.FunctionType(
+        py_func.__code__, py_func.__globals__, py_func.__name__ + suffix,
+        py_func.__defaults__, py_func.__closure__,
+    )  # fmt: skip
+    copy.__qualname__ = py_func.__qualname__ + suffix
+    copy.__module__ = py_func.__module__
+    copy.__doc__ = py_func.__doc__
+    copy.__kwdefaults__ = py_func.__kwdefaults__
+    return copy
+
+
+class _TwoVariantKernel:
+    """A ``prange`` kernel as a serial and a parallel dispatcher (see :func:`jit_variants`)."""
+
+    def __init__(self, py_func: Any, signature: Any, options: dict[str, Any]) -> None:
+        self.py_func = py_func
+        self.signature = signature
+        self._options = dict(options, parallel=True)
+        self._serial: Any = None
+        self._parallel: Any = None
+        self.__doc__ = py_func.__doc__
+        self.__name__ = py_func.__name__
+        self.__qualname__ = py_func.__qualname__
+        self.__module__ = py_func.__module__
+        self.__wrapped__ = py_func
+
+    def _jit(self, py_func: Any, options: dict[str, Any]) -> Any:
+        if self.signature is None:
+            return numba.njit(**options)(py_func)
+        return numba.njit(self.signature, **options)(py_func)
+
+    @property
+    def serial(self) -> Any:
+        """The serial dispatcher (``prange`` runs as ``range``), made on first access."""
+        if self._serial is None:
+            options = dict(self._options, parallel=False)
+            self._serial = self._jit(_renamed_copy(self.py_func, "__serial"), options)
+        return self._serial
+
+    @property
+    def parallel(self) -> Any:
+        """The parallel dispatcher, made on first access."""
+        if self._parallel is None:
+            self._parallel = self._jit(self.py_func, self._options)
+        return self._parallel
+
+    def variant(self, size: int) -> Any:
+        """The dispatcher a call of work size ``size`` runs (see :func:`parallel_min`)."""
+        if size >= _PARALLEL_MIN[0] and numba.get_num_threads() > 1:
+            return self.parallel
+        return self.serial
+
+    def __call__(self, *args: Any) -> Any:
+        size = 0
+        for a in args:
+            if isinstance(a, np.ndarray) and a.ndim > 0 and a.shape[0] > size:
+                size = a.shape[0]
+        return self.variant(size)(*args)
+
+
+def jit_variants(signature: Any = None, **options: Any) -> Any:
+    """A ``prange`` kernel compiled serial for small calls and parallel for large ones.
+
+    ``numba.njit(signature, parallel=True, **options)`` and the same function compiled with
+    ``parallel=False`` (where ``prange`` is ``range``), each made and compiled (or loaded from
+    the cache) at its first use: a run only pays for the variants it calls. A call whose
+    largest leading array dimension is below :func:`parallel_min`, or any call on one Numba
+    thread, runs the serial one: lowering a parfor costs about three times the compile time
+    of the same loop serial, which a run of a few thousand particles and cells never wins
+    back. Both variants run the same source, so they agree up to the order of reductions.
+    Called only from Python (jitted callers cannot type the wrapper).
+    """
+
+    def wrap(py_func: Any) -> _TwoVariantKernel:
+        return _TwoVariantKernel(py_func, signature, options)
 
     return wrap

@@ -9,6 +9,7 @@ from _oracles import brute_force_neighbours
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fenics_sph._numba_cache import set_parallel_min
 from fenics_sph.sph.neighbours import (
     NeighbourList,
     NeighbourMode,
@@ -334,9 +335,11 @@ def test_same_lists_on_any_thread_count(mode):
         numba.set_num_threads(1)
         one = build_neighbours(x, h, support=2.0, mode=mode)
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        set_parallel_min(0)  # the parallel variants, however small the cloud
         many = build_neighbours(x, h, support=2.0, mode=mode)
     finally:
         numba.set_num_threads(before)
+        set_parallel_min(None)
     np.testing.assert_array_equal(one.offsets, many.offsets)
     np.testing.assert_array_equal(one.indices, many.indices)
     assert one.n_pairs > 3000 * 10

@@ -12,6 +12,8 @@ import math
 import numba
 import numpy as np
 
+from fenics_sph._numba_cache import jit_variants
+
 # quad corners in (xi, eta) in cyclic order
 _QXI = np.array([-1.0, 1.0, 1.0, -1.0])
 _QETA = np.array([-1.0, -1.0, 1.0, 1.0])
@@ -256,7 +258,7 @@ def _nearest(p, xs, fnodes, lo, hi, start, items, origin, h, dims, radius, w, cp
     return fbest, best, inside_best
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def nearest_all(
     points, xs, fnodes, lo, hi, start, items, origin, h, dims, radius, fac, dist, w, cp, nrm
 ):
@@ -268,7 +270,7 @@ def nearest_all(
         dist[i] = math.sqrt(d2) if f >= 0 else math.inf
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def nearest_brute(points, xs, fnodes, fac, dist):
     """Nearest segment of every point over all segments (the oracle of the grid search)."""
     nf = fnodes.shape[0]
@@ -287,7 +289,7 @@ def nearest_brute(points, xs, fnodes, fac, dist):
         dist[i] = math.sqrt(best)
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def contact_forces(
     xp, vp, mp, act, thick, fp, xs, vs, fnodes, kseg, kslave, mseg, msum, mnode, soft,
     sofscl_dt2, lo, hi, start, items, origin, h, dims, vdc, fs, fd, dc, dt, ft, d0, init,
@@ -427,7 +429,7 @@ def contact_forces(
         pen[i] = d
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def contact_work(
     xp, xprev, xs, xsprev, fnodes, cfac, cw, cforce, cfel, pfac, pw, pforce, pfel, estore,
     uprev, resid, dwork, jump,

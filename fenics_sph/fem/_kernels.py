@@ -22,7 +22,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import FASTMATH, jit_on_first_call, pin_dispatcher_uuid
+from fenics_sph._numba_cache import FASTMATH, jit_variants, pin_dispatcher_uuid
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
 
@@ -104,7 +104,7 @@ FULL_SIGNATURE = _T.UniTuple(_F8, 3)(
     *_MATERIAL, _C2, _C2, _F8, _CELLS, _C3, _C1, _C2, _F8, _T.boolean, _C3, _C1, _C1, _C2, _C1,
     _C1, _F8, _F8, _C3, _N1, _T.Array(_I8, 2, "C"), _C1, _N1,
 )  # fmt: skip
-_STEP_OPTIONS = {"parallel": True, "cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
+_STEP_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
 
 
 def chunks() -> int:
@@ -287,7 +287,7 @@ def n_buffers() -> int:
     return numba.get_num_threads()
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy", fastmath=_FASTMATH)
+@jit_variants(cache=True, error_model="numpy", fastmath=_FASTMATH)
 def reduce_buffers(fbuf, f):
     """``f = sum_t fbuf[t]`` over the per-thread force buffers (n, 3) (gather form)."""
     nt = fbuf.shape[0]
@@ -584,7 +584,7 @@ def _material_point(
     return dw, dwp
 
 
-@jit_on_first_call(HEX1_SIGNATURE, **_STEP_OPTIONS)
+@jit_variants(HEX1_SIGNATURE, **_STEP_OPTIONS)
 def hex1_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells, vol0,
     rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm, q1, q2, fbuf, err, dtmin, dtcell,
@@ -799,7 +799,7 @@ def hex1_step(
     return e_int, e_pl, e_hg, e_visc
 
 
-@jit_on_first_call(FULL_SIGNATURE, **_STEP_OPTIONS)
+@jit_variants(FULL_SIGNATURE, **_STEP_OPTIONS)
 def full_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi, wq,
     vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,
@@ -1078,7 +1078,7 @@ def _det3_of(xe, dndxi, jac):
     return _det3(jac)
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy", fastmath=_FASTMATH)
+@jit_variants(cache=True, error_model="numpy", fastmath=_FASTMATH)
 def neohooke_forces(x, x_ref, cells, dndxi, wq, mu, lmbda, s, p, fe, err, nchunk):
     """Total-Lagrangian compressible Neo-Hooke element force ``fe_a = -sum_q P_q G_aq dV0_q``.
 
@@ -1159,7 +1159,7 @@ def neohooke_forces(x, x_ref, cells, dndxi, wq, mu, lmbda, s, p, fe, err, nchunk
     return energy
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy", fastmath=_FASTMATH)
+@jit_variants(cache=True, error_model="numpy", fastmath=_FASTMATH)
 def gather_forces(fe, node_ptr, node_elem, node_local, f):
     """Sum element forces per node (gather form): ``f[n] = sum fe[c, a]`` over the (c, a) of n.
 

@@ -36,7 +36,11 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import function_from_address, jit_on_first_call, pin_dispatcher_uuid
+from fenics_sph._numba_cache import (
+    function_from_address,
+    jit_variants,
+    pin_dispatcher_uuid,
+)
 
 __all__ = [
     "GRUNEISEN_DMIN",
@@ -457,12 +461,11 @@ PRESSURE_SIGNATURE = numba.types.UniTuple(numba.types.float64, 2)(
 pressure_from_address = function_from_address(PRESSURE_SIGNATURE)
 
 
-@jit_on_first_call(
+@jit_variants(
     numba.types.void(
         numba.types.FunctionType(PRESSURE_SIGNATURE), _A1, _A1, _A1, _A1, _A1, numba.types.float64
     ),
     cache=True,
-    parallel=True,
 )
 def _pressure_all(fn: Any, rho: _F8, e: _F8, props: _F8, p_out: _F8, c_out: _F8, pc: float) -> None:
     for i in numba.prange(rho.shape[0]):

@@ -36,7 +36,11 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import function_from_address, jit_on_first_call, pin_dispatcher_uuid
+from fenics_sph._numba_cache import (
+    function_from_address,
+    jit_variants,
+    pin_dispatcher_uuid,
+)
 from fenics_sph.materials.eos import LinearPolynomial
 
 __all__ = [
@@ -951,10 +955,9 @@ update_from_address = function_from_address(UPDATE_SIGNATURE)
 _FN = _T.FunctionType(UPDATE_SIGNATURE)
 
 
-@jit_on_first_call(
+@jit_variants(
     _T.float64(_FN, _A3, _A3, _A3, _T.float64, _A1, _A1, _A1, _A2, _AB, _A1),
     cache=True,
-    parallel=True,
 )
 def update_stress_all_work(
     fn: Any,

@@ -21,6 +21,8 @@ from typing import Any
 import numba
 import numpy as np
 
+from fenics_sph._numba_cache import jit_variants
+
 # Relative threshold below which a correction matrix counts as singular: |det M| is compared with
 # (mean |diagonal|)^d, so the test is scale-free. A particle with fewer than d non-collinear
 # neighbours gives a rank-deficient M whose computed determinant is O(eps) relative.
@@ -83,7 +85,7 @@ def _invert_row(m: np.ndarray, i: int, d: int) -> bool:
     return True
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def interpolate_kernel(
     theta: Any,
     x: np.ndarray,
@@ -124,7 +126,7 @@ def interpolate_kernel(
                 out[i, c] *= rs
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def gradient_scalar_1d(
     dtheta: Any,
     x: np.ndarray,
@@ -155,7 +157,7 @@ def gradient_scalar_1d(
         out[i, 0] = g0
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def gradient_scalar_2d(
     dtheta: Any,
     x: np.ndarray,
@@ -192,7 +194,7 @@ def gradient_scalar_2d(
         out[i, 1] = g1
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def gradient_scalar_3d(
     dtheta: Any,
     x: np.ndarray,
@@ -235,7 +237,7 @@ def gradient_scalar_3d(
         out[i, 2] = g2
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def gradient_field(
     dtheta: Any,
     x: np.ndarray,
@@ -277,7 +279,7 @@ def gradient_field(
                         out[i, c, a] += df * (x[i, a] - x[j, a])
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def correction_kernel(
     dtheta: Any,
     x: np.ndarray,
@@ -319,7 +321,7 @@ def correction_kernel(
         regular[i] = _invert_row(out, i, d)
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def gradient_field_renormalized(
     dtheta: Any,
     x: np.ndarray,
@@ -382,7 +384,7 @@ def gradient_field_renormalized(
                 out[i, c, a] = s
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def gradient_scalar_renormalized_2d(
     dtheta: Any,
     x: np.ndarray,
@@ -440,7 +442,7 @@ def gradient_scalar_renormalized_2d(
             regular[i] = False
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def gradient_scalar_renormalized_3d(
     dtheta: Any,
     x: np.ndarray,
@@ -520,7 +522,7 @@ def gradient_scalar_renormalized_3d(
             regular[i] = False
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def velocity_gradient_3d(
     dtheta: Any,
     x: np.ndarray,

@@ -28,7 +28,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import FASTMATH, jit_on_first_call
+from fenics_sph._numba_cache import FASTMATH, jit_variants
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
 
@@ -136,7 +136,7 @@ def _pack_state(pk, i, x, h, rho, cs, s, p, dim):
     pk[i, PK_A + 5] = 0.5 * (s[i, 0, 2] + s[i, 2, 0]) * ir2
 
 
-@numba.njit(parallel=True, cache=True)
+@jit_variants(cache=True)
 def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
     """Fill the packed rows start..n-1 of pk (rows, PK_WIDTH): x + shift v, h, m, rho, v, c, A.
 
@@ -214,7 +214,7 @@ def _make_velocity_gradient(DIM: int):
     B12 = B00 + DIM + 1
     B22 = B00 + 2 * DIM - 1
 
-    @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
+    @jit_variants(fastmath=FASTMATH, cache=True)
     def kernel(
         dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
     ):  # pragma: no cover - jitted
@@ -416,7 +416,7 @@ def velocity_gradient_half(
     )
 
 
-@numba.njit(parallel=True, cache=True)
+@jit_variants(cache=True)
 def half_lists(offsets, indices, n_owned):
     """Each pair once: the neighbours j > i of every owned i, plus all its ghosts (j >= n_owned).
 
@@ -462,7 +462,7 @@ def _make_forces(DIM: int):
     CD = 2 * DIM + 3
     NB = forces_width(DIM)
 
-    @numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
+    @jit_variants(fastmath=FASTMATH, cache=True)
     def kernel(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
         eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
@@ -772,7 +772,7 @@ def pair_heat(adiss, vlast, v, kick, dt, edot, evisc, n):  # pragma: no cover - 
         evisc[i] = r * evisc[i] + share * c
 
 
-@numba.njit(parallel=True, fastmath=FASTMATH, cache=True)
+@jit_variants(fastmath=FASTMATH, cache=True)
 def summation_density(
     theta, dtheta, dim, support, x, m, h, form, active, offsets, indices, n_owned, out, omega
 ):  # pragma: no cover - jitted
@@ -852,7 +852,7 @@ def _sym_eig3(a, vals, vecs):
         vals[k] = m[k, k]
 
 
-@numba.njit(parallel=True, cache=True)
+@jit_variants(cache=True)
 def artificial_stress(s, p, rho, eps, dim, n, out):
     """Monaghan (2000) artificial stress R_i of every particle, out: (n, 3, 3).
 
@@ -895,7 +895,7 @@ def _block(b, n):
     return b * n // _N_BLOCKS, (b + 1) * n // _N_BLOCKS
 
 
-@numba.njit(parallel=True, cache=True)
+@jit_variants(cache=True)
 def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim):
     """min_i h_i / (c_i + |v_i| + 1.2 (alpha c_i + beta mu_max_i)) over active owned particles.
 
@@ -1059,7 +1059,7 @@ def _advance_block(
     return wb
 
 
-@jit_on_first_call(_ADVANCE_SIGNATURE, parallel=True, fastmath=FASTMATH, cache=True)
+@jit_variants(_ADVANCE_SIGNATURE, fastmath=FASTMATH, cache=True)
 def advance_state(
     update_addr,
     eos_addr,

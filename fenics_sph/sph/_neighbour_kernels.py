@@ -13,6 +13,8 @@ import math
 import numba
 import numpy as np
 
+from fenics_sph._numba_cache import jit_variants
+
 # Relative band around r^2 inside which the exact test sqrt(d2) < r decides (the oracle's test).
 _BAND = 1e-10
 # Room for the rows of cells a search ball can meet (3 x 3: cells across exceed the search
@@ -70,7 +72,7 @@ def _coord(v: float, lo: float, inv_cs: float, nc: int) -> int:
     return k
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def bin_cells(
     x: np.ndarray, lo: np.ndarray, cs: np.ndarray, nc: np.ndarray, cell: np.ndarray
 ) -> None:
@@ -110,7 +112,7 @@ def counting_sort(cell: np.ndarray, ncell: int) -> tuple:
     return start, order
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def gather_sorted(
     x: np.ndarray, h: np.ndarray, order: np.ndarray, xs: np.ndarray, hs: np.ndarray
 ) -> None:
@@ -266,7 +268,7 @@ def _row(
     return cnt
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def count_rows(
     qpos: np.ndarray,
     chunk_q: np.ndarray,
@@ -297,7 +299,7 @@ def count_rows(
             )  # fmt: skip
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def fill_rows(
     qpos: np.ndarray,
     chunk_q: np.ndarray,
@@ -328,7 +330,7 @@ def fill_rows(
             )  # fmt: skip
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def fill_chunks(
     qpos: np.ndarray,
     chunk_q: np.ndarray,
@@ -379,7 +381,7 @@ def fill_chunks(
     return any_over
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def compact_rows(
     scratch: np.ndarray,
     row_start: np.ndarray,
@@ -394,7 +396,7 @@ def compact_rows(
             indices[b + t] = scratch[a + t]
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def max_motion(x: np.ndarray, x_ref: np.ndarray, h: np.ndarray, h_ref: np.ndarray) -> tuple:
     """(max_i |x_i - x_ref_i|, max_i (h_i - h_ref_i, 0)); x: (n, dim), h: (n,)."""
     n, dim = x.shape
@@ -416,7 +418,7 @@ def max_motion(x: np.ndarray, x_ref: np.ndarray, h: np.ndarray, h_ref: np.ndarra
     return math.sqrt(d2max), dhmax
 
 
-@numba.njit(cache=True, parallel=True)
+@jit_variants(cache=True)
 def morton_codes(x: np.ndarray, lo: np.ndarray, inv_cs: float, bits: int) -> np.ndarray:
     """(n,) int64 Morton (Z-order) code of the cell of each particle, ``bits`` bits per axis."""
     n, dim = x.shape

@@ -27,6 +27,7 @@ import math
 import numba
 import numpy as np
 
+from fenics_sph._numba_cache import jit_variants
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
 from fenics_sph.sph._dynamics_kernels import invert_transpose
@@ -62,7 +63,7 @@ def _inv3(a, out):  # pragma: no cover - jitted
     return det
 
 
-@numba.njit(parallel=True, cache=True)
+@jit_variants(cache=True)
 def reference(X, vol, h0, offsets, indices, dim, renormalize, g, wd, wv, rev):  # pragma: no cover
     """Reference kernel gradients of every pair, corrected; reverse-pair indices.
 
@@ -123,7 +124,7 @@ def reference(X, vol, h0, offsets, indices, dim, renormalize, g, wd, wv, rev):  
     return bad.sum()
 
 
-@numba.njit(parallel=True, cache=True)
+@jit_variants(cache=True)
 def kinematics(x, v, X, vol, offsets, indices, g, dim, F, Fdot, stretch):  # pragma: no cover
     """F_i, dF_i/dt and the smallest pair stretch r_ij / R_ij of every particle.
 
@@ -171,7 +172,7 @@ _ADVANCE_SIGNATURE = _T.int64(
 )  # fmt: skip
 
 
-@numba.njit(_ADVANCE_SIGNATURE, parallel=True, cache=True)
+@jit_variants(_ADVANCE_SIGNATURE, cache=True)
 def advance(
     update_addr,
     eos_addr,
@@ -305,7 +306,7 @@ def advance(
     return bad.sum()
 
 
-@numba.njit(parallel=True, cache=True)
+@jit_variants(cache=True)
 def forces(
     x,
     v,

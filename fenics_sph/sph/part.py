@@ -39,7 +39,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fenics_sph import _checks
-from fenics_sph._numba_cache import function_address, jit_on_first_call
+from fenics_sph._numba_cache import function_address, jit_variants
 from fenics_sph.errors import InstabilityError
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
@@ -85,7 +85,7 @@ _I64 = numba.types.Array(numba.types.int64, 1, "C")
 _F1 = numba.types.Array(numba.types.float64, 1, "C")
 
 
-@jit_on_first_call(
+@jit_variants(
     numba.types.void(
         numba.types.FunctionType(PRESSURE_SIGNATURE),
         _I64,
@@ -96,7 +96,6 @@ _F1 = numba.types.Array(numba.types.float64, 1, "C")
         _F1,
         _F1,
     ),
-    parallel=True,
     cache=True,
 )
 def _eos_indexed(fn, idx, rho, e, props, pc, p_out, c_out):  # pragma: no cover - jitted

@@ -1,0 +1,94 @@
+"""Serial and parallel variants of the prange kernels: which one runs, same results, cached."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numba
+import numpy as np
+import pytest
+
+from fenics_sph._numba_cache import PARALLEL_MIN_ENV, parallel_min, set_parallel_min
+from fenics_sph.sph._neighbour_kernels import max_motion
+
+pytestmark = pytest.mark.serial
+
+
+@pytest.fixture
+def restore_threshold():
+    yield
+    set_parallel_min(None)
+
+
+def _motion_case(n: int) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(3)
+    x_ref = rng.random((n, 3))
+    x = x_ref + 1e-3 * rng.standard_normal((n, 3))
+    h_ref = np.full(n, 0.1)
+    h = h_ref + 1e-4 * rng.random(n)
+    return x, x_ref, h, h_ref
+
+
+def test_small_calls_and_one_thread_run_serial(restore_threshold):
+    set_parallel_min(1000)
+    assert parallel_min() == 1000
+    assert max_motion.variant(999) is max_motion.serial
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        assert max_motion.variant(10**9) is max_motion.serial
+        if numba.config.NUMBA_NUM_THREADS > 1:
+            numba.set_num_threads(2)
+            assert max_motion.variant(1000) is max_motion.parallel
+    finally:
+        numba.set_num_threads(before)
+
+
+def test_both_variants_give_the_brute_force_maxima(restore_threshold):
+    x, x_ref, h, h_ref = _motion_case(4000)
+    d_exact = np.sqrt(((x - x_ref) ** 2).sum(axis=1)).max()
+    dh_exact = (h - h_ref).max()
+    set_parallel_min(10**9)
+    serial = max_motion(x, x_ref, h, h_ref)
+    set_parallel_min(0)
+    parallel = max_motion(x, x_ref, h, h_ref)
+    for d, dh in (serial, parallel):  # a maximum does not depend on the order of reduction
+        assert d == d_exact
+        assert dh == dh_exact
+    assert max_motion.serial.signatures and max_motion.parallel.signatures
+
+
+@pytest.mark.parametrize("raw", ["many", "-3", "1e4"])
+def test_a_bad_threshold_names_the_variable(monkeypatch, raw):
+    monkeypatch.setenv(PARALLEL_MIN_ENV, raw)
+    with pytest.raises(ValueError, match=PARALLEL_MIN_ENV):
+        set_parallel_min(None)
+    monkeypatch.delenv(PARALLEL_MIN_ENV)
+    set_parallel_min(None)
+
+
+PROBE = """
+import numpy as np
+from fenics_sph.sph._neighbour_kernels import max_motion
+x = np.zeros((5, 3)); h = np.ones(5)
+max_motion(x, x, h, h)
+st = max_motion.serial.stats
+print(sum(st.cache_hits.values()), sum(st.cache_misses.values()), max_motion._parallel is None)
+"""
+
+
+def test_the_serial_variant_loads_from_the_cache_in_a_new_process(tmp_path):
+    """The serial copy has its own qualname, so its cache entry is found again and not mixed up
+    with the parallel one's (Numba's cache key holds no ``parallel`` flag)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), NUMBA_NUM_THREADS="1")
+    env.pop(PARALLEL_MIN_ENV, None)
+
+    def run() -> list[str]:
+        out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True,
+                             text=True, check=True)  # fmt: skip
+        return out.stdout.split()
+
+    assert run() == ["0", "1", "True"]  # compiled, only the serial variant
+    assert run() == ["1", "0", "True"]  # loaded from the cache
