@@ -3,13 +3,15 @@
 # Runs `fenics-sph run` of the deck `make demo` runs twice in fresh processes, both with
 # `NUMBA_CACHE_DIR` pointing at one new empty folder: the first process compiles every kernel
 # it calls (what a new user waits for), the second loads them from that cache. Prints the cold
-# and warm wall seconds and their ratio. Run:
+# and warm wall seconds and their ratio, and the same for the CPU seconds of the child process
+# (user + system), which a loaded host inflates far less than the wall time. Run:
 # `python benchmarks/cold_start.py [--deck DECK] [--json FILE]`.
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -20,20 +22,26 @@ ROOT = Path(__file__).resolve().parent.parent
 DEMO_DECK = ROOT / "demos" / "decks" / "sph_projectile_plate.k"
 
 
-def timed_run(deck: Path, out: Path, cache_dir: Path) -> float:
-    """Wall seconds of one `fenics-sph run DECK --out OUT --no-progress` in a new process."""
+def _children_cpu() -> float:
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
+
+
+def timed_run(deck: Path, out: Path, cache_dir: Path) -> tuple[float, float]:
+    """Wall and CPU seconds of one `fenics-sph run DECK --out OUT --no-progress` (new process)."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
     cmd = [
         sys.executable, "-m", "fenics_sph.cli",
         "run", str(deck), "--out", str(out), "--no-progress",
     ]  # fmt: skip
+    cpu = _children_cpu()
     tic = time.perf_counter()
     subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - tic
+    return time.perf_counter() - tic, _children_cpu() - cpu
 
 
-def measure(deck: Path) -> tuple[float, float]:
-    """Cold and warm wall seconds of the run of ``deck`` (one empty cache, two processes)."""
+def measure(deck: Path) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Cold and warm (wall, CPU) seconds of the run of ``deck`` (one empty cache, two processes)."""
     with tempfile.TemporaryDirectory(prefix="fenics_sph_cold_") as tmp:
         cache = Path(tmp) / "numba_cache"
         cache.mkdir()
@@ -48,9 +56,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--deck", type=Path, default=DEMO_DECK)
     parser.add_argument("--json", type=str, default=None)
     args = parser.parse_args(argv)
-    cold, warm = measure(args.deck)
+    (cold, cold_cpu), (warm, warm_cpu) = measure(args.deck)
     ratio = cold / warm
+    ratio_cpu = cold_cpu / warm_cpu
+    load = os.getloadavg()[0]
     print(f"cold {cold:.1f} s, warm {warm:.1f} s, ratio {ratio:.1f} ({args.deck.name})")
+    print(f"CPU: cold {cold_cpu:.1f} s, warm {warm_cpu:.1f} s, ratio {ratio_cpu:.1f}"
+          f" (load average {load:.2f})")  # fmt: skip
     if args.json:
         from fenics_sph.io.summary import write_figures
 
@@ -60,7 +72,11 @@ def main(argv: list[str] | None = None) -> None:
                 "cold_seconds": (cold, "s"),
                 "warm_seconds": (warm, "s"),
                 "ratio": (ratio, "cold/warm"),
+                "cold_cpu_seconds": (cold_cpu, "s"),
+                "warm_cpu_seconds": (warm_cpu, "s"),
+                "ratio_cpu": (ratio_cpu, "cold/warm"),
             },
+            load_average=load,
             deck=args.deck.name,
             numba_num_threads=os.environ.get("NUMBA_NUM_THREADS", "default"),
         )
