@@ -155,12 +155,12 @@ def jit_on_first_call(signature: Any, **options: Any) -> Any:
 #: parallel variant (see :func:`parallel_min`); ``0`` runs every kernel in parallel.
 PARALLEL_MIN_ENV = "FENICS_SPH_PARALLEL_MIN"
 
-#: Default of :data:`PARALLEL_MIN_ENV`: below about 50 000 rows (particles, cells, nodes or
-#: neighbour-list entries) a step of a kernel takes well under a millisecond on one thread,
-#: and its parallel variant costs about three times the compile time of the serial one
-#: (``hex1_step``: 35 s against 11 s on a loaded 2-core host), seconds that a small run never
-#: wins back from its threads.
-PARALLEL_MIN_DEFAULT = 50_000
+#: Default of :data:`PARALLEL_MIN_ENV`: 100 000 rows (particles, cells, nodes or neighbour-list
+#: entries, with their headroom). A parallel variant costs about three times the compile time
+#: of the serial one (``hex1_step``: 35 s against 11 s on a loaded 2-core host), seconds that a
+#: small run never wins back from its threads. The ``make demo`` deck (552 particles, about
+#: 50 000 list entries with headroom, 1728 hexahedra) stays well below it.
+PARALLEL_MIN_DEFAULT = 100_000
 
 
 def _parallel_min_from_env() -> int:
