@@ -163,10 +163,10 @@ PARALLEL_MIN_ENV = "FENICS_SPH_PARALLEL_MIN"
 PARALLEL_MIN_DEFAULT = 100_000
 
 
-def _parallel_min_from_env() -> int:
+def _parallel_min_from_env() -> int | None:
     raw = os.environ.get(PARALLEL_MIN_ENV, "").strip()
     if not raw:
-        return PARALLEL_MIN_DEFAULT
+        return None
     try:
         value = int(raw)
     except ValueError:
@@ -178,16 +178,16 @@ def _parallel_min_from_env() -> int:
     return value
 
 
-_PARALLEL_MIN = [_parallel_min_from_env()]
+_PARALLEL_MIN: list[int | None] = [_parallel_min_from_env()]
 
 
-def parallel_min() -> int:
-    """The work size from which kernels run their parallel (``prange``) variant.
+def parallel_min() -> int | None:
+    """The work size from which every kernel runs its parallel (``prange``) variant, if set.
 
     The work size of a call is the largest leading dimension of its array arguments. Set by
-    the environment variable ``FENICS_SPH_PARALLEL_MIN`` (default
-    :data:`PARALLEL_MIN_DEFAULT`) or :func:`set_parallel_min`. With one Numba thread every
-    kernel runs its serial variant.
+    the environment variable ``FENICS_SPH_PARALLEL_MIN`` or :func:`set_parallel_min`; None
+    (unset): each kernel's own threshold (:func:`jit_variants`), by default
+    :data:`PARALLEL_MIN_DEFAULT`.
     """
     return _PARALLEL_MIN[0]
 
@@ -227,9 +227,12 @@ def _renamed_copy(py_func: Any, suffix: str) -> Any:
 class _TwoVariantKernel:
     """A ``prange`` kernel as a serial and a parallel dispatcher (see :func:`jit_variants`)."""
 
-    def __init__(self, py_func: Any, signature: Any, options: dict[str, Any]) -> None:
+    def __init__(
+        self, py_func: Any, signature: Any, min_size: int, options: dict[str, Any]
+    ) -> None:
         self.py_func = py_func
         self.signature = signature
+        self.min_size = min_size
         self._options = dict(options, parallel=True)
         self._serial: Any = None
         self._parallel: Any = None
@@ -261,7 +264,8 @@ class _TwoVariantKernel:
 
     def variant(self, size: int) -> Any:
         """The dispatcher a call of work size ``size`` runs (see :func:`parallel_min`)."""
-        if size >= _PARALLEL_MIN[0] and numba.get_num_threads() > 1:
+        threshold = _PARALLEL_MIN[0]
+        if size >= (self.min_size if threshold is None else threshold):
             return self.parallel
         return self.serial
 
@@ -273,20 +277,25 @@ class _TwoVariantKernel:
         return self.variant(size)(*args)
 
 
-def jit_variants(signature: Any = None, **options: Any) -> Any:
+def jit_variants(
+    signature: Any = None, min_size: int = PARALLEL_MIN_DEFAULT, **options: Any
+) -> Any:
     """A ``prange`` kernel compiled serial for small calls and parallel for large ones.
 
     ``numba.njit(signature, parallel=True, **options)`` and the same function compiled with
     ``parallel=False`` (where ``prange`` is ``range``), each made and compiled (or loaded from
     the cache) at its first use: a run only pays for the variants it calls. A call whose
-    largest leading array dimension is below :func:`parallel_min`, or any call on one Numba
-    thread, runs the serial one: lowering a parfor costs about three times the compile time
+    largest leading array dimension is below ``min_size`` (or :func:`parallel_min` when that
+    is set) runs the serial one: lowering a parfor costs about three times the compile time
     of the same loop serial, which a run of a few thousand particles and cells never wins
-    back. Both variants run the same source, so they agree up to the order of reductions.
-    Called only from Python (jitted callers cannot type the wrapper).
+    back. Above it the parallel variant runs on any number of threads, also on one: a parfor
+    body is compiled as its own function with ``noalias`` arrays, and was measured faster
+    than the same loop serial (the one-point hexahedron step 2.2 against 2.7 ms at 20^3).
+    Both variants run the same source, so they agree up to the order of reductions. Called
+    only from Python (jitted callers cannot type the wrapper).
     """
 
     def wrap(py_func: Any) -> _TwoVariantKernel:
-        return _TwoVariantKernel(py_func, signature, options)
+        return _TwoVariantKernel(py_func, signature, min_size, options)
 
     return wrap

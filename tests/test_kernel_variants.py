@@ -6,7 +6,6 @@ import os
 import subprocess
 import sys
 
-import numba
 import numpy as np
 import pytest
 
@@ -31,19 +30,17 @@ def _motion_case(n: int) -> tuple[np.ndarray, ...]:
     return x, x_ref, h, h_ref
 
 
-def test_small_calls_and_one_thread_run_serial(restore_threshold):
+def test_the_work_size_picks_the_variant(restore_threshold):
+    assert parallel_min() is None  # unset: each kernel's own threshold
+    n = max_motion.min_size
+    assert max_motion.variant(n - 1) is max_motion.serial
+    assert max_motion.variant(n) is max_motion.parallel
     set_parallel_min(1000)
     assert parallel_min() == 1000
     assert max_motion.variant(999) is max_motion.serial
-    before = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        assert max_motion.variant(10**9) is max_motion.serial
-        if numba.config.NUMBA_NUM_THREADS > 1:
-            numba.set_num_threads(2)
-            assert max_motion.variant(1000) is max_motion.parallel
-    finally:
-        numba.set_num_threads(before)
+    assert max_motion.variant(1000) is max_motion.parallel
+    set_parallel_min(0)
+    assert max_motion.variant(0) is max_motion.parallel
 
 
 def test_both_variants_give_the_brute_force_maxima(restore_threshold):

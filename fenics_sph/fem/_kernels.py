@@ -104,6 +104,11 @@ FULL_SIGNATURE = _T.UniTuple(_F8, 3)(
     *_MATERIAL, _C2, _C2, _F8, _CELLS, _C3, _C1, _C2, _F8, _T.boolean, _C3, _C1, _C1, _C2, _C1,
     _C1, _F8, _F8, _C3, _N1, _T.Array(_I8, 2, "C"), _C1, _N1,
 )  # fmt: skip
+#: Rows (cells or nodes) from which the element kernels run their parallel variant, on any
+#: number of threads: a parfor body compiles to its own function with ``noalias`` arrays, and
+#: the one-point step ran 20-25 % slower as the same loop serial (2.7 against 2.2 ms at 20^3,
+#: 1 thread). The same bound as ``fem._nodal.SERIAL_CELLS`` (one thread below it).
+FE_PARALLEL_MIN = 4096
 _STEP_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH}
 
 
@@ -287,7 +292,7 @@ def n_buffers() -> int:
     return numba.get_num_threads()
 
 
-@jit_variants(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@jit_variants(min_size=FE_PARALLEL_MIN, cache=True, error_model="numpy", fastmath=_FASTMATH)
 def reduce_buffers(fbuf, f):
     """``f = sum_t fbuf[t]`` over the per-thread force buffers (n, 3) (gather form)."""
     nt = fbuf.shape[0]
@@ -584,7 +589,7 @@ def _material_point(
     return dw, dwp
 
 
-@jit_variants(HEX1_SIGNATURE, **_STEP_OPTIONS)
+@jit_variants(HEX1_SIGNATURE, min_size=FE_PARALLEL_MIN, **_STEP_OPTIONS)
 def hex1_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, young, x, v, dt, cells, vol0,
     rho0, s, p, e, hist, qhg, csound, rate, hg_kind, qm, q1, q2, fbuf, err, dtmin, dtcell,
@@ -799,7 +804,7 @@ def hex1_step(
     return e_int, e_pl, e_hg, e_visc
 
 
-@jit_variants(FULL_SIGNATURE, **_STEP_OPTIONS)
+@jit_variants(FULL_SIGNATURE, min_size=FE_PARALLEL_MIN, **_STEP_OPTIONS)
 def full_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi, wq,
     vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,
@@ -1078,7 +1083,7 @@ def _det3_of(xe, dndxi, jac):
     return _det3(jac)
 
 
-@jit_variants(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@jit_variants(min_size=FE_PARALLEL_MIN, cache=True, error_model="numpy", fastmath=_FASTMATH)
 def neohooke_forces(x, x_ref, cells, dndxi, wq, mu, lmbda, s, p, fe, err, nchunk):
     """Total-Lagrangian compressible Neo-Hooke element force ``fe_a = -sum_q P_q G_aq dV0_q``.
 
@@ -1159,7 +1164,7 @@ def neohooke_forces(x, x_ref, cells, dndxi, wq, mu, lmbda, s, p, fe, err, nchunk
     return energy
 
 
-@jit_variants(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@jit_variants(min_size=FE_PARALLEL_MIN, cache=True, error_model="numpy", fastmath=_FASTMATH)
 def gather_forces(fe, node_ptr, node_elem, node_local, f):
     """Sum element forces per node (gather form): ``f[n] = sum fe[c, a]`` over the (c, a) of n.
 

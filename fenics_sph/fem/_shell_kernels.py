@@ -19,6 +19,7 @@ import numba
 import numpy as np
 
 from fenics_sph._numba_cache import FASTMATH, jit_variants
+from fenics_sph.fem._kernels import FE_PARALLEL_MIN
 from fenics_sph.materials.strength import update_from_address
 
 #: The package-wide fast-math flags (no ``nnan``/``ninf``: the kernels must see NaN areas).
@@ -268,7 +269,7 @@ def plane_stress_update(
     return pn, x, dwp
 
 
-@jit_variants(SHELL_SIGNATURE, cache=True, error_model="numpy")
+@jit_variants(SHELL_SIGNATURE, min_size=FE_PARALLEL_MIN, cache=True, error_model="numpy")
 def shell_step(
     update_addr, props, bulk, shear, young, nu, kappa, x, v, om, dt, cells, thick, zeta, wz, rho0,
     s, p, hist, qs, qhg, qm, pressure, fp_old, fbuf, mbuf, err,
@@ -586,7 +587,7 @@ def _shell_chunk(
     out[3] = wex
 
 
-@jit_variants(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@jit_variants(min_size=FE_PARALLEL_MIN, cache=True, error_model="numpy", fastmath=_FASTMATH)
 def reduce_buffers(buf, out):
     """``out = sum_t buf[t]`` over per-thread buffers (nt, n, 3) (gather form)."""
     nt = buf.shape[0]
