@@ -20,6 +20,7 @@ from fenics_sph.materials.eos import (
     Tait,
     pressure_all,
 )
+from fenics_sph.materials.failure import Failure
 from fenics_sph.materials.strength import (
     UPDATE_SIGNATURE,
     Elastic,
@@ -41,6 +42,7 @@ __all__ = [
     "Elastic",
     "ElasticPlasticHydro",
     "EquationOfState",
+    "Failure",
     "Gruneisen",
     "IdealGas",
     "JohnsonCook",

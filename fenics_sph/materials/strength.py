@@ -531,6 +531,9 @@ def _johnson_cook_update(
     epso = props[9]
     cp = props[10]
     chi = props[11]
+    if hist[2] != 0.0:  # failed (damage or spall): no deviatoric strength left
+        s[:, :] = 0.0
+        return 0.0
     _rotate(s, w, dt)
     rate = _elastic_predictor(s, d, dt, g)
     rate_star = rate / epso
@@ -563,8 +566,10 @@ class JohnsonCook(_HistMixin):
     with ``eps_dot = sqrt(2/3 d':d')`` the effective total strain rate (LS-DYNA VP = 0). The rate
     term is cut off at ``eps_dot* = 1`` so it never softens. The radial return solves the scalar
     equation ``q_trial - 3 G dep - sigma_y(eps_p + dep) = 0`` with safeguarded Newton steps; the
-    temperature is lagged by one step. History: ``eps_p, temperature`` (``init_hist`` sets
-    ``T = TR``). Damage (D1-D5) and spall models are not implemented.
+    temperature is lagged by one step. History: ``eps_p, temperature, failed``
+    (``init_hist`` sets ``T = TR``). The damage constants D1-D5, EFMIN, SPALL and EROD are
+    carried here and evaluated by :class:`fenics_sph.materials.failure.Failure` (which needs
+    the pressure): a failed point (``failed = 1``) carries no deviatoric stress from then on.
 
     Attributes:
         rho0: RO, reference density.
@@ -580,6 +585,12 @@ class JohnsonCook(_HistMixin):
         e: E, Young's modulus, only for ``bulk_modulus`` when PR is not given.
         pc: PC, pressure cutoff (<= 0), -inf for none.
         taylor_quinney: fraction chi of plastic work converted to heat.
+        d1, d2, d3, d4, d5: D1-D5, Johnson-Cook damage constants (all 0: no damage).
+        efmin: EFMIN, lower bound of the failure strain.
+        spall: SPALL 0 (none), 1 (pressure limit PC), 2 (principal stress >= -PC),
+            3 (hydrostatic tension p <= PC).
+        erode: EROD = 0 (True): a failed point erodes its element or particle; False: it keeps
+            only compression.
     """
 
     rho0: float
@@ -598,10 +609,18 @@ class JohnsonCook(_HistMixin):
     e: float | None = None
     pc: float = -math.inf
     taylor_quinney: float = 0.9
+    d1: float = 0.0
+    d2: float = 0.0
+    d3: float = 0.0
+    d4: float = 0.0
+    d5: float = 0.0
+    efmin: float = 0.0
+    spall: int = 0
+    erode: bool = True
 
     lsdyna_keyword: ClassVar[str] = "*MAT_JOHNSON_COOK"
     lsdyna_type: ClassVar[int] = 15
-    hist_names: ClassVar[tuple[str, ...]] = ("eps_p", "temperature")
+    hist_names: ClassVar[tuple[str, ...]] = ("eps_p", "temperature", "failed")
 
     def __post_init__(self) -> None:
         name = "JohnsonCook"
@@ -629,6 +648,10 @@ class JohnsonCook(_HistMixin):
             _check(-1.0 < self.pr < 0.5, name, f"PR must be in (-1, 0.5), got {self.pr}")
         if self.e is not None:
             _check(self.e > 0.0, name, f"E must be > 0, got {self.e}")
+        _finite(name, D1=self.d1, D2=self.d2, D3=self.d3, D4=self.d4, D5=self.d5,
+                EFMIN=self.efmin)  # fmt: skip
+        _check(self.efmin >= 0.0, name, f"EFMIN must be >= 0, got {self.efmin}")
+        _check(self.spall in (0, 1, 2, 3), name, f"SPALL must be 0-3, got {self.spall}")
 
     def shear_modulus(self) -> float:
         """G."""
@@ -657,8 +680,8 @@ class JohnsonCook(_HistMixin):
         return self.pc
 
     def init_hist(self, n: int) -> _F8:
-        """(n, 2) float64 with ``eps_p = 0`` and ``T = TR``."""
-        hist = np.zeros((n, 2), dtype=np.float64)
+        """(n, 3) float64 with ``eps_p = 0``, ``T = TR`` and not failed."""
+        hist = np.zeros((n, 3), dtype=np.float64)
         hist[:, 1] = self.tr
         return hist
 
@@ -1044,6 +1067,9 @@ class Material:
         eos: an equation of state (``EquationOfState``).
         mid: LS-DYNA material id (MID), 0 if none.
         eosid: LS-DYNA EOS id (EOSID), 0 if none.
+        failure: extra failure criteria (:class:`fenics_sph.materials.failure.Failure`, for
+            example *MAT_ADD_EROSION's), completed by the strength model's own; None: only the
+            strength model's (FS, Johnson-Cook damage).
     """
 
     strength: Any = None
@@ -1051,6 +1077,7 @@ class Material:
     _: KW_ONLY
     mid: int = 0
     eosid: int = 0
+    failure: Any = None
 
     def __post_init__(self) -> None:
         if self.strength is None and self.eos is None:

@@ -1,0 +1,442 @@
+"""Material-point failure shared by SPH particles and FE integration points.
+
+A :class:`Failure` collects the failure criteria of a part's material and evaluates them in one
+pointwise jitted pass after the strength and pressure updates of a step (it needs the pressure,
+which the strength ``update`` does not see):
+
+* **Johnson-Cook damage** (Johnson and Cook 1985, *Eng. Fract. Mech.* 21:31-48; LS-DYNA
+  *MAT_JOHNSON_COOK, MAT 15, cards 3-4)::
+
+      eps_f = max(EFMIN, [D1 + D2 exp(D3 sigma*)] [1 + D4 ln eps_dot*] [1 + D5 T*]),
+      D     = sum over steps of d eps_p / eps_f,      failure at D >= 1,
+
+  with the stress triaxiality ``sigma* = sigma_m / sigma_eff = -p / q`` (mean stress over the
+  von Mises stress ``q``), ``eps_dot* = max(eps_dot_p / EPSO, 1)`` (the plastic strain rate of
+  the step, cut off at the reference rate as the strength's rate term is) and ``T* = (T - TR) /
+  (TM - TR)`` clipped to [0, 1]. ``sigma*`` is Johnson and Cook's own, positive in tension, so
+  the published constants (D3 < 0: less ductility at higher triaxiality) are used as printed;
+  the LS-DYNA Theory Manual (eq. 19.15.3) writes ``sigma* = p / sigma_eff`` with the same
+  published constants, which only makes sense read as ``-p`` (its ``p`` the mean stress).
+  ``eps_f`` is evaluated with the state at the end of the step (explicit, forward Euler in the
+  plastic strain), which is exact on a path of constant triaxiality, rate and temperature.
+* **Spall** (MAT 15 SPALL): 2, the maximum principal stress ``sigma_1 >= -PC``; 3, the
+  hydrostatic tension ``p <= PC``. A spalled point keeps no deviatoric stress and no tension but
+  is not eroded (LS-DYNA: it carries compression only). SPALL 1, the pressure limit
+  ``p >= PC``, is the strength's ``pressure_cutoff``, not a failure.
+* **Failure strain** ``eps_p >= FS`` (MAT 3 and MAT 10: their own ``update`` flags it; here it
+  is read and may be given for any model).
+* ***MAT_ADD_EROSION**: ``p >= MXPRES``, ``p <= MNPRES``, ``sigma_1 >= SIGP1``, ``q >= SIGVM``,
+  ``eps_p >= MXEPS`` (all off at their defaults), the failure time ``t >= FAILTM``; with ``NCS``
+  criteria to be met at once (default 1). NUMFIP (points of an element that must fail before it
+  is deleted) is the FE part's, and the element time step below DTMIN too.
+
+The failure state lives in three history columns after the strength model's own
+(``hist[:, off:off + 3]`` = ``damage, eps_p_seen, status``): ``status`` 0 sound, 1 failed
+without erosion (no deviator, no tension), 2 failed and to be eroded. A point that fails also
+gets the strength's own ``failed`` flag (``failed_index``), so the strength ``update`` keeps its
+deviator at zero from then on.
+
+Units are the user's: parameters must be in one consistent system, as in LS-DYNA.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+from fenics_sph._numba_cache import jit_on_first_call
+
+__all__ = [
+    "STATUS_ERODE",
+    "STATUS_FAILED",
+    "STATUS_SOUND",
+    "Failure",
+    "failure_all",
+    "failure_of",
+    "johnson_cook_failure_strain",
+    "principal_stress_max",
+]
+
+_F8 = npt.NDArray[np.float64]
+
+STATUS_SOUND = 0.0
+STATUS_FAILED = 1.0
+STATUS_ERODE = 2.0
+
+# props layout
+_P_JC = 0  # 1: Johnson-Cook damage on
+_P_D1 = 1  # D1..D5 at 1..5
+_P_EFMIN = 6
+_P_EPSO = 7
+_P_TR = 8
+_P_TM = 9
+_P_TIDX = 10  # history column of the temperature, -1 for none
+_P_SPALL = 11
+_P_PC = 12
+_P_FS = 13
+_P_MXPRES = 14
+_P_MNPRES = 15
+_P_SIGP1 = 16
+_P_SIGVM = 17
+_P_MXEPS = 18
+_P_FAILTM = 19
+_P_NCS = 20
+_P_FIDX = 21  # history column of the strength model's own failed flag, -1 for none
+_P_ERODE = 22  # 1: damage and add-erosion failures erode (status 2), 0: status 1
+_NPROPS = 23
+
+
+@numba.njit(cache=True)
+def johnson_cook_failure_strain(
+    d1: float, d2: float, d3: float, d4: float, d5: float, efmin: float,
+    triax: float, rate_star: float, tstar: float,
+) -> float:  # fmt: skip
+    """``max(EFMIN, [D1 + D2 exp(D3 sigma*)] [1 + D4 ln eps_dot*] [1 + D5 T*])``.
+
+    Args:
+        d1: D1.
+        d2: D2.
+        d3: D3.
+        d4: D4.
+        d5: D5 (the Johnson-Cook damage constants).
+        efmin: lower bound of the failure strain (LS-DYNA EFMIN).
+        triax: stress triaxiality ``sigma_m / sigma_eff`` (positive in tension).
+        rate_star: ``eps_dot / EPSO`` (values below 1 are read as 1).
+        tstar: homologous temperature (clipped to [0, 1]).
+    """
+    ef = d1 + d2 * math.exp(d3 * triax)
+    if d4 != 0.0 and rate_star > 1.0:
+        ef *= 1.0 + d4 * math.log(rate_star)
+    if d5 != 0.0:
+        ef *= 1.0 + d5 * min(max(tstar, 0.0), 1.0)
+    return max(ef, efmin)
+
+
+@numba.njit(cache=True)
+def principal_stress_max(s: np.ndarray, p: float) -> float:
+    """Largest eigenvalue of ``sigma = s - p I`` for a symmetric deviator ``s`` (3, 3).
+
+    The trigonometric solution of the deviator's characteristic equation (Smith 1961): with
+    ``J2 = s:s / 2``, ``J3 = det s``, ``cos 3 theta = (3 sqrt 3 / 2) J3 / J2^(3/2)``, the largest
+    principal deviatoric stress is ``2 sqrt(J2 / 3) cos theta``.
+    """
+    s00 = s[0, 0]
+    s11 = s[1, 1]
+    s22 = s[2, 2]
+    s01 = 0.5 * (s[0, 1] + s[1, 0])
+    s12 = 0.5 * (s[1, 2] + s[2, 1])
+    s02 = 0.5 * (s[0, 2] + s[2, 0])
+    j2 = 0.5 * (s00 * s00 + s11 * s11 + s22 * s22) + s01 * s01 + s12 * s12 + s02 * s02
+    if j2 <= 0.0:
+        return -p
+    j3 = (s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02)
+          + s02 * (s01 * s12 - s11 * s02))  # fmt: skip
+    c = 1.5 * math.sqrt(3.0) * j3 / j2**1.5
+    c = min(max(c, -1.0), 1.0)
+    theta = math.acos(c) / 3.0
+    return 2.0 * math.sqrt(j2 / 3.0) * math.cos(theta) - p
+
+
+@numba.njit(cache=True)
+def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: np.ndarray,
+           off: int) -> float:  # fmt: skip
+    """Evaluate point failure; returns the new status (also in ``hist[off + 2]``)."""
+    status = hist[off + 2]
+    if status != STATUS_SOUND:
+        return status
+    ep = hist[0]
+    dep = ep - hist[off + 1]
+    hist[off + 1] = ep
+    q = 0.0
+    for i in range(3):
+        for j in range(3):
+            q += s[i, j] * s[i, j]
+    q = math.sqrt(1.5 * q)
+    fidx = int(fp[_P_FIDX])
+    erode = STATUS_ERODE if fp[_P_ERODE] != 0.0 else STATUS_FAILED
+    new = STATUS_SOUND
+    if fidx >= 0 and hist[fidx] != 0.0:  # the strength model failed the point itself (FS)
+        new = erode
+    # Johnson-Cook damage
+    if fp[_P_JC] != 0.0 and dep > 0.0 and q > 0.0:
+        tidx = int(fp[_P_TIDX])
+        tstar = 0.0
+        if tidx >= 0 and math.isfinite(fp[_P_TM]):
+            tstar = (hist[tidx] - fp[_P_TR]) / (fp[_P_TM] - fp[_P_TR])
+        rate_star = dep / (dt * fp[_P_EPSO]) if dt > 0.0 else 1.0
+        ef = johnson_cook_failure_strain(
+            fp[_P_D1], fp[_P_D1 + 1], fp[_P_D1 + 2], fp[_P_D1 + 3], fp[_P_D1 + 4], fp[_P_EFMIN],
+            -p / q, rate_star, tstar,
+        )  # fmt: skip
+        hist[off] += dep / ef
+        if hist[off] >= 1.0:
+            new = erode
+    # criteria counted towards NCS (*MAT_ADD_EROSION) and the plastic failure strain
+    met = 0
+    if ep >= fp[_P_FS]:
+        met += 1
+    if p >= fp[_P_MXPRES]:
+        met += 1
+    if p <= fp[_P_MNPRES]:
+        met += 1
+    if q >= fp[_P_SIGVM]:
+        met += 1
+    if ep >= fp[_P_MXEPS]:
+        met += 1
+    if t >= fp[_P_FAILTM]:
+        met += 1
+    spall = int(fp[_P_SPALL])
+    if math.isfinite(fp[_P_SIGP1]) or spall == 2:
+        s1 = principal_stress_max(s, p)
+        if s1 >= fp[_P_SIGP1]:
+            met += 1
+        if spall == 2 and s1 >= -fp[_P_PC] and new == STATUS_SOUND:
+            new = STATUS_FAILED
+    if spall == 3 and p <= fp[_P_PC] and new == STATUS_SOUND:
+        new = STATUS_FAILED
+    if met >= fp[_P_NCS]:
+        new = erode
+    if new != STATUS_SOUND:
+        hist[off + 2] = new
+        if fidx >= 0:
+            hist[fidx] = 1.0
+        s[:, :] = 0.0
+    return new
+
+
+_T = numba.types
+_A1 = _T.Array(_T.float64, 1, "C")
+_A2 = _T.Array(_T.float64, 2, "C")
+_A3 = _T.Array(_T.float64, 3, "C")
+_AB = _T.Array(_T.boolean, 1, "C")
+
+
+@jit_on_first_call(
+    _T.int64(_A1, _A3, _A1, _A2, _T.int64, _T.float64, _T.float64, _AB, _A1),
+    cache=True,
+    parallel=True,
+)
+def failure_all(
+    fprops: _F8,
+    s: _F8,
+    p: _F8,
+    hist: _F8,
+    off: int,
+    t: float,
+    dt: float,
+    active: npt.NDArray[np.bool_],
+    status: _F8,
+) -> int:
+    """Evaluate the failure of every active point after a step (in place).
+
+    Points that fail get a zero deviator; failed points (status != 0) keep no tension
+    (``p = max(p, 0)``).
+
+    Args:
+        fprops: (23,) the :meth:`Failure.props`.
+        s: (n, 3, 3) deviatoric stresses at the end of the step.
+        p: (n,) pressures at the end of the step.
+        hist: (n, nh) histories; ``hist[:, 0]`` the effective plastic strain, the failure's
+            columns at ``off:off + 3``.
+        off: the first failure column.
+        t: the time at the end of the step.
+        dt: the step.
+        active: (n,) bool; inactive points are left alone.
+        status: (n,) output: each point's status (0 sound, 1 failed, 2 erode).
+
+    Returns:
+        The number of points that failed in this call.
+    """
+    newly = 0
+    for i in numba.prange(s.shape[0]):
+        st = hist[i, off + 2]
+        if active[i]:
+            before = st
+            st = _point(s[i], p[i], t, dt, fprops, hist[i], off)
+            if before == STATUS_SOUND and st != STATUS_SOUND:
+                newly += 1
+            if st != STATUS_SOUND and p[i] < 0.0:
+                p[i] = 0.0
+        status[i] = st
+    return newly
+
+
+@dataclass(frozen=True)
+class Failure:
+    """Failure criteria of a material (see the module docstring for the laws).
+
+    Attributes:
+        d1, d2, d3, d4, d5: Johnson-Cook damage constants (all 0: no damage).
+        efmin: lower bound of the Johnson-Cook failure strain.
+        epso: reference strain rate of ``eps_dot*``.
+        tr, tm: room and melt temperatures of ``T*`` (tm inf: no temperature term).
+        temperature_index: history column of the temperature (-1: none).
+        spall: MAT 15 SPALL 0 (none), 1 (pressure limit: the strength's PC), 2 (principal
+            stress), 3 (hydrostatic tension).
+        pc: the spall stress PC (<= 0).
+        fs: effective plastic failure strain (inf: none).
+        mxpres, mnpres, sigp1, sigvm, mxeps, failtm: *MAT_ADD_EROSION criteria (off at inf,
+            -inf for MNPRES).
+        ncs: number of *MAT_ADD_EROSION criteria that must be met at once.
+        numfip: failed points of an FE element before it is deleted (>= 1).
+        dtmin: an FE element whose own stable time step falls below this is deleted.
+        failed_index: history column of the strength model's own failed flag (-1: none).
+        erode: failures delete the element / deactivate the particle (LS-DYNA EROD = 0); with
+            False a failed point keeps only compression and is not removed.
+    """
+
+    d1: float = 0.0
+    d2: float = 0.0
+    d3: float = 0.0
+    d4: float = 0.0
+    d5: float = 0.0
+    efmin: float = 0.0
+    epso: float = 1.0
+    tr: float = 0.0
+    tm: float = math.inf
+    temperature_index: int = -1
+    spall: int = 0
+    pc: float = -math.inf
+    fs: float = math.inf
+    mxpres: float = math.inf
+    mnpres: float = -math.inf
+    sigp1: float = math.inf
+    sigvm: float = math.inf
+    mxeps: float = math.inf
+    failtm: float = math.inf
+    ncs: int = 1
+    numfip: int = 1
+    dtmin: float = 0.0
+    failed_index: int = -1
+    erode: bool = True
+
+    n_hist: ClassVar[int] = 3
+    hist_names: ClassVar[tuple[str, ...]] = ("damage", "eps_p_seen", "failure_status")
+
+    def __post_init__(self) -> None:
+        name = "Failure"
+        for key in ("d1", "d2", "d3", "d4", "d5", "efmin", "epso", "tr"):
+            v = getattr(self, key)
+            if not math.isfinite(v):
+                raise ValueError(f"{name}: {key.upper()} must be finite, got {v}")
+        if self.efmin < 0.0:
+            raise ValueError(f"{name}: EFMIN must be >= 0, got {self.efmin}")
+        if self.epso <= 0.0:
+            raise ValueError(f"{name}: EPSO must be > 0, got {self.epso}")
+        if self.tm <= self.tr:
+            raise ValueError(f"{name}: TM must be > TR, got TM={self.tm}, TR={self.tr}")
+        if self.spall not in (0, 1, 2, 3):
+            raise ValueError(f"{name}: SPALL must be 0, 1, 2 or 3, got {self.spall}")
+        if self.pc > 0.0:
+            raise ValueError(f"{name}: PC must be <= 0, got {self.pc}")
+        if self.spall in (2, 3) and not math.isfinite(self.pc):
+            raise ValueError(f"{name}: SPALL {self.spall} needs a finite PC < 0")
+        if not self.fs > 0.0:
+            raise ValueError(f"{name}: FS must be > 0, got {self.fs}")
+        if not self.mxeps > 0.0:
+            raise ValueError(f"{name}: MXEPS must be > 0, got {self.mxeps}")
+        if self.ncs < 1:
+            raise ValueError(f"{name}: NCS must be >= 1, got {self.ncs}")
+        if self.numfip < 1:
+            raise ValueError(f"{name}: NUMFIP must be >= 1, got {self.numfip}")
+        if not self.dtmin >= 0.0:
+            raise ValueError(f"{name}: DTMIN must be >= 0, got {self.dtmin}")
+        if self.jc_damage and self.johnson_cook_strain(0.0) <= 0.0 and self.efmin <= 0.0:
+            raise ValueError(f"{name}: D1 + D2 must be > 0 (the failure strain at sigma* = 0)")
+
+    @property
+    def jc_damage(self) -> bool:
+        """Whether the Johnson-Cook damage law is on (any of D1-D5 non-zero)."""
+        return any((self.d1, self.d2, self.d3, self.d4, self.d5))
+
+    def johnson_cook_strain(
+        self, triaxiality: float, rate_star: float = 1.0, tstar: float = 0.0
+    ) -> float:
+        """The Johnson-Cook failure strain at a triaxiality, ``eps_dot*`` and ``T*``."""
+        return float(
+            johnson_cook_failure_strain(
+                self.d1, self.d2, self.d3, self.d4, self.d5, self.efmin, triaxiality,
+                rate_star, tstar,
+            )
+        )  # fmt: skip
+
+    @property
+    def active(self) -> bool:
+        """Whether any criterion can fail a point."""
+        return bool(
+            self.jc_damage or self.spall in (2, 3) or math.isfinite(self.fs)
+            or math.isfinite(self.mxpres) or math.isfinite(self.mnpres)
+            or math.isfinite(self.sigp1) or math.isfinite(self.sigvm)
+            or math.isfinite(self.mxeps) or math.isfinite(self.failtm) or self.dtmin > 0.0
+        )  # fmt: skip
+
+    def props(self) -> _F8:
+        """The criteria packed as (23,) float64 for :func:`failure_all`."""
+        out = np.zeros(_NPROPS)
+        out[_P_JC] = 1.0 if self.jc_damage else 0.0
+        out[_P_D1 : _P_D1 + 5] = (self.d1, self.d2, self.d3, self.d4, self.d5)
+        out[_P_EFMIN] = self.efmin
+        out[_P_EPSO] = self.epso
+        out[_P_TR] = self.tr
+        out[_P_TM] = self.tm
+        out[_P_TIDX] = self.temperature_index
+        out[_P_SPALL] = self.spall
+        out[_P_PC] = self.pc
+        out[_P_FS] = self.fs
+        out[_P_MXPRES] = self.mxpres
+        out[_P_MNPRES] = self.mnpres
+        out[_P_SIGP1] = self.sigp1
+        out[_P_SIGVM] = self.sigvm
+        out[_P_MXEPS] = self.mxeps
+        out[_P_FAILTM] = self.failtm
+        out[_P_NCS] = self.ncs
+        out[_P_FIDX] = self.failed_index
+        out[_P_ERODE] = 1.0 if self.erode else 0.0
+        return out
+
+    def with_strength(self, strength: Any) -> Failure:
+        """This failure completed by a strength model's own failure fields.
+
+        A model with a ``failed`` history column (MAT 3, MAT 10, MAT 15) gives its index and a
+        ``temperature`` column its index; a *MAT_JOHNSON_COOK brings D1-D5, EFMIN, EPSO, TR,
+        TM, SPALL with its PC, and EROD (``erode``) where this failure does not set them.
+        """
+        names = tuple(getattr(strength, "hist_names", ()))
+        kw: dict[str, Any] = {}
+        if "failed" in names:
+            kw["failed_index"] = names.index("failed")
+        if "temperature" in names:
+            kw["temperature_index"] = names.index("temperature")
+        if isinstance(getattr(strength, "d1", None), float) and not self.jc_damage:
+            for key in ("d1", "d2", "d3", "d4", "d5", "efmin"):
+                kw[key] = float(getattr(strength, key))
+        fs = float(getattr(strength, "fs", math.inf))
+        if fs < self.fs:
+            kw["fs"] = fs
+        for key in ("epso", "tr", "tm"):
+            if hasattr(strength, key):
+                kw[key] = float(getattr(strength, key))
+        spall = int(getattr(strength, "spall", 0))
+        if self.spall == 0 and spall in (2, 3) and math.isfinite(strength.pc):
+            kw["spall"] = spall
+            kw["pc"] = float(strength.pc)
+        if not bool(getattr(strength, "erode", True)):
+            kw["erode"] = False
+        return replace(self, **kw)
+
+
+def failure_of(material: Any) -> Failure | None:
+    """The failure of a part's material, or None when nothing can fail.
+
+    A ``Material``'s ``failure`` completed by its strength model (:meth:`Failure.with_strength`),
+    or the strength model's own; with None the part skips the failure pass.
+    """
+    strength = getattr(material, "strength", material)
+    base = getattr(material, "failure", None)
+    fail = (base if base is not None else Failure()).with_strength(strength)
+    return fail if fail.active else None
