@@ -389,7 +389,8 @@ class Simulation:
     def energies(self) -> dict[str, float]:
         """The glstat-like energies at the last completed step."""
         out = {"kinetic": self._ke, "internal": 0.0, "hourglass": 0.0, "viscous": 0.0,
-               "plastic": 0.0, "contact": 0.0}  # fmt: skip
+               "plastic": 0.0, "contact": 0.0, "eroded_internal": 0.0,
+               "eroded_kinetic": 0.0}  # fmt: skip
         keys = []
         items = []
         for part in self.parts:
@@ -403,7 +404,10 @@ class Simulation:
                 out["contact"] += float(c.energy())
         out["wall"] = self.wall_energy
         out["external_work"] = out.get("external_work", 0.0) + self.external_work
-        total = out["kinetic"] + out["internal"] + out["hourglass"] + out["contact"] + out["wall"]
+        # eroded elements and particles take their energies out of the calculation, not out of
+        # the balance (LS-DYNA's glstat: eroded internal and kinetic energy)
+        total = (out["kinetic"] + out["internal"] + out["hourglass"] + out["contact"]
+                 + out["wall"] + out["eroded_internal"] + out["eroded_kinetic"])  # fmt: skip
         out["total"] = total
         e0 = self.history.get("total", [total])[0]
         den = e0 + self.external_work
@@ -439,6 +443,10 @@ class Simulation:
         if not self._started:
             self._start()
         dt_new = self._stable_dt()
+        if dt_new == math.inf and self.step_count > 0:
+            # nothing limits the step any more (every element eroded, on every rank: the value
+            # is the reduction's): the free nodes fly on at the last step
+            dt_new = self._dt_prev
         if not (dt_new > 0.0 and math.isfinite(dt_new)):
             self._fail(f"t={self.t:.6g}: the stable time step is {dt_new}; {self._controlling()}")
         if self.step_count == 0:
@@ -633,6 +641,8 @@ class Simulation:
                 contact=e["contact"],
                 hourglass=e["hourglass"],
                 rigidwall=e["wall"],
+                eroded_internal=e["eroded_internal"],
+                eroded_kinetic=e["eroded_kinetic"],
                 external_work=e["external_work"],
             )
             for r in self.recorders:

@@ -69,6 +69,7 @@ from fenics_sph.fem.hyperelastic import NeoHookean
 from fenics_sph.fem.mass import lumped_mass
 from fenics_sph.fem.timestep import characteristic_lengths, element_time_steps
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
+from fenics_sph.materials.failure import STATUS_ERODE, failure_all, failure_of
 from fenics_sph.materials.strength import UPDATE_SIGNATURE
 
 __all__ = ["ElementFormulation", "HourglassControl", "HourglassType", "SolidPart"]
@@ -275,6 +276,12 @@ class SolidPart(_NodalPart):
         self._p = np.full(npts, self._p0)
         self._e = np.full(npts, self._e0)
         self._hist = np.ascontiguousarray(self._init_hist(npts), dtype=np.float64)
+        # erosion: the cells still in the calculation (None: all of them)
+        self._eroded = np.zeros(nc, dtype=np.bool_)
+        self._alive: npt.NDArray[np.int64] | None = None
+        self._status = np.zeros(npts)
+        self._point_active = np.ones(npts, dtype=np.bool_)
+        self.n_eroded = 0
         self._qhg = np.zeros((nc, 3, 4))
         self._c = np.full(npts, self._c0)
         self._rate = np.zeros(npts)
@@ -297,11 +304,15 @@ class SolidPart(_NodalPart):
         self._fext_old = (np.zeros((n, 3)), np.zeros((n, 3)))
         self.wall_impulse = 0.0
         self._energy = {"internal": 0.0, "hourglass": 0.0, "viscous": 0.0, "plastic": 0.0,
-                        "external_work": 0.0}  # fmt: skip
+                        "external_work": 0.0, "eroded_internal": 0.0,
+                        "eroded_kinetic": 0.0}  # fmt: skip
 
     # --- setup helpers -------------------------------------------------------------------------
     def _setup_material(self, material: Any) -> None:
         self.material = material
+        self.failure: Any = None
+        self._foff = 0
+        self._fprops = np.zeros(0)
         self._update = _kernels.no_eos
         self._props = np.zeros(1)
         self._eos = _kernels.no_eos
@@ -336,6 +347,13 @@ class SolidPart(_NodalPart):
             nh = int(getattr(strength, "n_hist", 1))
             init = getattr(strength, "init_hist", None)
             self._init_hist = init if init is not None else (lambda n: np.zeros((n, max(nh, 1))))
+            self.failure = failure_of(material)
+            if self.failure is not None:
+                # the failure's columns (damage, eps_p seen, status) after the strength's own
+                self._foff = nh
+                self._fprops = self.failure.props()
+                base = self._init_hist
+                self._init_hist = lambda n: np.hstack([base(n), np.zeros((n, 3))])
         # the fused kernels take the material's jitted functions as addresses, resolved once
         # (self._update and self._eos keep the functions alive)
         self._update_addr = np.zeros(2, dtype=np.int64)
@@ -461,6 +479,8 @@ class SolidPart(_NodalPart):
         self._energy["hourglass"] += e_hg
         self._energy["viscous"] += e_visc
         self._energy["plastic"] += e_pl
+        if self.failure is not None and dt > 0.0:
+            self._fail_and_erode(t, dt)
         with dolfinx.common.Timer("~SPH: FE force assembly"), threads(self._n_cells):
             fp, fn = self._external_forces(t)
             if fp is not None:
@@ -523,6 +543,8 @@ class SolidPart(_NodalPart):
             self._dtcell = np.empty(nt, dtype=np.int64)
         mat = (self._update_addr, self._props, self._use_eos, self._eos_addr, self._eprops,
                self._pc, self._bulk, self._shear)  # fmt: skip
+        if self._alive is not None:
+            return self._updated_lagrangian_alive(dt, fbuf, mat)
         if self.element == ElementFormulation.ONE_POINT:
             hg = self.hourglass
             kind = {
@@ -550,6 +572,104 @@ class SolidPart(_NodalPart):
         k = int(np.argmin(self._dtmin))
         self._dt_cache = (float(self._dtmin[k]), int(self._dtcell[k]))
         return e_int, e_hg, e_visc, e_pl
+
+    def _updated_lagrangian_alive(
+        self, dt: float, fbuf: _F8, mat: tuple[Any, ...]
+    ) -> tuple[float, float, float, float]:
+        """:meth:`_updated_lagrangian` over the cells not eroded (gathered, then scattered)."""
+        alive = self._alive
+        assert alive is not None
+        nq = self.n_points
+        pts = (alive[:, None] * nq + np.arange(nq)[None, :]).ravel()
+        s, p, e = self._s[pts], self._p[pts], self._e[pts]
+        hist, c, rate = self._hist[pts], self._c[pts], self._rate[pts]
+        kcells = np.ascontiguousarray(self._kcells[alive])
+        if alive.size == 0:
+            fbuf[:] = 0.0
+            if fbuf.shape[0] > 1:
+                _kernels.reduce_buffers(fbuf, self._f)
+            self._dt_cache = (math.inf, -1)
+            return 0.0, 0.0, 0.0, 0.0
+        if self.element == ElementFormulation.ONE_POINT:
+            hg = self.hourglass
+            kind = {
+                HourglassType.NONE: _kernels.HG_NONE,
+                HourglassType.VISCOUS: _kernels.HG_VISCOUS,
+                HourglassType.STIFFNESS: _kernels.HG_STIFFNESS,
+            }[hg.type]
+            qhg = self._qhg[alive]
+            e_int, e_pl, e_hg, e_visc = _kernels.hex1_step(
+                *mat, self._young, self._x, self._v, dt, kcells,
+                np.ascontiguousarray(self._vol0_1[alive]), self.rho0, s, p, e, hist, qhg, c,
+                rate, kind, hg.qm, self._q1, self._q2, fbuf, self._err, self._dtmin,
+                self._dtcell,
+            )  # fmt: skip
+            self._qhg[alive] = qhg
+        else:
+            e_hg = 0.0
+            selective = self.element == ElementFormulation.SELECTIVE_REDUCED
+            e_int, e_pl, e_visc = _kernels.full_step(
+                *mat, self._x, self._v, dt, kcells, self._dndxi, self._wq,
+                np.ascontiguousarray(self._vol0[alive]), self.rho0, selective, s, p, e, hist, c,
+                rate, self._q1, self._q2, fbuf, self._err, self._faces, self._dtmin,
+                self._dtcell,
+            )  # fmt: skip
+        self._s[pts], self._p[pts], self._e[pts] = s, p, e
+        self._hist[pts], self._c[pts], self._rate[pts] = hist, c, rate
+        if self._err[0] >= 0:
+            self._err[0] = int(alive[self._err[0]])
+        if fbuf.shape[0] > 1:
+            _kernels.reduce_buffers(fbuf, self._f)
+        k = int(np.argmin(self._dtmin))
+        cell = int(self._dtcell[k])
+        self._dt_cache = (float(self._dtmin[k]), int(alive[cell]) if cell >= 0 else -1)
+        return e_int, e_hg, e_visc, e_pl
+
+    def _fail_and_erode(self, t: float, dt: float) -> None:
+        """Evaluate the failure of every point; delete the cells with NUMFIP eroding points.
+
+        A deleted cell's internal energy ``sum_q rho0 V0_q (e_q - e0)`` moves from ``internal``
+        to ``eroded_internal`` (the total is unchanged); its stress, pressure and hourglass
+        forces are zeroed and it leaves the force pass and the stable time step. Its nodes keep
+        their lumped masses: a node left without cells moves on as a free node (its kinetic
+        energy stays in the kinetic energy, as LS-DYNA's ENMASS = 1 retains eroded nodes).
+        """
+        assert self.failure is not None
+        nq = self.n_points
+        failure_all(self._fprops, self._s, self._p, self._hist, self._foff, t, dt,
+                    self._point_active, self._status)  # fmt: skip
+        per_cell = (self._status.reshape(-1, nq) == STATUS_ERODE).sum(axis=1)
+        new = (per_cell >= min(self.failure.numfip, nq)) & ~self._eroded
+        if not new.any():
+            return
+        cells = np.flatnonzero(new)
+        pts = (cells[:, None] * nq + np.arange(nq)[None, :]).ravel()
+        mass = self.rho0 * self._vol0.reshape(-1)[pts]
+        ie = float(np.dot(mass, self._e[pts] - self._e0))
+        self._energy["internal"] -= ie
+        self._energy["eroded_internal"] += ie
+        self._s[pts] = 0.0
+        self._p[pts] = 0.0
+        self._e[pts] = self._e0
+        self._c[pts] = self._c0
+        self._rate[pts] = 0.0
+        self._qhg[cells] = 0.0
+        self._point_active[pts] = False
+        self._eroded |= new
+        self.n_eroded = int(self._eroded.sum())
+        self._alive = np.flatnonzero(~self._eroded).astype(np.int64)
+        self._dt_cache = None
+
+    @property
+    def eroded(self) -> npt.NDArray[np.bool_]:
+        """(n_cells,) bool: the cells deleted by erosion."""
+        return self._eroded
+
+    def free_nodes(self) -> npt.NDArray[np.bool_]:
+        """(n,) bool: nodes no cell left holds (this rank's cells; eroded ones move freely)."""
+        held = np.zeros(self._x.shape[0], dtype=np.bool_)
+        held[self._cells[~self._eroded].ravel()] = True
+        return ~held
 
     def _check(self, t: float, incr: Sequence[float]) -> None:
         """Raise InstabilityError on every rank if any rank has a bad element."""
@@ -588,6 +708,8 @@ class SolidPart(_NodalPart):
             return math.inf
         if self._dt_cache is not None:
             dtk, k = self._dt_cache
+            if k < 0:  # every cell eroded
+                return math.inf
         else:
             with dolfinx.common.Timer("~SPH: FE stable dt"), threads(self._n_cells):
                 length = characteristic_lengths(self._x, self._lcells, hexahedron=self._is_hex)
@@ -595,6 +717,7 @@ class SolidPart(_NodalPart):
                 c = self._c.reshape(-1, nq).max(axis=1)
                 rate = self._rate.reshape(-1, nq).min(axis=1)
                 dts = element_time_steps(length, c, rate=rate, q1=self._q1, q2=self._q2)
+                dts[self._eroded] = math.inf  # deleted cells leave the time step
             k = int(np.argmin(dts))
             dtk = float(dts[k])
         self.dt_element = self._cell_offset + k
@@ -629,6 +752,11 @@ class SolidPart(_NodalPart):
         self._qhg[:] = 0.0
         self._c[:] = self._c0
         self._rate[:] = 0.0
+        self._eroded[:] = False
+        self._alive = None
+        self._status[:] = 0.0
+        self._point_active[:] = True
+        self.n_eroded = 0
         self.wall_impulse = 0.0
         self._fext_old = (np.zeros_like(self._f), np.zeros_like(self._f))
         for key in self._energy:

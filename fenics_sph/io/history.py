@@ -7,6 +7,7 @@ shortest text that reads back to the same float64), so a CSV round trip is exact
 Energy balance, as LS-DYNA's glstat reports it::
 
     total        = kinetic + internal + contact + hourglass + viscous + rigidwall
+                   + eroded_internal + eroded_kinetic
     energy_ratio = total / (total_0 + external_work)
 
 where total_0 is the total of the first recorded row and external_work the work done on the
@@ -61,6 +62,8 @@ ENERGY_COLUMNS = (
     "hourglass",
     "viscous",
     "rigidwall",
+    "eroded_internal",
+    "eroded_kinetic",
     "external_work",
     "total",
     "energy_ratio",
@@ -206,6 +209,8 @@ class EnergyHistory:
         hourglass: float = 0.0,
         viscous: float = 0.0,
         rigidwall: float = 0.0,
+        eroded_internal: float = 0.0,
+        eroded_kinetic: float = 0.0,
         external_work: float = 0.0,
         **extra: float,
     ) -> dict[str, float]:
@@ -223,6 +228,8 @@ class EnergyHistory:
                 ``internal`` (LS-DYNA's system damping energy; pass 0 where the artificial
                 viscosity heats the particles, whose internal energy then holds it).
             rigidwall: energy taken by rigid walls (LS-DYNA's stonewall energy).
+            eroded_internal: internal energy of the elements and particles eroded so far.
+            eroded_kinetic: kinetic energy of the nodes and particles removed so far.
             external_work: cumulative work of external forces since the start.
             **extra: one value for each of ``extra_columns``.
 
@@ -237,7 +244,17 @@ class EnergyHistory:
                 f"{self.extra_columns}; missing {sorted(missing)}, unknown {sorted(unknown)}"
             )
         values = np.array(
-            [kinetic, internal, contact, hourglass, viscous, rigidwall, external_work]
+            [
+                kinetic,
+                internal,
+                contact,
+                hourglass,
+                viscous,
+                rigidwall,
+                eroded_internal,
+                eroded_kinetic,
+                external_work,
+            ]
             + [extra[k] for k in self.extra_columns],
             dtype=np.float64,
         )
@@ -245,16 +262,16 @@ class EnergyHistory:
             self.comm.Allreduce(MPI.IN_PLACE, values, op=MPI.SUM)
         else:
             self.comm.Bcast(values, root=0)
-        total = float(values[:6].sum())
+        total = float(values[:8].sum())
         if self._initial_total is None:
             self._initial_total = total
-        denominator = self._initial_total + float(values[6])
+        denominator = self._initial_total + float(values[8])
         ratio = total / denominator if denominator != 0.0 else math.nan
         row: dict[str, float] = {"t": float(t), "step": int(step), "dt": float(dt)}
-        row.update(zip(ENERGY_COLUMNS[3:10], values[:7].tolist(), strict=True))
+        row.update(zip(ENERGY_COLUMNS[3:12], values[:9].tolist(), strict=True))
         row["total"] = total
         row["energy_ratio"] = ratio
-        row.update(zip(self.extra_columns, values[7:].tolist(), strict=True))
+        row.update(zip(self.extra_columns, values[9:].tolist(), strict=True))
         self._table.write_rows([[row[k] for k in self._table.header]])
         return row
 

@@ -42,6 +42,7 @@ from fenics_sph import _checks
 from fenics_sph._numba_cache import function_address, jit_on_first_call
 from fenics_sph.errors import InstabilityError
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
+from fenics_sph.materials.failure import failure_all, failure_of
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _k
 from fenics_sph.sph import distributed as _dist
@@ -131,6 +132,11 @@ class SPHPart:
         symmetry_planes: mirror planes (``*BOUNDARY_SPH_SYMMETRY_PLANE``).
         maxv: particles faster than this are deactivated (``*CONTROL_SPH`` MAXV).
         box: particles outside it are deactivated (``*CONTROL_SPH`` BOXID).
+        erosion: what a particle whose material fails (:mod:`fenics_sph.materials.failure`)
+            becomes (``*CONTROL_SPH`` IEROD): 0, what the material law leaves (no deviatoric
+            stress, no tension); 1, partially deactivated: no stress at all, still in the
+            neighbour sums with its mass and momentum; 2, totally deactivated like MAXV and
+            BOXID (out of every sum; its kinetic and internal energy booked as eroded).
         skin: neighbour-list skin as a fraction of the largest search radius.
         name: part name for messages.
         comm: the part's communicator. COMM_SELF: the part lives on one rank (in a multi-rank
@@ -167,6 +173,7 @@ class SPHPart:
         symmetry_planes: tuple[SymmetryPlane, ...] = (),
         maxv: float = np.inf,
         box: Box | None = None,
+        erosion: int = 0,
         skin: float = 0.15,
         name: str = "sph",
         comm: MPI.Comm = MPI.COMM_SELF,
@@ -177,6 +184,9 @@ class SPHPart:
             raise TypeError(f"SPHPart: particles must be a ParticleSet, got {type(particles)}")
         comm = _checks.communicator("SPHPart", "comm", comm)
         maxv = _checks.real("SPHPart", "maxv", maxv, gt=0.0, finite=False)
+        erosion = _checks.integer("SPHPart", "erosion", erosion, ge=0)
+        if erosion > 2:
+            raise ValueError(f"SPHPart: erosion (IEROD) must be 0, 1 or 2, got {erosion}")
         skin = _checks.real("SPHPart", "skin", skin, ge=0.0)
         rebalance = _checks.real("SPHPart", "rebalance", rebalance, ge=1.0)
         rebalance_every = _checks.integer("SPHPart", "rebalance_every", rebalance_every, ge=1)
@@ -205,6 +215,7 @@ class SPHPart:
         self.symmetry_planes = tuple(symmetry_planes)
         self.maxv = float(maxv)
         self.box = box
+        self.erosion = int(erosion)
         self.ps = particles.owned()
         if self.distributed:
             self.ps = self._initial_share(self.ps)
@@ -253,11 +264,20 @@ class SPHPart:
         self._nhist = max(
             1, *(int(getattr(m.strength, "n_hist", 1)) for m in self.materials.values())
         )
-        self.hist = np.zeros((n, self._nhist))
+        # failure (damage, spall, erosion criteria): its 3 columns after the widest strength's
+        fails = {pid: failure_of(m) for pid, m in self.materials.items()}
+        self._failure = {pid: f for pid, f in fails.items() if f is not None}
+        self._foff = self._nhist
+        self._fprops = {pid: f.props() for pid, f in self._failure.items()}
+        self.hist = np.zeros((n, self._nhist + (3 if self._failure else 0)))
         for pid, mat in self.materials.items():
             sel = ps.part == pid
             nh = int(mat.strength.n_hist)
             self.hist[sel, :nh] = mat.strength.init_hist(int(sel.sum()))
+        self._fstatus = np.zeros(n)
+        self.eroded_kinetic = 0.0
+        self.eroded_internal = 0.0
+        self.n_failed = 0
         self._rho_ref = ps.rho.copy()
         # reference spacing of the artificial stress: the initial particle spacing (m/rho)^(1/d),
         # exact on the lattices of the generators whatever CSLH was
@@ -299,6 +319,7 @@ class SPHPart:
         self.n_singular = 0
         self.viscous_energy = 0.0
         self.plastic_work = 0.0
+        self._t_now = 0.0
         self.dt_particle = -1
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in part_ids}
         self._part_mask = {pid: ps.part == pid for pid in part_ids}
@@ -436,6 +457,8 @@ class SPHPart:
             "internal": _k.masked_dot(self.ps.m, self.ps.e, act, n),
             "viscous": self.viscous_energy,
             "plastic": self.plastic_work,
+            "eroded_internal": self.eroded_internal,
+            "eroded_kinetic": self.eroded_kinetic,
         }
 
     def part_energies(self) -> dict[int, dict[str, float]]:
@@ -451,6 +474,7 @@ class SPHPart:
     def compute_forces(self, t: float, dt_prev: float) -> None:
         """Advance the particle state over ``dt_prev`` and fill ``f`` at time ``t``."""
         self._steps += 1
+        self._t_now = float(t)
         if self._needs_rebuild():
             self._rebuild()
         else:
@@ -837,7 +861,41 @@ class SPHPart:
         ps.eps_p[:n] = self.hist[:, 0]
         # not np.dot: BLAS threads spin after the call and halve the next Numba kernel's cores
         self.viscous_energy += dt * _k.masked_dot(ps.m, self._evisc, act, n)
+        if self._failure:
+            self._fail(dt)
         self._deactivate()
+
+    def _fail(self, dt: float) -> None:
+        """The material failure of the owned particles after their state update (IEROD)."""
+        ps = self.ps
+        n = self._n
+        act = ps.active[:n]
+        if self._fstatus.shape[0] != n:
+            self._fstatus = np.zeros(n)
+        t = self._t_now
+        for pid, fp in self._fprops.items():
+            mask = self._part_mask[pid]
+            mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
+            self.n_failed += int(failure_all(
+                fp, ps.s[:n], ps.p[:n], self.hist, self._foff, t, dt,
+                np.ascontiguousarray(mask_act), self._fstatus,
+            ))  # fmt: skip
+        failed = act & (self._fstatus != 0.0)
+        if self.erosion >= 1 and failed.any():
+            ps.s[:n][failed] = 0.0
+            ps.p[:n][failed] = 0.0
+        if self.erosion == 2 and failed.any():
+            self._book_eroded(failed)
+            act &= ~failed
+
+    def _book_eroded(self, gone: np.ndarray) -> None:
+        """Book the kinetic and internal energy of owned particles about to be deactivated."""
+        ps = self.ps
+        n = self._n
+        m = ps.m[:n][gone]
+        v = ps.v[:n][gone]
+        self.eroded_kinetic += 0.5 * float(np.einsum("i,ij,ij->", m, v, v))
+        self.eroded_internal += float(np.dot(m, ps.e[:n][gone]))
 
     def _update_eos(self) -> None:
         ps = self.ps
@@ -858,13 +916,18 @@ class SPHPart:
         ps = self.ps
         n = self._n
         act = ps.active[:n]
+        keep = np.ones(n, dtype=np.bool_)
         if np.isfinite(self.maxv):
             speed2 = np.einsum("ij,ij->i", ps.v[:n], ps.v[:n])
-            act &= speed2 <= self.maxv * self.maxv
+            keep &= speed2 <= self.maxv * self.maxv
         if self.box is not None:
             lo = np.asarray(self.box.lower)[: self.dim]
             hi = np.asarray(self.box.upper)[: self.dim]
-            act &= np.all((ps.x[:n] >= lo) & (ps.x[:n] <= hi), axis=1)
+            keep &= np.all((ps.x[:n] >= lo) & (ps.x[:n] <= hi), axis=1)
+        gone = act & ~keep
+        if gone.any():
+            self._book_eroded(gone)
+            act &= keep
 
     def _check(self, t: float) -> None:
         ps = self.ps
