@@ -212,11 +212,11 @@ def test_principal_stress_against_eigvalsh():
         (Failure(sigvm=1.0e9), (0.9e9 / 1.5, 0.0, 0.0), False),
         (Failure(sigp1=1.0e9), (0.5e9, -0.6e9, 0.0), True),  # sigma_1 = s_xx - p = 1.1e9
         (Failure(sigp1=1.0e9), (0.5e9, -0.4e9, 0.0), False),
-        (Failure(mxeps=0.2), (0.0, 0.0, 0.21), True),
-        (Failure(mxeps=0.2), (0.0, 0.0, 0.19), False),
+        (Failure(effeps=0.2), (0.0, 0.0, 0.21), True),
+        (Failure(effeps=0.2), (0.0, 0.0, 0.19), False),
         (Failure(failtm=1.0e-3), (0.0, 0.0, 0.0), True),  # t = 2e-3 below
-        (Failure(mxeps=0.2, mxpres=2.0e9, ncs=2), (0.0, 0.0, 0.21), False),
-        (Failure(mxeps=0.2, mxpres=2.0e9, ncs=2), (0.0, 2.1e9, 0.21), True),
+        (Failure(effeps=0.2, mxpres=2.0e9, ncs=2), (0.0, 0.0, 0.21), False),
+        (Failure(effeps=0.2, mxpres=2.0e9, ncs=2), (0.0, 2.1e9, 0.21), True),
     ],
 )
 def test_add_erosion_criteria(fail, state, expect):

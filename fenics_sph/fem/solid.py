@@ -763,7 +763,7 @@ class SolidPart(_NodalPart):
             self._energy[key] = 0.0
 
     # --- checkpoints (state, set_state: see _NodalPart) ---------------------------------------
-    _CELL_STATE = ("_s", "_p", "_e", "_hist", "_qhg", "_c", "_rate")
+    _CELL_STATE = ("_s", "_p", "_e", "_hist", "_qhg", "_c", "_rate", "_eroded")
 
     def state(self) -> dict[str, np.ndarray]:
         """:meth:`_NodalPart.state` with the wall impulse and the last pass's time step."""
@@ -776,6 +776,10 @@ class SolidPart(_NodalPart):
     def set_state(self, data: Any) -> None:
         """:meth:`_NodalPart.set_state`; the external forces of the last pass are recomputed."""
         super().set_state(data)
+        nq = self.n_points
+        self._point_active[:] = np.repeat(~self._eroded, nq)
+        self.n_eroded = int(self._eroded.sum())
+        self._alive = np.flatnonzero(~self._eroded).astype(np.int64) if self.n_eroded else None
         self.wall_impulse = float(data.share("wall_impulse"))
         dtc = data.per_rank("dt_cache")
         if data.ranks == self.comm.size:

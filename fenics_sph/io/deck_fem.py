@@ -108,6 +108,7 @@ from fenics_sph.io.keyword import model as km
 from fenics_sph.io.keyword.errors import KeywordError
 from fenics_sph.io.keyword.reader import read_raw_block
 from fenics_sph.materials import Elastic
+from fenics_sph.materials.failure import failure_of
 
 __all__ = [
     "FAMILIES",
@@ -792,6 +793,9 @@ def build_shell_part(ctx: _Context, pids: tuple[int, ...]) -> tuple[DeckShellPar
                         f"{first.mid}), which shell parts do not support", "mid")  # fmt: skip
         built, _rho, _e = _material(deck, first, log, kind="shell")
         material = built.strength
+        if failure_of(built) is not None:
+            log.issue(first, "PART", f"shell part {first.pid}: damage, failure and erosion "
+                      "are not simulated for shells (the material never fails)")  # fmt: skip
         mat_text = f"*{iso_card.keyword} {first.mid}"
         model = type(material).__name__
     if np.ptp(thick) > 1e-9 * t_mean:
@@ -1225,14 +1229,16 @@ class PartSums:
         from pathlib import Path
 
         self._hist = PartHistory(Path(directory) / "matsum.csv", comm=self.comm,
-                                 parts=self.pids.tolist())  # fmt: skip
+                                 parts=self.pids.tolist(),
+                                 extra_columns=("eroded_internal", "eroded_kinetic"))  # fmt: skip
 
     def record(self, sim: Any) -> None:
         """Append one row per part at the driver's time (collective)."""
         if self._hist is None:
             return
         k = self.pids.size
-        vals = {n: np.zeros(k) for n in ("mass", "kinetic", "internal", "hourglass")}
+        vals = {n: np.zeros(k) for n in ("mass", "kinetic", "internal", "hourglass",
+                                         "eroded_internal", "eroded_kinetic")}  # fmt: skip
         mom = np.zeros((k, 3))
         for p in self.parts:
             no = int(p.n_owned)
@@ -1250,6 +1256,10 @@ class PartSums:
                 vals["internal"] += np.bincount(idx, weights=m * p.ps.e[:no][act], minlength=k)
                 for d in range(v.shape[1]):
                     mom[:, d] += np.bincount(idx, weights=m * v[:, d], minlength=k)
+                for pid, (ie, ke) in getattr(p, "eroded_by_part", {}).items():
+                    j = int(np.searchsorted(self.pids, pid))
+                    vals["eroded_internal"][j] += ie
+                    vals["eroded_kinetic"][j] += ke
             else:
                 j = int(np.searchsorted(self.pids, p.pid))
                 m = p.m[:no]
@@ -1259,6 +1269,8 @@ class PartSums:
                 vals["kinetic"][j] += 0.5 * float(np.einsum("i,ij,ij->", m, v, v))
                 vals["internal"][j] += float(e["internal"])
                 vals["hourglass"][j] += float(e["hourglass"])
+                vals["eroded_internal"][j] += float(e.get("eroded_internal", 0.0))
+                vals["eroded_kinetic"][j] += float(e.get("eroded_kinetic", 0.0))
                 mom[j] += np.einsum("i,ij->j", m, v)  # no BLAS (its threads spin)
         self._hist.record(sim.t, sim.step_count, momentum=mom, **vals)
 

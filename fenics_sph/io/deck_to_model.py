@@ -76,6 +76,7 @@ from fenics_sph.io.keyword import model as km
 from fenics_sph.io.keyword.cards import ON_DEMAND
 from fenics_sph.io.keyword.errors import KeywordError
 from fenics_sph.materials.eos import Gruneisen, LinearPolynomial
+from fenics_sph.materials.failure import Failure, failure_of
 from fenics_sph.materials.strength import (
     Elastic,
     ElasticPlasticHydro,
@@ -503,7 +504,12 @@ def _plastic_kinematic(mat: km.MatPlasticKinematic, log: _Log) -> PlasticKinemat
 
 def _johnson_cook(mat: km.MatJohnsonCook, log: _Log) -> JohnsonCook:
     if any((mat.d1, mat.d2, mat.d3, mat.d4, mat.d5)):
-        log.issue(mat, mat.keyword, "damage D1-D5 is not implemented: the material never fails")
+        log.note(mat, mat.keyword, "damage D1-D5 with sigma* = mean stress / von Mises "
+                 "(positive in tension: published D3 < 0 as printed)")  # fmt: skip
+    if mat.it:
+        log.note(mat, mat.keyword, "IT ignored: the radial return always iterates to round-off")
+    if mat.numint or mat.dtf:
+        log.note(mat, mat.keyword, "NUMINT and DTF (shell element deletion) are ignored")
     if mat.vp or mat.rateop:
         log.note(mat, mat.keyword, "VP and RATEOP are ignored (the LS-DYNA VP = 0 rate form)")
     if mat.pc == 0.0:
@@ -515,7 +521,49 @@ def _johnson_cook(mat: km.MatJohnsonCook, log: _Log) -> JohnsonCook:
         epso=_positive_or(mat.epso, 1.0), cp=_positive_or(mat.cp, math.inf),
         pr=mat.pr if mat.pr else None, e=mat.e if mat.e > 0.0 else None,
         pc=mat.pc if mat.pc < 0.0 else -math.inf,
+        d1=mat.d1, d2=mat.d2, d3=mat.d3, d4=mat.d4, d5=mat.d5, efmin=mat.efmin,
+        spall=int(mat.spall) if mat.pc < 0.0 else 0, erode=mat.erod == 0.0,
     )  # fmt: skip
+
+
+def _add_erosion(deck: km.Deck, mid: int, log: _Log) -> Failure | None:
+    """The ``*MAT_ADD_EROSION`` of material ``mid`` as a :class:`Failure`, or None."""
+    card = deck.add_erosion.get(mid)
+    if card is None:
+        return None
+    excl = card.excl
+
+    def used(name: str) -> float | None:
+        v = float(getattr(card, name))
+        return None if v == 0.0 or v == excl else v
+
+    for name, what in (("mneps", "minimum principal strain"), ("voleps", "volumetric strain"),
+                       ("mxeps", "maximum principal strain"), ("epssh", "shear strain"),
+                       ("sigth", "Tuler-Butcher stress"), ("impulse", "Tuler-Butcher impulse"),
+                       ("idam", "damage (IDAM card)")):  # fmt: skip
+        if used(name) is not None:
+            log.issue(card, "MAT_ADD_EROSION", f"{name.upper()} ({what}) is not simulated",
+                      name)  # fmt: skip
+    if used("effeps") is not None:
+        log.note(card, "MAT_ADD_EROSION", "EFFEPS compared with the effective plastic strain",
+                 "effeps")  # fmt: skip
+    numfip = int(card.numfip)
+    if numfip < 0:
+        log.issue(card, "MAT_ADD_EROSION", "NUMFIP < 0 (a percentage of the points) read as 1",
+                  "numfip")  # fmt: skip
+        numfip = 1
+
+    def val(name: str, off: float) -> float:
+        v = used(name)
+        return off if v is None else v
+
+    with from_card(card, deck):
+        return Failure(
+            mxpres=val("mxpres", math.inf), mnpres=val("mnpres", -math.inf),
+            sigp1=val("sigp1", math.inf), sigvm=val("sigvm", math.inf),
+            effeps=val("effeps", math.inf), failtm=val("failtm", math.inf),
+            ncs=max(int(card.ncs), 1), numfip=max(numfip, 1),
+        )  # fmt: skip
 
 
 def _hydro(mat: km.MatElasticPlasticHydro, log: _Log) -> ElasticPlasticHydro:
@@ -612,8 +660,10 @@ def _material(
             eos = make(eos_card, mat.ro)
         rho = mat.ro / eos.v0
         e = eos.e0 / mat.ro
+    failure = _add_erosion(deck, part.mid, log)
     with from_card(mat, deck):
-        material = Material(strength, eos, mid=part.mid, eosid=part.eosid if eos else 0)
+        material = Material(strength, eos, mid=part.mid, eosid=part.eosid if eos else 0,
+                            failure=failure)  # fmt: skip
     return material, rho, e
 
 
@@ -928,7 +978,6 @@ _CONTROL_SPH_OPTIONS: tuple[tuple[str, int, bool, str], ...] = (
     ("deriv", 0, True, "h follows dh/dt = (h / d) div v (DERIV 0)"),
     ("ini", 0, True, "h0 = CSLH (m / rho)^(1/d) per particle, or SPHINI (INI 0)"),
     ("ishow", 0, False, "a display option of LS-PrePost: no effect on the run"),
-    ("ierod", 0, True, "no particle is eroded or deactivated on failure (IEROD 0)"),
     ("icont", 0, False, "no particle is eroded, so contact of eroded particles does not arise"),
     ("iavis", 0, True, "Monaghan's artificial viscosity, alpha = Q2, beta = Q1 (IAVIS 0)"),
     ("isymp", 100, False, "a memory setting of LS-DYNA for symmetry planes: no effect here"),
@@ -1089,11 +1138,17 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
                                box, comm)  # fmt: skip
         tl.part_labels = labels
         return _SPHBuild(tl, part_infos, dim, formulation, viscosity, 0, x3, nid, warnings)
+    ierod = int(csph.ierod)
+    if ierod == 3:
+        log.issue(csph, "CONTROL_SPH", "IEROD 3 is not simulated: read as 1 (failed particles "
+                  "keep no stress and stay in the sums)", "ierod")  # fmt: skip
+        ierod = 1
     with from_card(csph if csph.keyword else None, deck):
         sph_part = SPHPart(
             ps, materials, kernel=kernel, formulation=formulation, viscosity=viscosity,
             smoothing=smoothing, symmetry_planes=tuple(planes), maxv=maxv, box=box, name="sph",
             comm=comm, conductivity=ArtificialConductivity(0.0),  # LS-DYNA has none
+            erosion=ierod,
         )  # fmt: skip
     sph_part.part_labels = labels
     return _SPHBuild(sph_part, part_infos, dim, formulation, viscosity, len(planes), x3, nid,
@@ -1142,6 +1197,9 @@ def _total_lagrangian(
     if math.isfinite(maxv) or box is not None:
         log.issue(csph, "CONTROL_SPH", f"MAXV / BOXID ignored with FORM {form}: total-Lagrangian "
                   "particles are never deactivated")  # fmt: skip
+    if any(failure_of(m) is not None for m in materials.values()) or csph.ierod:
+        log.issue(csph, "CONTROL_SPH", f"damage, failure and IEROD are not simulated with FORM "
+                  f"{form} (total-Lagrangian particles never fail)")  # fmt: skip
     if comm.size > 1:
         log.note(csph, "CONTROL_SPH", f"FORM {form}: the total-Lagrangian part is not "
                  f"distributed; each of the {comm.size} ranks advances all particles")  # fmt: skip

@@ -26,8 +26,10 @@ which the strength ``update`` does not see):
 * **Failure strain** ``eps_p >= FS`` (MAT 3 and MAT 10: their own ``update`` flags it; here it
   is read and may be given for any model).
 * ***MAT_ADD_EROSION**: ``p >= MXPRES``, ``p <= MNPRES``, ``sigma_1 >= SIGP1``, ``q >= SIGVM``,
-  ``eps_p >= MXEPS`` (all off at their defaults), the failure time ``t >= FAILTM``; with ``NCS``
-  criteria to be met at once (default 1). NUMFIP (points of an element that must fail before it
+  ``eps_p >= EFFEPS`` (the manual's EFFEPS is the effective total deviatoric strain; here the
+  effective plastic strain, the same once plastic flow dominates; all off at their
+  defaults), the failure time ``t >= FAILTM``; with ``NCS`` criteria to be met at once
+  (default 1). NUMFIP (points of an element that must fail before it
   is deleted) is the FE part's, and the element time step below DTMIN too.
 
 The failure state lives in three history columns after the strength model's own
@@ -83,7 +85,7 @@ _P_MXPRES = 14
 _P_MNPRES = 15
 _P_SIGP1 = 16
 _P_SIGVM = 17
-_P_MXEPS = 18
+_P_EFFEPS = 18
 _P_FAILTM = 19
 _P_NCS = 20
 _P_FIDX = 21  # history column of the strength model's own failed flag, -1 for none
@@ -186,7 +188,7 @@ def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: n
         met += 1
     if q >= fp[_P_SIGVM]:
         met += 1
-    if ep >= fp[_P_MXEPS]:
+    if ep >= fp[_P_EFFEPS]:
         met += 1
     if t >= fp[_P_FAILTM]:
         met += 1
@@ -280,7 +282,7 @@ class Failure:
             stress), 3 (hydrostatic tension).
         pc: the spall stress PC (<= 0).
         fs: effective plastic failure strain (inf: none).
-        mxpres, mnpres, sigp1, sigvm, mxeps, failtm: *MAT_ADD_EROSION criteria (off at inf,
+        mxpres, mnpres, sigp1, sigvm, effeps, failtm: *MAT_ADD_EROSION criteria (off at inf,
             -inf for MNPRES).
         ncs: number of *MAT_ADD_EROSION criteria that must be met at once.
         numfip: failed points of an FE element before it is deleted (>= 1).
@@ -307,7 +309,7 @@ class Failure:
     mnpres: float = -math.inf
     sigp1: float = math.inf
     sigvm: float = math.inf
-    mxeps: float = math.inf
+    effeps: float = math.inf
     failtm: float = math.inf
     ncs: int = 1
     numfip: int = 1
@@ -338,8 +340,8 @@ class Failure:
             raise ValueError(f"{name}: SPALL {self.spall} needs a finite PC < 0")
         if not self.fs > 0.0:
             raise ValueError(f"{name}: FS must be > 0, got {self.fs}")
-        if not self.mxeps > 0.0:
-            raise ValueError(f"{name}: MXEPS must be > 0, got {self.mxeps}")
+        if not self.effeps > 0.0:
+            raise ValueError(f"{name}: EFFEPS must be > 0, got {self.effeps}")
         if self.ncs < 1:
             raise ValueError(f"{name}: NCS must be >= 1, got {self.ncs}")
         if self.numfip < 1:
@@ -372,7 +374,7 @@ class Failure:
             self.jc_damage or self.spall in (2, 3) or math.isfinite(self.fs)
             or math.isfinite(self.mxpres) or math.isfinite(self.mnpres)
             or math.isfinite(self.sigp1) or math.isfinite(self.sigvm)
-            or math.isfinite(self.mxeps) or math.isfinite(self.failtm) or self.dtmin > 0.0
+            or math.isfinite(self.effeps) or math.isfinite(self.failtm) or self.dtmin > 0.0
         )  # fmt: skip
 
     def props(self) -> _F8:
@@ -392,7 +394,7 @@ class Failure:
         out[_P_MNPRES] = self.mnpres
         out[_P_SIGP1] = self.sigp1
         out[_P_SIGVM] = self.sigvm
-        out[_P_MXEPS] = self.mxeps
+        out[_P_EFFEPS] = self.effeps
         out[_P_FAILTM] = self.failtm
         out[_P_NCS] = self.ncs
         out[_P_FIDX] = self.failed_index

@@ -277,6 +277,8 @@ class SPHPart:
         self._fstatus = np.zeros(n)
         self.eroded_kinetic = 0.0
         self.eroded_internal = 0.0
+        #: this rank's eroded (internal, kinetic) energy by part id, for matsum
+        self.eroded_by_part: dict[int, tuple[float, float]] = {}
         self.n_failed = 0
         self._rho_ref = ps.rho.copy()
         # reference spacing of the artificial stress: the initial particle spacing (m/rho)^(1/d),
@@ -894,8 +896,16 @@ class SPHPart:
         n = self._n
         m = ps.m[:n][gone]
         v = ps.v[:n][gone]
-        self.eroded_kinetic += 0.5 * float(np.einsum("i,ij,ij->", m, v, v))
-        self.eroded_internal += float(np.dot(m, ps.e[:n][gone]))
+        ke = 0.5 * m * np.einsum("ij,ij->i", v, v)
+        ie = m * ps.e[:n][gone]
+        self.eroded_kinetic += float(ke.sum())
+        self.eroded_internal += float(ie.sum())
+        pids = ps.part[:n][gone]
+        for pid in np.unique(pids):
+            sel = pids == pid
+            old = self.eroded_by_part.get(int(pid), (0.0, 0.0))
+            self.eroded_by_part[int(pid)] = (old[0] + float(ie[sel].sum()),
+                                             old[1] + float(ke[sel].sum()))  # fmt: skip
 
     def _update_eos(self) -> None:
         ps = self.ps
@@ -985,7 +995,8 @@ class SPHPart:
             out[f"particles:{k.lstrip('_')}"] = getattr(self, k)[:n]
         out["particles:rank"] = np.full(n, self.comm.rank, dtype=np.int32)
         kind = "rank" if self.distributed else "global"
-        out[f"{kind}:energies"] = np.array([self.viscous_energy, self.plastic_work])
+        out[f"{kind}:energies"] = np.array([self.viscous_energy, self.plastic_work,
+                                            self.eroded_internal, self.eroded_kinetic])  # fmt: skip
         out["global:counters"] = np.array(
             [self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances, self.n_migrated],
             dtype=np.int64,
@@ -1033,7 +1044,9 @@ class SPHPart:
         else:
             e = data.value("energies")
             e = e if not self.distributed or self.comm.rank == 0 else np.zeros_like(e)
-        self.viscous_energy, self.plastic_work = (float(v) for v in e)
+        self.viscous_energy, self.plastic_work, self.eroded_internal, self.eroded_kinetic = (
+            float(v) for v in e
+        )
         counters = [int(c) for c in data.value("counters")]
         self._dt_last = float(data.value("dt_last")[0])
         # the lists of the last build, at its positions and smoothing lengths

@@ -215,6 +215,15 @@ KEYWORDS: dict[str, KeywordSpec] = {
         options=_T,
         store="dict:eos:eosid",
     ),
+    "MAT_ADD_EROSION": _spec(
+        m.MatAddErosion,
+        _TITLE,
+        card("mid excl mxpres mneps effeps voleps numfip ncs"),
+        card("mnpres sigp1 sigvm mxeps epssh sigth impulse failtm"),
+        card("idam dmgtyp lcsdg ecrit dmgexp dcrit fadexp lcregd"),
+        options=_T,
+        store="dict:add_erosion:mid",
+    ),
     "HOURGLASS": _spec(
         m.Hourglass,
         _TITLE,

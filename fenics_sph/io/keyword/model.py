@@ -44,6 +44,7 @@ __all__ = [
     "InitialVelocityGeneration",
     "InitialVelocityNode",
     "LoadBody",
+    "MatAddErosion",
     "MatElastic",
     "MatElasticPlasticHydro",
     "MatEnhancedCompositeDamage",
@@ -625,6 +626,41 @@ class EOSTabulated(Entity):
     t8: float = 0.0
     t9: float = 0.0
     t10: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class MatAddErosion(Entity):
+    """``*MAT_ADD_EROSION``: failure criteria added to material MID (0 or EXCL: not used).
+
+    Card 1: MID, EXCL, MXPRES, MNEPS, EFFEPS, VOLEPS, NUMFIP, NCS; card 2: MNPRES, SIGP1, SIGVM,
+    MXEPS, EPSSH, SIGTH, IMPULSE, FAILTM; card 3 (damage, optional): IDAM, DMGTYP, LCSDG, ECRIT,
+    DMGEXP, DCRIT, FADEXP, LCREGD.
+    """
+
+    mid: int
+    excl: float = 0.0
+    mxpres: float = 0.0
+    mneps: float = 0.0
+    effeps: float = 0.0
+    voleps: float = 0.0
+    numfip: float = 1.0
+    ncs: float = 1.0
+    mnpres: float = 0.0
+    sigp1: float = 0.0
+    sigvm: float = 0.0
+    mxeps: float = 0.0
+    epssh: float = 0.0
+    sigth: float = 0.0
+    impulse: float = 0.0
+    failtm: float = 0.0
+    idam: float = 0.0
+    dmgtyp: float = 0.0
+    lcsdg: float = 0.0
+    ecrit: float = 0.0
+    dmgexp: float = 0.0
+    dcrit: float = 0.0
+    fadexp: float = 0.0
+    lcregd: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -1290,6 +1326,7 @@ class Deck:
         default_factory=dict
     )
     hourglasses: dict[int, Hourglass] = field(default_factory=dict)
+    add_erosion: dict[int, MatAddErosion] = field(default_factory=dict)
     node_sets: dict[int, NodeSet] = field(default_factory=dict)
     part_sets: dict[int, PartSet] = field(default_factory=dict)
     segment_sets: dict[int, SegmentSet] = field(default_factory=dict)
