@@ -282,6 +282,11 @@ class SolidPart(_NodalPart):
         self._status = np.zeros(npts)
         self._point_active = np.ones(npts, dtype=np.bool_)
         self.n_eroded = 0
+        #: called with the cells about to be deleted (their state still in place), e.g. by
+        #: :class:`fenics_sph.coupling.adaptive.AdaptiveSolidToSPH`, which then owns their
+        #: internal energy
+        self.on_erode: Callable[[npt.NDArray[np.int64]], None] | None = None
+        self._orphan: npt.NDArray[np.bool_] | None = None
         self._qhg = np.zeros((nc, 3, 4))
         self._c = np.full(npts, self._c0)
         self._rate = np.zeros(npts)
@@ -644,10 +649,13 @@ class SolidPart(_NodalPart):
             return
         cells = np.flatnonzero(new)
         pts = (cells[:, None] * nq + np.arange(nq)[None, :]).ravel()
-        mass = self.rho0 * self._vol0.reshape(-1)[pts]
-        ie = float(np.dot(mass, self._e[pts] - self._e0))
-        self._energy["internal"] -= ie
-        self._energy["eroded_internal"] += ie
+        if self.on_erode is not None:
+            self.on_erode(cells)
+        else:
+            mass = self.rho0 * self._vol0.reshape(-1)[pts]
+            ie = float(np.dot(mass, self._e[pts] - self._e0))
+            self._energy["internal"] -= ie
+            self._energy["eroded_internal"] += ie
         self._s[pts] = 0.0
         self._p[pts] = 0.0
         self._e[pts] = self._e0
@@ -690,6 +698,8 @@ class SolidPart(_NodalPart):
                 self.wall_impulse += bc.apply(t, self._x, v, self._m, self.n_owned)
             else:
                 bc.apply(t, self._x, v)
+        if self._orphan is not None:  # nodes whose mass went to particles: fixed
+            v[self._orphan] = 0.0
 
     def stable_dt(self) -> float:
         """Min over this rank's cells of ``L / c`` (see :mod:`fenics_sph.fem.timestep`).
