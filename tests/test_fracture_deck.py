@@ -9,11 +9,15 @@ cells whose plastic strain passed 0.04 and its glstat.csv balances, counting the
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 from mpi4py import MPI
 
 import numpy as np
+import pytest
 
 from fenics_sph.cli import main
 from fenics_sph.io.history import read_csv
@@ -50,3 +54,25 @@ def test_run_erodes_and_balances(tmp_path):
         ms = read_csv(out / "matsum.csv")
         last = ms["t"] == ms["t"].max()
         assert ms["eroded_internal"][last][0] == g["eroded_internal"][-1]
+
+
+@pytest.mark.serial
+def test_two_ranks_erode_as_one(tmp_path):
+    """The deck on 2 ranks (a subprocess) writes the serial glstat.csv and matsum.csv to 1e-10
+    of each column's scale: the same cells fail, in the same steps."""
+    serial, two = tmp_path / "serial", tmp_path / "two"
+    assert main(["run", str(DECK), "--out", str(serial), "--no-progress"]) == 0
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="passive")
+    cmd = [str(Path(sys.executable).parent / "mpiexec"), "-n", "2", sys.executable, "-m",
+           "mpi4py", "-m", "fenics_sph.cli", "run", str(DECK), "--out", str(two),
+           "--no-progress"]  # fmt: skip
+    subprocess.run(cmd, check=True, env=env, timeout=600, capture_output=True)
+    for name in ("glstat.csv", "matsum.csv"):
+        a, b = read_csv(serial / name), read_csv(two / name)
+        assert a.keys() == b.keys() and a["t"].shape == b["t"].shape
+        for k in a:
+            scale = max(float(np.max(np.abs(a[k]))), 1e-300)
+            if k.endswith("momentum"):  # zero (symmetric bar): the scale is m V0
+                scale = float(np.max(a["mass"])) * 200.0
+            assert float(np.max(np.abs(a[k] - b[k]))) <= 1e-10 * scale, (name, k)
+    assert read_csv(serial / "glstat.csv")["eroded_internal"][-1] > 0.0

@@ -121,6 +121,7 @@ class _Writer:
             d.parts,
             d.sections,
             d.materials,
+            d.add_erosion,
             d.eos,
             d.hourglasses,
             d.boxes,
