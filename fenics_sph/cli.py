@@ -161,15 +161,15 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
                    "(--restart continues)", file=sys.stderr)  # fmt: skip
         return 128 + int(res.stopped_by)
     e = res.energies
+    eroded = e.get("eroded_internal", 0.0) + e.get("eroded_kinetic", 0.0)
+    eroded_text = (f", eroded internal {e['eroded_internal']:.6g}, eroded kinetic "
+                   f"{e['eroded_kinetic']:.6g}" if eroded else "")  # fmt: skip
     _say(
         comm,
         f"done: t = {res.time:.6g} in {res.steps} steps ({res.wall_seconds:.1f} s), energy "
         f"ratio {e['energy_ratio']:.4f} (kinetic {e['kinetic']:.6g}, internal "
         f"{e['internal']:.6g}, hourglass {e['hourglass']:.6g}, contact {e['contact']:.6g}, "
-        f"rigid wall {e['wall']:.6g}"
-        + (f", eroded internal {e['eroded_internal']:.6g}, eroded kinetic "
-           f"{e['eroded_kinetic']:.6g}" if e.get("eroded_internal") or e.get("eroded_kinetic")
-           else "") + ")",
+        f"rigid wall {e['wall']:.6g}{eroded_text})",
     )
     labels = {
         "particles_sph_pvd": "ParaView series",
