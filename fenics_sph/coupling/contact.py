@@ -216,6 +216,9 @@ class NodesToSurfaceContact:
         if not self.skin > 0.0:
             raise ValueError(f"NodesToSurfaceContact '{name}': skin must be > 0, got {self.skin}")
         self._pad = 2.0 * tmax + self.skin
+        # a master that erodes (a SolidPart with a failure model): the surface follows it
+        self._follows_erosion = getattr(master, "failure", None) is not None
+        self._eroded_seen = 0
         self._setup_surface()
         self._ft = np.zeros((n, 3))
         self._kslave = self._slave_stiffness(slave, n, self.slsfac * float(sfs))
@@ -272,14 +275,84 @@ class NodesToSurfaceContact:
         vol = np.asarray(slave.m[:n]) / np.asarray(slave.ps.rho[:n])
         return np.ascontiguousarray(scale * bulk * np.cbrt(vol), dtype=np.float64)
 
-    def _setup_surface(self) -> None:
-        """Replicate the exterior facets (global node ids, outward cyclic order) on all ranks."""
+    def _exposed_facets(self) -> tuple[_I4, _I4]:
+        """The facets with exactly one cell left (not eroded) over all ranks, and that cell.
+
+        Each rank returns the facets whose remaining cell it owns (collective: the per-facet
+        counts of remaining cells are summed over the ranks on the facet index map).
+        """
         master = self.master
         msh = master.mesh
         top = msh.topology
         top.create_connectivity(2, 3)
-        facets = dolfinx.mesh.exterior_facet_indices(top).astype(np.int32)
-        facets = facets[facets < top.index_map(2).size_local]
+        top.create_connectivity(3, 2)
+        fmap = top.index_map(2)
+        nf = fmap.size_local + fmap.num_ghosts
+        nc = int(master.n_cells)
+        alive = ~np.asarray(master.eroded[:nc], dtype=bool)
+        c2f = top.connectivity(3, 2)
+        nfc = c2f.offsets[1] - c2f.offsets[0]
+        cf = c2f.array[: c2f.offsets[nc]].reshape(nc, nfc)
+        local = np.bincount(cf[alive].ravel(), minlength=nf).astype(np.float64)
+        vec = dolfinx.la.vector(fmap, 1, dtype=np.float64)
+        vec.array[:] = local
+        vec.scatter_reverse(dolfinx.la.InsertMode.add)
+        vec.scatter_forward()
+        total = vec.array
+        facets = np.flatnonzero((total == 1.0) & (local == 1.0)).astype(np.int32)
+        # the remaining cell of each: the owned alive cell among the facet's cells
+        owner = np.full(nf, -1, dtype=np.int32)
+        rows = np.repeat(np.arange(nc, dtype=np.int32), nfc)[np.repeat(alive, nfc)]
+        owner[cf[alive].ravel()] = rows
+        return facets, owner[facets]
+
+    def update_surface(self) -> bool:
+        """Follow the master's erosion: the facets its deleted cells exposed become segments.
+
+        LS-DYNA's ``*CONTACT_ERODING_NODES_TO_SURFACE``: the master surface is rebuilt from the
+        cells left whenever the brick part deleted cells (collective). Particles that were on
+        a segment that is gone lose their contact history; the others keep it on the same
+        segment in its new place.
+
+        Returns:
+            Whether the surface changed.
+        """
+        eroded = getattr(self.master, "n_eroded", None)
+        if eroded is None:
+            return False
+        total = int(self.comm.allreduce(int(eroded), op=MPI.SUM))
+        if total == self._eroded_seen:
+            return False
+        self._eroded_seen = total
+        old_keys = [tuple(sorted(r)) for r in self._sgid[self.facet_nodes].tolist()]
+        facets, cells = self._exposed_facets()
+        self._setup_segments(facets, cells)
+        new_index = {tuple(sorted(r)): i for i, r in
+                     enumerate(self._sgid[self.facet_nodes].tolist())}  # fmt: skip
+        remap = np.array([new_index.get(k, -1) for k in old_keys] + [-1], dtype=np.int32)
+        self._pfac = np.ascontiguousarray(remap[self._pfac], dtype=np.int32)
+        self._rs = np.zeros_like(self.surface_x)
+        self._gather_surface()
+        self._xsprev = self.surface_x.copy()
+        self._build_grid()
+        return True
+
+    def _setup_surface(self) -> None:
+        """Replicate the exterior facets (global node ids, outward cyclic order) on all ranks."""
+        self._setup_segments(None, None)
+
+    def _setup_segments(self, facets: _I4 | None, cells: _I4 | None) -> None:
+        """:meth:`_setup_surface` of ``facets`` (this rank's, with the cell each belongs to).
+
+        None: the mesh's exterior facets.
+        """
+        master = self.master
+        msh = master.mesh
+        top = msh.topology
+        top.create_connectivity(2, 3)
+        if facets is None:
+            facets = dolfinx.mesh.exterior_facet_indices(top).astype(np.int32)
+            facets = facets[facets < top.index_map(2).size_local]
         V = master.V
         node2dof = np.empty(msh.geometry.x.shape[0], dtype=np.int32)
         node2dof[msh.geometry.dofmaps[0].ravel()] = V.dofmap.list.ravel()
@@ -290,7 +363,7 @@ class NodesToSurfaceContact:
             geo = geo[:, [0, 1, 3, 2]]  # tensor -> cyclic order
         dofs = node2dof[geo]
         f2c = top.connectivity(2, 3)
-        cell = f2c.array[f2c.offsets[facets]]
+        cell = f2c.array[f2c.offsets[facets]] if cells is None else cells
         xcell = msh.geometry.x[msh.geometry.dofmaps[0][cell]]
         xf = msh.geometry.x[geo]
         nrm = np.cross(xf[:, 1] - xf[:, 0], xf[:, -1] - xf[:, 0])
@@ -422,6 +495,8 @@ class NodesToSurfaceContact:
             dt: the last time step (for damping/friction work and the SOFT=1, 2 stiffness).
         """
         with dolfinx.common.Timer("~SPH: contact"):
+            if self._follows_erosion:
+                self.update_surface()
             self._refresh()
             if self.rebuilds == 0:
                 self._build_grid()
