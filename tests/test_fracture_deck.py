@@ -76,3 +76,33 @@ def test_two_ranks_erode_as_one(tmp_path):
                 scale = float(np.max(a["mass"])) * 200.0
             assert float(np.max(np.abs(a[k] - b[k]))) <= 1e-10 * scale, (name, k)
     assert read_csv(serial / "glstat.csv")["eroded_internal"][-1] > 0.0
+
+
+@pytest.mark.serial
+def test_deck_solid_to_sph(tmp_path, capsys):
+    """The bar with ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` (NQ 2, IPSPH 2): failed cells become
+    particles; mass and momentum of nodes plus particles stay (1e-10), the balance 1 %."""
+    from fenics_sph.io.deck_to_model import build_simulation
+    from fenics_sph.io.keyword import read_deck
+
+    text = DECK.read_text().replace(
+        "*END", "*DEFINE_ADAPTIVE_SOLID_TO_SPH\n         1         1         2         2\n*END"
+    )
+    deck_path = tmp_path / "bar_sph.k"
+    deck_path.write_text(text)
+    assert main(["info", str(deck_path)]) == 0
+    out = capsys.readouterr().out
+    head, _, notes = out.partition("notes:")
+    assert "DEFINE_ADAPTIVE" not in head and "not simulated (1):" in head
+    assert "640 SPH particles of part 2 reserved" in notes
+    sim, info = build_simulation(read_deck(deck_path), comm=MPI.COMM_SELF, progress=False)
+    solid, debris = next(p for p in sim.parts if not hasattr(p, "ps")), sim.parts[-1]
+    m0 = float(solid.m.sum())
+    summary = sim.run(info.end_time)
+    act = debris.active
+    assert act.any() and solid.n_eroded == int(act.sum()) // 8
+    m1 = float(solid.m.sum()) + float(debris.m[act].sum())
+    assert abs(m1 - m0) <= 1e-10 * m0
+    mom = solid.m @ solid.v + debris.m[act] @ debris.v[act]
+    assert np.max(np.abs(mom)) <= 1e-10 * m0 * 200.0  # the bar's momentum is 0
+    assert abs(summary.energies["energy_ratio"] - 1.0) < 0.01

@@ -667,6 +667,69 @@ def _material(
     return material, rho, e
 
 
+# --------------------------------------------------------------------------- solid to SPH
+
+
+def _adaptive_sph(
+    deck: km.Deck, fe_parts: list[Any], sph_part: Any, log: _Log, comm: MPI.Comm
+) -> list[Any]:
+    """The SPH parts that ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` makes of failing bricks.
+
+    One :class:`AdaptiveSolidToSPH` per card whose IPID is a hexahedral brick part with a
+    failure model; its reserve becomes an SPH part of its own (IPSPH, the brick's material,
+    CSLH from ISSPH). What cannot be done is reported: ICPL 1, a part set, MPI, a deck that
+    already has SPH particles (one SPH part per run).
+    """
+    from fenics_sph.coupling.adaptive import AdaptiveSolidToSPH
+
+    out: list[Any] = []
+    by_pid = {int(getattr(p, "pid", -1)): p for p in fe_parts}
+    for card in deck.adaptive_sph:
+        kw = "DEFINE_ADAPTIVE_SOLID_TO_SPH"
+        why = None
+        solid = by_pid.get(int(card.ipid))
+        if card.ipid <= 0:
+            why = "IPID must be a part id (part sets are not simulated)"
+        elif solid is None:
+            why = f"IPID {card.ipid} is not a brick part of the run"
+        elif not getattr(solid, "_is_hex", False):
+            why = f"part {card.ipid} is not made of hexahedra"
+        elif getattr(solid, "failure", None) is None:
+            why = f"part {card.ipid}'s material cannot fail (no damage or erosion criterion)"
+        elif comm.size > 1:
+            why = "solid to SPH runs on one rank only"
+        elif sph_part is not None or out:
+            why = "the deck has SPH particles already (one SPH part per run)"
+        if why is not None:
+            log.issue(card, kw, f"not simulated: {why}")
+            continue
+        assert solid is not None
+        if card.icpl != 0:
+            log.issue(card, kw, "ICPL 1 (particles bound to the mesh) is not simulated: the "
+                      "particles are free debris (ICPL 0)", "icpl")  # fmt: skip
+        sec = deck.sections.get(int(card.issph)) if card.issph else None
+        cslh = float(sec.cslh) if isinstance(sec, km.SectionSPH) else 1.2
+        if card.issph and not isinstance(sec, km.SectionSPH):
+            log.issue(card, kw, f"ISSPH {card.issph} is not a *SECTION_SPH: CSLH 1.2", "issph")
+        with from_card(card, deck):
+            conv = AdaptiveSolidToSPH(solid, nq=max(int(card.nq), 1),
+                                      pid=int(card.ipsph) or int(card.ipid), cslh=cslh,
+                                      gid_offset=int(deck.sph.nid.max(initial=0)) + 1)  # fmt: skip
+            csph = deck.control_sph
+            form = int(csph.form) if int(csph.form) in (0, 1, 2, 3) else 0
+            bulk = deck.control_bulk_viscosity
+            sph = SPHPart(conv.particles, {conv.pid: solid.material}, formulation=form,
+                          viscosity=ArtificialViscosity.from_lsdyna(bulk.q1, bulk.q2),
+                          conductivity=ArtificialConductivity(0.0), name="debris")  # fmt: skip
+            conv.bind(sph)
+        sph.part_labels = {conv.pid: f"part {conv.pid} (debris of part {card.ipid})"}
+        log.note(card, kw, f"part {card.ipid}: {conv.particles.n} SPH particles of part "
+                 f"{conv.pid} reserved ({conv.k} a cell at its Gauss points, inactive until "
+                 "the cell fails; ICPL 0, free debris)")  # fmt: skip
+        out.append(sph)
+    return out
+
+
 # --------------------------------------------------------------------------- walls
 
 
@@ -1322,7 +1385,8 @@ def build_simulation(
         raise _fail(deck.control_sph, deck, f"a {dim}D SPH deck with solid parts: solids are "
                     "3D, set IDIM 3", "idim")  # fmt: skip
     sph_part = built.part if built is not None else None
-    parts: list[Any] = ([sph_part] if sph_part is not None else []) + fe_parts
+    debris = _adaptive_sph(deck, fe_parts, sph_part, log, comm)
+    parts: list[Any] = ([sph_part] if sph_part is not None else []) + fe_parts + debris
     if not parts:
         raise KeywordError(
             "no part can be simulated: " + "; ".join(str(i) for i in log.issues),

@@ -215,6 +215,13 @@ KEYWORDS: dict[str, KeywordSpec] = {
         options=_T,
         store="dict:eos:eosid",
     ),
+    "DEFINE_ADAPTIVE_SOLID_TO_SPH": _spec(
+        m.DefineAdaptiveSolidToSPH,
+        card("did title", (10, 70), option="ID"),
+        card("ipid itype nq ipsph issph icpl iopt cpcd"),
+        options=frozenset({"ID"}),
+        store="list:adaptive_sph",
+    ),
     "MAT_ADD_EROSION": _spec(
         m.MatAddErosion,
         _TITLE,

@@ -35,6 +35,7 @@ __all__ = [
     "DatabaseBinaryD3dump",
     "DatabaseBinaryD3plot",
     "Deck",
+    "DefineAdaptiveSolidToSPH",
     "EOSGruneisen",
     "EOSLinearPolynomial",
     "EOSTabulated",
@@ -626,6 +627,26 @@ class EOSTabulated(Entity):
     t8: float = 0.0
     t9: float = 0.0
     t10: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class DefineAdaptiveSolidToSPH(Entity):
+    """``*DEFINE_ADAPTIVE_SOLID_TO_SPH``: failed solids of IPID become SPH particles.
+
+    IPID (part or part set, IPID < 0 a set), ITYPE, NQ particles per direction, IPSPH the
+    particles' part id, ISSPH their *SECTION_SPH, ICPL 0 (debris) / 1 (coupled), IOPT, CPCD.
+    """
+
+    did: int = 0
+    title: str = ""
+    ipid: int = 0
+    itype: int = 0
+    nq: int = _z(1)
+    ipsph: int = 0
+    issph: int = 0
+    icpl: int = 0
+    iopt: int = 0
+    cpcd: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -1327,6 +1348,7 @@ class Deck:
     )
     hourglasses: dict[int, Hourglass] = field(default_factory=dict)
     add_erosion: dict[int, MatAddErosion] = field(default_factory=dict)
+    adaptive_sph: list[DefineAdaptiveSolidToSPH] = field(default_factory=list)
     node_sets: dict[int, NodeSet] = field(default_factory=dict)
     part_sets: dict[int, PartSet] = field(default_factory=dict)
     segment_sets: dict[int, SegmentSet] = field(default_factory=dict)

@@ -141,6 +141,7 @@ class _Writer:
             d.prescribed_motions,
             d.body_loads,
             d.contacts,
+            d.adaptive_sph,
         )
         for seq in sequences:
             for entity in seq:
