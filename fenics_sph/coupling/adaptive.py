@@ -18,9 +18,16 @@ every cell, inactive, so the SPH part never changes size) and activated when the
   kinetic energy, the cell's internal energy moves to the particles.
 
 A node left without cells has (to round-off) no mass left: it is fixed and massless from then on
-(its share is in the particles). ICPL = 0: the particles interact with the mesh through contact
-only (a ``NodesToSurfaceContact`` of the SPH part). ICPL = 1 (particles bound to the remaining
-mesh) is not implemented, nor MPI runs (the reserve and the cells must be on one rank).
+(its share is in the particles). ICPL = 0: the particles are free debris; they meet the mesh
+only through a contact defined for them. ICPL = 1 (particles bound to the remaining mesh) is
+not implemented.
+
+MPI: every rank reserves the particles of the cells it owns (global ids from the global cell
+number), and a distributed SPH part spreads them over its domains as any particles. A
+conversion is collective (the solid part reduces whether any rank deleted cells): each rank
+computes its cells' particles, the states are gathered on every rank and each rank fills the
+rows it owns; the mass the nodes give up and the nodes left without cells are summed over the
+ranks on the node index map, so shared nodes lose the same mass on every copy.
 
 Where LS-DYNA places the particles uniformly in the element, the Gauss points are used here:
 they make the mass and momentum transfer exact on distorted cells too.
@@ -61,7 +68,7 @@ def _shape(xi: _F8) -> tuple[_F8, _F8]:
 
 
 class AdaptiveSolidToSPH:
-    """Converts the eroding hexahedra of a solid part into SPH particles (ITYPE 1, ICPL 0).
+    """Converts the eroding hexahedra of a solid part into SPH particles (ICPL 0).
 
     Build it on the solid part, make the SPH part from :attr:`particles` (they start inactive),
     then :meth:`bind` it; from then on every cell the solid erodes turns into particles.
@@ -79,19 +86,18 @@ class AdaptiveSolidToSPH:
         """Reserve the particles of every cell of ``solid``.
 
         Args:
-            solid: a hexahedral :class:`SolidPart` on one rank.
+            solid: a hexahedral :class:`SolidPart` (the SPH part made of :attr:`particles`
+                must have the same communicator).
             nq: NQ (>= 1).
             pid: part id of the particles (LS-DYNA IPSPH).
             cslh: smoothing length over the particle spacing ``(m / rho)^(1/3)``.
             gid_offset: first global id of the reserve.
 
         Raises:
-            ValueError: tetrahedra, several ranks, or a bad NQ.
+            ValueError: tetrahedra or a bad NQ.
         """
         if not getattr(solid, "_is_hex", False):
             raise ValueError("AdaptiveSolidToSPH: the solid part must be of hexahedra")
-        if solid.comm.size > 1:
-            raise ValueError("AdaptiveSolidToSPH: runs on one rank only (the reserve is local)")
         if int(nq) < 1:
             raise ValueError(f"AdaptiveSolidToSPH: NQ must be >= 1, got {nq}")
         if not (cslh > 0.0 and math.isfinite(cslh)):
@@ -119,7 +125,7 @@ class AdaptiveSolidToSPH:
         self.particles = ParticleSet(
             dim=3, x=xp, v=np.zeros((nc * k, 3)), m=m, rho=np.full(nc * k, rho0), h=h,
             part=np.full(nc * k, self.pid, dtype=np.int32),
-            gid=gid_offset + np.arange(nc * k, dtype=np.int64),
+            gid=gid_offset + k * solid._cell_offset + np.arange(nc * k, dtype=np.int64),
             active=np.zeros(nc * k, dtype=np.bool_),
         )  # fmt: skip
         self.gid_offset = int(gid_offset)
@@ -128,55 +134,87 @@ class AdaptiveSolidToSPH:
 
     def bind(self, sph: Any) -> None:
         """Attach the SPH part built from :attr:`particles`; the solid calls :meth:`convert`."""
-        if sph.distributed:
-            raise ValueError("AdaptiveSolidToSPH: the SPH part must live on one rank")
         n = sph.n_owned
-        if not np.isin(self.particles.gid, sph.ps.gid[:n]).all():
+        comm = self.solid.comm
+        if sph.distributed != (comm.size > 1):
+            raise ValueError("AdaptiveSolidToSPH: the SPH part must be distributed over the "
+                             "solid part's ranks (or both on one rank)")  # fmt: skip
+        lo = self.gid_offset
+        hi = self.gid_offset + self.k * int(comm.allreduce(self.solid.n_cells))
+        own = sph.ps.gid[:n]
+        held = int(np.count_nonzero((own >= lo) & (own < hi)))
+        if comm.allreduce(held) != hi - lo:
             raise ValueError("AdaptiveSolidToSPH: the SPH part does not hold the reserve")
         self.sph = sph
         self.solid.on_erode = self.convert
 
     def convert(self, cells: npt.NDArray[np.int64]) -> None:
-        """Replace the cells (being eroded, their state still in place) by their particles."""
+        """Replace the cells (being eroded, their state still in place) by their particles.
+
+        Collective when the part has several ranks (``cells`` may be empty on some).
+        """
+        from mpi4py import MPI
+
+        import dolfinx
+
         solid, sph = self.solid, self.sph
+        comm = solid.comm
         k = self.k
         nq_pts = solid.n_points
+        cells = np.asarray(cells, dtype=np.int64)
         xe = solid._x[self._cells[cells]]  # (c, 8, 3)
         ve = solid._v[self._cells[cells]]
         xp = np.einsum("ka,cai->cki", self._n, xe)
         vp = np.einsum("ka,cai->cki", self._n, ve)
         jac = np.einsum("cai,kaj->ckij", xe, self._dn)
-        rho = solid.rho0 * self._det0[cells] / np.linalg.det(jac)
+        rho = (
+            solid.rho0 * self._det0[cells] / np.linalg.det(jac) if cells.size else np.zeros((0, k))
+        )
         mp = self._mp[cells]  # (c, k)
-        # the nodes give up the particles' mass: m_a -= sum_p m_p N_a(xi_p)
+        # the nodes give up the particles' mass: m_a -= sum_p m_p N_a(xi_p), summed over the
+        # ranks that share a node
         dm = np.einsum("ck,ka->ca", mp, self._n)
         nodes = self._cells[cells]
         m_nodes = solid._m
         ke_nodes = 0.5 * float(np.einsum("ca,cai,cai->", dm, ve, ve))
-        np.subtract.at(m_nodes, nodes.ravel(), dm.ravel())
         ke_part = 0.5 * float(np.einsum("ck,cki,cki->", mp, vp, vp))
         solid._energy["eroded_kinetic"] += ke_nodes - ke_part
-        # the cells' mean state
+        imap = solid.V.dofmap.index_map
+        dmv = dolfinx.la.vector(imap, 1, dtype=np.float64)
+        dmv.array[:] = 0.0
+        np.add.at(dmv.array, nodes.ravel(), dm.ravel())
+        dmv.scatter_reverse(dolfinx.la.InsertMode.add)
+        dmv.scatter_forward()
+        m_nodes -= dmv.array[: m_nodes.shape[0]]
+        # the cells' mean state, gathered on every rank with the particles' global ids
         pts = cells[:, None] * nq_pts + np.arange(nq_pts)[None, :]
-        s = solid._s[pts].mean(axis=1)
-        p = solid._p[pts].mean(axis=1)
-        e = solid._e[pts].mean(axis=1)
-        hist = solid._hist[pts].mean(axis=1)
-        # rows of the reserve particles in the SPH part
+        mean = (lambda a: a[pts].mean(axis=1)) if cells.size else (
+            lambda a: np.zeros((0, *a.shape[1:])))  # fmt: skip
+        s, p, e, c = mean(solid._s), mean(solid._p), mean(solid._e), mean(solid._c)
+        hist = mean(solid._hist)
+        gids = self.gid_offset + k * (solid._cell_offset + cells[:, None]) + np.arange(k)[None, :]
+        mine = (gids.ravel(), xp.reshape(-1, 3), vp.reshape(-1, 3), rho.reshape(-1),
+                np.repeat(s, k, axis=0), np.repeat(p, k), np.repeat(e, k), np.repeat(c, k),
+                np.repeat(hist, k, axis=0))  # fmt: skip
+        parts = comm.allgather(mine) if comm.size > 1 else [mine]
+        g_all, x_all, v_all, r_all, s_all, p_all, e_all, c_all, h_all = (
+            np.concatenate([q[i] for q in parts]) for i in range(9))  # fmt: skip
         ps = sph.ps
         n = sph.n_owned
-        gids = self.gid_offset + (cells[:, None] * k + np.arange(k)[None, :]).ravel()
         order = np.argsort(ps.gid[:n])
-        rows = order[np.searchsorted(ps.gid[:n], gids, sorter=order)]
-        ps.x[rows] = xp.reshape(-1, 3)
-        ps.v[rows] = vp.reshape(-1, 3)
-        ps.rho[rows] = rho.reshape(-1)
-        ps.s[rows] = np.repeat(s, k, axis=0)
-        ps.p[rows] = np.repeat(p, k)
-        ps.e[rows] = np.repeat(e, k)
-        ps.cs[rows] = np.repeat(solid._c[pts].mean(axis=1), k)
-        nh = min(sph.hist.shape[1], hist.shape[1])
-        sph.hist[rows, :nh] = np.repeat(hist[:, :nh], k, axis=0)
+        pos = np.searchsorted(ps.gid[:n], g_all, sorter=order)
+        pos = np.minimum(pos, max(n - 1, 0))
+        hit = (ps.gid[:n][order[pos]] == g_all) if n else np.zeros(g_all.size, dtype=bool)
+        rows = order[pos[hit]]
+        ps.x[rows] = x_all[hit]
+        ps.v[rows] = v_all[hit]
+        ps.rho[rows] = r_all[hit]
+        ps.s[rows] = s_all[hit]
+        ps.p[rows] = p_all[hit]
+        ps.e[rows] = e_all[hit]
+        ps.cs[rows] = c_all[hit]
+        nh = min(sph.hist.shape[1], h_all.shape[1] if h_all.ndim == 2 else 0)
+        sph.hist[rows, :nh] = h_all[hit, :nh]
         ps.eps_p[rows] = sph.hist[rows, 0]
         ps.active[rows] = True
         sph._vlast[rows] = ps.v[rows]
@@ -184,11 +222,16 @@ class AdaptiveSolidToSPH:
         # the cells' internal energy is now the particles' (m e); the solid forgets it
         ie = float(np.dot(mp.reshape(-1), np.repeat(e, k) - solid._e0))
         solid._energy["internal"] -= ie
-        self.n_converted += int(cells.size)
-        # nodes without cells keep no mass: fixed, their share is in the particles
-        held = np.zeros(m_nodes.shape[0], dtype=np.bool_)
-        held[solid._cells[~(solid._eroded | np.isin(np.arange(solid.n_cells), cells))]] = True
-        orphan = ~held
+        self.n_converted += int(comm.allreduce(int(cells.size), op=MPI.SUM))
+        # nodes held by no cell on any rank keep no mass: fixed, their share is in the particles
+        gone = solid._eroded.copy()
+        gone[cells] = True
+        held = dolfinx.la.vector(imap, 1, dtype=np.float64)
+        held.array[:] = 0.0
+        np.add.at(held.array, self._cells[~gone].ravel(), 1.0)
+        held.scatter_reverse(dolfinx.la.InsertMode.add)
+        held.scatter_forward()
+        orphan = held.array[: m_nodes.shape[0]] == 0.0
         # (not 0: the driver divides by it; the fixed node's velocity stays 0 whatever its f)
         m_nodes[orphan] = np.finfo(float).tiny
         solid._orphan = orphan

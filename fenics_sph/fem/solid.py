@@ -645,7 +645,11 @@ class SolidPart(_NodalPart):
                     self._point_active, self._status)  # fmt: skip
         per_cell = (self._status.reshape(-1, nq) == STATUS_ERODE).sum(axis=1)
         new = (per_cell >= min(self.failure.numfip, nq)) & ~self._eroded
-        if not new.any():
+        if self.on_erode is not None and self.comm.size > 1:
+            # the conversion to particles is collective: every rank takes part when any erodes
+            if self.comm.allreduce(int(new.sum()), op=MPI.SUM) == 0:
+                return
+        elif not new.any():
             return
         cells = np.flatnonzero(new)
         pts = (cells[:, None] * nq + np.arange(nq)[None, :]).ravel()

@@ -677,8 +677,8 @@ def _adaptive_sph(
 
     One :class:`AdaptiveSolidToSPH` per card whose IPID is a hexahedral brick part with a
     failure model; its reserve becomes an SPH part of its own (IPSPH, the brick's material,
-    CSLH from ISSPH). What cannot be done is reported: ICPL 1, a part set, MPI, a deck that
-    already has SPH particles (one SPH part per run).
+    CSLH from ISSPH), distributed over ``comm``. What cannot be done is reported: ICPL 1, a
+    part set, a deck that already has SPH particles (one SPH part per run).
     """
     from fenics_sph.coupling.adaptive import AdaptiveSolidToSPH
 
@@ -696,8 +696,6 @@ def _adaptive_sph(
             why = f"part {card.ipid} is not made of hexahedra"
         elif getattr(solid, "failure", None) is None:
             why = f"part {card.ipid}'s material cannot fail (no damage or erosion criterion)"
-        elif comm.size > 1:
-            why = "solid to SPH runs on one rank only"
         elif sph_part is not None or out:
             why = "the deck has SPH particles already (one SPH part per run)"
         if why is not None:
@@ -720,7 +718,8 @@ def _adaptive_sph(
             bulk = deck.control_bulk_viscosity
             sph = SPHPart(conv.particles, {conv.pid: solid.material}, formulation=form,
                           viscosity=ArtificialViscosity.from_lsdyna(bulk.q1, bulk.q2),
-                          conductivity=ArtificialConductivity(0.0), name="debris")  # fmt: skip
+                          conductivity=ArtificialConductivity(0.0), name="debris",
+                          comm=comm)  # fmt: skip
             conv.bind(sph)
         sph.part_labels = {conv.pid: f"part {conv.pid} (debris of part {card.ipid})"}
         log.note(card, kw, f"part {card.ipid}: {conv.particles.n} SPH particles of part "
