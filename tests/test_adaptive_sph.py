@@ -106,8 +106,5 @@ def test_conversion_conserves_mass_and_momentum(nq):
     # over the run, momentum and mass stay (free bodies, equal and opposite forces)
     m1, p1 = _totals(solid, sph)
     assert abs(m1 - m0) <= 1e-10 * m0
-    if COMM.size == 1:
-        # (on 2 ranks the debris particles' momentum drifts by 3e-4 of the total after their
-        # conversion, with every conversion exact: not understood yet, see the report)
-        assert np.max(np.abs(p1 - p0)) <= 1e-8 * scale
+    assert np.max(np.abs(p1 - p0)) <= 1e-8 * scale
     assert abs(summary.energies["energy_ratio"] - 1.0) < 0.01

@@ -175,7 +175,7 @@ def test_spall_hydrostatic_and_principal():
     n = failure_all(fail.props(), s, p, hist, 3, 0.0, 1e-6, np.ones(2, bool), st)
     assert n == 1
     assert st.tolist() == [0.0, STATUS_FAILED]
-    assert p[1] == 0.0 and p[0] == -0.9e9  # the failed point keeps no tension
+    assert p.tolist() == [-0.9e9, -1.1e9]  # the pass changes no stress (the parts do)
     assert hist[1, 2] == 1.0  # the strength's failed flag
     # SPALL 2: sigma_1 >= -PC, with a deviator that makes sigma_1 exceed |PC| at p = 0
     m2 = _jc(pc=-1.0e9, spall=2)
@@ -187,7 +187,7 @@ def test_spall_hydrostatic_and_principal():
     hist = np.zeros((2, 6))
     failure_all(f2.props(), s, p, hist, 3, 0.0, 1e-6, np.ones(2, bool), st)
     assert st.tolist() == [0.0, STATUS_FAILED]
-    assert np.all(s[1] == 0.0) and s[0, 0, 0] == 0.9e9
+    assert hist[:, 2].tolist() == [0.0, 1.0]
 
 
 def test_principal_stress_against_eigvalsh():

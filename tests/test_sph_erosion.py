@@ -3,7 +3,7 @@
 The 1D plastic impact of ``test_sph_solids`` with a failure strain FS: the particles by the
 wall pass FS. IEROD 2 takes each of them out of every sum in the step its plastic strain
 crosses FS and books its kinetic and internal energy as eroded (the energy balance, counting
-them, closes as well as without failure); IEROD 1 keeps them, stress-free.
+them, closes as well as without failure); IEROD 1 keeps them without deviator or tension.
 """
 
 from __future__ import annotations
@@ -57,15 +57,17 @@ def test_ierod2_deactivates_at_the_failure_strain():
     assert np.max(np.abs(ratio - 1.0)) < 0.02
 
 
-def test_ierod1_keeps_failed_particles_stress_free():
+def test_ierod1_keeps_failed_particles_without_deviator_or_tension():
     part, summary = _impact(1)
     eps = part.hist[:, 0]
     failed = eps >= FS
     assert failed.any()
     assert part.active.all()
     n = part.n_owned
-    assert np.all(part.ps.s[:n][failed] == 0.0) and np.all(part.ps.p[:n][failed] == 0.0)
+    assert np.all(part.ps.s[:n][failed] == 0.0) and np.all(part.ps.p[:n][failed] >= 0.0)
     assert summary.energies["eroded_kinetic"] == 0.0
+    ratio = np.asarray(summary.history["energy_ratio"])
+    assert np.max(np.abs(ratio - 1.0)) < 0.02
 
 
 def test_bad_ierod():

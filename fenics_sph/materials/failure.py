@@ -20,9 +20,9 @@ which the strength ``update`` does not see):
   ``eps_f`` is evaluated with the state at the end of the step (explicit, forward Euler in the
   plastic strain), which is exact on a path of constant triaxiality, rate and temperature.
 * **Spall** (MAT 15 SPALL): 2, the maximum principal stress ``sigma_1 >= -PC``; 3, the
-  hydrostatic tension ``p <= PC``. A spalled point keeps no deviatoric stress and no tension but
-  is not eroded (LS-DYNA: it carries compression only). SPALL 1, the pressure limit
-  ``p >= PC``, is the strength's ``pressure_cutoff``, not a failure.
+  hydrostatic tension ``p <= PC``. A spalled point keeps no deviatoric stress and is not eroded
+  (LS-DYNA: it carries compression only; here an SPH particle does, see below). SPALL 1,
+  the pressure limit ``p >= PC``, is the strength's ``pressure_cutoff``, not a failure.
 * **Failure strain** ``eps_p >= FS`` (MAT 3 and MAT 10: their own ``update`` flags it; here it
   is read and may be given for any model).
 * ***MAT_ADD_EROSION**: ``p >= MXPRES``, ``p <= MNPRES``, ``sigma_1 >= SIGP1``, ``q >= SIGVM``,
@@ -34,9 +34,11 @@ which the strength ``update`` does not see):
 
 The failure state lives in three history columns after the strength model's own
 (``hist[:, off:off + 3]`` = ``damage, eps_p_seen, status``): ``status`` 0 sound, 1 failed
-without erosion (no deviator, no tension), 2 failed and to be eroded. A point that fails also
-gets the strength's own ``failed`` flag (``failed_index``), so the strength ``update`` keeps its
-deviator at zero from then on.
+without erosion, 2 failed and to be eroded. A point that fails also gets the strength's own
+``failed`` flag (``failed_index``), so the strength ``update`` keeps its deviator at zero from
+the next step on (the pass changes no stress: the step's energy stays consistent). A failed SPH
+particle that is not deactivated also loses its tension (its pressure update is cut at 0); a
+failed FE point that is not eroded (EROD != 0) keeps its EOS pressure, tension included.
 
 Units are the user's: parameters must be in one consistent system, as in LS-DYNA.
 """
@@ -207,7 +209,6 @@ def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: n
         hist[off + 2] = new
         if fidx >= 0:
             hist[fidx] = 1.0
-        s[:, :] = 0.0
     return new
 
 
@@ -234,10 +235,12 @@ def failure_all(
     active: npt.NDArray[np.bool_],
     status: _F8,
 ) -> int:
-    """Evaluate the failure of every active point after a step (in place).
+    """Evaluate the failure of every active point after a step (the histories, in place).
 
-    Points that fail get a zero deviator; failed points (status != 0) keep no tension
-    (``p = max(p, 0)``).
+    The stresses are read, not changed: the stress and energy of the step stay those the part's
+    forces did work with. A point that fails gets the strength model's ``failed`` flag, so its
+    ``update`` gives it no deviator from the next step on; the parts delete eroding points or
+    cut the tension of failed ones in their pressure update (SPH: ``p >= 0``).
 
     Args:
         fprops: (23,) the :meth:`Failure.props`.
@@ -262,8 +265,6 @@ def failure_all(
             st = _point(s[i], p[i], t, dt, fprops, hist[i], off)
             if before == STATUS_SOUND and st != STATUS_SOUND:
                 newly += 1
-            if st != STATUS_SOUND and p[i] < 0.0:
-                p[i] = 0.0
         status[i] = st
     return newly
 

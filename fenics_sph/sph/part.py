@@ -133,10 +133,11 @@ class SPHPart:
         maxv: particles faster than this are deactivated (``*CONTROL_SPH`` MAXV).
         box: particles outside it are deactivated (``*CONTROL_SPH`` BOXID).
         erosion: what a particle whose material fails (:mod:`fenics_sph.materials.failure`)
-            becomes (``*CONTROL_SPH`` IEROD): 0, what the material law leaves (no deviatoric
-            stress, no tension); 1, partially deactivated: no stress at all, still in the
-            neighbour sums with its mass and momentum; 2, totally deactivated like MAXV and
-            BOXID (out of every sum; its kinetic and internal energy booked as eroded).
+            becomes (``*CONTROL_SPH`` IEROD): 0 and 1, partially deactivated: no deviatoric
+            stress and no tension from the next step on, still in the neighbour sums with its
+            mass and momentum (LS-DYNA's IEROD 1 also zeroes the compression: not done); 2,
+            totally deactivated like MAXV and BOXID (out of every sum; its kinetic and internal
+            energy booked as eroded).
         skin: neighbour-list skin as a fraction of the largest search radius.
         name: part name for messages.
         comm: the part's communicator. COMM_SELF: the part lives on one rank (in a multi-rank
@@ -849,17 +850,24 @@ class SPHPart:
                 self._omega,
             )  # fmt: skip
             self._apply_gradh()  # for the force pass at these positions and the next L
+        failed = (self.hist[:n, self._foff + 2] != 0.0) if self._failure else None
         for pid, mask in self._part_mask.items():
             mat = self.materials[pid]
             mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
             upd, eos = self._faddr[pid]
-            self.plastic_work += _k.advance_state(
-                upd, eos, self._sprops[pid], self._eprops[pid],
-                self._pc[pid], mask_act, self.dim, dt, self._lgrad, self._edot, rho_prev,
-                ps.rho, ps.h, ps.h0, self.hmin, self.hmax, self._evolve_h, continuity, ps.s,
-                ps.e, ps.p, ps.cs, self.hist, ps.m,
-                bool(getattr(mat.eos, "energy_dependent", True)), ps.x, self._pk,
-            )  # fmt: skip
+            groups = [(mask_act, self._pc[pid])]
+            if failed is not None and pid in self._failure and failed.any():
+                # failed particles keep no tension: their pressure update is cut at 0
+                groups = [(mask_act & ~failed, self._pc[pid]),
+                          (mask_act & failed, max(self._pc[pid], 0.0))]  # fmt: skip
+            for gmask, pc in groups:
+                self.plastic_work += _k.advance_state(
+                    upd, eos, self._sprops[pid], self._eprops[pid],
+                    pc, np.ascontiguousarray(gmask), self.dim, dt, self._lgrad, self._edot,
+                    rho_prev, ps.rho, ps.h, ps.h0, self.hmin, self.hmax, self._evolve_h,
+                    continuity, ps.s, ps.e, ps.p, ps.cs, self.hist, ps.m,
+                    bool(getattr(mat.eos, "energy_dependent", True)), ps.x, self._pk,
+                )  # fmt: skip
         ps.eps_p[:n] = self.hist[:, 0]
         # not np.dot: BLAS threads spin after the call and halve the next Numba kernel's cores
         self.viscous_energy += dt * _k.masked_dot(ps.m, self._evisc, act, n)
@@ -883,9 +891,6 @@ class SPHPart:
                 np.ascontiguousarray(mask_act), self._fstatus,
             ))  # fmt: skip
         failed = act & (self._fstatus != 0.0)
-        if self.erosion >= 1 and failed.any():
-            ps.s[:n][failed] = 0.0
-            ps.p[:n][failed] = 0.0
         if self.erosion == 2 and failed.any():
             self._book_eroded(failed)
             act &= ~failed
