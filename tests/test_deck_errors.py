@@ -405,7 +405,9 @@ def test_control_sph_second_card_is_read_and_reported():
     line = _line_of(text, "        50")
     _, info = _build(text)
     listed = [str(i) for i in info.not_simulated]
-    assert not any("IEROD" in n for n in listed)  # IEROD 1: failed particles keep no stress
+    ierod = (f"t.k:{line}: *CONTROL_SPH: IEROD 1 is simulated as 0: failed particles lose their "
+             "deviator and tension but keep their compression (LS-DYNA zeroes it too)")  # fmt: skip
+    assert ierod in listed
     assert (f"t.k:{line}: *CONTROL_SPH: IAVIS 1 is not simulated: Monaghan's artificial "
             "viscosity, alpha = Q2, beta = Q1 (IAVIS 0)") in listed  # fmt: skip
     assert any(n.startswith(f"t.k:{line}: *CONTROL_SPH: ISHOW 1 is not simulated") for n in

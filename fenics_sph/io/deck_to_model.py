@@ -1201,9 +1201,13 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
         tl.part_labels = labels
         return _SPHBuild(tl, part_infos, dim, formulation, viscosity, 0, x3, nid, warnings)
     ierod = int(csph.ierod)
+    if ierod == 1:
+        log.issue(csph, "CONTROL_SPH", "IEROD 1 is simulated as 0: failed particles lose their "
+                  "deviator and tension but keep their compression (LS-DYNA zeroes it too)",
+                  "ierod")  # fmt: skip
     if ierod == 3:
-        log.issue(csph, "CONTROL_SPH", "IEROD 3 is not simulated: read as 1 (failed particles "
-                  "keep no stress and stay in the sums)", "ierod")  # fmt: skip
+        log.issue(csph, "CONTROL_SPH", "IEROD 3 is not simulated: read as 0 (failed particles "
+                  "lose their deviator and tension and stay in the sums)", "ierod")  # fmt: skip
         ierod = 1
     with from_card(csph if csph.keyword else None, deck):
         sph_part = SPHPart(
