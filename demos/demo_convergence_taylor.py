@@ -15,7 +15,7 @@
 #
 # * with total-Lagrangian SPH (:class:`fenics_sph.sph.total_lagrangian.TotalLagrangianSPHPart`)
 #   at three particle spacings, each from a deck (written to the output folder as
-#   ``taylor_tlsph_<dx>mm.k`` and run through :func:`fenics_sph.io.build_simulation`, as
+#   ``taylor_tlsph_<dx>mm.k`` and run through :func:`fenics_sph.deck.build_simulation`, as
 #   ``fenics-sph run`` does): ``*CONTROL_SPH`` FORM 8 and nothing else set, so LS-DYNA's
 #   defaults: bulk viscosity Q1 = 1.5, Q2 = 0.06, CSLH 1.2, and this package's hourglass
 #   coefficient 0.1; the whole rod (TL-SPH has no symmetry planes) on a frictionless
@@ -89,11 +89,11 @@ from mpi4py import MPI
 import numpy as np
 
 from fenics_sph.coupling.walls import RigidWall
+from fenics_sph.deck.build import build_simulation
 from fenics_sph.fem import HourglassControl, HourglassType, SolidPart
 from fenics_sph.fem.meshes import cylinder_mesh
-from fenics_sph.io.deck_to_model import build_simulation
-from fenics_sph.io.keyword import parse_deck
 from fenics_sph.io.summary import write_figures
+from fenics_sph.keyword import parse_deck
 from fenics_sph.materials.strength import Material, PlasticKinematic
 from fenics_sph.simulation import Simulation
 from fenics_sph.sph.generators import cylinder

@@ -15,7 +15,7 @@
 # through the thickness), its four edges clamped (translations and rotations held); the
 # particles are the slave nodes of a penalty contact whose master surface is both faces of the
 # shell at $\pm H/2$
-# (:class:`fenics_sph.fem.ShellFacesContact`, LS-DYNA ``*CONTACT_AUTOMATIC_NODES_TO_SURFACE``).
+# (:class:`fenics_sph.coupling.ShellFacesContact`, LS-DYNA ``*CONTACT_AUTOMATIC_NODES_TO_SURFACE``).
 # SI units.
 #
 # ## Material data (MAT 3 / LAW3, bilinear, isotropic hardening BETA = 1)
@@ -126,8 +126,8 @@ from mpi4py import MPI
 
 import numpy as np
 
+from fenics_sph.coupling.shell_contact import ShellFacesContact
 from fenics_sph.fem.shell import ShellPart, shell_rectangle
-from fenics_sph.fem.shell_contact import ShellFacesContact
 from fenics_sph.io.summary import write_figures
 from fenics_sph.materials.strength import Material, PlasticKinematic
 from fenics_sph.simulation import Output, Simulation

@@ -51,8 +51,8 @@ def _say(comm: MPI.Comm, *text: str, file: Any = None) -> None:
 
 def _read(path: str, strict: bool) -> Any:
     """The deck; the reader's warning about skipped keywords is listed by ``info`` instead."""
-    from fenics_sph.io.keyword import read_deck
-    from fenics_sph.io.keyword.errors import UnsupportedKeywordWarning
+    from fenics_sph.keyword import read_deck
+    from fenics_sph.keyword.errors import UnsupportedKeywordWarning
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnsupportedKeywordWarning)
@@ -88,7 +88,7 @@ def _write_json(comm: MPI.Comm, path: str | None, data: dict[str, Any]) -> None:
 
 
 def _info(args: argparse.Namespace, comm: MPI.Comm) -> int:
-    from fenics_sph.io.deck_to_model import build_simulation, mesh_report, mesh_summary
+    from fenics_sph.deck.build import build_simulation, mesh_report, mesh_summary
 
     deck = _read(args.deck, args.strict)
     mesh = mesh_summary(deck)
@@ -103,8 +103,8 @@ def _info(args: argparse.Namespace, comm: MPI.Comm) -> int:
 
 
 def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
+    from fenics_sph.deck.build import build_simulation
     from fenics_sph.errors import InstabilityError
-    from fenics_sph.io.deck_to_model import build_simulation
 
     threads = _threads_per_rank(comm)
     deck = _read(args.deck, args.strict)
@@ -357,7 +357,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: The arguments (default: ``sys.argv[1:]``).
     """
     from fenics_sph.io.checkpoint import CheckpointError
-    from fenics_sph.io.keyword.errors import KeywordError
+    from fenics_sph.keyword.errors import KeywordError
 
     args = _parser().parse_args(argv)
     comm = MPI.COMM_WORLD

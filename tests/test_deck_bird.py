@@ -22,10 +22,11 @@ import numpy as np
 import pytest
 
 import fenics_sph  # noqa: F401  (imports mpi4py/dolfinx_solver first)
-from fenics_sph.fem import ShellFacesContact, ShellPart
-from fenics_sph.io.deck_fem import ply_invariants, ply_stiffness, quasi_isotropic
-from fenics_sph.io.deck_to_model import build_simulation
-from fenics_sph.io.keyword import read_deck
+from fenics_sph.coupling import ShellFacesContact
+from fenics_sph.deck.build import build_simulation
+from fenics_sph.deck.fem import ply_invariants, ply_stiffness, quasi_isotropic
+from fenics_sph.fem import ShellPart
+from fenics_sph.keyword import read_deck
 
 COMM = MPI.COMM_WORLD
 DECK = Path(__file__).parent / "data" / "decks" / "bird_strike_composite_wing.k"
@@ -375,7 +376,7 @@ def _plate_deck(nip2: int = 2, t2: str = "       1.0       1.0       1.0       1
 
 
 def _build(text: str):
-    from fenics_sph.io.keyword import parse_deck
+    from fenics_sph.keyword import parse_deck
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -16,12 +16,12 @@ from mpi4py import MPI
 import pytest
 
 from fenics_sph.cli import check_arguments, main
+from fenics_sph.deck.build import build_simulation
 from fenics_sph.errors import InstabilityError
 from fenics_sph.fem import HourglassType
-from fenics_sph.io.deck_to_model import build_simulation
-from fenics_sph.io.keyword import KeywordError, parse_deck, read_deck
-from fenics_sph.io.keyword.errors import TruncatedDeckWarning
-from fenics_sph.io.keyword.lexer import split_lines
+from fenics_sph.keyword import KeywordError, parse_deck, read_deck
+from fenics_sph.keyword.errors import TruncatedDeckWarning
+from fenics_sph.keyword.lexer import split_lines
 
 DECKS = Path(__file__).parent / "data" / "decks"
 RANK0 = MPI.COMM_WORLD.rank == 0

@@ -23,10 +23,10 @@ import numpy as np
 import pytest
 
 from fenics_sph.cli import EXIT_DECK_ERROR, main
+from fenics_sph.deck.build import build_simulation
 from fenics_sph.fem import ElementFormulation, HourglassType
-from fenics_sph.io.deck_to_model import build_simulation
 from fenics_sph.io.history import read_csv
-from fenics_sph.io.keyword import KeywordError, parse_deck, read_deck
+from fenics_sph.keyword import KeywordError, parse_deck, read_deck
 
 ROOT = Path(__file__).resolve().parent.parent
 DECK = ROOT / "demos" / "decks" / "sph_projectile_plate.k"

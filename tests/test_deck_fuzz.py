@@ -3,7 +3,7 @@
 Beyond :mod:`test_keyword_fuzz` (character edits of data lines, read only), each deck of
 ``tests/data/decks`` and ``demos/decks`` (and the FE Taylor bar mesh with a head of part,
 section and material, so that its mutations reach the solid builder) is mutated at four levels
-and then read *and* built (:func:`~fenics_sph.io.deck_to_model.build_simulation` with an end
+and then read *and* built (:func:`~fenics_sph.deck.build.build_simulation` with an end
 time, no step taken):
 
 - bytes: any byte value (NUL, form feed, 0x85, UTF-16 halves, ...) flipped, inserted or deleted
@@ -34,8 +34,8 @@ from mpi4py import MPI
 
 import pytest
 
-from fenics_sph.io.deck_to_model import build_simulation
-from fenics_sph.io.keyword import KeywordError, parse_deck
+from fenics_sph.deck.build import build_simulation
+from fenics_sph.keyword import KeywordError, parse_deck
 
 DECKS = Path(__file__).parent / "data" / "decks"
 DEMO_DECKS = Path(__file__).parents[1] / "demos" / "decks"

@@ -93,8 +93,8 @@ def run_deck(out: Path, comm: MPI.Comm) -> dict:
     """Build and run the deck on ``comm``; what this rank owned (collective)."""
     import warnings
 
-    from fenics_sph.io.deck_to_model import SubsetWall, build_simulation
-    from fenics_sph.io.keyword import parse_deck
+    from fenics_sph.deck.build import SubsetWall, build_simulation
+    from fenics_sph.keyword import parse_deck
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -11,9 +11,9 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
-from fenics_sph.io.deck_to_model import SubsetWall, build_simulation
+from fenics_sph.deck.build import SubsetWall, build_simulation
 from fenics_sph.io.history import read_csv
-from fenics_sph.io.keyword import KeywordError, parse_deck, read_deck
+from fenics_sph.keyword import KeywordError, parse_deck, read_deck
 from fenics_sph.materials.eos import Gruneisen
 from fenics_sph.materials.strength import ElasticPlasticHydro, PlasticKinematic
 from fenics_sph.sph.approximation import Formulation

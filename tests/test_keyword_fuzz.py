@@ -17,7 +17,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fenics_sph.io.keyword import Deck, KeywordError, parse_deck
+from fenics_sph.keyword import Deck, KeywordError, parse_deck
 
 DECKS = Path(__file__).parent / "data" / "decks"
 LOCAL = Path(__file__).parent / "data" / "decks"

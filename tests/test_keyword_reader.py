@@ -1,4 +1,4 @@
-"""Tests of the LS-DYNA keyword deck reader and writer (fenics_sph.io.keyword).
+"""Tests of the LS-DYNA keyword deck reader and writer (fenics_sph.keyword).
 
 Expected numbers come from the decks' own text through a deliberately naive parser written here
 (whitespace splitting of the data lines of one keyword), or were checked by hand in the deck.
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fenics_sph.io.keyword import (
+from fenics_sph.keyword import (
     KeywordError,
     SolidShape,
     UnsupportedKeywordWarning,
@@ -22,10 +22,10 @@ from fenics_sph.io.keyword import (
     read_deck,
     write_deck,
 )
-from fenics_sph.io.keyword import model as m
-from fenics_sph.io.keyword.cards import KEYWORDS
-from fenics_sph.io.keyword.errors import UnresolvedReferenceWarning
-from fenics_sph.io.keyword.lexer import format_float, parse_float, split_card
+from fenics_sph.keyword import model as m
+from fenics_sph.keyword.cards import KEYWORDS
+from fenics_sph.keyword.errors import UnresolvedReferenceWarning
+from fenics_sph.keyword.lexer import format_float, parse_float, split_card
 
 DECKS = Path(__file__).parent / "data" / "decks"
 LOCAL = Path(__file__).parent / "data" / "decks"

@@ -28,10 +28,10 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
+from fenics_sph.deck.build import build_simulation
 from fenics_sph.io import checkpoint as ckpt
-from fenics_sph.io.deck_to_model import build_simulation
 from fenics_sph.io.history import read_csv
-from fenics_sph.io.keyword import read_deck
+from fenics_sph.keyword import read_deck
 
 ROOT = Path(__file__).resolve().parents[1]
 DECKS = ROOT / "tests" / "data" / "decks"
@@ -328,8 +328,8 @@ def test_d3dump_cycl_and_checkpoint_every_set_the_checkpoint_interval(tmp_path):
 
 def _shell_model(comm: MPI.Comm):
     """8 SPH particles thrown onto a free BT-shell plate (rotational dofs, face contact)."""
+    from fenics_sph.coupling.shell_contact import ShellFacesContact
     from fenics_sph.fem.shell import ShellPart, shell_rectangle
-    from fenics_sph.fem.shell_contact import ShellFacesContact
     from fenics_sph.materials.strength import Elastic, Material
     from fenics_sph.simulation import Simulation
     from fenics_sph.sph.approximation import Formulation

@@ -7,8 +7,8 @@ from mpi4py import MPI
 import numpy as np
 import pytest
 
+from fenics_sph.coupling.shell_contact import ShellFacesContact
 from fenics_sph.fem.shell import ShellPart, shell_rectangle
-from fenics_sph.fem.shell_contact import ShellFacesContact
 from fenics_sph.materials.strength import Elastic, Material
 from fenics_sph.simulation import Simulation
 from fenics_sph.sph.approximation import Formulation

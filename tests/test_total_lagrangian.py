@@ -243,8 +243,8 @@ def _bar_deck(nx: int, form: int, *, symmetry: bool = False) -> str:
 
 
 def test_deck_form8_builds_a_total_lagrangian_part_with_the_bar_period():
-    from fenics_sph.io.deck_to_model import build_simulation
-    from fenics_sph.io.keyword import parse_deck
+    from fenics_sph.deck.build import build_simulation
+    from fenics_sph.keyword import parse_deck
 
     sim, info = build_simulation(parse_deck(_bar_deck(20, 8), source="bar.k"),
                                  comm=MPI.COMM_WORLD)  # fmt: skip
@@ -270,8 +270,8 @@ def test_deck_form8_builds_a_total_lagrangian_part_with_the_bar_period():
 
 @pytest.mark.parametrize("form", [0, 7])
 def test_deck_form_keeps_its_meaning_and_is_warned(form, capsys):
-    from fenics_sph.io.deck_to_model import build_simulation
-    from fenics_sph.io.keyword import parse_deck
+    from fenics_sph.deck.build import build_simulation
+    from fenics_sph.keyword import parse_deck
     from fenics_sph.sph.approximation import Formulation
     from fenics_sph.sph.part import SPHPart
 
@@ -292,8 +292,8 @@ def test_deck_form_keeps_its_meaning_and_is_warned(form, capsys):
 
 def test_deck_form8_refuses_symmetry_planes_and_cli_reports_the_form(tmp_path, capsys):
     from fenics_sph.cli import main
-    from fenics_sph.io.deck_to_model import build_simulation
-    from fenics_sph.io.keyword import KeywordError, parse_deck
+    from fenics_sph.deck.build import build_simulation
+    from fenics_sph.keyword import KeywordError, parse_deck
 
     with pytest.raises(KeywordError, match=r"BOUNDARY_SPH_SYMMETRY_PLANE.*whole body"):
         build_simulation(parse_deck(_bar_deck(10, 8, symmetry=True), source="bar.k"),

@@ -7,8 +7,8 @@ steps, boundary conditions and loads (:mod:`fenics_sph.fem.bcs`) and UFL referen
 (:mod:`fenics_sph.fem.reference`) that the tests compare the kernels with; hexahedral meshes of
 simple solids (:func:`cylinder_mesh`). Shell parts (:class:`ShellPart`: Belytschko-Tsay quads,
 DSG3 C0 triangles, 6 dofs a node) on manifold meshes (:func:`shell_rectangle`,
-:func:`shell_mesh`, :func:`read_shell_mesh`), their faces as contact surfaces
-(:class:`ShellFacesContact`).
+:func:`shell_mesh`, :func:`read_shell_mesh`); their faces are contact surfaces through
+:class:`fenics_sph.coupling.ShellFacesContact`.
 """
 
 from __future__ import annotations
@@ -34,7 +34,6 @@ from fenics_sph.fem.shell import (
     shell_mesh,
     shell_rectangle,
 )
-from fenics_sph.fem.shell_contact import ShellFacesContact
 from fenics_sph.fem.solid import (
     ElementFormulation,
     HourglassControl,
@@ -56,7 +55,6 @@ __all__ = [
     "PrescribedVelocity",
     "RigidWallPlanar",
     "ShellFaces",
-    "ShellFacesContact",
     "ShellFormulation",
     "ShellPart",
     "ShellPressure",

@@ -19,7 +19,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fenics_sph.io.keyword.errors import KeywordError
+from fenics_sph.keyword.errors import KeywordError
 
 __all__ = [
     "Block",

@@ -6,7 +6,7 @@ nodes) on a DOLFINx mesh, and the ``*ELEMENT_SHELL`` parts into :class:`DeckShel
 (shell parts that share nodes merged into one mesh), with their boundary conditions and initial
 velocities; :func:`build_contacts` turns ``*CONTACT_AUTOMATIC_NODES_TO_SURFACE`` with particle
 slaves and solid or shell masters into :class:`~fenics_sph.coupling.NodesToSurfaceContact` s
-(:class:`~fenics_sph.fem.ShellFacesContact` for shells: both faces). One builder per element
+(:class:`~fenics_sph.coupling.ShellFacesContact` for shells: both faces). One builder per element
 family (:data:`FAMILIES`).
 
 The mapping (LS-DYNA Keyword User's Manual):
@@ -41,7 +41,7 @@ The mapping (LS-DYNA Keyword User's Manual):
   Connected shell parts are merged into one ShellPart when NIP, SHRF and material agree.
   Materials: isotropic cards as for solids; orthotropic composite plies (``*MAT_ENHANCED_
   COMPOSITE_DAMAGE`` 54/55, ``*MAT_LAMINATED_COMPOSITE_FABRIC`` 58, read on demand by
-  :func:`~fenics_sph.io.keyword.read_raw_block`) as the isotropic elastic material of the
+  :func:`~fenics_sph.keyword.read_raw_block`) as the isotropic elastic material of the
   quasi-isotropic laminate: ply invariants U1, U4 (Tsai and Pagano 1968; Jones, *Mechanics of
   Composite Materials*, 1999) averaged with weights area x ply thickness,
   ``E = U1 (1 - (U4/U1)^2)``, ``nu = U4 / U1`` (:func:`ply_invariants`,
@@ -54,7 +54,7 @@ The mapping (LS-DYNA Keyword User's Manual):
   :class:`~fenics_sph.fem.PrescribedVelocity`.
 * ``*INITIAL_VELOCITY``, ``_NODE``, ``_GENERATION`` (STYP part, part set, node set): on FE nodes
   as on particles. ``*LOAD_BODY_*`` gravity and ``*RIGIDWALL_PLANAR`` act on the FE nodes through
-  the driver (see :mod:`fenics_sph.io.deck_to_model`).
+  the driver (see :mod:`fenics_sph.deck.build`).
 * ``*CONTACT_AUTOMATIC_NODES_TO_SURFACE`` (``_ID``, ``_TITLE``): slave SSTYP 4 (node set of
   particles), 3 (part), 2 (part set), 5 (all particles); master MSTYP 3 (part) or 2 (part set)
   of solid or shell parts, one contact per master part (one per merged ShellPart: both faces).
@@ -80,20 +80,8 @@ import numpy as np
 import numpy.typing as npt
 import ufl
 
-from fenics_sph.coupling.contact import NodesToSurfaceContact
-from fenics_sph.errors import InstabilityError
-from fenics_sph.fem import (
-    ElementFormulation,
-    FixedNodes,
-    HourglassControl,
-    HourglassType,
-    PrescribedVelocity,
-    ShellFacesContact,
-    ShellPart,
-    SolidPart,
-    shell_mesh,
-)
-from fenics_sph.io.deck_to_model import (
+from fenics_sph.coupling import NodesToSurfaceContact, ShellFacesContact
+from fenics_sph.deck.build import (
     _MATERIALS,
     _element_error,
     _fail,
@@ -103,10 +91,21 @@ from fenics_sph.io.deck_to_model import (
     _node_set,
     from_card,
 )
+from fenics_sph.errors import InstabilityError
+from fenics_sph.fem import (
+    ElementFormulation,
+    FixedNodes,
+    HourglassControl,
+    HourglassType,
+    PrescribedVelocity,
+    ShellPart,
+    SolidPart,
+    shell_mesh,
+)
 from fenics_sph.io.history import PartHistory, write_csv
-from fenics_sph.io.keyword import model as km
-from fenics_sph.io.keyword.errors import KeywordError
-from fenics_sph.io.keyword.reader import read_raw_block
+from fenics_sph.keyword import model as km
+from fenics_sph.keyword.errors import KeywordError
+from fenics_sph.keyword.reader import read_raw_block
 from fenics_sph.materials import Elastic
 
 __all__ = [
@@ -984,7 +983,7 @@ def build_fe_parts(
     Args:
         deck: The deck.
         comm: The communicator the parts' meshes are distributed over.
-        log: The build's issue log (see :mod:`fenics_sph.io.deck_to_model`).
+        log: The build's issue log (see :mod:`fenics_sph.deck.build`).
         end_time: The run's end time (for BIRTH/DEATH checks).
 
     Returns:

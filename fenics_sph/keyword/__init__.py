@@ -8,8 +8,8 @@ so that reading the result gives the same deck field by field.
 
 from __future__ import annotations
 
-from fenics_sph.io.keyword.errors import KeywordError, UnsupportedKeywordWarning
-from fenics_sph.io.keyword.model import (
+from fenics_sph.keyword.errors import KeywordError, UnsupportedKeywordWarning
+from fenics_sph.keyword.model import (
     BoundarySPCNode,
     BoundarySPCSet,
     Box,
@@ -62,8 +62,8 @@ from fenics_sph.io.keyword.model import (
     SPHElements,
     SPHSymmetryPlane,
 )
-from fenics_sph.io.keyword.reader import parse_deck, read_deck, read_raw_block
-from fenics_sph.io.keyword.writer import deck_differences, write_deck
+from fenics_sph.keyword.reader import parse_deck, read_deck, read_raw_block
+from fenics_sph.keyword.writer import deck_differences, write_deck
 
 __all__ = [
     "BoundarySPCNode",

@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from fenics_sph.io.keyword import model as m
-from fenics_sph.io.keyword.cards import ARRAY_LAYOUTS, KEYWORDS, CardLayout, long_widths
-from fenics_sph.io.keyword.lexer import format_float
-from fenics_sph.io.keyword.reader import resolve_keyword
+from fenics_sph.keyword import model as m
+from fenics_sph.keyword.cards import ARRAY_LAYOUTS, KEYWORDS, CardLayout, long_widths
+from fenics_sph.keyword.lexer import format_float
+from fenics_sph.keyword.reader import resolve_keyword
 
 __all__ = ["deck_differences", "format_deck", "write_deck"]
 

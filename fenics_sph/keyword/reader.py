@@ -23,8 +23,8 @@ from typing import Any, get_type_hints
 
 import numpy as np
 
-from fenics_sph.io.keyword import model as m
-from fenics_sph.io.keyword.cards import (
+from fenics_sph.keyword import model as m
+from fenics_sph.keyword.cards import (
     ALIASES,
     ARRAY_LAYOUTS,
     KEYWORDS,
@@ -34,13 +34,13 @@ from fenics_sph.io.keyword.cards import (
     KeywordSpec,
     long_widths,
 )
-from fenics_sph.io.keyword.errors import (
+from fenics_sph.keyword.errors import (
     KeywordError,
     TruncatedDeckWarning,
     UnresolvedReferenceWarning,
     UnsupportedKeywordWarning,
 )
-from fenics_sph.io.keyword.lexer import (
+from fenics_sph.keyword.lexer import (
     Block,
     Line,
     cut_field,

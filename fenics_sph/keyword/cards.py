@@ -14,7 +14,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from fenics_sph.io.keyword import model as m
+from fenics_sph.keyword import model as m
 
 __all__ = [
     "ALIASES",

@@ -1,9 +1,9 @@
 """From an LS-DYNA keyword deck to a running :class:`~fenics_sph.simulation.Simulation`.
 
-:func:`build_simulation` turns a :class:`~fenics_sph.io.keyword.Deck` into one
+:func:`build_simulation` turns a :class:`~fenics_sph.keyword.Deck` into one
 :class:`~fenics_sph.sph.part.SPHPart` (all SPH parts share one neighbour search, as in
 LS-DYNA), one :class:`~fenics_sph.fem.SolidPart` per solid part and the particle-to-solid
-contacts (:mod:`fenics_sph.io.deck_fem`), its rigid walls, gravity, time-step control and
+contacts (:mod:`fenics_sph.deck.fem`), its rigid walls, gravity, time-step control and
 output, and returns a :class:`BuildInfo` that says what was built and lists, with
 ``file:line``, everything the deck asks that is not simulated.
 
@@ -42,7 +42,7 @@ The mapping (LS-DYNA Keyword User's Manual):
   ``*DATABASE_BINARY_D3PLOT`` DT (ParaView states), ``*DATABASE_GLSTAT`` DT (energy rows).
 
 * FE parts (bricks and shells), their boundary conditions and the contacts: see
-  :mod:`fenics_sph.io.deck_fem`. Rigid parts (``*MAT_RIGID``) are read and reported as not
+  :mod:`fenics_sph.deck.fem`. Rigid parts (``*MAT_RIGID``) are read and reported as not
   simulated (an error with ``strict=True``), as are the other contact types.
 * Output: ``glstat.csv`` (every ``*DATABASE_GLSTAT`` DT), ``matsum.csv`` (per part, with every
   glstat row), ParaView states every ``*DATABASE_BINARY_D3PLOT`` DT, ``particles_final.csv``
@@ -72,9 +72,9 @@ import numpy as np
 import numpy.typing as npt
 
 from fenics_sph.coupling.walls import RigidWall
-from fenics_sph.io.keyword import model as km
-from fenics_sph.io.keyword.cards import ON_DEMAND
-from fenics_sph.io.keyword.errors import KeywordError
+from fenics_sph.keyword import model as km
+from fenics_sph.keyword.cards import ON_DEMAND
+from fenics_sph.keyword.errors import KeywordError
 from fenics_sph.materials.eos import Gruneisen, LinearPolynomial
 from fenics_sph.materials.strength import (
     Elastic,
@@ -182,7 +182,7 @@ class BuildInfo:
         output: The output settings, or None.
         not_simulated: What the deck asks and the run does not do (located).
         notes: Information on choices made (defaults, ignored fields).
-        fe_parts: The FE parts (:class:`fenics_sph.io.deck_fem.FEPartInfo`).
+        fe_parts: The FE parts (:class:`fenics_sph.deck.fem.FEPartInfo`).
         n_fe_nodes: Nodes of the FE parts.
         n_elements: Elements of the FE parts.
         fe_mass: Total mass of the FE parts.
@@ -1213,7 +1213,7 @@ def build_simulation(
     Collective over ``comm`` (the solid parts' meshes are distributed over it).
 
     Args:
-        deck: A deck from :func:`fenics_sph.io.keyword.read_deck` (read on every rank).
+        deck: A deck from :func:`fenics_sph.keyword.read_deck` (read on every rank).
         comm: The run's communicator. The SPH part's particles are distributed over it (each
             rank owns the particles of its RCB domain; they migrate as they move), as DOLFINx
             distributes the solid and shell parts; results do not depend on the number of
@@ -1235,7 +1235,7 @@ def build_simulation(
             unsupported material, EOS, formulation, element shape or dimension, invalid data),
             located at ``file:line``; in strict mode also anything listed as not simulated.
     """
-    from fenics_sph.io.deck_fem import (
+    from fenics_sph.deck.fem import (
         FinalNodes,
         PartSums,
         build_contacts,
