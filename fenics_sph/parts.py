@@ -21,7 +21,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Part"]
+__all__ = ["Part", "ParticleArrays"]
 
 
 @runtime_checkable
@@ -59,3 +59,34 @@ class Part(Protocol):
     def energies(self) -> dict[str, float]:
         """This rank's share of the part's energies (``internal``, ``hourglass``, ...)."""
         ...
+
+
+class ParticleArrays(Protocol):
+    """What the output writers read from a particle set (:class:`~fenics_sph.sph.ParticleSet`).
+
+    The writers (:mod:`fenics_sph.io`) sit below the physics and know particles only by these
+    arrays; the first ``n_owned`` entries are the owned particles.
+
+    Attributes:
+        n_owned: number of owned particles.
+        x: (n, dim) float64 positions.
+        v: (n, dim) float64 velocities.
+        m: (n,) float64 masses.
+        e: (n,) float64 specific internal energies.
+        p: (n,) float64 pressures.
+        s: (n, 3, 3) float64 deviatoric stresses.
+        part: (n,) int32 part ids.
+        gid: (n,) int64 global ids.
+        active: (n,) bool, False for deactivated particles.
+    """
+
+    n_owned: int
+    x: np.ndarray
+    v: np.ndarray
+    m: np.ndarray
+    e: np.ndarray
+    p: np.ndarray
+    s: np.ndarray
+    part: np.ndarray
+    gid: np.ndarray
+    active: np.ndarray

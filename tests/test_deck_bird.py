@@ -24,9 +24,9 @@ import pytest
 import fenics_sph  # noqa: F401  (imports mpi4py/dolfinx_solver first)
 from fenics_sph.coupling import ShellFacesContact
 from fenics_sph.deck.build import build_simulation
-from fenics_sph.deck.fem import ply_invariants, ply_stiffness, quasi_isotropic
 from fenics_sph.fem import ShellPart
 from fenics_sph.keyword import read_deck
+from fenics_sph.materials.laminate import ply_invariants, ply_stiffness, quasi_isotropic
 
 COMM = MPI.COMM_WORLD
 DECK = Path(__file__).parent / "data" / "decks" / "bird_strike_composite_wing.k"

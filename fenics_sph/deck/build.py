@@ -59,9 +59,7 @@ Units are the deck's: nothing is converted.
 from __future__ import annotations
 
 import math
-import re
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -72,17 +70,23 @@ import numpy as np
 import numpy.typing as npt
 
 from fenics_sph.coupling.walls import RigidWall
+from fenics_sph.deck._common import (
+    _BUILD_ERRORS,
+    DeckIssue,
+    _element_error,
+    _fail,
+    _in_box,
+    _initial_velocity,
+    _Log,
+    _node_set,
+    from_card,
+)
+from fenics_sph.deck.materials import _material
 from fenics_sph.keyword import model as km
 from fenics_sph.keyword.cards import ON_DEMAND
 from fenics_sph.keyword.errors import KeywordError
-from fenics_sph.materials.eos import Gruneisen, LinearPolynomial
 from fenics_sph.materials.strength import (
-    Elastic,
-    ElasticPlasticHydro,
-    JohnsonCook,
     Material,
-    Null,
-    PlasticKinematic,
 )
 from fenics_sph.simulation import Output, Simulation
 from fenics_sph.sph.approximation import Formulation
@@ -108,27 +112,6 @@ FloatArray = npt.NDArray[np.float64]
 
 
 # --------------------------------------------------------------------------- report types
-
-
-@dataclass(frozen=True)
-class DeckIssue:
-    """Something the deck asks that the run does not do as asked, located in the deck.
-
-    Attributes:
-        file: The deck file (or the included file).
-        line: The keyword line (0 if unknown).
-        keyword: The keyword, without ``*``.
-        what: What is not simulated, and what is done instead.
-    """
-
-    file: str
-    line: int
-    keyword: str
-    what: str
-
-    def __str__(self) -> str:
-        where = f"{self.file}:{self.line}: " if self.line else f"{self.file}: " if self.file else ""
-        return f"{where}*{self.keyword}: {self.what}"
 
 
 @dataclass(frozen=True)
@@ -331,98 +314,6 @@ def form_label(form: Formulation | int) -> str:
     return Formulation(int(form)).name.lower().replace("_", " ")
 
 
-class _Log:
-    """Collects the issues of one build; raises in strict mode."""
-
-    def __init__(self, deck: km.Deck, strict: bool) -> None:
-        self.deck = deck
-        self.strict = strict
-        self.issues: list[DeckIssue] = []
-        self.notes: list[str] = []
-
-    def issue(self, entity: Any, keyword: str, what: str, field_name: str = "") -> None:
-        file, line = _where(entity, self.deck, field_name)
-        item = DeckIssue(file, line, keyword, what)
-        if item in self.issues:
-            return
-        if self.strict:
-            raise KeywordError(f"{what} (strict mode)", file=file, line=line or None,
-                               keyword=keyword)  # fmt: skip
-        self.issues.append(item)
-
-    def note(self, entity: Any, keyword: str, what: str, field_name: str = "") -> None:
-        text = str(DeckIssue(*_where(entity, self.deck, field_name), keyword, what))
-        if text not in self.notes:
-            self.notes.append(text)
-
-
-def _where(entity: Any, deck: km.Deck, field_name: str = "") -> tuple[str, int]:
-    """The file and line of an entity: its card holding ``field_name``, else its keyword line."""
-    origin = getattr(entity, "origin", None)
-    if origin is not None:
-        return origin.file, origin.line_of(field_name) if field_name else origin.line
-    if isinstance(entity, km.RawBlock):
-        return entity.file, entity.line
-    return deck.source, 0
-
-
-def _field_in(what: str, entity: Any) -> str | None:
-    """The first word of a message that names a field of ``entity``, or None.
-
-    ``"Gruneisen: V0 must be > 0"`` names ``v0`` of an ``*EOS_GRUNEISEN`` card. Only words in
-    capitals count, as the manual writes field names: "a" or "n" in a sentence is not the
-    field A or N of ``*MAT_JOHNSON_COOK``.
-    """
-    names = set(getattr(type(entity), "__dataclass_fields__", ())) - {"keyword", "origin"}
-    for word in re.findall(r"[A-Za-z][A-Za-z0-9_]*", what):
-        if word.isupper() and word.lower() in names:
-            return word.lower()
-    return None
-
-
-#: What the physics constructors raise on a value they refuse.
-_BUILD_ERRORS = (ValueError, TypeError, ArithmeticError)
-
-
-@contextmanager
-def from_card(entity: Any, deck: km.Deck, field_name: str | None = None) -> Iterator[None]:
-    """Build from one card: an error of the physics constructors becomes a located KeywordError.
-
-    A :class:`ValueError`, :class:`TypeError` or :class:`ArithmeticError` raised inside (a
-    constructor refusing a value, a division by a zero modulus) is re-raised as a
-    :class:`KeywordError` naming the card's file, line and keyword, and the field: ``field_name``
-    or the first field of the card the message names. A :class:`KeywordError` passes unchanged.
-    """
-    try:
-        yield
-    except KeywordError:
-        raise
-    except _BUILD_ERRORS as err:
-        what = str(err) or type(err).__name__
-        name = field_name or _field_in(what, entity)
-        raise _fail(entity, deck, what, name) from None
-
-
-def _fail(entity: Any, deck: km.Deck, what: str, field_name: str | None = None) -> KeywordError:
-    file, line = _where(entity, deck)
-    origin = getattr(entity, "origin", None)
-    if origin is not None and field_name:
-        line = origin.line_of(field_name)
-    keyword = getattr(entity, "keyword", "") or None
-    return KeywordError(what, file=file, line=line or None, keyword=keyword, field=field_name)
-
-
-def _element_error(deck: km.Deck, kind: str, row: int, field_name: str, what: str) -> KeywordError:
-    """An error at the card of row ``row`` of ``deck.sph``, ``deck.solids`` or ``deck.shells``."""
-    tables: dict[str, km.SPHElements | km.SolidElements | km.ShellElements] = {
-        "sph": deck.sph, "solid": deck.solids, "shell": deck.shells
-    }  # fmt: skip
-    elements = tables[kind]
-    keyword = {"sph": "ELEMENT_SPH", "solid": "ELEMENT_SOLID", "shell": "ELEMENT_SHELL"}[kind]
-    file, line = elements.where[row] if row < len(elements.where) else (deck.source, None)
-    return KeywordError(what, file=file, line=line, keyword=keyword, field=field_name)
-
-
 def _check_element_parts(deck: km.Deck) -> None:
     """Every element's PID is a ``*PART`` (the reader lets a mesh-only deck through)."""
     counts = {k: len(e) for k, e in (("particle(s)", deck.sph), ("solid(s)", deck.solids),
@@ -450,171 +341,7 @@ def _check_element_parts(deck: km.Deck) -> None:
             )
 
 
-def _node_rows(deck: km.Deck, ids: npt.ArrayLike, entity: Any, what: str) -> np.ndarray:
-    rows = deck.nodes.index(ids)
-    if (rows < 0).any():
-        missing = np.asarray(ids)[rows < 0][:5].tolist()
-        raise _fail(entity, deck, f"{what}: node(s) {missing} are not defined by *NODE")
-    return rows
-
-
-def _node_set(deck: km.Deck, sid: int, entity: Any, name: str) -> np.ndarray:
-    """Node ids of set ``sid`` (0: every node), (k,) int64."""
-    if sid == 0:
-        return deck.nodes.ids
-    if sid not in deck.node_sets:
-        raise _fail(entity, deck, f"node set {sid} is not defined", name)
-    return np.asarray(deck.node_sets[sid].ids, dtype=np.int64)
-
-
-def _in_box(deck: km.Deck, boxid: int, x: FloatArray, entity: Any, name: str) -> np.ndarray:
-    """(n,) bool: points x (n, 3) inside box ``boxid`` (all True for 0)."""
-    if boxid == 0:
-        return np.ones(x.shape[0], dtype=bool)
-    if boxid not in deck.boxes:
-        raise _fail(entity, deck, f"box {boxid} is not defined by *DEFINE_BOX", name)
-    b = deck.boxes[boxid]
-    lo = np.array([b.xmn, b.ymn, b.zmn])
-    hi = np.array([b.xmx, b.ymx, b.zmx])
-    return np.all((x >= lo) & (x <= hi), axis=1)
-
-
 # --------------------------------------------------------------------------- materials
-
-
-def _positive_or(value: float, default: float) -> float:
-    return value if value > 0.0 else default
-
-
-def _elastic(mat: km.MatElastic, log: _Log) -> Elastic:
-    if mat.da or mat.db or mat.k:
-        log.note(mat, mat.keyword, "DA, DB, K (beam fields) are ignored")
-    return Elastic(mat.ro, e=mat.e, pr=mat.pr)
-
-
-def _plastic_kinematic(mat: km.MatPlasticKinematic, log: _Log) -> PlasticKinematic:
-    if mat.vp:
-        log.note(mat, mat.keyword, f"VP = {mat.vp:g} ignored (scale-yield-stress rate form)")
-    return PlasticKinematic(
-        mat.ro, e=mat.e, pr=mat.pr, sigy=mat.sigy, etan=mat.etan, beta=mat.beta, src=mat.src,
-        srp=mat.srp, fs=_positive_or(mat.fs, math.inf),
-    )  # fmt: skip
-
-
-def _johnson_cook(mat: km.MatJohnsonCook, log: _Log) -> JohnsonCook:
-    if any((mat.d1, mat.d2, mat.d3, mat.d4, mat.d5)):
-        log.issue(mat, mat.keyword, "damage D1-D5 is not implemented: the material never fails")
-    if mat.vp or mat.rateop:
-        log.note(mat, mat.keyword, "VP and RATEOP are ignored (the LS-DYNA VP = 0 rate form)")
-    if mat.pc == 0.0:
-        log.note(mat, mat.keyword, "PC = 0 read as no pressure cutoff")
-    tm = _positive_or(mat.tm, math.inf)
-    return JohnsonCook(
-        mat.ro, g=mat.g, a=mat.a, b=mat.b, n=mat.n, c=mat.c,
-        m=mat.m if mat.m > 0.0 or math.isfinite(tm) else 1.0, tm=tm, tr=mat.tr,
-        epso=_positive_or(mat.epso, 1.0), cp=_positive_or(mat.cp, math.inf),
-        pr=mat.pr if mat.pr else None, e=mat.e if mat.e > 0.0 else None,
-        pc=mat.pc if mat.pc < 0.0 else -math.inf,
-    )  # fmt: skip
-
-
-def _hydro(mat: km.MatElasticPlasticHydro, log: _Log) -> ElasticPlasticHydro:
-    eps = [getattr(mat, f"eps{i}") for i in range(1, 17)]
-    es = [getattr(mat, f"es{i}") for i in range(1, 17)]
-    n = 0
-    while n < 16 and es[n] > 0.0 and (n == 0 or eps[n] > eps[n - 1]):
-        n += 1
-    if mat.charl:
-        log.note(mat, mat.keyword, "CHARL is ignored")
-    curve = n >= 2
-    return ElasticPlasticHydro(
-        mat.ro, g=mat.g, sigy=mat.sigy, eh=mat.eh,
-        # the manual: PC = 0 means a cutoff of -infinity; FS = 0 no failure
-        pc=mat.pc if mat.pc < 0.0 else -math.inf, fs=_positive_or(mat.fs, math.inf),
-        eps=eps[:n] if curve else (), es=es[:n] if curve else (),
-    )  # fmt: skip
-
-
-def _null(mat: km.MatNull, log: _Log) -> Null:
-    if mat.terod or mat.cerod:
-        log.issue(mat, mat.keyword, "erosion TEROD/CEROD is not implemented")
-    return Null(mat.ro, pc=mat.pc, mu=mat.mu, ym=mat.ym, pr=mat.pr)
-
-
-#: deck material class -> (strength builder, needs an EOS)
-_MATERIALS: dict[type, tuple[Callable[[Any, _Log], Any], bool]] = {
-    km.MatElastic: (_elastic, False),
-    km.MatPlasticKinematic: (_plastic_kinematic, False),
-    km.MatJohnsonCook: (_johnson_cook, True),
-    km.MatElasticPlasticHydro: (_hydro, True),
-    km.MatNull: (_null, True),
-}
-
-
-def _linear_polynomial(eos: km.EOSLinearPolynomial, rho0: float) -> LinearPolynomial:
-    return LinearPolynomial(
-        rho0, c0=eos.c0, c1=eos.c1, c2=eos.c2, c3=eos.c3, c4=eos.c4, c5=eos.c5, c6=eos.c6,
-        e0=eos.e0, v0=_positive_or(eos.v0, 1.0),
-    )  # fmt: skip
-
-
-def _gruneisen(eos: km.EOSGruneisen, rho0: float) -> Gruneisen:
-    return Gruneisen(
-        rho0, c=eos.c, s1=eos.s1, s2=eos.s2, s3=eos.s3, gamma0=eos.gamao, a=eos.a, e0=eos.e0,
-        v0=_positive_or(eos.v0, 1.0),
-    )  # fmt: skip
-
-
-_EOS: dict[type, Callable[[Any, float], Any]] = {
-    km.EOSLinearPolynomial: _linear_polynomial,
-    km.EOSGruneisen: _gruneisen,
-}
-
-
-def _material(
-    deck: km.Deck, part: km.Part, log: _Log, kind: str = "SPH"
-) -> tuple[Material, float, float]:
-    """The part's material, its initial density RO / V0 and specific energy E0 / RO.
-
-    ``kind`` ("SPH", "solid") names the part in messages.
-    """
-    mat = deck.materials[part.mid]
-    entry = _MATERIALS.get(type(mat))
-    if entry is None:
-        supported = ", ".join(sorted(f"*{c.__name__}" for c in _MATERIALS))
-        raise _fail(
-            part, deck,
-            f"{kind} part {part.pid} uses *{mat.keyword} (MID {part.mid}), which {kind} parts "
-            f"do not support; supported: MAT_ELASTIC, MAT_PLASTIC_KINEMATIC, MAT_JOHNSON_COOK, "
-            f"MAT_ELASTIC_PLASTIC_HYDRO, MAT_NULL ({supported})",
-            "mid",
-        )  # fmt: skip
-    build, needs_eos = entry
-    with from_card(mat, deck):
-        strength = build(mat, log)
-    eos_card = deck.eos.get(part.eosid) if part.eosid else None
-    if needs_eos and eos_card is None:
-        raise _fail(part, deck, f"*{mat.keyword} (MID {part.mid}) needs an EOS: set EOSID",
-                    "eosid")  # fmt: skip
-    if not needs_eos and eos_card is not None:
-        log.note(part, "PART", f"EOSID {part.eosid} ignored: *{mat.keyword} takes no EOS "
-                 "(p = K mu from E and PR)")  # fmt: skip
-        eos_card = None
-    eos = None
-    rho, e = mat.ro, 0.0
-    if eos_card is not None:
-        make = _EOS.get(type(eos_card))
-        if make is None:
-            raise _fail(part, deck, f"{kind} part {part.pid} uses *{eos_card.keyword} (EOSID "
-                        f"{part.eosid}); supported: EOS_LINEAR_POLYNOMIAL, EOS_GRUNEISEN",
-                        "eosid")  # fmt: skip
-        with from_card(eos_card, deck):
-            eos = make(eos_card, mat.ro)
-        rho = mat.ro / eos.v0
-        e = eos.e0 / mat.ro
-    with from_card(mat, deck):
-        material = Material(strength, eos, mid=part.mid, eosid=part.eosid if eos else 0)
-    return material, rho, e
 
 
 # --------------------------------------------------------------------------- walls
@@ -736,77 +463,6 @@ def _walls(
 
 
 # --------------------------------------------------------------------------- velocities
-
-
-def _initial_velocity(
-    deck: km.Deck, x3: FloatArray, nid: np.ndarray, log: _Log, *, pid: np.ndarray
-) -> FloatArray:
-    """(n, 3) initial velocities of the particles or FE nodes at x3 (n, 3).
-
-    ``nid`` (n,) are their node ids and ``pid`` (n,) their part ids (for STYP 1 and 2).
-    """
-    v = np.zeros_like(x3)
-    cards = deck.initial_velocities
-    order = (km.InitialVelocity, km.InitialVelocityNode, km.InitialVelocityGeneration)
-    for kind in order:
-        for iv in (c for c in cards if isinstance(c, kind)):
-            _VELOCITY[kind](deck, iv, x3, nid, v, log, pid)
-    return v
-
-
-def _iv_set(deck: km.Deck, iv: km.InitialVelocity, x3: FloatArray, nid: np.ndarray,
-            v: FloatArray, log: _Log, pid: np.ndarray) -> None:  # fmt: skip
-    if iv.icid:
-        log.issue(iv, iv.keyword, f"ICID {iv.icid} (local axes) is not supported: the velocity "
-                  "is taken in global axes")  # fmt: skip
-    if any((iv.vxr, iv.vyr, iv.vzr, iv.vxre, iv.vyre, iv.vzre)):
-        log.note(iv, iv.keyword, "rotational velocities ignored (particles have no rotations)")
-    inbox = _in_box(deck, iv.boxid, x3, iv, "boxid")
-    sel = np.isin(nid, _node_set(deck, iv.nsid, iv, "nsid")) & inbox
-    if iv.nsidex:
-        ex = np.isin(nid, _node_set(deck, iv.nsidex, iv, "nsidex")) & inbox
-        sel &= ~ex
-        v[ex] = (iv.vxe, iv.vye, iv.vze)
-    v[sel] = (iv.vx, iv.vy, iv.vz)
-
-
-def _iv_node(deck: km.Deck, iv: km.InitialVelocityNode, x3: FloatArray, nid: np.ndarray,
-             v: FloatArray, log: _Log, pid: np.ndarray) -> None:  # fmt: skip
-    if iv.icid:
-        log.issue(iv, iv.keyword, f"ICID {iv.icid} (local axes) is not supported")
-    v[nid == iv.nid] = (iv.vx, iv.vy, iv.vz)
-
-
-def _iv_generation(deck: km.Deck, iv: km.InitialVelocityGeneration, x3: FloatArray,
-                   nid: np.ndarray, v: FloatArray, log: _Log, pid: np.ndarray) -> None:  # fmt: skip
-    if iv.icid:
-        log.issue(iv, iv.keyword, f"ICID {iv.icid} (local axes) is not supported: the velocity "
-                  "is taken in global axes")  # fmt: skip
-    if iv.styp == 1:
-        if iv.id not in deck.part_sets:
-            raise _fail(iv, deck, f"part set {iv.id} is not defined", "id")
-        sel = np.isin(pid, np.asarray(deck.part_sets[iv.id].ids))
-    elif iv.styp == 2:
-        sel = pid == iv.id
-    elif iv.styp == 3:
-        sel = np.isin(nid, _node_set(deck, iv.id, iv, "id"))
-    else:
-        raise _fail(iv, deck, f"STYP must be 1, 2 or 3, got {iv.styp}", "styp")
-    vel = np.broadcast_to(np.array([iv.vx, iv.vy, iv.vz]), x3.shape).copy()
-    if iv.omega:
-        axis = np.array([iv.nx, iv.ny, iv.nz])
-        if not np.linalg.norm(axis) > 0.0:
-            raise _fail(iv, deck, "OMEGA is given but the axis (NX, NY, NZ) is zero", "nx")
-        axis /= np.linalg.norm(axis)
-        vel += iv.omega * np.cross(axis, x3 - np.array([iv.xc, iv.yc, iv.zc]))
-    v[sel] = vel[sel]
-
-
-_VELOCITY: dict[type, Callable[..., None]] = {
-    km.InitialVelocity: _iv_set,
-    km.InitialVelocityNode: _iv_node,
-    km.InitialVelocityGeneration: _iv_generation,
-}
 
 
 # --------------------------------------------------------------------------- body loads

@@ -44,8 +44,8 @@ The mapping (LS-DYNA Keyword User's Manual):
   :func:`~fenics_sph.keyword.read_raw_block`) as the isotropic elastic material of the
   quasi-isotropic laminate: ply invariants U1, U4 (Tsai and Pagano 1968; Jones, *Mechanics of
   Composite Materials*, 1999) averaged with weights area x ply thickness,
-  ``E = U1 (1 - (U4/U1)^2)``, ``nu = U4 / U1`` (:func:`ply_invariants`,
-  :func:`quasi_isotropic`); damage, failure and orthotropy are not simulated (reported).
+  ``E = U1 (1 - (U4/U1)^2)``, ``nu = U4 / U1`` (:mod:`fenics_sph.materials.laminate`); damage,
+  failure and orthotropy are not simulated (reported).
 * ``*NODE`` TC (and RC on shells), ``*BOUNDARY_SPC_NODE``/``_SET`` (DOFX, DOFY, DOFZ; DOFRX..RZ
   hold the angular velocities of shell nodes, rotations do not apply to solids):
   :class:`~fenics_sph.fem.FixedNodes`.
@@ -81,16 +81,15 @@ import numpy.typing as npt
 import ufl
 
 from fenics_sph.coupling import NodesToSurfaceContact, ShellFacesContact
-from fenics_sph.deck.build import (
-    _MATERIALS,
+from fenics_sph.deck._common import (
     _element_error,
     _fail,
     _initial_velocity,
     _Log,
-    _material,
     _node_set,
     from_card,
 )
+from fenics_sph.deck.materials import _MATERIALS, _material
 from fenics_sph.errors import InstabilityError
 from fenics_sph.fem import (
     ElementFormulation,
@@ -107,6 +106,7 @@ from fenics_sph.keyword import model as km
 from fenics_sph.keyword.errors import KeywordError
 from fenics_sph.keyword.reader import read_raw_block
 from fenics_sph.materials import Elastic
+from fenics_sph.materials.laminate import ply_invariants, quasi_isotropic
 
 __all__ = [
     "FAMILIES",
@@ -119,9 +119,6 @@ __all__ = [
     "build_fe_parts",
     "build_shell_part",
     "build_shell_parts",
-    "ply_invariants",
-    "ply_stiffness",
-    "quasi_isotropic",
 ]
 
 IntArray = npt.NDArray[np.int64]
@@ -503,59 +500,6 @@ class DeckShellPart(ShellPart):
         return np.flatnonzero(np.isin(self.node_ids, np.asarray(ids, dtype=np.int64))).astype(
             np.int32
         )
-
-
-def ply_stiffness(ea: float, eb: float, prba: float, gab: float) -> tuple[float, ...]:
-    """Plane-stress stiffness of an orthotropic ply in its material axes (a, b).
-
-    ``nu_ab = PRBA EA / EB`` (LS-DYNA's PRBA is the minor ratio nu_ba),
-    ``Q11 = EA / (1 - nu_ab nu_ba)``, ``Q22 = EB / (1 - nu_ab nu_ba)``,
-    ``Q12 = nu_ba EA / (1 - nu_ab nu_ba)``, ``Q66 = GAB`` (Jones, *Mechanics of Composite
-    Materials*, 2nd ed., 1999, eq. 2.61).
-
-    Returns:
-        (Q11, Q22, Q12, Q66).
-    """
-    nu_ab = prba * ea / eb
-    den = 1.0 - nu_ab * prba
-    if not (ea > 0.0 and eb > 0.0 and gab > 0.0 and den > 0.0):
-        raise ValueError(f"ply EA {ea:g}, EB {eb:g}, PRBA {prba:g}, GAB {gab:g}: need EA, EB, "
-                         "GAB > 0 and nu_ab nu_ba < 1")  # fmt: skip
-    return ea / den, eb / den, prba * ea / den, gab
-
-
-def ply_invariants(ea: float, eb: float, prba: float, gab: float) -> tuple[float, ...]:
-    """The Tsai-Pagano invariants U1..U5 of an orthotropic ply (angle independent).
-
-    ``U1 = (3 Q11 + 3 Q22 + 2 Q12 + 4 Q66) / 8``, ``U2 = (Q11 - Q22) / 2``,
-    ``U3 = (Q11 + Q22 - 2 Q12 - 4 Q66) / 8``, ``U4 = (Q11 + Q22 + 6 Q12 - 4 Q66) / 8``,
-    ``U5 = (Q11 + Q22 - 2 Q12 + 4 Q66) / 8``; the rotated stiffness is
-    ``Qbar11 = U1 + U2 cos 2t + U3 cos 4t``, ``Qbar12 = U4 - U3 cos 4t``,
-    ``Qbar66 = U5 - U3 cos 4t`` (Tsai and Pagano, *Invariant properties of composite
-    materials*, 1968; Jones 1999, eq. 2.93), so the angle averages of Qbar11, Qbar12, Qbar66
-    are U1, U4, U5.
-
-    Returns:
-        (U1, U2, U3, U4, U5).
-    """
-    q11, q22, q12, q66 = ply_stiffness(ea, eb, prba, gab)
-    return (
-        (3.0 * q11 + 3.0 * q22 + 2.0 * q12 + 4.0 * q66) / 8.0,
-        (q11 - q22) / 2.0,
-        (q11 + q22 - 2.0 * q12 - 4.0 * q66) / 8.0,
-        (q11 + q22 + 6.0 * q12 - 4.0 * q66) / 8.0,
-        (q11 + q22 - 2.0 * q12 + 4.0 * q66) / 8.0,
-    )
-
-
-def quasi_isotropic(u1: float, u4: float) -> tuple[float, float]:
-    """E and nu of the quasi-isotropic laminate of invariants U1, U4.
-
-    ``A11 / h = U1`` and ``A12 / h = U4``, so ``nu = U4 / U1`` and ``E = U1 (1 - nu^2)``
-    (Jones 1999, sec. 4.3; exact for quasi-isotropic stacks, e.g. [0/60/-60] or [0/45/-45/90]).
-    """
-    nu = u4 / u1
-    return u1 * (1.0 - nu * nu), nu
 
 
 #: composite ply materials read on demand from the kept blocks (E, nu of a ply from these)

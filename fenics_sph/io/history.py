@@ -39,7 +39,7 @@ import numpy.typing as npt
 from fenics_sph.io import checkpoint as _ckpt
 
 if TYPE_CHECKING:
-    from fenics_sph.sph.particles import ParticleSet
+    from fenics_sph.parts import ParticleArrays
 
 __all__ = [
     "ENERGY_COLUMNS",
@@ -379,7 +379,7 @@ class PartHistory:
         self,
         t: float,
         step: int,
-        particles: ParticleSet,
+        particles: ParticleArrays,
         **extra: npt.ArrayLike,
     ) -> dict[str, np.ndarray]:
         """Record the sums over the owned, active particles of each part (collective).

@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 if TYPE_CHECKING:
-    from fenics_sph.sph.particles import ParticleSet
+    from fenics_sph.parts import ParticleArrays
 
 __all__ = ["DEFAULT_PARTICLE_FIELDS", "ParticleWriter", "TensorFormat"]
 
@@ -458,7 +458,7 @@ class ParticleWriter(ResumableSeries):
     def write_particles(
         self,
         t: float,
-        particles: ParticleSet,
+        particles: ParticleArrays,
         *,
         names: tuple[str, ...] = DEFAULT_PARTICLE_FIELDS,
         extra: dict[str, npt.ArrayLike] | None = None,

@@ -1,0 +1,158 @@
+"""Material and EOS cards of a deck as :class:`~fenics_sph.materials.Material` s.
+
+MAT 1 (ELASTIC), 3 (PLASTIC_KINEMATIC), 15 (JOHNSON_COOK), 10 (ELASTIC_PLASTIC_HYDRO), 9 (NULL)
+with ``*EOS_LINEAR_POLYNOMIAL`` or ``*EOS_GRUNEISEN``; shared by SPH and FE parts.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+from fenics_sph.deck._common import _fail, _Log, from_card
+from fenics_sph.keyword import model as km
+from fenics_sph.materials.eos import Gruneisen, LinearPolynomial
+from fenics_sph.materials.strength import (
+    Elastic,
+    ElasticPlasticHydro,
+    JohnsonCook,
+    Material,
+    Null,
+    PlasticKinematic,
+)
+
+
+def _positive_or(value: float, default: float) -> float:
+    return value if value > 0.0 else default
+
+
+def _elastic(mat: km.MatElastic, log: _Log) -> Elastic:
+    if mat.da or mat.db or mat.k:
+        log.note(mat, mat.keyword, "DA, DB, K (beam fields) are ignored")
+    return Elastic(mat.ro, e=mat.e, pr=mat.pr)
+
+
+def _plastic_kinematic(mat: km.MatPlasticKinematic, log: _Log) -> PlasticKinematic:
+    if mat.vp:
+        log.note(mat, mat.keyword, f"VP = {mat.vp:g} ignored (scale-yield-stress rate form)")
+    return PlasticKinematic(
+        mat.ro, e=mat.e, pr=mat.pr, sigy=mat.sigy, etan=mat.etan, beta=mat.beta, src=mat.src,
+        srp=mat.srp, fs=_positive_or(mat.fs, math.inf),
+    )  # fmt: skip
+
+
+def _johnson_cook(mat: km.MatJohnsonCook, log: _Log) -> JohnsonCook:
+    if any((mat.d1, mat.d2, mat.d3, mat.d4, mat.d5)):
+        log.issue(mat, mat.keyword, "damage D1-D5 is not implemented: the material never fails")
+    if mat.vp or mat.rateop:
+        log.note(mat, mat.keyword, "VP and RATEOP are ignored (the LS-DYNA VP = 0 rate form)")
+    if mat.pc == 0.0:
+        log.note(mat, mat.keyword, "PC = 0 read as no pressure cutoff")
+    tm = _positive_or(mat.tm, math.inf)
+    return JohnsonCook(
+        mat.ro, g=mat.g, a=mat.a, b=mat.b, n=mat.n, c=mat.c,
+        m=mat.m if mat.m > 0.0 or math.isfinite(tm) else 1.0, tm=tm, tr=mat.tr,
+        epso=_positive_or(mat.epso, 1.0), cp=_positive_or(mat.cp, math.inf),
+        pr=mat.pr if mat.pr else None, e=mat.e if mat.e > 0.0 else None,
+        pc=mat.pc if mat.pc < 0.0 else -math.inf,
+    )  # fmt: skip
+
+
+def _hydro(mat: km.MatElasticPlasticHydro, log: _Log) -> ElasticPlasticHydro:
+    eps = [getattr(mat, f"eps{i}") for i in range(1, 17)]
+    es = [getattr(mat, f"es{i}") for i in range(1, 17)]
+    n = 0
+    while n < 16 and es[n] > 0.0 and (n == 0 or eps[n] > eps[n - 1]):
+        n += 1
+    if mat.charl:
+        log.note(mat, mat.keyword, "CHARL is ignored")
+    curve = n >= 2
+    return ElasticPlasticHydro(
+        mat.ro, g=mat.g, sigy=mat.sigy, eh=mat.eh,
+        # the manual: PC = 0 means a cutoff of -infinity; FS = 0 no failure
+        pc=mat.pc if mat.pc < 0.0 else -math.inf, fs=_positive_or(mat.fs, math.inf),
+        eps=eps[:n] if curve else (), es=es[:n] if curve else (),
+    )  # fmt: skip
+
+
+def _null(mat: km.MatNull, log: _Log) -> Null:
+    if mat.terod or mat.cerod:
+        log.issue(mat, mat.keyword, "erosion TEROD/CEROD is not implemented")
+    return Null(mat.ro, pc=mat.pc, mu=mat.mu, ym=mat.ym, pr=mat.pr)
+
+
+#: deck material class -> (strength builder, needs an EOS)
+_MATERIALS: dict[type, tuple[Callable[[Any, _Log], Any], bool]] = {
+    km.MatElastic: (_elastic, False),
+    km.MatPlasticKinematic: (_plastic_kinematic, False),
+    km.MatJohnsonCook: (_johnson_cook, True),
+    km.MatElasticPlasticHydro: (_hydro, True),
+    km.MatNull: (_null, True),
+}
+
+
+def _linear_polynomial(eos: km.EOSLinearPolynomial, rho0: float) -> LinearPolynomial:
+    return LinearPolynomial(
+        rho0, c0=eos.c0, c1=eos.c1, c2=eos.c2, c3=eos.c3, c4=eos.c4, c5=eos.c5, c6=eos.c6,
+        e0=eos.e0, v0=_positive_or(eos.v0, 1.0),
+    )  # fmt: skip
+
+
+def _gruneisen(eos: km.EOSGruneisen, rho0: float) -> Gruneisen:
+    return Gruneisen(
+        rho0, c=eos.c, s1=eos.s1, s2=eos.s2, s3=eos.s3, gamma0=eos.gamao, a=eos.a, e0=eos.e0,
+        v0=_positive_or(eos.v0, 1.0),
+    )  # fmt: skip
+
+
+_EOS: dict[type, Callable[[Any, float], Any]] = {
+    km.EOSLinearPolynomial: _linear_polynomial,
+    km.EOSGruneisen: _gruneisen,
+}
+
+
+def _material(
+    deck: km.Deck, part: km.Part, log: _Log, kind: str = "SPH"
+) -> tuple[Material, float, float]:
+    """The part's material, its initial density RO / V0 and specific energy E0 / RO.
+
+    ``kind`` ("SPH", "solid") names the part in messages.
+    """
+    mat = deck.materials[part.mid]
+    entry = _MATERIALS.get(type(mat))
+    if entry is None:
+        supported = ", ".join(sorted(f"*{c.__name__}" for c in _MATERIALS))
+        raise _fail(
+            part, deck,
+            f"{kind} part {part.pid} uses *{mat.keyword} (MID {part.mid}), which {kind} parts "
+            f"do not support; supported: MAT_ELASTIC, MAT_PLASTIC_KINEMATIC, MAT_JOHNSON_COOK, "
+            f"MAT_ELASTIC_PLASTIC_HYDRO, MAT_NULL ({supported})",
+            "mid",
+        )  # fmt: skip
+    build, needs_eos = entry
+    with from_card(mat, deck):
+        strength = build(mat, log)
+    eos_card = deck.eos.get(part.eosid) if part.eosid else None
+    if needs_eos and eos_card is None:
+        raise _fail(part, deck, f"*{mat.keyword} (MID {part.mid}) needs an EOS: set EOSID",
+                    "eosid")  # fmt: skip
+    if not needs_eos and eos_card is not None:
+        log.note(part, "PART", f"EOSID {part.eosid} ignored: *{mat.keyword} takes no EOS "
+                 "(p = K mu from E and PR)")  # fmt: skip
+        eos_card = None
+    eos = None
+    rho, e = mat.ro, 0.0
+    if eos_card is not None:
+        make = _EOS.get(type(eos_card))
+        if make is None:
+            raise _fail(part, deck, f"{kind} part {part.pid} uses *{eos_card.keyword} (EOSID "
+                        f"{part.eosid}); supported: EOS_LINEAR_POLYNOMIAL, EOS_GRUNEISEN",
+                        "eosid")  # fmt: skip
+        with from_card(eos_card, deck):
+            eos = make(eos_card, mat.ro)
+        rho = mat.ro / eos.v0
+        e = eos.e0 / mat.ro
+    with from_card(mat, deck):
+        material = Material(strength, eos, mid=part.mid, eosid=part.eosid if eos else 0)
+    return material, rho, e
