@@ -30,7 +30,7 @@ import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from mpi4py import MPI
 
@@ -41,9 +41,11 @@ from fenics_sph import _checks, _signals
 from fenics_sph.errors import InstabilityError
 from fenics_sph.io import checkpoint as _ckpt
 from fenics_sph.io.mesh_vtk import SeriesIndex
-from fenics_sph.parts import Part
+from fenics_sph.parts import Contact, Part, PartWriter, Recorder, RotationalPart, Wall
 
 __all__ = ["Output", "RunSummary", "Simulation"]
+
+_Sum = TypeVar("_Sum", float, np.ndarray)
 
 
 @numba.njit(cache=True)
@@ -116,7 +118,13 @@ def _drift(x, v, dt, n):  # pragma: no cover - jitted
             x[i, c] += dt * v[i, c]
 
 
-def _checked_parts(parts: Any) -> list[Any]:
+#: what a part must offer (the names of :class:`~fenics_sph.parts.Part`), for error messages
+_ARRAYS = ("x", "v", "m", "f", "n_owned")
+_PROTOCOL: set[str] = set(Part.__protocol_attrs__)  # type: ignore[attr-defined]
+_PART_MEMBERS: tuple[str, ...] = (*_ARRAYS, *sorted(_PROTOCOL - set(_ARRAYS)))
+
+
+def _checked_parts(parts: Any) -> list[Part]:
     """The parts as a list, each with the :class:`~fenics_sph.parts.Part` protocol, none twice.
 
     A part given twice would be advanced twice a step (moved twice as far, its kinetic energy
@@ -129,8 +137,7 @@ def _checked_parts(parts: Any) -> list[Any]:
     seen: dict[int, int] = {}
     for k, part in enumerate(parts):
         if not isinstance(part, Part):
-            missing = [a for a in ("x", "v", "m", "f", "n_owned", "compute_forces", "constrain",
-                                   "stable_dt", "energies") if not hasattr(part, a)]  # fmt: skip
+            missing = [a for a in _PART_MEMBERS if a not in dir(part)]
             raise TypeError(
                 f"Simulation: parts[{k}] is a {type(part).__name__}, not a part (an SPHPart, "
                 f"SolidPart or ShellPart); it lacks {', '.join(missing)}"
@@ -201,9 +208,9 @@ class Simulation:
     Args:
         parts: objects with the :class:`fenics_sph.parts.Part` protocol.
         comm: the communicator of the run (time-step reductions, energies, output).
-        walls: rigid walls (:class:`fenics_sph.coupling.walls.RigidWall`), applied to every part.
-        contacts: contact objects with ``apply(t, dt) -> None`` that add forces into parts and
-            offer ``energy()`` (stored contact energy) and ``stable_dt()`` optionally.
+        walls: rigid walls (:class:`fenics_sph.parts.Wall`, e.g.
+            :class:`fenics_sph.coupling.walls.RigidWall`), applied to every part.
+        contacts: contacts (:class:`fenics_sph.parts.Contact`) that add forces into parts.
         gravity: (gdim,) body acceleration (``*LOAD_BODY``), or None.
         tssfac: time-step scale factor (``*CONTROL_TIMESTEP`` TSSFAC, 0.9).
         dt_init: first time step (default: TSSFAC x the stable one).
@@ -214,21 +221,18 @@ class Simulation:
         progress: show a progress bar (rank 0).
         checkpoint_every: keep an in-memory copy of the state every this many steps; on an
             instability it is written as the last good state.
-        recorders: output objects with ``open(directory)``, ``record(sim)`` (called with every
-            energy-history row) and ``close() -> {name: path}`` (per-part histories, final
-            node states; collective calls), used when ``output`` is given.
-
-    A wall may offer ``apply_to(part)``, returning its ``apply`` restricted to that part's
-    slave nodes (walls with a slave set).
+        recorders: output objects (:class:`fenics_sph.parts.Recorder`) fed with every
+            energy-history row (per-part histories, final node states), used when ``output``
+            is given.
     """
 
     def __init__(
         self,
-        parts: Sequence[Any],
+        parts: Sequence[Part],
         *,
         comm: MPI.Comm,
-        walls: Sequence[Any] = (),
-        contacts: Sequence[Any] = (),
+        walls: Sequence[Wall] = (),
+        contacts: Sequence[Contact] = (),
         gravity: Sequence[float] | None = None,
         tssfac: float = 0.9,
         dt_init: float | None = None,
@@ -237,9 +241,13 @@ class Simulation:
         output: Output | None = None,
         progress: bool = True,
         checkpoint_every: int = 10,
-        recorders: Sequence[Any] = (),
+        recorders: Sequence[Recorder] = (),
     ) -> None:
         self.parts = _checked_parts(parts)
+        #: the rotational view of each part (shells), None for parts without rotations
+        self._rotations: list[RotationalPart | None] = [
+            p if isinstance(p, RotationalPart) else None for p in self.parts
+        ]
         self.comm = _checks.communicator("Simulation", "comm", comm)
         tssfac = _checks.real("Simulation", "tssfac (TSSFAC)", tssfac, gt=0.0, le=1.0)
         if dt_init is not None:
@@ -249,8 +257,8 @@ class Simulation:
         checkpoint_every = _checks.integer("Simulation", "checkpoint_every", checkpoint_every, ge=1)
         if output is not None and not isinstance(output, Output):
             raise TypeError(f"Simulation: output must be an Output or None, got {output!r}")
-        self.walls = list(walls)
-        self.contacts = list(contacts)
+        self.walls: list[Wall] = list(walls)
+        self.contacts: list[Contact] = list(contacts)
         dims = {p.x.shape[1] for p in self.parts}
         if len(dims) != 1:
             raise ValueError(f"Simulation: parts of different dimensions {sorted(dims)}")
@@ -271,7 +279,7 @@ class Simulation:
         self.output = output
         self.progress = progress
         self.checkpoint_every = int(checkpoint_every)
-        self.recorders = list(recorders)
+        self.recorders: list[Recorder] = list(recorders)
 
         self.t = 0.0
         self.step_count = 0
@@ -289,7 +297,7 @@ class Simulation:
         self.history: dict[str, list[float]] = {}
         self._callbacks: list[Callable[[Simulation], None]] = []
         self._energy_file: Any = None
-        self._writers: list[Any] = []
+        self._writers: list[PartWriter] = []
         self._series = SeriesIndex("simulation.pvd", comm=self.comm)  # replaced by output
         self._next_out = 0.0
         self._fusable: dict[int, bool] = {}  # part id -> sums fuse into one allreduce
@@ -304,17 +312,21 @@ class Simulation:
         self._wall_start = _time.time()
 
     # -- reductions --------------------------------------------------------------------------
-    def _part_sum(self, part: Any, value: float) -> float:
-        """Sum a part's per-rank value over the ranks that share the part.
+    def _part_reduce(self, part: Part, value: _Sum) -> _Sum:
+        """Sum a part's per-rank value (a number or an array) over the ranks that share it.
 
-        A part on COMM_SELF (not distributed) is counted once, from rank 0 of the run.
+        A distributed part sums over its communicator; a part on COMM_SELF (every rank of the
+        run holds a copy) is counted once, from rank 0 of the run. Collective on the run.
         """
-        pcomm = getattr(part, "comm", None)
-        if pcomm is None or pcomm.size == 1:
-            return float(self.comm.bcast(value, root=0)) if self.comm.size > 1 else value
-        return float(pcomm.allreduce(value, op=MPI.SUM))
+        if _distributed(part):
+            return part.comm.allreduce(value, op=MPI.SUM)
+        return self.comm.bcast(value, root=0) if self.comm.size > 1 else value
 
-    def _part_sums(self, items: Sequence[tuple[Any, float]]) -> list[float]:
+    def _part_sum(self, part: Part, value: float) -> float:
+        """:meth:`_part_reduce` of a number."""
+        return float(self._part_reduce(part, value))
+
+    def _part_sums(self, items: Sequence[tuple[Part, float]]) -> list[float]:
         """:meth:`_part_sum` of each ``(part, value)``, one allreduce for all parts on our ranks.
 
         A step that records energies reduced one scalar per part and energy (seven collectives
@@ -331,18 +343,18 @@ class Simulation:
             for (part, value), f in zip(items, fused, strict=True)
         ]
 
-    def _on_run_ranks(self, part: Any) -> bool:
+    def _on_run_ranks(self, part: Part) -> bool:
         """Whether the part is distributed over exactly the run's ranks (its sums fuse)."""
         key = id(part)
         if key not in self._fusable:
-            pcomm = getattr(part, "comm", None)
-            same = False
-            if pcomm is not None and pcomm.size > 1:
-                same = MPI.Comm.Compare(pcomm, self.comm) in (MPI.IDENT, MPI.CONGRUENT)
+            same = _distributed(part) and MPI.Comm.Compare(part.comm, self.comm) in (
+                MPI.IDENT,
+                MPI.CONGRUENT,
+            )
             self._fusable[key] = bool(same)
         return self._fusable[key]
 
-    def _owned(self, part: Any) -> slice:
+    def _owned(self, part: Part) -> slice:
         return slice(0, int(part.n_owned))
 
     def kinetic_energy(self) -> float:
@@ -353,11 +365,11 @@ class Simulation:
         """
         items = []
         half = 0.5 * self._dt_prev
-        for part in self.parts:
+        for part, rot in zip(self.parts, self._rotations, strict=True):
             n = int(part.n_owned)
             items.append((part, _kinetic(part.v, part.f, part.m, half, n)))
-            if getattr(part, "omega", None) is not None:  # rotational dofs (shells)
-                items.append((part, _kinetic(part.omega, part.moment, part.inertia, half, n)))
+            if rot is not None:  # rotational dofs (shells)
+                items.append((part, _kinetic(rot.omega, rot.moment, rot.inertia, half, n)))
         total = 0.0
         for value in self._part_sums(items):
             total += value
@@ -366,11 +378,11 @@ class Simulation:
     def _first_kick(self, dt: float) -> None:
         """The kinetic-energy offset of the first half kick (collective; before it)."""
         items = []
-        for part in self.parts:
+        for part, rot in zip(self.parts, self._rotations, strict=True):
             n = int(part.n_owned)
             items.append((part, _first_kick_offset(part.f, part.m, dt, n)))
-            if getattr(part, "omega", None) is not None:
-                items.append((part, _first_kick_offset(part.moment, part.inertia, dt, n)))
+            if rot is not None:
+                items.append((part, _first_kick_offset(rot.moment, rot.inertia, dt, n)))
         self._ke_offset = float(sum(self._part_sums(items)))
 
     def momentum(self) -> np.ndarray:
@@ -378,12 +390,7 @@ class Simulation:
         total = np.zeros(self.dim)
         for part in self.parts:
             s = self._owned(part)
-            mom = (part.m[s, None] * part.v[s]).sum(axis=0)
-            pcomm = getattr(part, "comm", None)
-            if pcomm is None or pcomm.size == 1:
-                total += self.comm.bcast(mom, root=0) if self.comm.size > 1 else mom
-            else:
-                total += pcomm.allreduce(mom, op=MPI.SUM)
+            total += self._part_reduce(part, (part.m[s, None] * part.v[s]).sum(axis=0))
         return total
 
     def energies(self) -> dict[str, float]:
@@ -399,8 +406,7 @@ class Simulation:
         for key, val in zip(keys, self._part_sums(items), strict=True):
             out[key] = out.get(key, 0.0) + val
         for c in self.contacts:
-            if hasattr(c, "energy"):
-                out["contact"] += float(c.energy())
+            out["contact"] += float(c.energy())
         out["wall"] = self.wall_energy
         out["external_work"] = out.get("external_work", 0.0) + self.external_work
         total = out["kinetic"] + out["internal"] + out["hourglass"] + out["contact"] + out["wall"]
@@ -420,8 +426,7 @@ class Simulation:
         for part in self.parts:
             local = min(local, float(part.stable_dt()))
         for c in self.contacts:
-            if hasattr(c, "stable_dt"):
-                local = min(local, float(c.stable_dt()))
+            local = min(local, float(c.stable_dt()))
         dt = self.comm.allreduce(local, op=MPI.MIN)
         return min(self.tssfac * dt, self.dt_max)
 
@@ -457,20 +462,19 @@ class Simulation:
         kick = 0.5 * (self._dt_prev + dt_new)
         # v^{n-1/2}, for the work of the walls (see below)
         v_old = [np.array(p.v[self._owned(p)], copy=True) for p in self.parts] if self.walls else []
-        for part in self.parts:
+        for part, rot in zip(self.parts, self._rotations, strict=True):
             s = self._owned(part)
             _kick(part.v, part.f, part.m, kick, s.stop)
-            if getattr(part, "omega", None) is not None:  # shells: I d(omega)/dt = moment
-                _kick(part.omega, part.moment, part.inertia, kick, s.stop)
+            if rot is not None:  # shells: I d(omega)/dt = moment
+                _kick(rot.omega, rot.moment, rot.inertia, kick, s.stop)
             part.constrain(self.t, part.v[s])
         for k, wall in enumerate(self.walls):
             wf = np.zeros(self.dim)
             for part, v0 in zip(self.parts, v_old, strict=True):
                 s = self._owned(part)
-                act = getattr(part, "active", None)
+                act = part.active
                 v_pre = np.array(part.v[s], copy=True)
-                apply = wall.apply_to(part) if hasattr(wall, "apply_to") else wall.apply
-                _, force = apply(
+                _, force = wall.apply_to(part)(
                     part.x[s], part.v[s], part.m[s], None if act is None else act[s], dt_new
                 )
                 # The wall's work is m dv . (v^{n-1/2} + v^{n+1/2}) / 2, the leapfrog pairing of
@@ -508,9 +512,7 @@ class Simulation:
             return
         ref = max(abs(hist[-1]), abs(hist[0] + self.external_work))
         for c in self.contacts:
-            check = getattr(c, "check_energy_jump", None)
-            if check is not None:
-                check(self.t, ref)
+            c.check_energy_jump(self.t, ref)
 
     def _gravity_power(self) -> float:
         if not np.any(self.gravity):
@@ -659,8 +661,7 @@ class Simulation:
             self._energy_file = EnergyHistory(directory / "glstat.csv", comm=self.comm,
                                               reduce=False)  # fmt: skip
             for part in self.parts:
-                if hasattr(part, "open_output"):
-                    self._writers.append(part.open_output(directory, comm=self.comm))
+                self._writers.append(part.open_output(directory, comm=self.comm))
             for r in self.recorders:
                 r.open(directory)
             self._series = SeriesIndex(directory / "simulation.pvd", comm=self.comm)
@@ -681,7 +682,7 @@ class Simulation:
         if force or due:
             for w in self._writers:
                 w.write(self.t)
-            self._series.add(self.t, [getattr(w, "last_file", None) for w in self._writers])
+            self._series.add(self.t, [w.last_file for w in self._writers])
             if self.output.dt_out > 0.0:
                 while self._next_out <= self.t * (1.0 + 1e-12):
                     self._next_out += self.output.dt_out
@@ -691,14 +692,14 @@ class Simulation:
         if self.output is None:
             return files
         directory = Path(self.comm.bcast(str(self.output.directory), root=0))
-        stale = [getattr(w, "last_time", None) != self.t for w in self._writers]
+        stale = [w.last_time != self.t for w in self._writers]
         for w, old in zip(self._writers, stale, strict=True):
             if old:
                 w.write(self.t)
         if any(stale):
             self._series.add(
                 self.t,
-                [getattr(w, "last_file", None) if old else None
+                [w.last_file if old else None
                  for w, old in zip(self._writers, stale, strict=True)],
             )  # fmt: skip
         for w in self._writers:
@@ -718,26 +719,19 @@ class Simulation:
         return files
 
     # -- checkpoints and restart -------------------------------------------------------------
-    def _stateful(self) -> dict[str, Any]:
-        objs: dict[str, Any] = {f"part{k}": p for k, p in enumerate(self.parts)}
-        objs.update({f"contact{k}": c for k, c in enumerate(self.contacts) if hasattr(c, "state")})
-        objs.update({f"wall{k}": w for k, w in enumerate(self.walls) if hasattr(w, "state")})
-        for key, obj in objs.items():
-            if not hasattr(obj, "state"):
-                raise TypeError(
-                    f"Simulation: {key} ({type(obj).__name__} "
-                    f"'{getattr(obj, 'name', '')}') offers no state(): no checkpoint"
-                )
+    def _stateful(self) -> dict[str, Part | Contact]:
+        """The objects a checkpoint holds (walls keep no state), by checkpoint key."""
+        objs: dict[str, Part | Contact] = {f"part{k}": p for k, p in enumerate(self.parts)}
+        objs.update({f"contact{k}": c for k, c in enumerate(self.contacts)})
         return objs
 
-    def _counted(self, obj: Any) -> bool:
+    def _counted(self, obj: Part | Contact) -> bool:
         """False for an object every rank holds a copy of (counted once, from rank 0)."""
-        part = getattr(obj, "slave", obj)
-        pcomm = getattr(part, "comm", None)
-        return self.comm.size == 1 or (pcomm is not None and pcomm.size > 1)
+        part = obj if isinstance(obj, Part) else obj.slave
+        return self.comm.size == 1 or _distributed(part)
 
-    def _describe(self, key: str, obj: Any, rows: dict[str, int]) -> dict[str, Any]:
-        return {"object": key, "class": type(obj).__name__, "name": str(getattr(obj, "name", "")),
+    def _describe(self, key: str, obj: Part | Contact, rows: dict[str, int]) -> dict[str, Any]:
+        return {"object": key, "class": type(obj).__name__, "name": str(obj.name),
                 "rows": rows}  # fmt: skip
 
     def _manifest_extra(self) -> dict[str, Any]:
@@ -778,7 +772,7 @@ class Simulation:
             "next_checkpoint": self._next_ckpt, "restarts": self._restarts,
             "wall_forces": [np.asarray(f).tolist() for f in self.wall_forces],
             "glstat_e0": None if ef is None else ef.initial_total,
-            "writers_last": [getattr(w, "last_time", None) for w in self._writers],
+            "writers_last": [w.last_time for w in self._writers],
             "series": _ckpt.series_states(directory),
         }  # fmt: skip
         header = {"deck": self.source_name, "deck_sha256": self.source_sha256, "model": model,
@@ -811,8 +805,7 @@ class Simulation:
                 f"this run's is {self.source_name} (sha256 {str(mine)[:12]}): refused"
             )
         objs = self._stateful()
-        fresh = [self._describe(k, o, _ckpt.counts(o.state() if not hasattr(o, "_built_x")
-                                                   else _ids_only(o), self.comm,
+        fresh = [self._describe(k, o, _ckpt.counts(o.state_ids(), self.comm,
                                                    counted=self._counted(o)))
                  for k, o in objs.items()]  # fmt: skip
         if fresh != header.get("model"):
@@ -864,8 +857,7 @@ class Simulation:
             self.checkpoint()
 
     def _keep_good(self) -> None:
-        snaps = [part.output_fields() if hasattr(part, "output_fields") else {}
-                 for part in self.parts]  # fmt: skip
+        snaps = [part.output_fields() for part in self.parts]
         copies = [{k: np.array(v, copy=True) for k, v in s.items()} for s in snaps]
         xs = [np.array(p.x[self._owned(p)], copy=True) for p in self.parts]
         for c, x in zip(copies, xs, strict=True):
@@ -889,27 +881,22 @@ class Simulation:
             for name, arr in snap.items():
                 if name != "_x":
                     cols[name] = arr
-            path = directory / f"last_good_{getattr(part, 'name', k)}.csv"
+            path = directory / f"last_good_{part.name or k}.csv"
             if self.comm.rank == 0:
                 directory.mkdir(parents=True, exist_ok=True)
             self.comm.Barrier()
-            pcomm = getattr(part, "comm", None)
-            if pcomm is None or pcomm.size == 1:
-                if self.comm.rank == 0:
-                    write_csv(path, cols, comm=MPI.COMM_SELF)
-            else:
-                write_csv(path, cols, comm=pcomm)
+            if _distributed(part):
+                write_csv(path, cols, comm=part.comm)
+            elif self.comm.rank == 0:  # a copy on every rank: rank 0 writes it
+                write_csv(path, cols, comm=MPI.COMM_SELF)
             paths.append(str(path))
         return ", ".join(paths)
 
     def _controlling(self) -> str:
         for part in self.parts:
-            pid = getattr(part, "dt_particle", None)
-            if pid is not None and pid >= 0:
-                return f"the time step is controlled by particle {pid} of part '{part.name}'"
-            eid = getattr(part, "dt_element", None)
-            if eid is not None and eid >= 0:
-                return f"the time step is controlled by element {eid} of part '{part.name}'"
+            entity = part.controlling_entity()
+            if entity is not None:
+                return f"the time step is controlled by {entity} of part '{part.name}'"
         return "no controlling entity known"
 
     def _fail(self, message: str) -> None:
@@ -934,6 +921,6 @@ class Simulation:
         bar.set_postfix_str(f"step {self.step_count} dt {self.dt:.3g} E-ratio {ratio:.4f}")
 
 
-def _ids_only(part: Any) -> dict[str, np.ndarray]:
-    """The row ids of an SPH part that has no state yet (before its first force pass)."""
-    return {"ids:particles": part.ps.gid[: part.n_owned]}
+def _distributed(part: Part) -> bool:
+    """Whether the part is shared out over ranks (else every rank holds a copy of it)."""
+    return part.comm.size > 1

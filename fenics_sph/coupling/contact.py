@@ -577,6 +577,10 @@ class NodesToSurfaceContact:
     _CKPT_SLAVE = ("thickness", "_ft", "_kslave", "_d0", "_xprev", "_pfac", "_pw", "_pforce",
                    "_pfel", "_uprev", "_resid")  # fmt: skip
 
+    def state_ids(self) -> dict[str, np.ndarray]:
+        """The row ids of :meth:`state`: the slave particles' global ids."""
+        return {"ids:slave": self.slave.ps.gid[: self.slave.x.shape[0]]}
+
     def state(self) -> dict[str, np.ndarray]:
         """The contact's state (see :mod:`fenics_sph.io.checkpoint`).
 

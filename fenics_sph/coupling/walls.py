@@ -16,6 +16,8 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph.parts import Part, WallApply
+
 __all__ = ["RigidWall"]
 
 
@@ -131,6 +133,10 @@ class RigidWall:
         """The wall of ``*RIGIDWALL_PLANAR``: tail on the wall, head on the free side."""
         t = np.asarray(tail, dtype=float)
         return cls(tuple(t), tuple(np.asarray(head, dtype=float) - t), friction=friction)
+
+    def apply_to(self, part: Part) -> WallApply:
+        """:meth:`apply` on the owned rows of any part (the wall has no slave set)."""
+        return self.apply
 
     def apply(
         self, x: np.ndarray, v: np.ndarray, m: np.ndarray, active: np.ndarray | None, dt: float

@@ -59,7 +59,6 @@ Units are the deck's: nothing is converted.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -88,6 +87,7 @@ from fenics_sph.keyword.errors import KeywordError
 from fenics_sph.materials.strength import (
     Material,
 )
+from fenics_sph.parts import Part, WallApply
 from fenics_sph.simulation import Output, Simulation
 from fenics_sph.sph.approximation import Formulation
 from fenics_sph.sph.kernels import get_kernel
@@ -365,9 +365,9 @@ class SubsetWall:
     wall: RigidWall
     slaves: dict[str, npt.NDArray[np.bool_]]
 
-    def apply_to(self, part: Any) -> Callable[..., tuple[float, np.ndarray]]:
+    def apply_to(self, part: Part) -> WallApply:
         """``apply(x, v, m, active, dt)`` of the wall on the slave rows of ``part``."""
-        mask = self.slaves.get(getattr(part, "name", ""))
+        mask = self.slaves.get(part.name)
 
         def apply(
             x: np.ndarray, v: np.ndarray, m: np.ndarray, active: np.ndarray | None, dt: float

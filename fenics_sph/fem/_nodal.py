@@ -97,6 +97,8 @@ class _NodalPart(ABC):
     velocity: dolfinx.fem.Function
     force: dolfinx.fem.Function
     dt_element: int
+    #: no deactivated nodes: walls act on every owned node (the Part protocol's ``active``)
+    active: npt.NDArray[np.bool_] | None = None
     _m: _F8
     _s: _F8
 
@@ -297,6 +299,19 @@ class _NodalPart(ABC):
         ids = np.empty(self.x0.shape[0], dtype=np.int64)
         ids[self._node2dof] = self.mesh.geometry.input_global_indices
         return ids
+
+    def controlling_entity(self) -> str | None:
+        """The element that set the last ``stable_dt`` (``"element <id>"``), or None."""
+        return f"element {self.dt_element}" if self.dt_element >= 0 else None
+
+    def state_ids(self) -> dict[str, np.ndarray]:
+        """The row ids of :meth:`state`: input node indices, original cell indices."""
+        return {
+            "ids:nodes": self._node_ids()[: self.n_owned],
+            "ids:cells": np.asarray(
+                self.mesh.topology.original_cell_index[: self._n_cells], np.int64
+            ),
+        }
 
     def state(self) -> dict[str, np.ndarray]:
         """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint`).

@@ -428,6 +428,10 @@ class SPHPart:
         self.dt_particle = int(ps.gid[i]) if i >= 0 else -1
         return float(dt)
 
+    def controlling_entity(self) -> str | None:
+        """The particle that set the last :meth:`stable_dt` (``"particle <gid>"``), or None."""
+        return f"particle {self.dt_particle}" if self.dt_particle >= 0 else None
+
     def energies(self) -> dict[str, float]:
         """Internal energy (sum of m e), viscous dissipation so far, plastic work so far."""
         n = self._n
@@ -901,6 +905,10 @@ class SPHPart:
     _CKPT_OWN = ("hist", "_edot", "_evisc", "_mu_max", "f", "_built_x", "_built_h", "_adiss",
                  "_vlast", "_econd", "_omega")  # fmt: skip
     _TREE = ("axis", "cut", "left", "right", "leaf", "lo", "hi")
+
+    def state_ids(self) -> dict[str, np.ndarray]:
+        """The row ids of :meth:`state` (owned particles' global ids), also before any pass."""
+        return {"ids:particles": self.ps.gid[: self._n]}
 
     def state(self) -> dict[str, np.ndarray]:
         """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint` for the keys).

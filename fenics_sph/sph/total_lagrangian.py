@@ -263,6 +263,10 @@ class TotalLagrangianSPHPart:
         self.dt_particle = int(ps.gid[i])
         return float(dt[i])
 
+    def controlling_entity(self) -> str | None:
+        """The particle that set the last :meth:`stable_dt` (``"particle <gid>"``), or None."""
+        return f"particle {self.dt_particle}" if self.dt_particle >= 0 else None
+
     def energies(self) -> dict[str, float]:
         """Internal energy, hourglass energy, viscous heat, plastic work at t^n.
 
@@ -354,6 +358,10 @@ class TotalLagrangianSPHPart:
     _CKPT_PS = ("x", "v", "rho", "e", "p", "cs", "s", "eps_p")
     _CKPT_OWN = ("hist", "f", "_f_hg", "_edot", "_mu_max", "_stretch", "active", "_avisc",
                  "_vlast")  # fmt: skip
+
+    def state_ids(self) -> dict[str, np.ndarray]:
+        """The row ids of :meth:`state` (the particles' global ids)."""
+        return {"ids:particles": self.ps.gid[: self._n]}
 
     def state(self) -> dict[str, np.ndarray]:
         """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint` for the keys).
