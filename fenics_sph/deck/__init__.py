@@ -34,4 +34,5 @@ if TYPE_CHECKING:  # mypy checks that every class the builders make keeps the dr
     ) -> tuple[list[Part], RotationalPart, list[Contact], list[Wall]]:
         return [sph, tl, solid, shell], shell, [contact, faces], [wall, subset]
 
+
 __all__ = ["BuildInfo", "build_simulation", "mesh_report", "mesh_summary"]

@@ -32,9 +32,9 @@ import numpy as np
 import numpy.typing as npt
 
 if TYPE_CHECKING:
-    from fenics_sph.parts import ParticleArrays
+    from fenics_sph.parts import Part, ParticleArrays
 
-__all__ = ["DEFAULT_PARTICLE_FIELDS", "ParticleWriter", "TensorFormat"]
+__all__ = ["DEFAULT_PARTICLE_FIELDS", "PartParticleWriter", "ParticleWriter", "TensorFormat"]
 
 DEFAULT_PARTICLE_FIELDS = ("v", "rho", "p", "e", "h", "m", "eps_p", "stress", "part", "active")
 """Fields :meth:`ParticleWriter.write_particles` writes by default: ParticleSet attributes, and
@@ -534,3 +534,72 @@ class ParticleWriter(ResumableSeries):
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+class PartParticleWriter:
+    """ParaView time series (``.vtu`` + ``.pvd``) and ``particles_final.csv`` of a particle part.
+
+    What a particle part's ``open_output`` returns (:class:`fenics_sph.parts.PartWriter`): the
+    fields are the part's ``output_fields()`` (with ``id``, ``part``, ``density``, ...).
+
+    A part on COMM_SELF in a multi-rank run (every rank holds a copy) is written by rank 0 of
+    the run only; a distributed part writes one piece a rank (``.pvtu``) and one CSV.
+    """
+
+    def __init__(self, part: Part, directory: Path, comm: MPI.Comm) -> None:
+        self.part = part
+        self.directory = directory
+        pcomm = part.comm
+        self._writes = pcomm.size > 1 or comm.rank == 0
+        self._pcomm = pcomm
+        self.last_time: float | None = None
+        self._writer = (
+            ParticleWriter(directory, comm=pcomm, name=f"particles_{part.name}")
+            if self._writes
+            else None
+        )
+
+    @property
+    def last_file(self) -> str | None:
+        """This part's file of the last output step (for the run's ``simulation.pvd``)."""
+        return None if self._writer is None else self._writer.last_file
+
+    def write(self, t: float) -> None:
+        """Write the part's owned particles at time ``t`` (collective on the part's ranks)."""
+        self.last_time = t
+        if self._writer is None:
+            return
+        fields = self.part.output_fields()
+        ids = fields.pop("id")
+        self._writer.write(t, self.part.x, fields, ids=ids)
+
+    def close(self, *, final_csv: bool = True) -> dict[str, str]:
+        """Close the series and write ``particles_final*.csv``; returns ``{name: path}``."""
+        files: dict[str, str] = {}
+        if self._writer is None:
+            return files
+        self._writer.close()
+        files[f"particles_{self.part.name}_pvd"] = str(self._writer.pvd_path)
+        if final_csv:
+            from fenics_sph.io.history import write_csv
+
+            part = self.part
+            f = part.output_fields()
+            x = np.zeros((part.n_owned, 3))
+            v = np.zeros((part.n_owned, 3))
+            dim = part.x.shape[1]
+            x[:, :dim] = part.x[: part.n_owned]
+            v[:, :dim] = part.v[: part.n_owned]
+            cols = {
+                "id": f["id"], "part": f["part"],
+                "x": x[:, 0], "y": x[:, 1], "z": x[:, 2],
+                "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2],
+                "rho": f["density"], "p": f["pressure"], "plastic_strain": f["plastic_strain"],
+                "e": f["internal_energy"], "h": f["smoothing_length"], "active": f["active"],
+            }  # fmt: skip
+            path = self.directory / (
+                "particles_final.csv" if part.name == "sph" else f"particles_final_{part.name}.csv"
+            )
+            write_csv(path, cols, comm=self._pcomm, sort_by="id")  # the same file on any ranks
+            files[path.stem] = str(path)
+        return files

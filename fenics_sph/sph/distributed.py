@@ -18,7 +18,12 @@ The pieces here do the communication; the part decides when.
   pair within the support at any step of that interval has both particles on the owning rank
   of each, as owned or ghost.
 * :func:`migrate`: particles whose position left the rank's box move, with all their state,
-  to the owning rank (at rebuilds); deactivated particles move too, so they stay counted.
+  to the owning rank (at rebuilds); deactivated particles move too, so they stay counted;
+  :func:`migrate_attributes` does it for arrays held as attributes of several objects (the
+  particle set, the part's per-particle state, contacts' histories).
+* :func:`initial_share`: the first decomposition of a particle set given on every rank (the
+  same set: each rank keeps a slice first) or spread over them; :func:`balanced_tree`: a new
+  RCB tree when the loads grew uneven or a rebalance is due, else the old one.
 
 Communicators are passed explicitly; every function here is collective over ``comm``.
 """
@@ -27,14 +32,26 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from mpi4py import MPI
 
 import numpy as np
 
 from fenics_sph.sph import _distributed_kernels as _dk
+from fenics_sph.sph.particles import ParticleSet
 
-__all__ = ["GhostExchange", "RCBTree", "migrate", "pack_rows", "rcb", "unpack_rows"]
+__all__ = [
+    "GhostExchange",
+    "RCBTree",
+    "balanced_tree",
+    "initial_share",
+    "migrate",
+    "migrate_attributes",
+    "pack_rows",
+    "rcb",
+    "unpack_rows",
+]
 
 
 @dataclass
@@ -326,3 +343,92 @@ def migrate(
     unpack_rows(recv, new, nk)
     perm = np.argsort(new[-1], kind="stable")
     return [np.ascontiguousarray(b[perm]) for b in new[:-1]], n_left
+
+
+def migrate_attributes(
+    comm: MPI.Comm, dest: np.ndarray, gid: np.ndarray, refs: Sequence[tuple[Any, str]], n: int
+) -> tuple[int, int]:
+    """:func:`migrate` of the arrays ``getattr(owner, name)[:n]``, replaced on their owners.
+
+    Args:
+        comm: the part's communicator.
+        dest: (n,) int32 destination rank of every owned particle.
+        gid: (n,) int64 global ids.
+        refs: ``(owner, name)`` of every (n_owned, ...) array that moves with the particles.
+        n: number of owned particles.
+
+    Returns:
+        The number of particles now owned, and the number that left.
+    """
+    arrays = [getattr(o, k)[:n] for o, k in refs]
+    new, n_left = migrate(comm, dest, gid, arrays)
+    for (o, k), arr in zip(refs, new, strict=True):
+        setattr(o, k, arr)
+    return int(new[0].shape[0]), n_left
+
+
+def initial_share(ps: ParticleSet, comm: MPI.Comm, *, name: str) -> tuple[ParticleSet, RCBTree]:
+    """This rank's particles after the first decomposition, and the RCB tree (collective).
+
+    A set given whole on every rank (the same particles: same count, ids, positions, masses)
+    is sliced first, so each particle is counted once; a set spread over the ranks is taken as
+    it is. Every particle then goes to the rank of its RCB domain (unit weights).
+
+    Args:
+        ps: the particles this rank was given.
+        comm: the part's communicator.
+        name: the part's name (for messages).
+
+    Raises:
+        RuntimeError: the particle count changed in the distribution.
+    """
+    sig = np.array([ps.n, float(ps.gid.sum()), float(np.square(ps.gid, dtype=float).sum()),
+                    float(ps.x.sum()), float(ps.m.sum())])  # fmt: skip
+    sigs = comm.allgather(sig)
+    replicated = all(np.array_equal(sg, sigs[0]) for sg in sigs)
+    if replicated:
+        lo = ps.n * comm.rank // comm.size
+        hi = ps.n * (comm.rank + 1) // comm.size
+        ps = ps.subset(np.arange(lo, hi))
+    tree = rcb(ps.x, np.ones(ps.n), comm)
+    dest = tree.owners(ps.x)
+    names = list(ps.array_fields())
+    arrays, _ = migrate(comm, dest, ps.gid, [getattr(ps, k) for k in names])
+    kw: dict[str, Any] = dict(zip(names, arrays, strict=True))
+    new = ParticleSet(dim=ps.dim, **kw)
+    total = comm.allreduce(new.n, op=MPI.SUM)
+    expected = sigs[0][0] if replicated else sum(int(sg[0]) for sg in sigs)
+    if total != expected:
+        raise RuntimeError(f"SPHPart '{name}': {expected} particles given, {total} "
+                           "after distribution")  # fmt: skip
+    return new, tree
+
+
+def balanced_tree(
+    x: np.ndarray,
+    weights: np.ndarray,
+    comm: MPI.Comm,
+    tree: RCBTree | None,
+    *,
+    threshold: float,
+    due: bool,
+) -> tuple[RCBTree, bool]:
+    """The domains for the next interval: rebalanced if uneven or due, else ``tree`` (collective).
+
+    Args:
+        x: (n, dim) float64 owned positions.
+        weights: (n,) float64 work of each owned particle (1 + its neighbour count).
+        comm: the part's communicator.
+        tree: the current domains, or None.
+        threshold: rebalance when the largest rank's load exceeds this x the mean.
+        due: rebalance anyway (the interval since the last one has passed).
+
+    Returns:
+        The tree, and whether it is a new one.
+    """
+    loads = np.array(comm.allgather(float(weights.sum())))
+    mean = float(loads.mean())
+    uneven = mean > 0.0 and float(loads.max()) > threshold * mean
+    if tree is None or uneven or due:
+        return rcb(x, weights, comm, previous=tree), True
+    return tree, False

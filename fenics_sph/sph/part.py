@@ -41,6 +41,7 @@ import numpy.typing as npt
 from fenics_sph import _checks
 from fenics_sph._numba_cache import function_address, jit_on_first_call
 from fenics_sph.errors import InstabilityError
+from fenics_sph.io.particles_vtk import PartParticleWriter
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _k
@@ -722,28 +723,9 @@ class SPHPart:
 
     def _initial_share(self, ps: ParticleSet) -> ParticleSet:
         """This rank's particles after the first decomposition (collective)."""
-        comm = self.comm
-        sig = np.array([ps.n, float(ps.gid.sum()), float(np.square(ps.gid, dtype=float).sum()),
-                        float(ps.x.sum()), float(ps.m.sum())])  # fmt: skip
-        sigs = comm.allgather(sig)
-        replicated = all(np.array_equal(sg, sigs[0]) for sg in sigs)
-        if replicated:
-            lo = ps.n * comm.rank // comm.size
-            hi = ps.n * (comm.rank + 1) // comm.size
-            ps = ps.subset(np.arange(lo, hi))
         tic = time.perf_counter()
-        self._tree = _dist.rcb(ps.x, np.ones(ps.n), comm)
-        dest = self._tree.owners(ps.x)
-        names = list(ps.array_fields())
-        arrays, _ = _dist.migrate(comm, dest, ps.gid, [getattr(ps, k) for k in names])
+        new, self._tree = _dist.initial_share(ps, self.comm, name=self.name)
         self.comm_seconds += time.perf_counter() - tic
-        kw: dict[str, Any] = dict(zip(names, arrays, strict=True))
-        new = ParticleSet(dim=ps.dim, **kw)
-        total = comm.allreduce(new.n, op=MPI.SUM)
-        expected = sigs[0][0] if replicated else sum(int(sg[0]) for sg in sigs)
-        if total != expected:
-            raise RuntimeError(f"SPHPart '{self.name}': {expected} particles given, {total} "
-                               "after distribution")  # fmt: skip
         return new
 
     _STATE = ("form", "hmin", "hmax", "_evolve_h", "_shear", "hist", "_rho_ref", "_dp",
@@ -751,7 +733,6 @@ class SPHPart:
 
     def _redistribute(self) -> None:
         """Rebalance if due, then migrate the particles that left this rank's box (collective)."""
-        comm = self.comm
         ps = self.ps
         n = self._n
         tic = time.perf_counter()
@@ -759,13 +740,11 @@ class SPHPart:
             w = 1.0 + self._nlist.counts().astype(np.float64)
         else:
             w = np.ones(n)
-        load = float(w.sum())
-        loads = np.array(comm.allgather(load))
-        mean = float(loads.mean())
-        uneven = mean > 0.0 and float(loads.max()) > self.rebalance * mean
         due = self._steps - self._balanced_at >= self.rebalance_every
-        if self._tree is None or uneven or due:
-            self._tree = _dist.rcb(ps.x[:n], w, comm, previous=self._tree)
+        self._tree, rebalanced = _dist.balanced_tree(
+            ps.x[:n], w, self.comm, self._tree, threshold=self.rebalance, due=due
+        )
+        if rebalanced:
             self._balanced_at = self._steps
             self.n_rebalances += 1
         self._move(self._tree.owners(ps.x[:n]))
@@ -773,17 +752,12 @@ class SPHPart:
 
     def _move(self, dest: np.ndarray) -> None:
         """Send every owned particle with all its state to the rank ``dest`` names (collective)."""
-        comm = self.comm
         ps = self.ps
         n = self._n
         refs: list[tuple[Any, str]] = [(ps, k) for k in ps.array_fields()]
         refs += [(self, k) for k in self._STATE] + self._extra
-        arrays = [getattr(o, k)[:n] for o, k in refs]
-        new, n_left = _dist.migrate(comm, dest, ps.gid[:n], arrays)
+        m, n_left = _dist.migrate_attributes(self.comm, dest, ps.gid[:n], refs, n)
         self.n_migrated += n_left
-        for (o, k), arr in zip(refs, new, strict=True):
-            setattr(o, k, arr)
-        m = new[0].shape[0]
         self._n = m
         ps.n_owned = m
         self._n_mpi = 0
@@ -1019,9 +993,9 @@ class SPHPart:
             "active": ps.active[:n].astype(np.int8),
         }
 
-    def open_output(self, directory: Path, *, comm: MPI.Comm) -> _SPHWriter:
+    def open_output(self, directory: Path, *, comm: MPI.Comm) -> PartParticleWriter:
         """A writer of this part's ParaView series and final CSV in ``directory``."""
-        return _SPHWriter(self, Path(directory), comm)
+        return PartParticleWriter(self, Path(directory), comm)
 
     def total_mass(self) -> float:
         """Mass of the active particles (over all ranks of a distributed part: collective)."""
@@ -1034,68 +1008,3 @@ class SPHPart:
         act = self.ps.active[: self._n]
         local = (self.ps.m[: self._n, None] * self.ps.v[: self._n])[act].sum(axis=0)
         return self.comm.allreduce(local, op=MPI.SUM) if self.distributed else local
-
-
-class _SPHWriter:
-    """ParaView time series (``.vtu`` + ``.pvd``) and ``particles_final.csv`` of an SPH part.
-
-    A part on COMM_SELF in a multi-rank run (every rank holds a copy) is written by rank 0 of
-    the run only; a distributed part writes one piece a rank (``.pvtu``) and one CSV.
-    """
-
-    def __init__(self, part: SPHPart, directory: Path, comm: MPI.Comm) -> None:
-        from fenics_sph.io.particles_vtk import ParticleWriter
-
-        self.part = part
-        self.directory = directory
-        pcomm = getattr(part, "comm", MPI.COMM_SELF)
-        self._writes = pcomm.size > 1 or comm.rank == 0
-        self._pcomm = pcomm
-        self.last_time: float | None = None
-        self._writer = (
-            ParticleWriter(directory, comm=pcomm, name=f"particles_{part.name}")
-            if self._writes
-            else None
-        )
-
-    @property
-    def last_file(self) -> str | None:
-        """This part's file of the last output step (for the run's ``simulation.pvd``)."""
-        return None if self._writer is None else self._writer.last_file
-
-    def write(self, t: float) -> None:
-        self.last_time = t
-        if self._writer is None:
-            return
-        fields = self.part.output_fields()
-        ids = fields.pop("id")
-        self._writer.write(t, self.part.x, fields, ids=ids)
-
-    def close(self, *, final_csv: bool = True) -> dict[str, str]:
-        files: dict[str, str] = {}
-        if self._writer is None:
-            return files
-        self._writer.close()
-        files[f"particles_{self.part.name}_pvd"] = str(self._writer.pvd_path)
-        if final_csv:
-            from fenics_sph.io.history import write_csv
-
-            part = self.part
-            f = part.output_fields()
-            x = np.zeros((part.n_owned, 3))
-            v = np.zeros((part.n_owned, 3))
-            x[:, : part.dim] = part.x
-            v[:, : part.dim] = part.v
-            cols = {
-                "id": f["id"], "part": f["part"],
-                "x": x[:, 0], "y": x[:, 1], "z": x[:, 2],
-                "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2],
-                "rho": f["density"], "p": f["pressure"], "plastic_strain": f["plastic_strain"],
-                "e": f["internal_energy"], "h": f["smoothing_length"], "active": f["active"],
-            }  # fmt: skip
-            path = self.directory / (
-                "particles_final.csv" if part.name == "sph" else f"particles_final_{part.name}.csv"
-            )
-            write_csv(path, cols, comm=self._pcomm, sort_by="id")  # the same file on any ranks
-            files[path.stem] = str(path)
-        return files

@@ -43,6 +43,7 @@ import numpy.typing as npt
 from fenics_sph import _checks
 from fenics_sph._numba_cache import function_address
 from fenics_sph.errors import InstabilityError
+from fenics_sph.io.particles_vtk import PartParticleWriter
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE, pressure_all
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _dk
@@ -443,8 +444,6 @@ class TotalLagrangianSPHPart:
             "active": self.active.astype(np.int8),
         }
 
-    def open_output(self, directory: Path, *, comm: MPI.Comm) -> Any:
+    def open_output(self, directory: Path, *, comm: MPI.Comm) -> PartParticleWriter:
         """A writer of this part's ParaView series and final CSV (rank 0 of the run writes)."""
-        from fenics_sph.sph.part import _SPHWriter
-
-        return _SPHWriter(self, Path(directory), comm)  # type: ignore[arg-type]
+        return PartParticleWriter(self, Path(directory), comm)
