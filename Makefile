@@ -4,6 +4,7 @@
 #                        writes ParaView files and a PNG of the energies
 #   make test            ruff, then the suite in serial and under `mpiexec -n 2`
 #   make bench           print the benchmark figures
+#   make docs            the HTML documentation in docs/_build/html (warnings are errors)
 #   PYTHON=/path/python  choose the interpreter that creates .venv (Python >= 3.12)
 #   EXTRAS=              install without the dolfinx-solver-real wheel (conda/Docker DOLFINx:
 #                        also set VENV_FLAGS=--system-site-packages)
@@ -32,7 +33,7 @@ $(shell \
   done)
 endef
 
-.PHONY: demo test test-serial test-mpi lint bench clean venv
+.PHONY: demo test test-serial test-mpi lint bench clean venv docs
 
 venv: $(VENV)/.installed
 
@@ -74,8 +75,12 @@ test-mpi: venv
 
 test: lint test-serial test-mpi
 
+docs: venv
+	$(VPY) -m pip install --quiet --group docs
+	$(VPY) -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
+
 bench: venv
 	$(VPY) benchmarks/neighbours.py
 
 clean:
-	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache docs/_build docs/demos

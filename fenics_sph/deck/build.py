@@ -812,8 +812,9 @@ def mesh_summary(deck: km.Deck) -> dict[str, Any] | None:
     """What a mesh-only deck holds (no ``*PART``: an include file), or None for a full deck.
 
     Returns:
-        ``{"nodes": n, "bounding_box": [[xmin, ymin, zmin], [xmax, ymax, zmax]], "elements":
-        {"ELEMENT_SOLID hexahedron": n, ...}, "part_ids": [...]}``.
+        A dict with the node count ``nodes``, the ``bounding_box``
+        ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]``, the ``elements`` by kind
+        (``{"ELEMENT_SOLID hexahedron": n, ...}``) and the ``part_ids`` the elements name.
     """
     if deck.parts or not len(deck.nodes):
         return None

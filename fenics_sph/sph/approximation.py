@@ -47,12 +47,12 @@ __all__ = [
 class Formulation(enum.IntEnum):
     """SPH formulation, numbered as LS-DYNA's FORM.
 
-    GATHER: h_bar = h_i (Lacome's choice: the neighbours of i lie in a ball of radius
-        support * h_i).
-    RENORMALIZED_GATHER: gather with renormalized (first-order consistent) operators.
-    AVERAGED: h_bar = (h_i + h_j) / 2, symmetric in i and j, which makes the pair forces
-        antisymmetric and momentum conservation exact.
-    RENORMALIZED_AVERAGED: averaged with renormalized operators.
+    * GATHER: h_bar = h_i (Lacome's choice: the neighbours of i lie in a ball of radius
+      support * h_i).
+    * RENORMALIZED_GATHER: gather with renormalized (first-order consistent) operators.
+    * AVERAGED: h_bar = (h_i + h_j) / 2, symmetric in i and j, which makes the pair forces
+      antisymmetric and momentum conservation exact.
+    * RENORMALIZED_AVERAGED: averaged with renormalized operators.
     """
 
     GATHER = 0

@@ -155,7 +155,7 @@ def box(
         part: part id.
         cslh: smoothing length over spacing (LS-DYNA's CSLH), > 0.
         velocity: (d,) initial velocity of all particles (default zero).
-        gid_start: first global id; ids are ``gid_start + `` the lattice index in C order.
+        gid_start: first global id; ids are ``gid_start`` plus the lattice index in C order.
         comm: when given, the lattice is split into contiguous blocks of its C-order numbering,
             one per rank (the SPH decomposition migrates them later); otherwise this process
             gets all particles.
