@@ -15,11 +15,17 @@ import numpy as np
 import pytest
 
 from fenics_sph.materials.strength import Elastic, Material
-from fenics_sph.sph.approximation import Formulation, formulation_spec, velocity_gradient
+from fenics_sph.sph.approximation import (
+    Formulation,
+    correction_matrices,
+    formulation_spec,
+    velocity_gradient,
+)
 from fenics_sph.sph.generators import box
 from fenics_sph.sph.kernels import CUBIC_SPLINE
 from fenics_sph.sph.neighbours import build_neighbours
 from fenics_sph.sph.part import SPHPart
+from fenics_sph.sph.particles import ParticleSet
 
 RHO = 1000.0
 
@@ -53,3 +59,24 @@ def test_time_loop_velocity_gradient_is_the_public_operator(dim: int, form: Form
     scale = np.abs(public).max()
     assert scale > 1.0  # a gradient of order |a| was measured
     np.testing.assert_allclose(loop, public, rtol=0.0, atol=1e-12 * scale)
+
+
+def test_singular_matrices_are_the_same_particles() -> None:
+    """An isolated pair (each the other's only neighbour: a rank-1 B) is singular in both."""
+    ps = _cloud(2, seed=3)
+    n = ps.n
+    far = ps.subset(np.array([0, 1]))
+    far.x[:] = [[10.0, 10.0], [10.0 + 0.5 * ps.h[0], 10.0]]
+    far.h[:] = ps.h[0]
+    far.gid[:] = [n, n + 1]
+    both = ParticleSet.concatenate([ps, far])
+    public_ps = both.subset(np.arange(both.n))
+    form = Formulation.RENORMALIZED_GATHER
+    part = SPHPart(both, Material(Elastic(RHO, e=1.0e7, pr=0.3)), formulation=form)
+    part.compute_forces(0.0, 0.0)
+    nlist = build_neighbours(public_ps.x, public_ps.h, support=CUBIC_SPLINE.support)
+    _, singular = correction_matrices(
+        public_ps, nlist, kernel=CUBIC_SPLINE, formulation=form, return_singular=True
+    )
+    assert np.flatnonzero(singular).tolist() == [n, n + 1]
+    assert part.n_singular == 2

@@ -21,10 +21,7 @@ from typing import Any
 import numba
 import numpy as np
 
-# Relative threshold below which a correction matrix counts as singular: |det M| is compared with
-# (mean |diagonal|)^d, so the test is scale-free. A particle with fewer than d non-collinear
-# neighbours gives a rank-deficient M whose computed determinant is O(eps) relative.
-_SINGULAR_RTOL = 1.0e-10
+from fenics_sph.sph._dynamics_kernels import invert_transpose
 
 
 @numba.njit(cache=True, inline="always")
@@ -37,50 +34,21 @@ def _ipow(x: float, n: int) -> float:
 
 @numba.njit(cache=True, inline="always")
 def _invert_row(m: np.ndarray, i: int, d: int) -> bool:
-    """Invert the d x d matrix m[i] in place (closed form); identity and False when singular."""
-    if d == 1:
-        a = m[i, 0, 0]
-        if not abs(a) > 0.0:
-            m[i, 0, 0] = 1.0
-            return False
-        m[i, 0, 0] = 1.0 / a
-        return True
-    if d == 2:
-        a, b = m[i, 0, 0], m[i, 0, 1]
-        c, e = m[i, 1, 0], m[i, 1, 1]
-        det = a * e - b * c
-        s = 0.5 * (abs(a) + abs(e))
-        if not abs(det) > _SINGULAR_RTOL * s * s:
-            m[i, 0, 0], m[i, 0, 1], m[i, 1, 0], m[i, 1, 1] = 1.0, 0.0, 0.0, 1.0
-            return False
-        r = 1.0 / det
-        m[i, 0, 0], m[i, 0, 1] = e * r, -b * r
-        m[i, 1, 0], m[i, 1, 1] = -c * r, a * r
-        return True
-    a00, a01, a02 = m[i, 0, 0], m[i, 0, 1], m[i, 0, 2]
-    a10, a11, a12 = m[i, 1, 0], m[i, 1, 1], m[i, 1, 2]
-    a20, a21, a22 = m[i, 2, 0], m[i, 2, 1], m[i, 2, 2]
-    c00 = a11 * a22 - a12 * a21
-    c01 = a12 * a20 - a10 * a22
-    c02 = a10 * a21 - a11 * a20
-    det = a00 * c00 + a01 * c01 + a02 * c02
-    s = (abs(a00) + abs(a11) + abs(a22)) / 3.0
-    if not abs(det) > _SINGULAR_RTOL * s * s * s:
-        for a in range(3):
-            for b in range(3):
-                m[i, a, b] = 1.0 if a == b else 0.0
-        return False
-    r = 1.0 / det
-    m[i, 0, 0] = c00 * r
-    m[i, 0, 1] = (a02 * a21 - a01 * a22) * r
-    m[i, 0, 2] = (a01 * a12 - a02 * a11) * r
-    m[i, 1, 0] = c01 * r
-    m[i, 1, 1] = (a00 * a22 - a02 * a20) * r
-    m[i, 1, 2] = (a02 * a10 - a00 * a12) * r
-    m[i, 2, 0] = c02 * r
-    m[i, 2, 1] = (a01 * a20 - a00 * a21) * r
-    m[i, 2, 2] = (a00 * a11 - a01 * a10) * r
-    return True
+    """Invert the d x d matrix m[i] in place; identity and False when singular.
+
+    The time loop's inverse (:func:`~fenics_sph.sph._dynamics_kernels.invert_transpose`, of
+    m[i]^T), so the public operators and the time loop share one singularity threshold.
+    """
+    b = np.zeros((3, 3))
+    for a in range(d):
+        for c in range(d):
+            b[c, a] = m[i, a, c]
+    inv = np.empty((3, 3))
+    ok = invert_transpose(b, d, inv)
+    for a in range(d):
+        for c in range(d):
+            m[i, a, c] = inv[a, c]
+    return ok
 
 
 @numba.njit(cache=True, parallel=True)
@@ -427,12 +395,14 @@ def gradient_scalar_renormalized_2d(
                 m00 -= fac * d0 * d0
                 m01 -= fac * d0 * d1
                 m11 -= fac * d1 * d1
-        det = m00 * m11 - m01 * m01
-        s = 0.5 * (abs(m00) + abs(m11))
-        if abs(det) > _SINGULAR_RTOL * s * s:
-            rd = 1.0 / det
-            out[i, 0] = (g0 * m11 - g1 * m01) * rd
-            out[i, 1] = (g1 * m00 - g0 * m01) * rd
+        b = np.zeros((3, 3))
+        b[0, 0] = m00
+        b[0, 1] = b[1, 0] = m01
+        b[1, 1] = m11
+        el = np.empty((3, 3))
+        if invert_transpose(b, 2, el):  # L = M^{-1} (symmetric)
+            out[i, 0] = g0 * el[0, 0] + g1 * el[1, 0]
+            out[i, 1] = g0 * el[0, 1] + g1 * el[1, 1]
             regular[i] = True
         else:
             out[i, 0] = g0
@@ -498,20 +468,15 @@ def gradient_scalar_renormalized_3d(
                 m11 -= e1 * d1
                 m12 -= e1 * d2
                 m22 -= fac * d2 * d2
-        c00 = m11 * m22 - m12 * m12
-        c01 = m12 * m02 - m01 * m22
-        c02 = m01 * m12 - m11 * m02
-        det = m00 * c00 + m01 * c01 + m02 * c02
-        s = (abs(m00) + abs(m11) + abs(m22)) / 3.0
-        if abs(det) > _SINGULAR_RTOL * s * s * s:
-            c11 = m00 * m22 - m02 * m02
-            c12 = m02 * m01 - m00 * m12
-            c22 = m00 * m11 - m01 * m01
-            rd = 1.0 / det
-            # L = adj(M) / det is symmetric, so G L = L G.
-            out[i, 0] = (g0 * c00 + g1 * c01 + g2 * c02) * rd
-            out[i, 1] = (g0 * c01 + g1 * c11 + g2 * c12) * rd
-            out[i, 2] = (g0 * c02 + g1 * c12 + g2 * c22) * rd
+        b = np.empty((3, 3))
+        b[0, 0], b[0, 1], b[0, 2] = m00, m01, m02
+        b[1, 0], b[1, 1], b[1, 2] = m01, m11, m12
+        b[2, 0], b[2, 1], b[2, 2] = m02, m12, m22
+        el = np.empty((3, 3))
+        if invert_transpose(b, 3, el):  # L = M^{-1} is symmetric, so G L = L G
+            out[i, 0] = g0 * el[0, 0] + g1 * el[0, 1] + g2 * el[0, 2]
+            out[i, 1] = g0 * el[1, 0] + g1 * el[1, 1] + g2 * el[1, 2]
+            out[i, 2] = g0 * el[2, 0] + g1 * el[2, 1] + g2 * el[2, 2]
             regular[i] = True
         else:
             out[i, 0] = g0
@@ -601,19 +566,14 @@ def velocity_gradient_3d(
         l00, l01, l02, l11, l12, l22 = 1.0, 0.0, 0.0, 1.0, 0.0, 1.0
         ok = False
         if renormalize:
-            c00 = m11 * m22 - m12 * m12
-            c01 = m12 * m02 - m01 * m22
-            c02 = m01 * m12 - m11 * m02
-            det = m00 * c00 + m01 * c01 + m02 * c02
-            s = (abs(m00) + abs(m11) + abs(m22)) / 3.0
-            if abs(det) > _SINGULAR_RTOL * s * s * s:
-                rd = 1.0 / det
-                l00 = c00 * rd
-                l01 = c01 * rd
-                l02 = c02 * rd
-                l11 = (m00 * m22 - m02 * m02) * rd
-                l12 = (m02 * m01 - m00 * m12) * rd
-                l22 = (m00 * m11 - m01 * m01) * rd
+            b = np.empty((3, 3))
+            b[0, 0], b[0, 1], b[0, 2] = m00, m01, m02
+            b[1, 0], b[1, 1], b[1, 2] = m01, m11, m12
+            b[2, 0], b[2, 1], b[2, 2] = m02, m12, m22
+            el = np.empty((3, 3))
+            if invert_transpose(b, 3, el):
+                l00, l01, l02 = el[0, 0], el[0, 1], el[0, 2]
+                l11, l12, l22 = el[1, 1], el[1, 2], el[2, 2]
                 ok = True
         regular[i] = ok
         out[i, 0, 0] = g00 * l00 + g01 * l01 + g02 * l02
