@@ -6,7 +6,7 @@ nodes) on a DOLFINx mesh, and the ``*ELEMENT_SHELL`` parts into :class:`DeckShel
 (shell parts that share nodes merged into one mesh), with their boundary conditions and initial
 velocities; :func:`build_contacts` turns ``*CONTACT_AUTOMATIC_NODES_TO_SURFACE`` with particle
 slaves and solid or shell masters into :class:`~fenics_sph.coupling.NodesToSurfaceContact` s
-(:class:`~fenics_sph.fem.ShellFacesContact` for shells: both faces). One builder per element
+(:class:`~fenics_sph.coupling.ShellFacesContact` for shells: both faces). One builder per element
 family (:data:`FAMILIES`).
 
 The mapping (LS-DYNA Keyword User's Manual):
@@ -41,11 +41,11 @@ The mapping (LS-DYNA Keyword User's Manual):
   Connected shell parts are merged into one ShellPart when NIP, SHRF and material agree.
   Materials: isotropic cards as for solids; orthotropic composite plies (``*MAT_ENHANCED_
   COMPOSITE_DAMAGE`` 54/55, ``*MAT_LAMINATED_COMPOSITE_FABRIC`` 58, read on demand by
-  :func:`~fenics_sph.io.keyword.read_raw_block`) as the isotropic elastic material of the
+  :func:`~fenics_sph.keyword.read_raw_block`) as the isotropic elastic material of the
   quasi-isotropic laminate: ply invariants U1, U4 (Tsai and Pagano 1968; Jones, *Mechanics of
   Composite Materials*, 1999) averaged with weights area x ply thickness,
-  ``E = U1 (1 - (U4/U1)^2)``, ``nu = U4 / U1`` (:func:`ply_invariants`,
-  :func:`quasi_isotropic`); damage, failure and orthotropy are not simulated (reported).
+  ``E = U1 (1 - (U4/U1)^2)``, ``nu = U4 / U1`` (:mod:`fenics_sph.materials.laminate`); damage,
+  failure and orthotropy are not simulated (reported).
 * ``*NODE`` TC (and RC on shells), ``*BOUNDARY_SPC_NODE``/``_SET`` (DOFX, DOFY, DOFZ; DOFRX..RZ
   hold the angular velocities of shell nodes, rotations do not apply to solids):
   :class:`~fenics_sph.fem.FixedNodes`.
@@ -54,7 +54,7 @@ The mapping (LS-DYNA Keyword User's Manual):
   :class:`~fenics_sph.fem.PrescribedVelocity`.
 * ``*INITIAL_VELOCITY``, ``_NODE``, ``_GENERATION`` (STYP part, part set, node set): on FE nodes
   as on particles. ``*LOAD_BODY_*`` gravity and ``*RIGIDWALL_PLANAR`` act on the FE nodes through
-  the driver (see :mod:`fenics_sph.io.deck_to_model`).
+  the driver (see :mod:`fenics_sph.deck.build`).
 * ``*CONTACT_AUTOMATIC_NODES_TO_SURFACE`` (``_ID``, ``_TITLE``): slave SSTYP 4 (node set of
   particles), 3 (part), 2 (part set), 5 (all particles); master MSTYP 3 (part) or 2 (part set)
   of solid or shell parts, one contact per master part (one per merged ShellPart: both faces).
@@ -80,7 +80,16 @@ import numpy as np
 import numpy.typing as npt
 import ufl
 
-from fenics_sph.coupling.contact import NodesToSurfaceContact
+from fenics_sph.coupling import NodesToSurfaceContact, ShellFacesContact
+from fenics_sph.deck._common import (
+    _element_error,
+    _fail,
+    _initial_velocity,
+    _Log,
+    _node_set,
+    from_card,
+)
+from fenics_sph.deck.materials import _MATERIALS, _material
 from fenics_sph.errors import InstabilityError
 from fenics_sph.fem import (
     ElementFormulation,
@@ -88,27 +97,17 @@ from fenics_sph.fem import (
     HourglassControl,
     HourglassType,
     PrescribedVelocity,
-    ShellFacesContact,
     ShellPart,
     SolidPart,
     shell_mesh,
 )
-from fenics_sph.io.deck_to_model import (
-    _MATERIALS,
-    _element_error,
-    _fail,
-    _initial_velocity,
-    _Log,
-    _material,
-    _node_set,
-    from_card,
-)
 from fenics_sph.io.history import PartHistory, write_csv
-from fenics_sph.io.keyword import model as km
-from fenics_sph.io.keyword.errors import KeywordError
-from fenics_sph.io.keyword.reader import read_raw_block
+from fenics_sph.keyword import model as km
+from fenics_sph.keyword.errors import KeywordError
+from fenics_sph.keyword.reader import read_raw_block
 from fenics_sph.materials import Elastic
 from fenics_sph.materials.failure import failure_of
+from fenics_sph.materials.laminate import ply_invariants, quasi_isotropic
 
 __all__ = [
     "FAMILIES",
@@ -121,9 +120,6 @@ __all__ = [
     "build_fe_parts",
     "build_shell_part",
     "build_shell_parts",
-    "ply_invariants",
-    "ply_stiffness",
-    "quasi_isotropic",
 ]
 
 IntArray = npt.NDArray[np.int64]
@@ -505,59 +501,6 @@ class DeckShellPart(ShellPart):
         return np.flatnonzero(np.isin(self.node_ids, np.asarray(ids, dtype=np.int64))).astype(
             np.int32
         )
-
-
-def ply_stiffness(ea: float, eb: float, prba: float, gab: float) -> tuple[float, ...]:
-    """Plane-stress stiffness of an orthotropic ply in its material axes (a, b).
-
-    ``nu_ab = PRBA EA / EB`` (LS-DYNA's PRBA is the minor ratio nu_ba),
-    ``Q11 = EA / (1 - nu_ab nu_ba)``, ``Q22 = EB / (1 - nu_ab nu_ba)``,
-    ``Q12 = nu_ba EA / (1 - nu_ab nu_ba)``, ``Q66 = GAB`` (Jones, *Mechanics of Composite
-    Materials*, 2nd ed., 1999, eq. 2.61).
-
-    Returns:
-        (Q11, Q22, Q12, Q66).
-    """
-    nu_ab = prba * ea / eb
-    den = 1.0 - nu_ab * prba
-    if not (ea > 0.0 and eb > 0.0 and gab > 0.0 and den > 0.0):
-        raise ValueError(f"ply EA {ea:g}, EB {eb:g}, PRBA {prba:g}, GAB {gab:g}: need EA, EB, "
-                         "GAB > 0 and nu_ab nu_ba < 1")  # fmt: skip
-    return ea / den, eb / den, prba * ea / den, gab
-
-
-def ply_invariants(ea: float, eb: float, prba: float, gab: float) -> tuple[float, ...]:
-    """The Tsai-Pagano invariants U1..U5 of an orthotropic ply (angle independent).
-
-    ``U1 = (3 Q11 + 3 Q22 + 2 Q12 + 4 Q66) / 8``, ``U2 = (Q11 - Q22) / 2``,
-    ``U3 = (Q11 + Q22 - 2 Q12 - 4 Q66) / 8``, ``U4 = (Q11 + Q22 + 6 Q12 - 4 Q66) / 8``,
-    ``U5 = (Q11 + Q22 - 2 Q12 + 4 Q66) / 8``; the rotated stiffness is
-    ``Qbar11 = U1 + U2 cos 2t + U3 cos 4t``, ``Qbar12 = U4 - U3 cos 4t``,
-    ``Qbar66 = U5 - U3 cos 4t`` (Tsai and Pagano, *Invariant properties of composite
-    materials*, 1968; Jones 1999, eq. 2.93), so the angle averages of Qbar11, Qbar12, Qbar66
-    are U1, U4, U5.
-
-    Returns:
-        (U1, U2, U3, U4, U5).
-    """
-    q11, q22, q12, q66 = ply_stiffness(ea, eb, prba, gab)
-    return (
-        (3.0 * q11 + 3.0 * q22 + 2.0 * q12 + 4.0 * q66) / 8.0,
-        (q11 - q22) / 2.0,
-        (q11 + q22 - 2.0 * q12 - 4.0 * q66) / 8.0,
-        (q11 + q22 + 6.0 * q12 - 4.0 * q66) / 8.0,
-        (q11 + q22 - 2.0 * q12 + 4.0 * q66) / 8.0,
-    )
-
-
-def quasi_isotropic(u1: float, u4: float) -> tuple[float, float]:
-    """E and nu of the quasi-isotropic laminate of invariants U1, U4.
-
-    ``A11 / h = U1`` and ``A12 / h = U4``, so ``nu = U4 / U1`` and ``E = U1 (1 - nu^2)``
-    (Jones 1999, sec. 4.3; exact for quasi-isotropic stacks, e.g. [0/60/-60] or [0/45/-45/90]).
-    """
-    nu = u4 / u1
-    return u1 * (1.0 - nu * nu), nu
 
 
 #: composite ply materials read on demand from the kept blocks (E, nu of a ply from these)
@@ -988,7 +931,7 @@ def build_fe_parts(
     Args:
         deck: The deck.
         comm: The communicator the parts' meshes are distributed over.
-        log: The build's issue log (see :mod:`fenics_sph.io.deck_to_model`).
+        log: The build's issue log (see :mod:`fenics_sph.deck.build`).
         end_time: The run's end time (for BIRTH/DEATH checks).
 
     Returns:
