@@ -82,8 +82,8 @@ def test_two_ranks_erode_as_one(tmp_path):
 def test_deck_solid_to_sph(tmp_path, capsys):
     """The bar with ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` (NQ 2, IPSPH 2): failed cells become
     particles; mass and momentum of nodes plus particles stay (1e-10), the balance 1 %."""
-    from fenics_sph.io.deck_to_model import build_simulation
-    from fenics_sph.io.keyword import read_deck
+    from fenics_sph.deck import build_simulation
+    from fenics_sph.keyword import read_deck
 
     text = DECK.read_text().replace(
         "*END", "*DEFINE_ADAPTIVE_SOLID_TO_SPH\n         1         1         2         2\n*END"
