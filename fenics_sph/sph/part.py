@@ -41,7 +41,9 @@ import numpy.typing as npt
 from fenics_sph import _checks
 from fenics_sph._numba_cache import function_address, jit_variants
 from fenics_sph.errors import InstabilityError
+from fenics_sph.io.particles_vtk import PartParticleWriter
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
+from fenics_sph.materials.failure import failure_all, failure_of
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _k
 from fenics_sph.sph import distributed as _dist
@@ -130,6 +132,12 @@ class SPHPart:
         symmetry_planes: mirror planes (``*BOUNDARY_SPH_SYMMETRY_PLANE``).
         maxv: particles faster than this are deactivated (``*CONTROL_SPH`` MAXV).
         box: particles outside it are deactivated (``*CONTROL_SPH`` BOXID).
+        erosion: what a particle whose material fails (:mod:`fenics_sph.materials.failure`)
+            becomes (``*CONTROL_SPH`` IEROD): 0 and 1, partially deactivated: no deviatoric
+            stress and no tension from the next step on, still in the neighbour sums with its
+            mass and momentum (LS-DYNA's IEROD 1 also zeroes the compression: not done); 2,
+            totally deactivated like MAXV and BOXID (out of every sum; its kinetic and internal
+            energy booked as eroded).
         skin: neighbour-list skin as a fraction of the largest search radius.
         name: part name for messages.
         comm: the part's communicator. COMM_SELF: the part lives on one rank (in a multi-rank
@@ -166,6 +174,7 @@ class SPHPart:
         symmetry_planes: tuple[SymmetryPlane, ...] = (),
         maxv: float = np.inf,
         box: Box | None = None,
+        erosion: int = 0,
         skin: float = 0.15,
         name: str = "sph",
         comm: MPI.Comm = MPI.COMM_SELF,
@@ -176,6 +185,9 @@ class SPHPart:
             raise TypeError(f"SPHPart: particles must be a ParticleSet, got {type(particles)}")
         comm = _checks.communicator("SPHPart", "comm", comm)
         maxv = _checks.real("SPHPart", "maxv", maxv, gt=0.0, finite=False)
+        erosion = _checks.integer("SPHPart", "erosion", erosion, ge=0)
+        if erosion > 2:
+            raise ValueError(f"SPHPart: erosion (IEROD) must be 0, 1 or 2, got {erosion}")
         skin = _checks.real("SPHPart", "skin", skin, ge=0.0)
         rebalance = _checks.real("SPHPart", "rebalance", rebalance, ge=1.0)
         rebalance_every = _checks.integer("SPHPart", "rebalance_every", rebalance_every, ge=1)
@@ -204,6 +216,7 @@ class SPHPart:
         self.symmetry_planes = tuple(symmetry_planes)
         self.maxv = float(maxv)
         self.box = box
+        self.erosion = int(erosion)
         self.ps = particles.owned()
         if self.distributed:
             self.ps = self._initial_share(self.ps)
@@ -252,11 +265,22 @@ class SPHPart:
         self._nhist = max(
             1, *(int(getattr(m.strength, "n_hist", 1)) for m in self.materials.values())
         )
-        self.hist = np.zeros((n, self._nhist))
+        # failure (damage, spall, erosion criteria): its 3 columns after the widest strength's
+        fails = {pid: failure_of(m) for pid, m in self.materials.items()}
+        self._failure = {pid: f for pid, f in fails.items() if f is not None}
+        self._foff = self._nhist
+        self._fprops = {pid: f.props() for pid, f in self._failure.items()}
+        self.hist = np.zeros((n, self._nhist + (3 if self._failure else 0)))
         for pid, mat in self.materials.items():
             sel = ps.part == pid
             nh = int(mat.strength.n_hist)
             self.hist[sel, :nh] = mat.strength.init_hist(int(sel.sum()))
+        self._fstatus = np.zeros(n)
+        self.eroded_kinetic = 0.0
+        self.eroded_internal = 0.0
+        #: this rank's eroded (internal, kinetic) energy by part id, for matsum
+        self.eroded_by_part: dict[int, tuple[float, float]] = {}
+        self.n_failed = 0
         self._rho_ref = ps.rho.copy()
         # reference spacing of the artificial stress: the initial particle spacing (m/rho)^(1/d),
         # exact on the lattices of the generators whatever CSLH was
@@ -298,6 +322,7 @@ class SPHPart:
         self.n_singular = 0
         self.viscous_energy = 0.0
         self.plastic_work = 0.0
+        self._t_now = 0.0
         self.dt_particle = -1
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in part_ids}
         self._part_mask = {pid: ps.part == pid for pid in part_ids}
@@ -427,6 +452,10 @@ class SPHPart:
         self.dt_particle = int(ps.gid[i]) if i >= 0 else -1
         return float(dt)
 
+    def controlling_entity(self) -> str | None:
+        """The particle that set the last :meth:`stable_dt` (``"particle <gid>"``), or None."""
+        return f"particle {self.dt_particle}" if self.dt_particle >= 0 else None
+
     def energies(self) -> dict[str, float]:
         """Internal energy (sum of m e), viscous dissipation so far, plastic work so far."""
         n = self._n
@@ -435,6 +464,8 @@ class SPHPart:
             "internal": _k.masked_dot(self.ps.m, self.ps.e, act, n),
             "viscous": self.viscous_energy,
             "plastic": self.plastic_work,
+            "eroded_internal": self.eroded_internal,
+            "eroded_kinetic": self.eroded_kinetic,
         }
 
     def part_energies(self) -> dict[int, dict[str, float]]:
@@ -450,6 +481,7 @@ class SPHPart:
     def compute_forces(self, t: float, dt_prev: float) -> None:
         """Advance the particle state over ``dt_prev`` and fill ``f`` at time ``t``."""
         self._steps += 1
+        self._t_now = float(t)
         if self._needs_rebuild():
             self._rebuild()
         else:
@@ -717,28 +749,9 @@ class SPHPart:
 
     def _initial_share(self, ps: ParticleSet) -> ParticleSet:
         """This rank's particles after the first decomposition (collective)."""
-        comm = self.comm
-        sig = np.array([ps.n, float(ps.gid.sum()), float(np.square(ps.gid, dtype=float).sum()),
-                        float(ps.x.sum()), float(ps.m.sum())])  # fmt: skip
-        sigs = comm.allgather(sig)
-        replicated = all(np.array_equal(sg, sigs[0]) for sg in sigs)
-        if replicated:
-            lo = ps.n * comm.rank // comm.size
-            hi = ps.n * (comm.rank + 1) // comm.size
-            ps = ps.subset(np.arange(lo, hi))
         tic = time.perf_counter()
-        self._tree = _dist.rcb(ps.x, np.ones(ps.n), comm)
-        dest = self._tree.owners(ps.x)
-        names = list(ps.array_fields())
-        arrays, _ = _dist.migrate(comm, dest, ps.gid, [getattr(ps, k) for k in names])
+        new, self._tree = _dist.initial_share(ps, self.comm, name=self.name)
         self.comm_seconds += time.perf_counter() - tic
-        kw: dict[str, Any] = dict(zip(names, arrays, strict=True))
-        new = ParticleSet(dim=ps.dim, **kw)
-        total = comm.allreduce(new.n, op=MPI.SUM)
-        expected = sigs[0][0] if replicated else sum(int(sg[0]) for sg in sigs)
-        if total != expected:
-            raise RuntimeError(f"SPHPart '{self.name}': {expected} particles given, {total} "
-                               "after distribution")  # fmt: skip
         return new
 
     _STATE = ("form", "hmin", "hmax", "_evolve_h", "_shear", "hist", "_rho_ref", "_dp",
@@ -746,7 +759,6 @@ class SPHPart:
 
     def _redistribute(self) -> None:
         """Rebalance if due, then migrate the particles that left this rank's box (collective)."""
-        comm = self.comm
         ps = self.ps
         n = self._n
         tic = time.perf_counter()
@@ -754,13 +766,11 @@ class SPHPart:
             w = 1.0 + self._nlist.counts().astype(np.float64)
         else:
             w = np.ones(n)
-        load = float(w.sum())
-        loads = np.array(comm.allgather(load))
-        mean = float(loads.mean())
-        uneven = mean > 0.0 and float(loads.max()) > self.rebalance * mean
         due = self._steps - self._balanced_at >= self.rebalance_every
-        if self._tree is None or uneven or due:
-            self._tree = _dist.rcb(ps.x[:n], w, comm, previous=self._tree)
+        self._tree, rebalanced = _dist.balanced_tree(
+            ps.x[:n], w, self.comm, self._tree, threshold=self.rebalance, due=due
+        )
+        if rebalanced:
             self._balanced_at = self._steps
             self.n_rebalances += 1
         self._move(self._tree.owners(ps.x[:n]))
@@ -768,17 +778,12 @@ class SPHPart:
 
     def _move(self, dest: np.ndarray) -> None:
         """Send every owned particle with all its state to the rank ``dest`` names (collective)."""
-        comm = self.comm
         ps = self.ps
         n = self._n
         refs: list[tuple[Any, str]] = [(ps, k) for k in ps.array_fields()]
         refs += [(self, k) for k in self._STATE] + self._extra
-        arrays = [getattr(o, k)[:n] for o, k in refs]
-        new, n_left = _dist.migrate(comm, dest, ps.gid[:n], arrays)
+        m, n_left = _dist.migrate_attributes(self.comm, dest, ps.gid[:n], refs, n)
         self.n_migrated += n_left
-        for (o, k), arr in zip(refs, new, strict=True):
-            setattr(o, k, arr)
-        m = new[0].shape[0]
         self._n = m
         ps.n_owned = m
         self._n_mpi = 0
@@ -822,21 +827,67 @@ class SPHPart:
                 self._omega,
             )  # fmt: skip
             self._apply_gradh()  # for the force pass at these positions and the next L
+        failed = (self.hist[:n, self._foff + 2] != 0.0) if self._failure else None
         for pid, mask in self._part_mask.items():
             mat = self.materials[pid]
             mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
             upd, eos = self._faddr[pid]
-            self.plastic_work += _k.advance_state(
-                upd, eos, self._sprops[pid], self._eprops[pid],
-                self._pc[pid], mask_act, self.dim, dt, self._lgrad, self._edot, rho_prev,
-                ps.rho, ps.h, ps.h0, self.hmin, self.hmax, self._evolve_h, continuity, ps.s,
-                ps.e, ps.p, ps.cs, self.hist, ps.m,
-                bool(getattr(mat.eos, "energy_dependent", True)), ps.x, self._pk,
-            )  # fmt: skip
+            groups = [(mask_act, self._pc[pid])]
+            if failed is not None and pid in self._failure and failed.any():
+                # failed particles keep no tension: their pressure update is cut at 0
+                groups = [(mask_act & ~failed, self._pc[pid]),
+                          (mask_act & failed, max(self._pc[pid], 0.0))]  # fmt: skip
+            for gmask, pc in groups:
+                self.plastic_work += _k.advance_state(
+                    upd, eos, self._sprops[pid], self._eprops[pid],
+                    pc, np.ascontiguousarray(gmask), self.dim, dt, self._lgrad, self._edot,
+                    rho_prev, ps.rho, ps.h, ps.h0, self.hmin, self.hmax, self._evolve_h,
+                    continuity, ps.s, ps.e, ps.p, ps.cs, self.hist, ps.m,
+                    bool(getattr(mat.eos, "energy_dependent", True)), ps.x, self._pk,
+                )  # fmt: skip
         ps.eps_p[:n] = self.hist[:, 0]
         # not np.dot: BLAS threads spin after the call and halve the next Numba kernel's cores
         self.viscous_energy += dt * _k.masked_dot(ps.m, self._evisc, act, n)
+        if self._failure:
+            self._fail(dt)
         self._deactivate()
+
+    def _fail(self, dt: float) -> None:
+        """The material failure of the owned particles after their state update (IEROD)."""
+        ps = self.ps
+        n = self._n
+        act = ps.active[:n]
+        if self._fstatus.shape[0] != n:
+            self._fstatus = np.zeros(n)
+        t = self._t_now
+        for pid, fp in self._fprops.items():
+            mask = self._part_mask[pid]
+            mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
+            self.n_failed += int(failure_all(
+                fp, ps.s[:n], ps.p[:n], self.hist, self._foff, t, dt,
+                np.ascontiguousarray(mask_act), self._fstatus,
+            ))  # fmt: skip
+        failed = act & (self._fstatus != 0.0)
+        if self.erosion == 2 and failed.any():
+            self._book_eroded(failed)
+            act &= ~failed
+
+    def _book_eroded(self, gone: np.ndarray) -> None:
+        """Book the kinetic and internal energy of owned particles about to be deactivated."""
+        ps = self.ps
+        n = self._n
+        m = ps.m[:n][gone]
+        v = ps.v[:n][gone]
+        ke = 0.5 * m * np.einsum("ij,ij->i", v, v)
+        ie = m * ps.e[:n][gone]
+        self.eroded_kinetic += float(ke.sum())
+        self.eroded_internal += float(ie.sum())
+        pids = ps.part[:n][gone]
+        for pid in np.unique(pids):
+            sel = pids == pid
+            old = self.eroded_by_part.get(int(pid), (0.0, 0.0))
+            self.eroded_by_part[int(pid)] = (old[0] + float(ie[sel].sum()),
+                                             old[1] + float(ke[sel].sum()))  # fmt: skip
 
     def _update_eos(self) -> None:
         ps = self.ps
@@ -857,13 +908,18 @@ class SPHPart:
         ps = self.ps
         n = self._n
         act = ps.active[:n]
+        keep = np.ones(n, dtype=np.bool_)
         if np.isfinite(self.maxv):
             speed2 = np.einsum("ij,ij->i", ps.v[:n], ps.v[:n])
-            act &= speed2 <= self.maxv * self.maxv
+            keep &= speed2 <= self.maxv * self.maxv
         if self.box is not None:
             lo = np.asarray(self.box.lower)[: self.dim]
             hi = np.asarray(self.box.upper)[: self.dim]
-            act &= np.all((ps.x[:n] >= lo) & (ps.x[:n] <= hi), axis=1)
+            keep &= np.all((ps.x[:n] >= lo) & (ps.x[:n] <= hi), axis=1)
+        gone = act & ~keep
+        if gone.any():
+            self._book_eroded(gone)
+            act &= keep
 
     def _check(self, t: float) -> None:
         ps = self.ps
@@ -901,6 +957,10 @@ class SPHPart:
                  "_vlast", "_econd", "_omega")  # fmt: skip
     _TREE = ("axis", "cut", "left", "right", "leaf", "lo", "hi")
 
+    def state_ids(self) -> dict[str, np.ndarray]:
+        """The row ids of :meth:`state` (owned particles' global ids), also before any pass."""
+        return {"ids:particles": self.ps.gid[: self._n]}
+
     def state(self) -> dict[str, np.ndarray]:
         """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint` for the keys).
 
@@ -921,7 +981,8 @@ class SPHPart:
             out[f"particles:{k.lstrip('_')}"] = getattr(self, k)[:n]
         out["particles:rank"] = np.full(n, self.comm.rank, dtype=np.int32)
         kind = "rank" if self.distributed else "global"
-        out[f"{kind}:energies"] = np.array([self.viscous_energy, self.plastic_work])
+        out[f"{kind}:energies"] = np.array([self.viscous_energy, self.plastic_work,
+                                            self.eroded_internal, self.eroded_kinetic])  # fmt: skip
         out["global:counters"] = np.array(
             [self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances, self.n_migrated],
             dtype=np.int64,
@@ -969,7 +1030,9 @@ class SPHPart:
         else:
             e = data.value("energies")
             e = e if not self.distributed or self.comm.rank == 0 else np.zeros_like(e)
-        self.viscous_energy, self.plastic_work = (float(v) for v in e)
+        self.viscous_energy, self.plastic_work, self.eroded_internal, self.eroded_kinetic = (
+            float(v) for v in e
+        )
         counters = [int(c) for c in data.value("counters")]
         self._dt_last = float(data.value("dt_last")[0])
         # the lists of the last build, at its positions and smoothing lengths
@@ -1010,9 +1073,9 @@ class SPHPart:
             "active": ps.active[:n].astype(np.int8),
         }
 
-    def open_output(self, directory: Path, *, comm: MPI.Comm) -> _SPHWriter:
+    def open_output(self, directory: Path, *, comm: MPI.Comm) -> PartParticleWriter:
         """A writer of this part's ParaView series and final CSV in ``directory``."""
-        return _SPHWriter(self, Path(directory), comm)
+        return PartParticleWriter(self, Path(directory), comm)
 
     def total_mass(self) -> float:
         """Mass of the active particles (over all ranks of a distributed part: collective)."""
@@ -1025,68 +1088,3 @@ class SPHPart:
         act = self.ps.active[: self._n]
         local = (self.ps.m[: self._n, None] * self.ps.v[: self._n])[act].sum(axis=0)
         return self.comm.allreduce(local, op=MPI.SUM) if self.distributed else local
-
-
-class _SPHWriter:
-    """ParaView time series (``.vtu`` + ``.pvd``) and ``particles_final.csv`` of an SPH part.
-
-    A part on COMM_SELF in a multi-rank run (every rank holds a copy) is written by rank 0 of
-    the run only; a distributed part writes one piece a rank (``.pvtu``) and one CSV.
-    """
-
-    def __init__(self, part: SPHPart, directory: Path, comm: MPI.Comm) -> None:
-        from fenics_sph.io.particles_vtk import ParticleWriter
-
-        self.part = part
-        self.directory = directory
-        pcomm = getattr(part, "comm", MPI.COMM_SELF)
-        self._writes = pcomm.size > 1 or comm.rank == 0
-        self._pcomm = pcomm
-        self.last_time: float | None = None
-        self._writer = (
-            ParticleWriter(directory, comm=pcomm, name=f"particles_{part.name}")
-            if self._writes
-            else None
-        )
-
-    @property
-    def last_file(self) -> str | None:
-        """This part's file of the last output step (for the run's ``simulation.pvd``)."""
-        return None if self._writer is None else self._writer.last_file
-
-    def write(self, t: float) -> None:
-        self.last_time = t
-        if self._writer is None:
-            return
-        fields = self.part.output_fields()
-        ids = fields.pop("id")
-        self._writer.write(t, self.part.x, fields, ids=ids)
-
-    def close(self, *, final_csv: bool = True) -> dict[str, str]:
-        files: dict[str, str] = {}
-        if self._writer is None:
-            return files
-        self._writer.close()
-        files[f"particles_{self.part.name}_pvd"] = str(self._writer.pvd_path)
-        if final_csv:
-            from fenics_sph.io.history import write_csv
-
-            part = self.part
-            f = part.output_fields()
-            x = np.zeros((part.n_owned, 3))
-            v = np.zeros((part.n_owned, 3))
-            x[:, : part.dim] = part.x
-            v[:, : part.dim] = part.v
-            cols = {
-                "id": f["id"], "part": f["part"],
-                "x": x[:, 0], "y": x[:, 1], "z": x[:, 2],
-                "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2],
-                "rho": f["density"], "p": f["pressure"], "plastic_strain": f["plastic_strain"],
-                "e": f["internal_energy"], "h": f["smoothing_length"], "active": f["active"],
-            }  # fmt: skip
-            path = self.directory / (
-                "particles_final.csv" if part.name == "sph" else f"particles_final_{part.name}.csv"
-            )
-            write_csv(path, cols, comm=self._pcomm, sort_by="id")  # the same file on any ranks
-            files[path.stem] = str(path)
-        return files

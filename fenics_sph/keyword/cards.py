@@ -14,7 +14,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from fenics_sph.io.keyword import model as m
+from fenics_sph.keyword import model as m
 
 __all__ = [
     "ALIASES",
@@ -214,6 +214,22 @@ KEYWORDS: dict[str, KeywordSpec] = {
         card("t6 t7 t8 t9 t10", 16),
         options=_T,
         store="dict:eos:eosid",
+    ),
+    "DEFINE_ADAPTIVE_SOLID_TO_SPH": _spec(
+        m.DefineAdaptiveSolidToSPH,
+        card("did title", (10, 70), option="ID"),
+        card("ipid itype nq ipsph issph icpl iopt cpcd"),
+        options=frozenset({"ID"}),
+        store="list:adaptive_sph",
+    ),
+    "MAT_ADD_EROSION": _spec(
+        m.MatAddErosion,
+        _TITLE,
+        card("mid excl mxpres mneps effeps voleps numfip ncs"),
+        card("mnpres sigp1 sigvm mxeps epssh sigth impulse failtm"),
+        card("idam dmgtyp lcsdg ecrit dmgexp dcrit fadexp lcregd"),
+        options=_T,
+        store="dict:add_erosion:mid",
     ),
     "HOURGLASS": _spec(
         m.Hourglass,
