@@ -66,10 +66,12 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=20000)
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--reorder", choices=["on", "off"], default=None)
     ap.add_argument("--json", type=str, default=None)
     args = ap.parse_args()
+    sph_step.REORDER = None if args.reorder is None else args.reorder == "on"
     numba.set_num_threads(args.threads)
-    make = getattr(sph_step, args.case)
+    make = getattr(sph_step, "dam_break" if args.case == "dam_break_2d" else args.case)
     gravity = {"dam_break_2d": (0.0, -9.81), "dam_break_3d": (0.0, 0.0, -9.81)}.get(args.case)
     part = make(args.n, 1.3)
     sim = Simulation([part], comm=MPI.COMM_SELF, gravity=gravity, progress=False)

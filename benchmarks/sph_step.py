@@ -39,6 +39,13 @@ from fenics_sph.sph.options import ArtificialViscosity
 from fenics_sph.sph.part import SPHPart
 from fenics_sph.sph.symmetry import SymmetryPlane
 
+#: SPHPart's ``reorder`` (cell-ordered storage); None: the part's default
+REORDER: bool | None = None
+
+
+def _options() -> dict:
+    return {} if REORDER is None else {"reorder": REORDER}
+
 
 def dam_break(n_target: int, cslh: float) -> SPHPart:
     """Water column 1 x 2 in a tank 4 wide, about n_target particles."""
@@ -56,7 +63,7 @@ def dam_break(n_target: int, cslh: float) -> SPHPart:
     )
     return SPHPart(
         ps, mat, formulation=Formulation.GATHER, viscosity=ArtificialViscosity(0.05, 0.0),
-        symmetry_planes=planes,
+        symmetry_planes=planes, **_options(),
     )  # fmt: skip
 
 
@@ -78,7 +85,7 @@ def dam_break_3d(n_target: int, cslh: float) -> SPHPart:
     )
     return SPHPart(
         ps, mat, formulation=Formulation.GATHER, viscosity=ArtificialViscosity(0.25, 0.0),
-        symmetry_planes=planes,
+        symmetry_planes=planes, **_options(),
     )  # fmt: skip
 
 
@@ -104,8 +111,9 @@ def lattice_3d(n_target: int, cslh: float) -> SPHPart:
     ps.v[:] = 0.1 * np.c_[np.sin(np.pi * x[:, 1]), np.sin(np.pi * x[:, 2]), np.sin(np.pi * x[:, 0])]
     mat = Material(Elastic(rho0, e=1.0e7, pr=0.3))
     return SPHPart(
-        ps, mat, formulation=Formulation.AVERAGED, viscosity=ArtificialViscosity(1.0, 1.0)
-    )
+        ps, mat, formulation=Formulation.AVERAGED, viscosity=ArtificialViscosity(1.0, 1.0),
+        **_options(),
+    )  # fmt: skip
 
 
 def measure(make, n_target: int, cslh: float, steps: int, threads: int, gravity) -> dict:
@@ -143,8 +151,12 @@ def main() -> None:
     )  # fmt: skip
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--reorder", choices=["on", "off"], default=None,
+                    help="cell-ordered particle storage (default: the part's default)")  # fmt: skip
     ap.add_argument("--json", type=str, default=None)
     args = ap.parse_args()
+    global REORDER
+    REORDER = None if args.reorder is None else args.reorder == "on"
     print(
         f"load average {os.getloadavg()[0]:.2f}, 1 rank, "
         f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', '')} "

@@ -40,6 +40,7 @@ def test_a_part_given_once_moves_as_far_as_its_velocity_says():
     x0 = part.x.copy()
     sim = Simulation([part], comm=COMM, progress=False)
     res = sim.run(1e-6)
+    x0 = x0[part.ps.gid[: part.n_owned]]  # (the part stores its particles in cell order)
     np.testing.assert_allclose(part.x[:, 0] - x0[:, 0], 3.0 * res.time, rtol=1e-12)
 
 

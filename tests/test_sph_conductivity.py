@@ -77,6 +77,7 @@ def test_conductivity_matches_price_sum_and_conserves_energy(dim, formulation):
     ps = _cloud(dim, 40 if dim == 1 else 9, seed=3 + dim)
     ref = _reference(ps.owned(), 0.7, formulation is Formulation.AVERAGED)
     part = _rates(ps, formulation, 0.7)
+    ref = ref[part.ps.gid[: part.n_owned]]  # (the part stores its particles in cell order)
     rates = part._econd
     scale = float(np.max(np.abs(ref)))
     assert scale > 0.0

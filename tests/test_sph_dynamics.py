@@ -54,9 +54,10 @@ def test_maxv_and_box_deactivate_particles():
     part = SPHPart(ps, ELASTIC, maxv=10.0, box=Box((-0.5, -0.5), (1.02, 1.5)))
     sim = Simulation([part], comm=MPI.COMM_SELF, progress=False)
     sim.run(1.0, max_steps=3)
-    assert not part.active[:5].any()
+    fast = part.ps.gid[: part.n_owned] < 5  # (rows in cell order: the ids name the particles)
+    assert not part.active[fast].any()
     # inactive particles neither move nor count in the mass
-    assert part.total_mass() == pytest.approx(part.m[5:].sum(), rel=1e-14)
+    assert part.total_mass() == pytest.approx(part.m[~fast].sum(), rel=1e-14)
     ps2 = _block(n=6, velocity=(3.0, 0.0))
     part2 = SPHPart(ps2, ELASTIC, box=Box((-0.5, -0.5), (1.0 + 1e-3, 1.5)))
     sim2 = Simulation([part2], comm=MPI.COMM_SELF, progress=False)

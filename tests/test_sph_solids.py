@@ -218,10 +218,10 @@ def test_symmetry_plane_matches_full_model(formulation):
     kw = {"formulation": formulation, "viscosity": ArtificialViscosity()}
     full = SPHPart(full_ps, mat, **kw)
     half = SPHPart(half_ps, mat, symmetry_planes=(SymmetryPlane((0.0, 0.0), (1.0, 0.0)),), **kw)
-    # match the half block's particles with the full block's x > 0 ones by position
+    # match the half block's particles with the full block's x > 0 ones by position, as ids
     right = np.flatnonzero(full.x[:, 0] > 0.0)
     d = np.linalg.norm(full.x[right, None, :] - half.x[None, :, :], axis=-1)
-    match = right[np.argmin(d, axis=0)]
+    match_gid = full.ps.gid[right[np.argmin(d, axis=0)]][np.argsort(half.ps.gid[: half.n_owned])]
     assert np.max(np.min(d, axis=0)) < 1e-12
 
     sim_full = _sim(full)
@@ -230,6 +230,10 @@ def test_symmetry_plane_matches_full_model(formulation):
         sim_full.step()
         sim_half.step()
         assert sim_half.dt == pytest.approx(sim_full.dt, rel=1e-12)
+    # the parts store their particles in cell order: the rows of the matched ids, now
+    row_of = np.empty(full.n_owned, np.int64)
+    row_of[full.ps.gid[: full.n_owned]] = np.arange(full.n_owned)
+    match = row_of[match_gid[half.ps.gid[: half.n_owned]]]
     scale_x = 1.0
     scale_v = float(np.max(np.abs(full.v)))
     assert np.max(np.abs(half.x - full.x[match])) < 1e-10 * scale_x

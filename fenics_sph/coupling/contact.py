@@ -248,9 +248,10 @@ class NodesToSurfaceContact:
         self.n_contacts = 0
         self.rebuilds = 0
         # a distributed SPH part: each rank holds its owned particles only; their contact state
-        # migrates with them and the facet reactions and totals are summed over the ranks
+        # migrates with them and the facet reactions and totals are summed over the ranks (and
+        # on one rank it follows the part's reordering of its particles into cell order)
         self._dist = bool(getattr(slave, "distributed", False))
-        if self._dist:
+        if hasattr(slave, "register_particle_arrays"):
             slave.register_particle_arrays(
                 self, ("thickness", "_ft", "_kslave", "_d0", "_xprev", "_pfac", "_pw", "_pforce",
                        "_pfel", "_uprev", "_resid"),

@@ -444,7 +444,9 @@ class NeighbourSearch:
         return bool(2.0 * dmax + self.support * dhmax > self.skin * (1.0 - 1e-9))
 
 
-def spatial_order(x: npt.ArrayLike, cell_size: float) -> np.ndarray:
+def spatial_order(
+    x: npt.ArrayLike, cell_size: float, ids: npt.ArrayLike | None = None
+) -> np.ndarray:
     """Permutation that orders particles along a Morton (Z-order) curve of cells.
 
     Particles are binned into cubic cells of size ``cell_size`` (enlarged if the box would need
@@ -459,6 +461,8 @@ def spatial_order(x: npt.ArrayLike, cell_size: float) -> np.ndarray:
     Args:
         x: (n, dim) float64 positions, dim 1-3.
         cell_size: cell edge (> 0), in the units of x.
+        ids: (n,) optional integer keys that order the particles of one cell (global ids:
+            then the order depends on positions and ids alone, not on the order given).
 
     Returns:
         (n,) int64 permutation ``perm``; ``x[perm]`` is in Morton order.
@@ -473,4 +477,9 @@ def spatial_order(x: npt.ArrayLike, cell_size: float) -> np.ndarray:
     if span / cs >= 2.0**bits - 1.0:
         cs = span / (2.0**bits - 2.0)
     codes = _k.morton_codes(xa, lo, 1.0 / cs, bits)
+    if ids is not None:
+        keys = np.asarray(ids)
+        if keys.shape != (n,):
+            raise ValueError(f"spatial_order: ids must have shape ({n},), got {keys.shape}")
+        return np.lexsort((keys, codes)).astype(np.int64)
     return np.argsort(codes, kind="stable").astype(np.int64)

@@ -47,7 +47,7 @@ from fenics_sph.sph import _dynamics_kernels as _k
 from fenics_sph.sph import distributed as _dist
 from fenics_sph.sph.approximation import Formulation, formulation_spec
 from fenics_sph.sph.kernels import CUBIC_SPLINE, Kernel
-from fenics_sph.sph.neighbours import NeighbourMode, NeighbourSearch
+from fenics_sph.sph.neighbours import NeighbourMode, NeighbourSearch, spatial_order
 from fenics_sph.sph.options import (
     ArtificialConductivity,
     ArtificialStress,
@@ -142,6 +142,10 @@ class SPHPart:
             the heaviest rank carries more than this factor times the mean load (pair-loop
             work: owned particles weighted by 1 + their neighbour count).
         rebalance_every: ... or when this many steps passed since the last decomposition.
+        reorder: store the owned particles in Morton order of cells at every neighbour-list
+            build (neighbours near in memory: faster pair loops; the physics is the same to
+            round-off). The part's arrays (``x``, ``v``, ``ps``) are then not in the order
+            given: ``ps.gid`` names each row's particle, as output and checkpoints do.
 
     The conservation properties: linear momentum is conserved to round-off for the averaged
     formulations (FORM 2, 3) always, and for the gather ones (FORM 0, 1) while all smoothing
@@ -172,6 +176,7 @@ class SPHPart:
         comm: MPI.Comm = MPI.COMM_SELF,
         rebalance: float = 1.1,
         rebalance_every: int = 200,
+        reorder: bool = True,
     ) -> None:
         if not isinstance(particles, ParticleSet):
             raise TypeError(f"SPHPart: particles must be a ParticleSet, got {type(particles)}")
@@ -180,6 +185,10 @@ class SPHPart:
         skin = _checks.real("SPHPart", "skin", skin, ge=0.0)
         rebalance = _checks.real("SPHPart", "rebalance", rebalance, ge=1.0)
         rebalance_every = _checks.integer("SPHPart", "rebalance_every", rebalance_every, ge=1)
+        if not isinstance(reorder, bool | np.bool_):
+            raise TypeError(f"SPHPart: reorder must be True or False, got {reorder!r}")
+        self.reorder = bool(reorder)
+        self._last_perm: np.ndarray | None = None
         n_all = comm.allreduce(particles.n, op=MPI.SUM) if comm.size > 1 else particles.n
         if n_all == 0:
             raise ValueError(f"SPHPart '{name}': the particle set is empty")
@@ -576,6 +585,9 @@ class SPHPart:
             self._redistribute()
             ps = self.ps
         n = self._n
+        self._last_perm = None
+        if self.reorder and n > 1:
+            self._sort_cells()
         hs = self._search_h()
         support = self.kernel.support
         hmax = self._max_h(hs)
@@ -617,6 +629,44 @@ class SPHPart:
         self._built_x = self.ps.x[:n].copy()
         self._built_h = hs.copy()
         self.n_rebuilds += 1
+
+    def _sort_cells(self) -> None:
+        """Store the owned particles in Morton order of the list radius's cells.
+
+        Neighbours in space then sit near in memory, and the pair loops read their rows from
+        cache instead of memory (flow scatters the particles of a lattice's order, and the
+        MPI migration appends the arrivals at the end). The sort key is (cell code, global id),
+        so the order depends on the positions and ids alone: a restart from a checkpoint
+        builds the same order, and so the same pair order. Every per-particle array is
+        permuted (see :meth:`_permute`); output and checkpoints name particles by their ids.
+        """
+        ps = self.ps
+        n = self._n
+        cell = self.kernel.support * float(ps.h[:n].max()) * (1.0 + self._skin_frac)
+        if not (np.isfinite(cell) and cell > 0.0):
+            return
+        perm = spatial_order(ps.x[:n], cell, ids=ps.gid[:n])
+        if not np.array_equal(perm, np.arange(n)):
+            self._permute(perm)
+            self._last_perm = perm
+
+    def _permute(self, perm: np.ndarray) -> None:
+        """Owned row k becomes the former row ``perm[k]`` in every per-particle array.
+
+        The particle fields, the part's own per-particle state (:attr:`_STATE`, the forces
+        and the last pass's work arrays), the arrays registered by contacts and deck
+        entries, and the renormalisation matrices; ghost rows are rebuilt after it.
+        """
+        n = self._n
+        ps = self.ps
+        refs: list[tuple[Any, str]] = [(ps, k) for k in ps.array_fields()]
+        refs += [(self, k) for k in (*self._STATE, "f", "_acc", "_lgrad", "_mu_max", "_cmat")]
+        refs += self._extra
+        for owner, name in refs:
+            arr = getattr(owner, name)
+            arr[:n] = arr[:n][perm]  # (the fancy index copies first: in place is safe)
+        self._part_idx = {pid: np.flatnonzero(ps.part[:n] == pid) for pid in self._part_ids}
+        self._part_mask = {pid: ps.part[:n] == pid for pid in self._part_ids}
 
     def _set_rows(self, rows: int) -> None:
         """Resize the particle arrays to ``rows`` (owned rows kept, ghost rows undefined)."""
@@ -980,6 +1030,9 @@ class SPHPart:
         ps.h[:n] = self._built_h
         self._rebuild(migrate=False)
         ps = self.ps
+        if self._last_perm is not None:  # the rebuild stored the particles in cell order
+            x_now = x_now[self._last_perm]
+            h_now = h_now[self._last_perm]
         ps.x[:n] = x_now
         ps.h[:n] = h_now
         self._apply_gradh()
@@ -1061,7 +1114,15 @@ class _SPHWriter:
             return
         fields = self.part.output_fields()
         ids = fields.pop("id")
-        self._writer.write(t, self.part.x, fields, ids=ids)
+        x = self.part.x
+        if self._pcomm.size == 1 and not np.all(ids[1:] > ids[:-1]):
+            # the part stores its particles in cell order: a part on one rank is written in
+            # the order of its ids, as given (a distributed part's pieces go by rank anyway)
+            order = np.argsort(ids, kind="stable")
+            ids = ids[order]
+            x = x[order]
+            fields = {k: v[order] for k, v in fields.items()}
+        self._writer.write(t, x, fields, ids=ids)
 
     def close(self, *, final_csv: bool = True) -> dict[str, str]:
         files: dict[str, str] = {}
