@@ -248,7 +248,10 @@ def test_conservation_matches_serial() -> None:
     for k in ("kinetic", "internal", "wall", "plastic", "viscous", "total"):
         assert ed[k] == pytest.approx(er[k], rel=1e-10, abs=1e-10 * er["total"]), k
     # every rank's owned particles equal the serial ones of the same global id
-    idx = np.searchsorted(ref.ps.gid[: ref.n_owned], dist.ps.gid[: dist.n_owned])
+    # (both parts store their particles in cell order: look the ids up through a sort)
+    rgid = ref.ps.gid[: ref.n_owned]
+    order = np.argsort(rgid)
+    idx = order[np.searchsorted(rgid, dist.ps.gid[: dist.n_owned], sorter=order)]
     scale = np.abs(ref.x).max()
     assert np.abs(dist.x - ref.x[idx]).max() <= 1e-10 * scale
     assert WORLD.allreduce(dist.n_owned, op=MPI.SUM) == ref.n_owned
