@@ -117,3 +117,25 @@ def test_output_fields_follow_the_ids():
     ids = f["id"]
     assert not np.array_equal(ids, np.arange(ids.size))
     assert np.abs(part.x - x0[ids]).max() < 1e-3 * 0.0125
+
+
+def test_paraview_rows_of_a_one_rank_part_are_in_id_order(tmp_path):
+    """The written points are the particles in the order given (by id), at their positions."""
+    import meshio
+
+    from fenics_sph.simulation import Output
+
+    ps = box((0.0, 0.0), (0.2, 0.3), dx=0.0125, density=1000.0, cslh=1.3)
+    mat = Material(Null(1000.0, pc=-np.inf), Tait(1000.0, c0=30.0))
+    part = SPHPart(ps, mat)
+    out = Output(tmp_path / "out", dt_out=0.0)
+    sim = Simulation([part], comm=MPI.COMM_SELF, gravity=(0.0, -9.81), progress=False,
+                     output=out)  # fmt: skip
+    sim.run(1e9, max_steps=2)
+    assert not np.array_equal(part.ps.gid[: part.n_owned], np.arange(part.n_owned))
+    last = sorted((tmp_path / "out").rglob("particles_sph*.vtu"))[-1]
+    m = meshio.read(last)
+    gid = np.asarray(m.point_data["gid"]).ravel()
+    assert np.array_equal(gid, np.arange(part.n_owned))
+    rows = np.argsort(part.ps.gid[: part.n_owned])
+    assert np.abs(m.points[:, :2] - part.x[rows]).max() < 1e-12
