@@ -84,6 +84,7 @@ from fenics_sph.deck.materials import _material
 from fenics_sph.keyword import model as km
 from fenics_sph.keyword.cards import ON_DEMAND
 from fenics_sph.keyword.errors import KeywordError
+from fenics_sph.materials.failure import failure_of
 from fenics_sph.materials.strength import (
     Material,
 )
@@ -344,6 +345,68 @@ def _check_element_parts(deck: km.Deck) -> None:
 # --------------------------------------------------------------------------- materials
 
 
+# --------------------------------------------------------------------------- solid to SPH
+
+
+def _adaptive_sph(
+    deck: km.Deck, fe_parts: list[Any], sph_part: Any, log: _Log, comm: MPI.Comm
+) -> list[Any]:
+    """The SPH parts that ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` makes of failing bricks.
+
+    One :class:`AdaptiveSolidToSPH` per card whose IPID is a hexahedral brick part with a
+    failure model; its reserve becomes an SPH part of its own (IPSPH, the brick's material,
+    CSLH from ISSPH), distributed over ``comm``. What cannot be done is reported: ICPL 1, a
+    part set, a deck that already has SPH particles (one SPH part per run).
+    """
+    from fenics_sph.coupling.adaptive import AdaptiveSolidToSPH
+
+    out: list[Any] = []
+    by_pid = {int(getattr(p, "pid", -1)): p for p in fe_parts}
+    for card in deck.adaptive_sph:
+        kw = "DEFINE_ADAPTIVE_SOLID_TO_SPH"
+        why = None
+        solid = by_pid.get(int(card.ipid))
+        if card.ipid <= 0:
+            why = "IPID must be a part id (part sets are not simulated)"
+        elif solid is None:
+            why = f"IPID {card.ipid} is not a brick part of the run"
+        elif not getattr(solid, "_is_hex", False):
+            why = f"part {card.ipid} is not made of hexahedra"
+        elif getattr(solid, "failure", None) is None:
+            why = f"part {card.ipid}'s material cannot fail (no damage or erosion criterion)"
+        elif sph_part is not None or out:
+            why = "the deck has SPH particles already (one SPH part per run)"
+        if why is not None:
+            log.issue(card, kw, f"not simulated: {why}")
+            continue
+        assert solid is not None
+        if card.icpl != 0:
+            log.issue(card, kw, "ICPL 1 (particles bound to the mesh) is not simulated: the "
+                      "particles are free debris (ICPL 0)", "icpl")  # fmt: skip
+        sec = deck.sections.get(int(card.issph)) if card.issph else None
+        cslh = float(sec.cslh) if isinstance(sec, km.SectionSPH) else 1.2
+        if card.issph and not isinstance(sec, km.SectionSPH):
+            log.issue(card, kw, f"ISSPH {card.issph} is not a *SECTION_SPH: CSLH 1.2", "issph")
+        with from_card(card, deck):
+            conv = AdaptiveSolidToSPH(solid, nq=max(int(card.nq), 1),
+                                      pid=int(card.ipsph) or int(card.ipid), cslh=cslh,
+                                      gid_offset=int(deck.sph.nid.max(initial=0)) + 1)  # fmt: skip
+            csph = deck.control_sph
+            form = int(csph.form) if int(csph.form) in (0, 1, 2, 3) else 0
+            bulk = deck.control_bulk_viscosity
+            sph = SPHPart(conv.particles, {conv.pid: solid.material}, formulation=form,
+                          viscosity=ArtificialViscosity.from_lsdyna(bulk.q1, bulk.q2),
+                          conductivity=ArtificialConductivity(0.0), name="debris",
+                          comm=comm)  # fmt: skip
+            conv.bind(sph)
+        sph.part_labels = {conv.pid: f"part {conv.pid} (debris of part {card.ipid})"}
+        log.note(card, kw, f"part {card.ipid}: {conv.particles.n} SPH particles of part "
+                 f"{conv.pid} reserved ({conv.k} a cell at its Gauss points, inactive until "
+                 "the cell fails; ICPL 0, free debris)")  # fmt: skip
+        out.append(sph)
+    return out
+
+
 # --------------------------------------------------------------------------- walls
 
 
@@ -584,7 +647,6 @@ _CONTROL_SPH_OPTIONS: tuple[tuple[str, int, bool, str], ...] = (
     ("deriv", 0, True, "h follows dh/dt = (h / d) div v (DERIV 0)"),
     ("ini", 0, True, "h0 = CSLH (m / rho)^(1/d) per particle, or SPHINI (INI 0)"),
     ("ishow", 0, False, "a display option of LS-PrePost: no effect on the run"),
-    ("ierod", 0, True, "no particle is eroded or deactivated on failure (IEROD 0)"),
     ("icont", 0, False, "no particle is eroded, so contact of eroded particles does not arise"),
     ("iavis", 0, True, "Monaghan's artificial viscosity, alpha = Q2, beta = Q1 (IAVIS 0)"),
     ("isymp", 100, False, "a memory setting of LS-DYNA for symmetry planes: no effect here"),
@@ -745,11 +807,21 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
                                box, comm)  # fmt: skip
         tl.part_labels = labels
         return _SPHBuild(tl, part_infos, dim, formulation, viscosity, 0, x3, nid, warnings)
+    ierod = int(csph.ierod)
+    if ierod == 1:
+        log.issue(csph, "CONTROL_SPH", "IEROD 1 is simulated as 0: failed particles lose their "
+                  "deviator and tension but keep their compression (LS-DYNA zeroes it too)",
+                  "ierod")  # fmt: skip
+    if ierod == 3:
+        log.issue(csph, "CONTROL_SPH", "IEROD 3 is not simulated: read as 0 (failed particles "
+                  "lose their deviator and tension and stay in the sums)", "ierod")  # fmt: skip
+        ierod = 1
     with from_card(csph if csph.keyword else None, deck):
         sph_part = SPHPart(
             ps, materials, kernel=kernel, formulation=formulation, viscosity=viscosity,
             smoothing=smoothing, symmetry_planes=tuple(planes), maxv=maxv, box=box, name="sph",
             comm=comm, conductivity=ArtificialConductivity(0.0),  # LS-DYNA has none
+            erosion=ierod,
         )  # fmt: skip
     sph_part.part_labels = labels
     return _SPHBuild(sph_part, part_infos, dim, formulation, viscosity, len(planes), x3, nid,
@@ -798,6 +870,9 @@ def _total_lagrangian(
     if math.isfinite(maxv) or box is not None:
         log.issue(csph, "CONTROL_SPH", f"MAXV / BOXID ignored with FORM {form}: total-Lagrangian "
                   "particles are never deactivated")  # fmt: skip
+    if any(failure_of(m) is not None for m in materials.values()) or csph.ierod:
+        log.issue(csph, "CONTROL_SPH", f"damage, failure and IEROD are not simulated with FORM "
+                  f"{form} (total-Lagrangian particles never fail)")  # fmt: skip
     if comm.size > 1:
         log.note(csph, "CONTROL_SPH", f"FORM {form}: the total-Lagrangian part is not "
                  f"distributed; each of the {comm.size} ranks advances all particles")  # fmt: skip
@@ -921,7 +996,8 @@ def build_simulation(
         raise _fail(deck.control_sph, deck, f"a {dim}D SPH deck with solid parts: solids are "
                     "3D, set IDIM 3", "idim")  # fmt: skip
     sph_part = built.part if built is not None else None
-    parts: list[Any] = ([sph_part] if sph_part is not None else []) + fe_parts
+    debris = _adaptive_sph(deck, fe_parts, sph_part, log, comm)
+    parts: list[Any] = ([sph_part] if sph_part is not None else []) + fe_parts + debris
     if not parts:
         raise KeywordError(
             "no part can be simulated: " + "; ".join(str(i) for i in log.issues),

@@ -1,0 +1,237 @@
+"""Failed bricks that become SPH particles (LS-DYNA *DEFINE_ADAPTIVE_SOLID_TO_SPH).
+
+Each hexahedron of a :class:`~fenics_sph.fem.SolidPart` that erodes is replaced by ``NQ^3``
+particles of an :class:`~fenics_sph.sph.part.SPHPart` that carry its mass, momentum, stress and
+history. The particles are reserved when the model is built (one per Gauss-Legendre point of
+every cell, inactive, so the SPH part never changes size) and activated when their cell fails:
+
+* particle ``p`` of cell ``c`` sits at the Gauss point ``xi_p`` of the ``NQ``-point rule in each
+  direction, ``x_p = sum_a N_a(xi_p) x_a`` on the current nodes, with the quadrature mass
+  ``m_p = rho0 det J0(xi_p) w_p`` (equal masses on a parallelepiped); its velocity is the
+  element's field there, ``v_p = sum_a N_a(xi_p) v_a``, its density ``rho0 det J0 / det J``;
+* the cell's nodes lose the same mass, ``m_a -= sum_p m_p N_a(xi_p)`` (= ``rho0 int N_a dV0``,
+  the cell's share of the lumped mass, exactly for ``NQ >= 2``, and for ``NQ = 1`` on
+  parallelepipeds), so ``sum m`` and ``sum m v`` are unchanged to round-off;
+* the particle takes its cell's deviatoric stress, pressure, specific internal energy and
+  history (the mean over the cell's points); the kinetic energy the interpolation leaves out
+  (``sum_a m_a |v_a|^2 / 2 - sum_p m_p |v_p|^2 / 2 >= 0``) is booked as the solid's eroded
+  kinetic energy, the cell's internal energy moves to the particles.
+
+A node left without cells has (to round-off) no mass left: it is fixed and massless from then on
+(its share is in the particles). ICPL = 0: the particles are free debris; they meet the mesh
+only through a contact defined for them. ICPL = 1 (particles bound to the remaining mesh) is
+not implemented.
+
+MPI: every rank reserves the particles of the cells it owns (global ids from the global cell
+number), and a distributed SPH part spreads them over its domains as any particles. A
+conversion is collective (the solid part reduces whether any rank deleted cells): each rank
+computes its cells' particles, the states are gathered on every rank and each rank fills the
+rows it owns; the mass the nodes give up and the nodes left without cells are summed over the
+ranks on the node index map, so shared nodes lose the same mass on every copy.
+
+Where LS-DYNA places the particles uniformly in the element, the Gauss points are used here:
+they make the mass and momentum transfer exact on distorted cells too.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from fenics_sph.fem.solid import TENSOR_TO_FB, SolidPart
+from fenics_sph.sph.particles import ParticleSet
+
+__all__ = ["AdaptiveSolidToSPH"]
+
+_F8 = npt.NDArray[np.float64]
+
+# LS-DYNA / Flanagan-Belytschko node order: reference coordinates of the 8 corners
+_CORNERS = np.array(
+    [[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1], [-1, -1, 1], [1, -1, 1], [1, 1, 1],
+     [-1, 1, 1]], dtype=np.float64,
+)  # fmt: skip
+
+
+def _shape(xi: _F8) -> tuple[_F8, _F8]:
+    """Trilinear N (q, 8) and dN/dxi (q, 8, 3) at the reference points xi (q, 3)."""
+    c = _CORNERS
+    f = 1.0 + xi[:, None, :] * c[None, :, :]  # (q, 8, 3)
+    n = 0.125 * f[..., 0] * f[..., 1] * f[..., 2]
+    dn = np.empty((xi.shape[0], 8, 3))
+    dn[..., 0] = 0.125 * c[None, :, 0] * f[..., 1] * f[..., 2]
+    dn[..., 1] = 0.125 * c[None, :, 1] * f[..., 0] * f[..., 2]
+    dn[..., 2] = 0.125 * c[None, :, 2] * f[..., 0] * f[..., 1]
+    return n, dn
+
+
+class AdaptiveSolidToSPH:
+    """Converts the eroding hexahedra of a solid part into SPH particles (ICPL 0).
+
+    Build it on the solid part, make the SPH part from :attr:`particles` (they start inactive),
+    then :meth:`bind` it; from then on every cell the solid erodes turns into particles.
+
+    Attributes:
+        solid: the brick part (hexahedra).
+        nq: NQ, particles per direction of a cell.
+        pid: IPSPH, the part id of the new particles.
+        particles: the reserve, ``n_cells * NQ^3`` inactive particles in cell order.
+        n_converted: cells converted so far.
+    """
+
+    def __init__(self, solid: SolidPart, *, nq: int = 2, pid: int = 0, cslh: float = 1.2,
+                 gid_offset: int = 0) -> None:  # fmt: skip
+        """Reserve the particles of every cell of ``solid``.
+
+        Args:
+            solid: a hexahedral :class:`SolidPart` (the SPH part made of :attr:`particles`
+                must have the same communicator).
+            nq: NQ (>= 1).
+            pid: part id of the particles (LS-DYNA IPSPH).
+            cslh: smoothing length over the particle spacing ``(m / rho)^(1/3)``.
+            gid_offset: first global id of the reserve.
+
+        Raises:
+            ValueError: tetrahedra or a bad NQ.
+        """
+        if not getattr(solid, "_is_hex", False):
+            raise ValueError("AdaptiveSolidToSPH: the solid part must be of hexahedra")
+        if int(nq) < 1:
+            raise ValueError(f"AdaptiveSolidToSPH: NQ must be >= 1, got {nq}")
+        if not (cslh > 0.0 and math.isfinite(cslh)):
+            raise ValueError(f"AdaptiveSolidToSPH: CSLH must be > 0, got {cslh}")
+        self.solid = solid
+        self.nq = int(nq)
+        self.pid = int(pid)
+        g, w = np.polynomial.legendre.leggauss(self.nq)
+        xi = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+        wq = np.einsum("i,j,k->ijk", w, w, w).reshape(-1)
+        self._n, dn = _shape(xi)  # (k, 8), (k, 8, 3)
+        k = xi.shape[0]
+        self.k = k
+        self._cells = np.ascontiguousarray(solid._cells[:, TENSOR_TO_FB])  # (nc, 8) FB order
+        x0 = solid.x0[self._cells]  # (nc, 8, 3)
+        j0 = np.einsum("cai,kaj->ckij", x0, dn)
+        self._det0 = np.linalg.det(j0)  # (nc, k)
+        self._dn = dn
+        rho0 = solid.rho0
+        self._mp = rho0 * self._det0 * wq[None, :]  # (nc, k)
+        nc = self._cells.shape[0]
+        xp = np.einsum("ka,cai->cki", self._n, x0).reshape(-1, 3)
+        m = self._mp.reshape(-1)
+        h = cslh * (m / rho0) ** (1.0 / 3.0)
+        self.particles = ParticleSet(
+            dim=3, x=xp, v=np.zeros((nc * k, 3)), m=m, rho=np.full(nc * k, rho0), h=h,
+            part=np.full(nc * k, self.pid, dtype=np.int32),
+            gid=gid_offset + k * solid._cell_offset + np.arange(nc * k, dtype=np.int64),
+            active=np.zeros(nc * k, dtype=np.bool_),
+        )  # fmt: skip
+        self.gid_offset = int(gid_offset)
+        self.sph: Any = None
+        self.n_converted = 0
+
+    def bind(self, sph: Any) -> None:
+        """Attach the SPH part built from :attr:`particles`; the solid calls :meth:`convert`."""
+        n = sph.n_owned
+        comm = self.solid.comm
+        if sph.distributed != (comm.size > 1):
+            raise ValueError("AdaptiveSolidToSPH: the SPH part must be distributed over the "
+                             "solid part's ranks (or both on one rank)")  # fmt: skip
+        lo = self.gid_offset
+        hi = self.gid_offset + self.k * int(comm.allreduce(self.solid.n_cells))
+        own = sph.ps.gid[:n]
+        held = int(np.count_nonzero((own >= lo) & (own < hi)))
+        if comm.allreduce(held) != hi - lo:
+            raise ValueError("AdaptiveSolidToSPH: the SPH part does not hold the reserve")
+        self.sph = sph
+        self.solid.on_erode = self.convert
+
+    def convert(self, cells: npt.NDArray[np.int64]) -> None:
+        """Replace the cells (being eroded, their state still in place) by their particles.
+
+        Collective when the part has several ranks (``cells`` may be empty on some).
+        """
+        from mpi4py import MPI
+
+        import dolfinx
+
+        solid, sph = self.solid, self.sph
+        comm = solid.comm
+        k = self.k
+        nq_pts = solid.n_points
+        cells = np.asarray(cells, dtype=np.int64)
+        xe = solid._x[self._cells[cells]]  # (c, 8, 3)
+        ve = solid._v[self._cells[cells]]
+        xp = np.einsum("ka,cai->cki", self._n, xe)
+        vp = np.einsum("ka,cai->cki", self._n, ve)
+        jac = np.einsum("cai,kaj->ckij", xe, self._dn)
+        rho = (
+            solid.rho0 * self._det0[cells] / np.linalg.det(jac) if cells.size else np.zeros((0, k))
+        )
+        mp = self._mp[cells]  # (c, k)
+        # the nodes give up the particles' mass: m_a -= sum_p m_p N_a(xi_p), summed over the
+        # ranks that share a node
+        dm = np.einsum("ck,ka->ca", mp, self._n)
+        nodes = self._cells[cells]
+        m_nodes = solid._m
+        ke_nodes = 0.5 * float(np.einsum("ca,cai,cai->", dm, ve, ve))
+        ke_part = 0.5 * float(np.einsum("ck,cki,cki->", mp, vp, vp))
+        solid._energy["eroded_kinetic"] += ke_nodes - ke_part
+        imap = solid.V.dofmap.index_map
+        dmv = dolfinx.la.vector(imap, 1, dtype=np.float64)
+        dmv.array[:] = 0.0
+        np.add.at(dmv.array, nodes.ravel(), dm.ravel())
+        dmv.scatter_reverse(dolfinx.la.InsertMode.add)
+        dmv.scatter_forward()
+        m_nodes -= dmv.array[: m_nodes.shape[0]]
+        # the cells' mean state, gathered on every rank with the particles' global ids
+        pts = cells[:, None] * nq_pts + np.arange(nq_pts)[None, :]
+        mean = (lambda a: a[pts].mean(axis=1)) if cells.size else (
+            lambda a: np.zeros((0, *a.shape[1:])))  # fmt: skip
+        s, p, e, c = mean(solid._s), mean(solid._p), mean(solid._e), mean(solid._c)
+        hist = mean(solid._hist)
+        gids = self.gid_offset + k * (solid._cell_offset + cells[:, None]) + np.arange(k)[None, :]
+        mine = (gids.ravel(), xp.reshape(-1, 3), vp.reshape(-1, 3), rho.reshape(-1),
+                np.repeat(s, k, axis=0), np.repeat(p, k), np.repeat(e, k), np.repeat(c, k),
+                np.repeat(hist, k, axis=0))  # fmt: skip
+        parts = comm.allgather(mine) if comm.size > 1 else [mine]
+        g_all, x_all, v_all, r_all, s_all, p_all, e_all, c_all, h_all = (
+            np.concatenate([q[i] for q in parts]) for i in range(9))  # fmt: skip
+        ps = sph.ps
+        n = sph.n_owned
+        order = np.argsort(ps.gid[:n])
+        pos = np.searchsorted(ps.gid[:n], g_all, sorter=order)
+        pos = np.minimum(pos, max(n - 1, 0))
+        hit = (ps.gid[:n][order[pos]] == g_all) if n else np.zeros(g_all.size, dtype=bool)
+        rows = order[pos[hit]]
+        ps.x[rows] = x_all[hit]
+        ps.v[rows] = v_all[hit]
+        ps.rho[rows] = r_all[hit]
+        ps.s[rows] = s_all[hit]
+        ps.p[rows] = p_all[hit]
+        ps.e[rows] = e_all[hit]
+        ps.cs[rows] = c_all[hit]
+        nh = min(sph.hist.shape[1], h_all.shape[1] if h_all.ndim == 2 else 0)
+        sph.hist[rows, :nh] = h_all[hit, :nh]
+        ps.eps_p[rows] = sph.hist[rows, 0]
+        ps.active[rows] = True
+        sph._vlast[rows] = ps.v[rows]
+        sph._nlist = None  # the new particles enter the neighbour lists at the next pass
+        # the cells' internal energy is now the particles' (m e); the solid forgets it
+        ie = float(np.dot(mp.reshape(-1), np.repeat(e, k) - solid._e0))
+        solid._energy["internal"] -= ie
+        self.n_converted += int(comm.allreduce(int(cells.size), op=MPI.SUM))
+        # nodes held by no cell on any rank keep no mass: fixed, their share is in the particles
+        gone = solid._eroded.copy()
+        gone[cells] = True
+        held = dolfinx.la.vector(imap, 1, dtype=np.float64)
+        held.array[:] = 0.0
+        np.add.at(held.array, self._cells[~gone].ravel(), 1.0)
+        held.scatter_reverse(dolfinx.la.InsertMode.add)
+        held.scatter_forward()
+        orphan = held.array[: m_nodes.shape[0]] == 0.0
+        # (not 0: the driver divides by it; the fixed node's velocity stays 0 whatever its f)
+        m_nodes[orphan] = np.finfo(float).tiny
+        solid._orphan = orphan
