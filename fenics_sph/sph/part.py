@@ -692,11 +692,13 @@ class SPHPart:
         n = self._n
         ps = self.ps
         refs: list[tuple[Any, str]] = [(ps, k) for k in ps.array_fields()]
-        refs += [(self, k) for k in (*self._STATE, "f", "_acc", "_lgrad", "_mu_max", "_cmat")]
+        refs += [(self, k) for k in (*self._STATE, "f", "_acc", "_lgrad", "_mu_max", "_cmat",
+                                     "_fstatus")]  # fmt: skip
         refs += self._extra
         for owner, name in refs:
             arr = getattr(owner, name)
-            arr[:n] = arr[:n][perm]  # (the fancy index copies first: in place is safe)
+            if arr.shape[0] >= n:
+                arr[:n] = arr[:n][perm]  # (the fancy index copies first: in place is safe)
         self._part_idx = {pid: np.flatnonzero(ps.part[:n] == pid) for pid in self._part_ids}
         self._part_mask = {pid: ps.part[:n] == pid for pid in self._part_ids}
 
