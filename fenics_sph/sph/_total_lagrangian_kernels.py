@@ -16,7 +16,13 @@ The formulas (Vignjevic, Reveles and Campbell 2006; Ganzenmueller 2015):
 * momentum m_i dv_i/dt = sum_j V0_i V0_j (P_i g_ij - P_j g_ji) (antisymmetric pair terms);
 * hourglass control: with the pair error eps_ij^i = F_i X_ij - x_ij and its projection
   delta_ij^i = eps_ij^i . x_ij / r_ij, f_i^hg = -1/2 gamma E sum_j V0_i V0_j W_ij / R_ij^2
-  (delta_ij^i + delta_ji^j) x_ij / r_ij (x_ij = x_j - x_i, R_ij = |X_ij|);
+  (delta_ij^i + delta_ji^j) x_ij / r_ij (x_ij = x_j - x_i, R_ij = |X_ij|) while both
+  particles are elastic; for a pair with a plastic particle (effective plastic strain above
+  ``ep_hg``) the viscous form of Ganzenmueller's LAMMPS-SMD ``smd/tlsph``: Monaghan's
+  viscosity term with the coefficient gamma max(|eps_ij| / R_ij, 0.05) (eps_ij of the mean
+  F), acting only while the pair's relative motion increases its error. The elastic
+  modulus's spring is far stiffer than a flowing metal (tangent modulus E_t << E) and holds
+  the physical non-affine flow of a plastic zone (the Taylor-bar foot) back;
 * Monaghan's viscosity along the current pair direction with the reference kernel slope.
 """
 
@@ -329,6 +335,8 @@ def forces(
     eps,
     hg_coef,
     young,
+    eps_p,
+    ep_hg,
     f,
     f_hg,
     edot,
@@ -343,7 +351,8 @@ def forces(
         P, F: (n, 3, 3) first Piola-Kirchhoff stress and deformation gradient.
         offsets, indices, g, wd, wv, rev: the reference lists and their pair data.
         alpha, beta, eps: Monaghan's viscosity; hg_coef: Ganzenmueller's gamma; young: (n,)
-            Young's moduli.
+            Young's moduli; eps_p: (n,) effective plastic strains; ep_hg: the plastic strain
+            above which a pair takes the viscous hourglass form.
         f: (n, dim) out, total force; f_hg: (n, 3) out, the hourglass forces;
         edot: (n,) out, viscous heating rate per unit mass (with v^{n-1/2});
         mu_max: (n,) out, max |mu_ij|;
@@ -413,8 +422,25 @@ def forces(
             e2 = (F[i, 2, 0] + F[j, 2, 0]) * XR0 + (F[i, 2, 1] + F[j, 2, 1]) * XR1
             e2 += (F[i, 2, 2] + F[j, 2, 2]) * XR2
             dsum = (e0 * xr0 + e1 * xr1 + e2 * xr2 - 2.0 * r2) / r
-            ehg = 0.5 * (young[i] + young[j])
-            chg = -0.5 * hg_coef * ehg * vv * wv[k] / R2 * dsum / r
+            if max(eps_p[i], eps_p[j]) > ep_hg:
+                # viscous form: only while the motion increases the error (delta . v_ij > 0
+                # with delta = dsum r / 2 = (F X_ij - x_ij) . x_ij: v_ij . x_ij = vx)
+                if dsum * vx < 0.0:
+                    g0 = 0.5 * e0 - xr0
+                    g1 = 0.5 * e1 - xr1
+                    g2 = 0.5 * e2 - xr2
+                    err = max(math.sqrt((g0 * g0 + g1 * g1 + g2 * g2) / R2), 0.05)
+                    hb = 0.5 * (h0[i] + h0[j])
+                    mu = hb * vx / (r2 + eps * hb * hb)
+                    cb = 0.5 * (cs[i] + cs[j])
+                    rb = 0.5 * (rho[i] + rho[j])
+                    pi_hg = -hg_coef * err * cb * mu / rb
+                    chg = -m[i] * m[j] * pi_hg * wd[k] / r
+                else:
+                    chg = 0.0
+            else:
+                ehg = 0.5 * (young[i] + young[j])
+                chg = -0.5 * hg_coef * ehg * vv * wv[k] / R2 * dsum / r
             h0_ += chg * xr0
             h1_ += chg * xr1
             h2_ += chg * xr2

@@ -139,6 +139,9 @@ class TotalLagrangianSPHPart:
         self.viscosity = viscosity if viscosity is not None else ArtificialViscosity.from_lsdyna()
         self.renormalized = bool(renormalized)
         self.hourglass = float(hourglass)
+        #: effective plastic strain above which a pair's hourglass control is viscous
+        #: (LAMMPS-SMD ``smd/tlsph``'s threshold 1e-3; ``inf`` keeps the elastic spring always)
+        self.hourglass_plastic_strain = 1.0e-3
         self.ps = ps
         self.dim = ps.dim
         n = ps.n
@@ -323,7 +326,8 @@ class TotalLagrangianSPHPart:
         _k.forces(
             ps.x, ps.v, self.X, self.vol0, ps.m, ps.rho, ps.cs, self.h0, self.P, self.F,
             self.offsets, self.indices, self._g, self._wd, self._wv, self._rev, self.dim,
-            visc.alpha, visc.beta, visc.eps, self.hourglass, self._young, self.f, self._f_hg,
+            visc.alpha, visc.beta, visc.eps, self.hourglass, self._young, ps.eps_p,
+            self.hourglass_plastic_strain, self.f, self._f_hg,
             self._edot, self._mu_max, self._avisc,
         )  # fmt: skip
         self._vlast[:] = ps.v[:n]
