@@ -459,3 +459,37 @@ def test_regularity_reduces_over_ranks():
     assert abs(rep.mass_spread[0] - 0.2) < 1e-12
     # Within one rank's block: the particle and its same-rank neighbours (at least 6).
     assert rep.n_irregular[0] >= 7
+
+
+def test_sphere_shells_converges_to_the_ball() -> None:
+    """Concentric shells: exact mass, a sphere for a surface, inertia converging at order 2.
+
+    Oracles: the ball's mass 4 pi R^3 / 3 (exact by construction) and moment sum m |x|^2 =
+    3/5 M R^2, whose shell-midpoint error falls as dr^2; the outer shell's points are uniform on
+    the sphere of radius R - dr / 2 (second moment r^2 I / 3, and Archimedes: a uniform density
+    on a sphere is uniform in z, so a polar cap of height d holds the fraction d / 2r of them;
+    a cut lattice has a flat face there instead). A shell generator that put equal counts on
+    every shell, or bunched its points at the poles, fails these.
+    """
+    from fenics_sph.sph.generators import sphere_shells
+
+    radius = 1.0
+    errors = []
+    for n in (6, 12, 24):
+        dr = radius / n
+        ps = sphere_shells((0.0, 0.0, 0.0), radius, dx=dr, density=2.0)
+        mass = float(ps.m.sum())
+        assert mass == pytest.approx(2.0 * 4.0 * np.pi / 3.0, rel=1e-12)
+        errors.append(abs(float(np.sum(ps.m * np.sum(ps.x**2, axis=1))) / (0.6 * mass) - 1.0))
+        r = np.linalg.norm(ps.x, axis=1)
+        outer = ps.x[r > radius - dr]
+        ro = radius - 0.5 * dr
+        np.testing.assert_allclose(np.linalg.norm(outer, axis=1), ro, rtol=1e-12)
+        moment = outer.T @ outer / outer.shape[0] * 3.0 / ro**2
+        np.testing.assert_allclose(moment, np.eye(3), atol=2e-4)
+        cap = np.count_nonzero(outer[:, 2] < -ro + 2.0 * dr)
+        assert cap == pytest.approx(outer.shape[0] * 2.0 * dr / (2.0 * ro), rel=0.02)
+        inner = ps.m[r > 2.5 * dr] / 2.0
+        np.testing.assert_allclose(inner, dr**3, rtol=0.03)
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert orders.min() > 1.9, (errors, orders)

@@ -307,3 +307,37 @@ def test_deck_form8_refuses_symmetry_planes_and_cli_reports_the_form(tmp_path, c
     if MPI.COMM_WORLD.rank == 0:
         assert "formulation: FORM 0 (gather)" in out
         assert "formulation warnings (1):" in out and "does not converge" in out
+
+
+def test_hourglass_viscous_in_plastic_flow():
+    """Hourglass control: the elastic spring while elastic, LAMMPS-SMD's viscous form in flow.
+
+    A cloud displaced by a random (non-affine) field, at rest: the spring of elastic pairs
+    pushes back (a force against the error, whose work on the displacement that made it is
+    negative), the viscous form of plastic pairs (eps_p above the threshold) gives no force at
+    rest. With random velocities the viscous form only dissipates: its power is negative.
+    """
+    mat = Material(PlasticKinematic(RHO, e=E, pr=0.3, sigy=200e6, etan=1e9))
+    rng = np.random.default_rng(4)
+    u = None
+    forces = {}
+    for plastic in (False, True):
+        part = TotalLagrangianSPHPart(_cloud(n=6, jitter=0.0), mat)
+        if u is None:
+            u = 0.05 / 6 * rng.normal(size=part.X.shape)
+        part.ps.x[:] = part.X + u
+        part.ps.v[:] = 0.0
+        part.hist[:, 0] = 0.01 if plastic else 0.0
+        part.compute_forces(0.0, 0.0)
+        forces[plastic] = part._f_hg.copy()
+        if plastic:
+            power = []
+            for _ in range(3):
+                part.ps.v[:] = 50.0 * rng.normal(size=part.X.shape)
+                part.compute_forces(0.0, 0.0)
+                power.append(float(np.sum(part._f_hg * part.ps.v)))
+    spring = forces[False]
+    assert np.abs(spring).max() > 0.0
+    assert float(np.sum(spring * u)) < 0.0
+    assert np.abs(forces[True]).max() == 0.0
+    assert max(power) < 0.0

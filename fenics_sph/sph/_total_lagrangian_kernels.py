@@ -20,7 +20,8 @@ The formulas (Vignjevic, Reveles and Campbell 2006; Ganzenmueller 2015):
   particles are elastic; for a pair with a plastic particle (effective plastic strain above
   ``ep_hg``) the viscous form of Ganzenmueller's LAMMPS-SMD ``smd/tlsph``: Monaghan's
   viscosity term with the coefficient gamma max(|eps_ij| / R_ij, 0.05) (eps_ij of the mean
-  F), acting only while the pair's relative motion increases its error. The elastic
+  F), acting only while the pair's motion would shorten a pair that is too short (lengthen
+  one too long) at fixed F. The elastic
   modulus's spring is far stiffer than a flowing metal (tangent modulus E_t << E) and holds
   the physical non-affine flow of a plastic zone (the Taylor-bar foot) back;
 * Monaghan's viscosity along the current pair direction with the reference kernel slope.
@@ -423,8 +424,8 @@ def forces(
             e2 += (F[i, 2, 2] + F[j, 2, 2]) * XR2
             dsum = (e0 * xr0 + e1 * xr1 + e2 * xr2 - 2.0 * r2) / r
             if max(eps_p[i], eps_p[j]) > ep_hg:
-                # viscous form: only while the motion increases the error (delta . v_ij > 0
-                # with delta = dsum r / 2 = (F X_ij - x_ij) . x_ij: v_ij . x_ij = vx)
+                # viscous form: only while the pair's motion along x_ij (vx = v_ij . x_ij) would
+                # grow delta = dsum r / 2 = (F X_ij - x_ij) . x_ij at fixed F
                 if dsum * vx < 0.0:
                     g0 = 0.5 * e0 - xr0
                     g1 = 0.5 * e1 - xr1

@@ -13,6 +13,10 @@ the paper's Taylor bar) and not on a polar mesh whose cells grow with the radius
   ``t = sqrt(d) * dx / 2`` around the boundary (a cell whose centre is inside the shape and a point
   of that cell outside it are closer than t, so the segment between them crosses the boundary);
   ``exact_mass=True`` rescales the equal masses so that the total is ``density * V`` exactly.
+* :func:`sphere_shells` puts the particles of a ball on concentric shells (golden-spiral points
+  on each), so that its surface is a sphere and not the staircase of a cut lattice: a contact
+  (Hertz) sees a smooth cap. The masses are the exact shell volumes shared equally on each
+  shell; they differ between shells by the rounding of the counts.
 * :func:`from_mesh` converts the owned cells of a DOLFINx mesh into particles, ``nq`` per direction
   in each hexahedron or quadrilateral (LS-DYNA's NQ of the solid-to-SPH conversion), with the exact
   sub-cell masses.
@@ -51,6 +55,7 @@ __all__ = [
     "disc",
     "from_mesh",
     "sphere",
+    "sphere_shells",
 ]
 
 # Lattice points handled at once by the shape generators (bounds the size of temporaries).
@@ -520,6 +525,77 @@ def sphere(
         cslh=cslh,
         velocity=vel,
         gid_start=gid_start,
+    )
+
+
+def sphere_shells(
+    center: npt.ArrayLike,
+    radius: float,
+    *,
+    dx: float,
+    density: float,
+    part: int = 0,
+    cslh: float = 1.2,
+    velocity: npt.ArrayLike | None = None,
+    gid_start: int = 0,
+) -> ParticleSet:
+    """A 3D ball of particles on concentric shells, its outer layer a sphere.
+
+    With N = max(1, round(R / dx)) shells of thickness dr = R / N, shell k (k = 0 .. N-1) holds
+    n_k = max(1, round(V_k / dr^3)) points at radius (k + 1/2) dr, V_k = 4 pi / 3 ((k + 1)^3 -
+    k^3) dr^3 its exact volume, placed on a golden-spiral (Fibonacci) lattice (rotated by the
+    golden angle from one shell to the next, so that no radial lines of particles form), each
+    of mass ``density * V_k / n_k`` and smoothing length ``cslh * (V_k / n_k)^(1/3)``. The total
+    mass is ``density * 4 pi R^3 / 3`` exactly; the outermost points lie on the sphere of radius
+    R - dr / 2 (the cut lattice of :func:`sphere` has a flat face of about 16 points at its pole
+    at R / dx = 6). The particle volumes differ from dr^3 by at most the rounding of n_k (under
+    3 % from the third shell on, 1/(2 n_k) relative).
+
+    Args:
+        center: (3,) centre.
+        radius: radius R (> 0).
+        dx: the target spacing (> 0): the shell thickness is R / round(R / dx).
+        density: initial density (> 0).
+        part: part id.
+        cslh: smoothing length over the particle's own spacing (CSLH).
+        velocity: (3,) initial velocity (default zero).
+        gid_start: first global id.
+
+    Returns:
+        All the particles (serial: the caller distributes them).
+    """
+    fn = "sphere_shells"
+    c = _point(fn, "center", center, 3)
+    radius = _positive(fn, "radius", radius)
+    dx = _positive(fn, "dx", dx)
+    density = _positive(fn, "density", density)
+    cslh = _positive(fn, "cslh", cslh)
+    vel = _velocity(fn, velocity, 3)
+    nsh = max(1, round(radius / dx))
+    dr = radius / nsh
+    golden = math.pi * (3.0 - math.sqrt(5.0))
+    xs: list[np.ndarray] = []
+    vols: list[np.ndarray] = []
+    for k in range(nsh):
+        vk = 4.0 * math.pi / 3.0 * ((k + 1) ** 3 - k**3) * dr**3
+        nk = max(1, round(vk / dr**3))
+        rk = (k + 0.5) * dr
+        j = np.arange(nk, dtype=np.float64)
+        z = 1.0 - (2.0 * j + 1.0) / nk
+        rho_xy = np.sqrt(np.maximum(1.0 - z * z, 0.0))
+        phi = golden * j + golden * k
+        xs.append(rk * np.column_stack([rho_xy * np.cos(phi), rho_xy * np.sin(phi), z]))
+        vols.append(np.full(nk, vk / nk))
+    x = c + np.concatenate(xs)
+    vol = np.concatenate(vols)
+    return _make_set(
+        x,
+        density * vol,
+        cslh * np.cbrt(vol),
+        density=density,
+        part=part,
+        velocity=vel,
+        gid=gid_start + np.arange(x.shape[0], dtype=np.int64),
     )
 
 

@@ -18,7 +18,12 @@ Reveles and Campbell 2006, "SPH in a total Lagrangian formalism", CMES 14; Ganze
   terms are antisymmetric, so linear momentum is conserved to round-off;
 * Ganzenmueller's hourglass control (the zero-energy modes of the particle-centred F): a
   spring along x_ij on the error (F_i + F_j) X_ij / 2 - x_ij, of stiffness gamma E V0_i V0_j
-  W_ij / R_ij^2; its work is the part's hourglass energy;
+  W_ij / R_ij^2, while both particles are elastic; a pair with a plastic particle (effective
+  plastic strain above :attr:`hourglass_plastic_strain`, 1e-3) takes the viscous form of
+  LAMMPS-SMD's ``smd/tlsph`` (Ganzenmueller's implementation) instead: the spring of the elastic
+  modulus is orders of magnitude stiffer than a flowing metal and held the physical non-affine
+  flow of a Taylor-bar foot back (dx 0.8 mm: face diameter 11.47 mm with the spring, 12.71 mm
+  with the switch; one-point hexahedra 14.84 mm). Its work is the part's hourglass energy;
 * Monaghan's artificial viscosity (alpha = Q2, beta = Q1 of ``*CONTROL_BULK_VISCOSITY``)
   along the current pair direction with the reference kernel slope; its heat goes into the
   internal energy and is reported as viscous energy.
