@@ -4,6 +4,8 @@
 #                        writes ParaView files and a PNG of the energies
 #   make test            ruff, then the suite in serial and under `mpiexec -n 2`
 #   make bench           print the benchmark figures
+#   make validate        run every validation case and write docs/validation.md (about an hour
+#                        on 2 cores; VALIDATE_FLAGS=--reuse rebuilds the page from earlier runs)
 #   PYTHON=/path/python  choose the interpreter that creates .venv (Python >= 3.12)
 #   EXTRAS=              install without the dolfinx-solver-real wheel (conda/Docker DOLFINx:
 #                        also set VENV_FLAGS=--system-site-packages)
@@ -32,7 +34,7 @@ $(shell \
   done)
 endef
 
-.PHONY: demo test test-serial test-mpi lint bench clean venv
+.PHONY: demo test test-serial test-mpi lint bench validate clean venv
 
 venv: $(VENV)/.installed
 
@@ -76,6 +78,10 @@ test: lint test-serial test-mpi
 
 bench: venv
 	$(VPY) benchmarks/neighbours.py
+
+VALIDATE_FLAGS ?=
+validate: venv
+	$(VPY) demos/validate.py --work $(DEMO_OUT)/validate $(VALIDATE_FLAGS)
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache

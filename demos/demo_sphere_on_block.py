@@ -84,8 +84,9 @@ from fenics_sph.io.summary import write_figures
 from fenics_sph.materials.strength import Elastic, Material
 from fenics_sph.simulation import Output, Simulation
 from fenics_sph.sph.approximation import Formulation
-from fenics_sph.sph.generators import sphere
+from fenics_sph.sph.generators import sphere, sphere_shells
 from fenics_sph.sph.part import SPHPart
+from fenics_sph.sph.total_lagrangian import TotalLagrangianSPHPart
 
 parser = argparse.ArgumentParser(description="SPH sphere on an FE block (Hertz)")
 parser.add_argument("--radius", type=float, default=10e-3, help="sphere radius R [m]")
@@ -97,11 +98,52 @@ parser.add_argument("--e-block", type=float, default=1.0e7, help="block Young's 
 parser.add_argument("--nu-block", type=float, default=0.3, help="block Poisson's ratio")
 parser.add_argument("--rho-block", type=float, default=1000.0, help="block density [kg/m^3]")
 parser.add_argument("--ppr", type=int, default=6, help="particles per radius (dx = R / ppr)")
-parser.add_argument("--cells", type=int, default=20, help="block cells along its width")
+parser.add_argument("--cells", type=int, default=None, help="block cells along its width")
 parser.add_argument("--slsfac", type=float, default=1.0, help="penalty scale SLSFAC")
+parser.add_argument(
+    "--geometry",
+    choices=("lattice", "hertz"),
+    default="lattice",
+    help="lattice: the cut-lattice sphere on a 6 R x 3 R uniform block; hertz: "
+    "the shell sphere (TL-SPH) on an 8 R x 6 R block graded to R / ppr "
+    "under the contact (the defaults of the five options below)",
+)
+parser.add_argument(
+    "--sphere",
+    choices=("lattice", "shells"),
+    default=None,
+    help="particles cut from a cubic lattice, or on concentric shells "
+    "(a spherical surface; total-Lagrangian SPH)",
+)
+parser.add_argument("--width", type=float, default=None, help="block width / R")
+parser.add_argument("--depth", type=float, default=None, help="block depth / R")
+parser.add_argument(
+    "--grading",
+    type=float,
+    default=None,
+    help="sinh grading of the block's cells towards the contact (0: uniform)",
+)
+parser.add_argument(
+    "--depth-cells",
+    type=int,
+    default=None,
+    help="block cells through the depth (default cells / 2)",
+)
 parser.add_argument("--out", default="demo_out/sphere_on_block", help="output directory")
 parser.add_argument("--json", default=None, help="write the figures as JSON")
 args, _ = parser.parse_known_args()
+_preset = {
+    "lattice": {"sphere": "lattice", "width": 6.0, "depth": 3.0, "grading": 0.0, "cells": 20},
+    # sinh grading b = 3 over 2 ppr cells of an 8 R width: centre cells 4 R b / sinh(b) / ppr
+    # = 0.6 R / ppr, the sphere's spacing or finer under the contact
+    "hertz": {"sphere": "shells", "width": 8.0, "depth": 6.0, "grading": 3.0,
+              "cells": 2 * args.ppr},
+}[args.geometry]  # fmt: skip
+for _key, _value in _preset.items():
+    if getattr(args, _key) is None:
+        setattr(args, _key, _value)
+if args.depth_cells is None and args.geometry == "hertz":
+    args.depth_cells = max(round(4 * args.ppr / 3), 1)
 
 comm = MPI.COMM_WORLD
 rank0 = comm.rank == 0
@@ -129,24 +171,37 @@ if rank0:
 # lowest particles start 0.02 dx above touching (contact thickness dx / 2).
 
 # +
-width, depth = 6.0 * R, 3.0 * R
+width, depth = args.width * R, args.depth * R
 nc = args.cells
-nz = max(nc // 2, 1)
+nz = args.depth_cells if args.depth_cells is not None else max(nc // 2, 1)
 msh = dolfinx.mesh.create_box(
     comm, [[-width / 2, -width / 2, -depth], [width / 2, width / 2, 0.0]],
     [nc, nc, nz], dolfinx.mesh.CellType.hexahedron,
 )  # fmt: skip
+if args.grading > 0.0:
+    # x -> W/2 sinh(b s) / sinh(b) (s = 2 x / W), z -> -D sinh(b t) / sinh(b) (t = -z / D):
+    # cells fine under the contact, coarse towards the far sides and the fixed bottom
+    b = args.grading
+    gx = msh.geometry.x
+    for c in (0, 1):
+        gx[:, c] = 0.5 * width * np.sinh(b * gx[:, c] / (0.5 * width)) / math.sinh(b)
+    gx[:, 2] = -depth * np.sinh(b * (-gx[:, 2] / depth)) / math.sinh(b)
 block = SolidPart(msh, Elastic(args.rho_block, e=args.e_block, pr=args.nu_block), name="block")
 bottom = block.locate_nodes(lambda x: np.isclose(x[2], -depth))
 block.add_bc(FixedNodes(bottom[bottom < block.n_owned]))
 
-ps = sphere([0.0, 0.0, 0.0], R, dx=dx, density=args.rho, exact_mass=True,
-            velocity=[0.0, 0.0, -v0])  # fmt: skip
-ps.x[:, 2] += -ps.x[:, 2].min() + 0.52 * dx
-ball = SPHPart(
-    ps, Material(Elastic(args.rho, e=args.e_sphere, pr=args.nu_sphere)),
-    formulation=Formulation.AVERAGED, name="sphere", comm=MPI.COMM_SELF,
-)  # fmt: skip
+sphere_mat = Material(Elastic(args.rho, e=args.e_sphere, pr=args.nu_sphere))
+ball: SPHPart | TotalLagrangianSPHPart
+if args.sphere == "shells":
+    ps = sphere_shells([0.0, 0.0, 0.0], R, dx=dx, density=args.rho, velocity=[0.0, 0.0, -v0])
+    ps.x[:, 2] += -ps.x[:, 2].min() + 0.52 * dx
+    ball = TotalLagrangianSPHPart(ps, sphere_mat, name="sphere")
+else:
+    ps = sphere([0.0, 0.0, 0.0], R, dx=dx, density=args.rho, exact_mass=True,
+                velocity=[0.0, 0.0, -v0])  # fmt: skip
+    ps.x[:, 2] += -ps.x[:, 2].min() + 0.52 * dx
+    ball = SPHPart(ps, sphere_mat, formulation=Formulation.AVERAGED, name="sphere",
+                   comm=MPI.COMM_SELF)  # fmt: skip
 contact = NodesToSurfaceContact(ball, block, penalty_scale=args.slsfac)
 # -
 

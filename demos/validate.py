@@ -1,0 +1,351 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: light
+# ---
+
+# # Validation: every case against its independent reference, one page
+#
+# ``python demos/validate.py`` (``make validate``) runs every validation case with the
+# library's defaults (or a deck's, where the case is a deck), collects the figures at each
+# resolution, computes the observed orders and writes ``docs/validation.md`` (with the plots
+# copied to ``docs/validation/``). It takes long (the Taylor bars and the Hertz spheres at three
+# resolutions: about an hour on 2 shared cores) and is not part of ``make test``; the tests
+# check each case at a coarse level.
+#
+# * ``--reuse`` rebuilds the page from the JSON files of an earlier run in ``--work`` (a case
+#   whose JSON is missing is run);
+# * ``--only sod,hertz`` runs some cases (the page lists the others as not run).
+#
+# Cases and references:
+#
+# * Sod's shock tube (1D SPH gas): the exact Riemann solution (Toro 2009, ch. 4);
+# * Taylor bar, copper at 227 m/s (total-Lagrangian SPH from a deck and one-point hexahedra):
+#   the converged brick solution (no closed form; Wilkins and Guinan 1973 measured the
+#   experiment, Taylor 1948's one-dimensional estimate is printed for scale);
+# * Hertz impact of an elastic sphere on an elastic block: Hertz's quasi-static theory
+#   (Johnson 1985, *Contact Mechanics*, sec. 11.4);
+# * particle-to-brick contact energy over SOFT 0/1/2, stiffness ratios 1e-4 to 1e4, two speeds
+#   and two particle sizes: energy conservation (glstat energy ratio 1);
+# * the lasso 2D SPH deck against a rigid wall: energy conservation (a stonewall creates no
+#   energy).
+
+# +
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+parser = argparse.ArgumentParser(description="run the validation cases, write docs/validation.md")
+parser.add_argument("--work", default="demo_out/validate", help="folder of the runs' output")
+parser.add_argument("--page", default=str(ROOT / "docs" / "validation.md"), help="page to write")
+parser.add_argument("--reuse", action="store_true", help="reuse the JSON files in --work")
+parser.add_argument("--only", default="", help="comma-separated cases (sod, taylor, hertz, "
+                    "contact, lasso); default all")  # fmt: skip
+args, _ = parser.parse_known_args()
+work = Path(args.work)
+work.mkdir(parents=True, exist_ok=True)
+page = Path(args.page)
+only = {s.strip() for s in args.only.split(",") if s.strip()}
+
+
+def wanted(case: str) -> bool:
+    return not only or case in only
+
+
+def run_demo(script: str, tag: str, *options: str) -> dict[str, float]:
+    """Run ``demos/<script>`` with ``--json`` (unless ``--reuse`` finds it); its figures."""
+    path = work / f"{tag}.json"
+    if not (args.reuse and path.exists()):
+        cmd = [sys.executable, str(HERE / script), *options, "--out", str(work / tag),
+               "--json", str(path)]  # fmt: skip
+        print("$", " ".join(cmd[1:]), flush=True)
+        tic = time.perf_counter()
+        subprocess.run(cmd, check=True, cwd=ROOT, env=os.environ.copy())
+        print(f"  {time.perf_counter() - tic:.0f} s", flush=True)
+    data = json.loads(path.read_text())
+    return {k: v["value"] for k, v in data["figures"].items()}
+
+
+def order(errors: list[float], spacings: list[float]) -> list[float]:
+    """Observed orders log(e_k / e_k+1) / log(h_k / h_k+1) between successive resolutions."""
+    out = []
+    for k in range(len(errors) - 1):
+        e0, e1 = abs(errors[k]), abs(errors[k + 1])
+        out.append(math.log(e0 / e1) / math.log(spacings[k] / spacings[k + 1])
+                   if e0 > 0.0 and e1 > 0.0 else math.nan)  # fmt: skip
+    return out
+
+
+def fmt_orders(orders: list[float]) -> str:
+    return ", ".join("n/a" if not math.isfinite(p) else f"{p:.2f}" for p in orders)
+
+
+sections: list[str] = []
+figdir = page.parent / "validation"
+# -
+
+# ## Sod's shock tube
+
+# +
+if wanted("sod"):
+    ns = [450, 900, 1800]
+    sod = [run_demo("demo_sod.py", f"sod_{n}", "--n", str(n)) for n in ns]
+    l1 = [f["l1_density"] for f in sod]
+    p = order(l1, [1.0 / n for n in ns])
+    rows = "\n".join(
+        f"| {n} | {f['l1_density']:.3e} | {f['l1_velocity']:.3e} | {f['l1_pressure']:.3e} |"
+        for n, f in zip(ns, sod, strict=True)
+    )
+    sections.append(f"""## Sod's shock tube (1D SPH, ideal gas)
+
+Reference: the exact Riemann solution (Toro, *Riemann Solvers and Numerical Methods for Fluid
+Dynamics*, 3rd ed. 2009, ch. 4; `fenics_sph.analytic.sod_shock_tube`), t = 0.2, L1 error over
+the tube. Settings: `demos/demo_sod.py` defaults: gather (FORM 0), CSLH 1.2, Monaghan viscosity
+(1, 2), summation density with grad-h terms, no conductivity; equal masses 8 : 1.
+Command: `python demos/demo_sod.py --n N`.
+
+| particles | L1(density) | L1(velocity) | L1(pressure) |
+|---|---|---|---|
+{rows}
+
+Observed order of L1(density): {fmt_orders(p)} (goal: >= 0.8 between the last two, below 2e-3
+at 1800: {"met" if p[-1] >= 0.8 and l1[-1] < 2e-3 else "NOT met"}).
+""")
+# -
+
+# ## Taylor bar
+
+# +
+if wanted("taylor"):
+    tb = run_demo("demo_convergence_taylor.py", "taylor")
+    sph = sorted({k.split("_")[1] for k in tb if k.startswith("sph_") and k.endswith("_length")},
+                 key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
+    bricks = sorted({k.split("_")[1] for k in tb
+                     if k.startswith("bricks_") and k.endswith("_length")},
+                    key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
+    ref = bricks[-1]
+    lr, dr = tb[f"bricks_{ref}_length"], tb[f"bricks_{ref}_face_diameter"]
+    lines = []
+    for kind, tags in (("bricks", bricks), ("sph", sph)):
+        for h in tags:
+            t = f"{kind}_{h}"
+            lines.append(
+                f"| {'one-point hexahedra' if kind == 'bricks' else 'TL-SPH (deck, FORM 8)'} "
+                f"| {h[:-2]} | {1e3 * tb[t + '_length']:.3f} "
+                f"| {100 * (tb[t + '_length'] / lr - 1):+.2f} % "
+                f"| {1e3 * tb[t + '_face_diameter']:.3f} "
+                f"| {100 * (tb[t + '_face_diameter'] / dr - 1):+.2f} % "
+                f"| {100 * tb[t + '_viscous_fraction']:.2f} % | {tb[t + '_energy_ratio']:.4f} |"
+            )
+    hs = [float(h[:-2]) for h in sph]
+    el = [tb[f"sph_{h}_length"] / lr - 1 for h in sph]
+    ed = [tb[f"sph_{h}_face_diameter"] / dr - 1 for h in sph]
+    hb = [float(h[:-2]) for h in bricks]
+    bd = [tb[f"bricks_{h}_face_diameter"] for h in bricks]
+    # the bricks' own order from three meshes (Richardson: differences of successive values)
+    b_order = (math.log(abs(bd[0] - bd[1]) / abs(bd[1] - bd[2])) / math.log(hb[0] / hb[1])
+               if len(bd) == 3 and bd[1] != bd[2] else math.nan)  # fmt: skip
+    met_l, met_d = abs(el[-1]) <= 0.01, abs(ed[-1]) <= 0.02
+    met_v = tb[f"sph_{sph[-1]}_viscous_fraction"] <= 0.03
+    src = work / "taylor" / "convergence_taylor.png"
+    if src.exists():
+        figdir.mkdir(parents=True, exist_ok=True)
+        shutil.copy(src, figdir / "taylor.png")
+    sections.append(f"""## Taylor bar (copper, 227 m/s, 80 us)
+
+Reference: the finest one-point-hexahedron mesh (Flanagan-Belytschko stiffness hourglass QM
+0.1, LS-DYNA's bulk viscosity); there is no closed form (the experiment: Wilkins and Guinan
+1973, J. Appl. Phys. 44, 1200; LS-DYNA's LAW3 example: L0 32.4 mm, R0 3.2 mm, bilinear copper).
+SPH: total-Lagrangian SPH (Vignjevic et al. 2006; Ganzenmueller 2015 hourglass control, viscous
+in plastic flow as LAMMPS-SMD's `smd/tlsph`) from a deck with `*CONTROL_SPH` FORM 8 and
+nothing else set (LS-DYNA's defaults Q1 1.5, Q2 0.06, CSLH 1.2); the whole rod on a
+frictionless `*RIGIDWALL_PLANAR`. Command: `python demos/demo_convergence_taylor.py`.
+Spacing: the particle spacing, for the bricks the diameter over the cells across it; L the
+final length, D the impact-face diameter, dL and dD against the finest bricks.
+
+| method | spacing [mm] | L [mm] | dL | D [mm] | dD | viscous heat / KE0 | energy ratio |
+|---|---|---|---|---|---|---|---|
+{chr(10).join(lines)}
+
+TL-SPH observed order against the finest bricks: length {fmt_orders(order(el, hs))}, face
+diameter {fmt_orders(order(ed, hs))}. The bricks' face diameter is itself converging (Richardson
+order {b_order:.2f} from the three meshes): the finest mesh is a moving target.
+Goal at the finest SPH spacing: length within 1 % ({"met" if met_l else "NOT met"}), face
+diameter within 2 % ({"met" if met_d else "NOT met"}), viscous heat <= 3 % of the initial
+kinetic energy ({"met" if met_v else "NOT met"}).
+
+![Taylor bar convergence](validation/taylor.png)
+""")
+# -
+
+# ## Hertz impact
+
+# +
+if wanted("hertz"):
+    pprs = [6, 12, 18]
+    hz = [run_demo("demo_sphere_on_block.py", f"hertz_{p}", "--geometry", "hertz", "--ppr",
+                   str(p)) for p in pprs]  # fmt: skip
+    rows = "\n".join(
+        f"| {p} | {f['peak_force']:.3f} | {100 * (f['peak_force_ratio'] - 1):+.2f} % "
+        f"| {1e3 * f['contact_time']:.4f} | {100 * (f['contact_time_ratio'] - 1):+.2f} % "
+        f"| {f['rebound_speed_ratio']:.3f} | {f['energy_ratio_max']:.4f} |"
+        for p, f in zip(pprs, hz, strict=True)
+    )
+    ef = [f["peak_force_ratio"] - 1 for f in hz]
+    et = [f["contact_time_ratio"] - 1 for f in hz]
+    hs = [1.0 / p for p in pprs]
+    fine = [(p, f) for p, f in zip(pprs, hz, strict=True) if p >= 12]
+    met = all(abs(f["peak_force_ratio"] - 1) <= 0.03 and abs(f["contact_time_ratio"] - 1) <= 0.03
+              for _, f in fine)  # fmt: skip
+    src = work / f"hertz_{pprs[-1]}" / "sphere_on_block.png"
+    if src.exists():
+        figdir.mkdir(parents=True, exist_ok=True)
+        shutil.copy(src, figdir / "hertz.png")
+    f0 = hz[0]
+    sections.append(f"""## Hertz impact (elastic sphere on an elastic block)
+
+Reference: Hertz's quasi-static impact (Johnson, *Contact Mechanics*, 1985, sec. 11.4):
+F_max {f0["peak_force_hertz"]:.3f} N, t_c {1e3 * f0["contact_time_hertz"]:.4f} ms (R 10 mm,
+v 2 m/s, E 10 MPa and nu 0.3 for both, rho 1000). Settings: `demos/demo_sphere_on_block.py
+--geometry hertz`: the sphere's particles on concentric shells (`sphere_shells`, its surface a
+sphere) as total-Lagrangian SPH with its defaults; the block 8 R wide and 6 R deep (19 and 26
+Hertz contact radii; the contact lasts 8 times the sphere's wave transit, so it is
+quasi-static and the block a half-space for it), its hexahedra graded (sinh) to 0.6 R/ppr
+under the contact, bottom fixed; nodes-to-surface penalty contact SLSFAC 1 (the demo's),
+SOFT 0. Command: `python demos/demo_sphere_on_block.py --geometry hertz --ppr P`.
+
+| R/dx | F_max [N] | vs Hertz | t_c [ms] | vs Hertz | rebound / impact speed | max energy ratio |
+|---|---|---|---|---|---|---|
+{rows}
+
+Observed orders (against Hertz, whose own assumptions leave an O(1 %) floor: the rebound loses
+6 % of the speed to the artificial viscosity): peak force {fmt_orders(order(ef, hs))}, contact
+time {fmt_orders(order(et, hs))}. Goal, within 3 % at R/dx 12 and finer:
+{"met" if met else "NOT met"}.
+
+![Hertz force history](validation/hertz.png)
+""")
+# -
+
+# ## Contact energy over SOFT, stiffness ratio, speed and particle size
+
+# +
+if wanted("contact") or wanted("lasso"):
+    from mpi4py import MPI
+
+    import dolfinx
+
+    from fenics_sph.coupling.contact import NodesToSurfaceContact
+    from fenics_sph.fem import SolidPart
+    from fenics_sph.io.deck_to_model import build_simulation
+    from fenics_sph.io.keyword import read_deck
+    from fenics_sph.materials.strength import Elastic, Material
+    from fenics_sph.simulation import Simulation
+    from fenics_sph.sph.generators import box
+    from fenics_sph.sph.part import SPHPart
+
+if wanted("contact"):
+    path = work / "contact.json"
+    if args.reuse and path.exists():
+        sweep = json.loads(path.read_text())
+    else:
+        sweep = {}
+        for soft in (0, 1, 2):
+            worst = 0.0
+            for ratio in (1e-4, 1e-2, 1.0, 1e2, 1e4):
+                for speed in (1.0, 5.0):
+                    for dx in (2.0e-3, 8.0e-3):
+                        msh = dolfinx.mesh.create_box(
+                            MPI.COMM_SELF, [[-0.02, -0.02, -0.01], [0.02, 0.02, 0.0]],
+                            [2, 2, 1], dolfinx.mesh.CellType.hexahedron)  # fmt: skip
+                        slab = SolidPart(msh, Elastic(2700.0, e=70e9, pr=0.33), name="slab")
+                        ps = box([-dx, -dx, 0.0], [dx, dx, 10 * dx], dx=dx, density=1000.0,
+                                 velocity=[0.0, 0.0, -speed])  # fmt: skip
+                        blk = SPHPart(ps, Material(Elastic(1000.0, e=70e9 * ratio, pr=0.3)),
+                                      name="block", comm=MPI.COMM_SELF)  # fmt: skip
+                        c = NodesToSurfaceContact(blk, slab, soft=soft)
+                        sim = Simulation([blk, slab], comm=MPI.COMM_SELF, contacts=[c],
+                                         progress=False)  # fmt: skip
+                        sim.run(1.0, max_steps=150)
+                        dev = float(np.abs(np.asarray(sim.history["energy_ratio"]) - 1).max())
+                        worst = max(worst, dev)
+            sweep[str(soft)] = worst
+            print(f"contact sweep SOFT {soft}: max |energy ratio - 1| {worst:.2e}", flush=True)
+        path.write_text(json.dumps(sweep))
+    rows = "\n".join(f"| {s} | {v:.2e} | {'met' if v <= 0.01 else 'NOT met'} |"
+                     for s, v in sweep.items())  # fmt: skip
+    sections.append(f"""## Particle-to-brick contact energy
+
+Reference: conservation of energy (the glstat energy ratio stays 1). An SPH column of 2 x 2 x
+10 elastic particles (rho 1000) lands on an aluminium slab of hexahedra (E 70 GPa); E_sph /
+E_slab in 1e-4, 1e-2, 1, 1e2, 1e4, speeds 1 and 5 m/s, spacings 2 and 8 mm, 150 steps; the
+contact's defaults except SOFT (`NodesToSurfaceContact(block, slab, soft=S)`). The same sweep
+runs in `tests/test_contact_energy.py`.
+
+| SOFT | worst |energy ratio - 1| over the 20 runs | within 1 % |
+|---|---|---|
+{rows}
+""")
+# -
+
+# ## The lasso deck on a rigid wall
+
+# +
+if wanted("lasso"):
+    path = work / "lasso.json"
+    if args.reuse and path.exists():
+        lasso = json.loads(path.read_text())
+    else:
+        deck = read_deck(ROOT / "tests" / "data" / "decks" / "lasso_sph_test_2d.k")
+        sim, info = build_simulation(deck, comm=MPI.COMM_SELF, output_dir=work / "lasso")
+        ratios: list[float] = []
+
+        def per_step(s: Simulation) -> None:
+            e = s.energies()
+            total = e["total"] - e["kinetic"] + s.kinetic_energy()
+            ratios.append(total / (s.history["total"][0] + e["external_work"]))
+
+        sim.add_callback(per_step)
+        sim.run(info.end_time)
+        lasso = {"max": max(ratios), "min": min(ratios), "steps": len(ratios)}
+        path.write_text(json.dumps(lasso))
+    sections.append(f"""## The lasso 2D SPH deck against a rigid wall
+
+Reference: conservation of energy (a stonewall creates none). `tests/data/decks/
+lasso_sph_test_2d.k` (25 particles at 50 m/s, MAT_PLASTIC_KINEMATIC, `*RIGIDWALL_PLANAR`) run
+as the deck says to its end time; the energy ratio at every step: max {lasso["max"]:.5f} (goal
+<= 1.001: {"met" if lasso["max"] <= 1.001 else "NOT met"}), min {lasso["min"]:.5f},
+{lasso["steps"]} steps.
+""")
+# -
+
+# ## The page
+
+# +
+head = """# Validation
+
+Generated by `python demos/validate.py` (`make validate`); do not edit by hand. Every case runs
+with the library's defaults, or a deck's, unless its settings say otherwise; figures are at
+each resolution, with the observed order between successive ones.
+"""
+page.parent.mkdir(parents=True, exist_ok=True)
+missing = [c for c in ("sod", "taylor", "hertz", "contact", "lasso") if not wanted(c)]
+tail = f"\nNot run in this generation: {', '.join(missing)}.\n" if missing else ""
+page.write_text(head + "\n" + "\n".join(sections) + tail)
+print(f"wrote {page}")
+# -
