@@ -266,10 +266,13 @@ def faceted_impact(
         curve.append((t_c, f))
 
 
-t_facet, f_facet, curve_facet = faceted_impact(
-    float(ps.m.sum()), v0, layer_z * dx, layer_n.astype(float)
-)
-if rank0:
+if args.sphere == "lattice":
+    t_facet, f_facet, curve_facet = faceted_impact(
+        float(ps.m.sum()), v0, layer_z * dx, layer_n.astype(float)
+    )
+else:  # the shells' surface is a sphere: no flat layers (figures NaN, written as null)
+    t_facet, f_facet, curve_facet = math.nan, math.nan, np.zeros((0, 2))
+if rank0 and args.sphere == "lattice":
     print(f"faceted sphere: lowest layer {layer_n[0]} particles, next {layer_z[1] * dx * 1e3:.3g}"
           f" mm up; k_p = {k_particle:.3g} N/m; F_max {f_facet:.3f} N, "
           f"t_c {t_facet * 1e3:.3f} ms")  # fmt: skip
@@ -358,8 +361,9 @@ if rank0:
     th = np.linspace(0.0, t_hertz, 200)
     ax.plot(th * 1e3, f_hertz * np.sin(np.pi * th / t_hertz) ** 1.5, "k--",
             label=r"Hertz ($F_{max} \sin^{3/2}(\pi t / t_c)$)")  # fmt: skip
-    ax.plot(curve_facet[:, 0] * 1e3, curve_facet[:, 1], "C3:",
-            label="faceted lattice sphere (flat layers + penalty springs)")  # fmt: skip
+    if curve_facet.size:
+        ax.plot(curve_facet[:, 0] * 1e3, curve_facet[:, 1], "C3:",
+                label="faceted lattice sphere (flat layers + penalty springs)")  # fmt: skip
     ax.set_xlabel("t - t_first contact [ms]")
     ax.set_ylabel("contact force [N]")
     ax.set_title(f"R = {R * 1e3:g} mm, v = {v0:g} m/s, E = {args.e_sphere:.3g} / "

@@ -117,6 +117,19 @@ def test_sphere_on_block_demo_serial_and_two_ranks(tmp_path):
     assert g["steps"] == f["steps"]
 
 
+def test_sphere_on_block_hertz_geometry_coarse(tmp_path):
+    """The Hertz geometry (shell sphere as TL-SPH, graded 8 R x 6 R block) at the coarse R/dx 6:
+    peak force and contact time within 5 % of Hertz's. The three resolutions of
+    ``demos/validate.py`` (R/dx 6, 12, 18) land within 2 % (measured here -1.1 % and -1.0 %);
+    the lattice sphere's flat pole gives -26 % in the contact time at this resolution, so a
+    faceted or rigidly backed model fails. The energy balance holds within 1 %."""
+    f = _run(tmp_path, "demo_sphere_on_block.py", "--geometry", "hertz", "--ppr", "6")
+    assert abs(f["peak_force_ratio"] - 1.0) < 0.05
+    assert abs(f["contact_time_ratio"] - 1.0) < 0.05
+    assert f["max_penetration_over_thickness"] < 1.0
+    assert abs(f["energy_ratio_min"] - 1.0) < 0.01 and abs(f["energy_ratio_max"] - 1.0) < 0.01
+
+
 def test_projectile_shell_demo(tmp_path):
     """A steel SPH sphere (136 particles) at 200 m/s onto a clamped 304 plate of 16 x 16 BT
     shells, 250 us. The clamped edges act on the plate, so the momentum check is the impulse
