@@ -164,14 +164,33 @@ def run_sph(dx: float) -> dict[str, float]:
     res = sim.run(t_end)
     x = part.x
     en = res.energies
+    X, F = part.X, part.F
     r = np.hypot(x[:, 0], x[:, 1])
-    r0 = np.hypot(part.X[:, 0], part.X[:, 1])
+    r0 = np.hypot(X[:, 0], X[:, 1])
     rim = face & (r0 > r0[face].max() - 0.5 * dx)
+    top = X[:, 2] > X[:, 2].max() - 0.5 * dz
+
+    def surface(sel: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """x_i + F_i (X_s - X_i): the material surface points X_s (k, 3) of particles ``sel``."""
+        return x[sel] + np.einsum("kab,kb->ka", F[sel], target - X[sel])
+
+    bottom_pts = X[face].copy()
+    bottom_pts[:, 2] = 0.0
+    top_pts = X[top].copy()
+    top_pts[:, 2] = L0
+    corner = X[rim].copy()
+    corner[:, :2] *= (R0 / r0[rim])[:, None]
+    corner[:, 2] = 0.0
+    beside = corner.copy()
+    beside[:, 2] = X[rim, 2]  # the rim at the face layer's own height (radial extrapolation)
     return {
         "spacing": dx, "entities": part.n_owned,
-        "length": float(x[:, 2].max() - x[:, 2].min() + dz),
-        "face_radius": float(r[face].max() + r_offset),
+        "length": float(surface(top, top_pts)[:, 2].max() - surface(face, bottom_pts)[:, 2].min()),
+        "face_radius": float(np.hypot(*surface(rim, corner)[:, :2].T).max()),
+        "length_centres": float(x[:, 2].max() - x[:, 2].min() + dz),
+        "face_radius_centres": float(r[face].max() + r_offset),
         "face_radius_hoop": float((r[rim] * (r0[rim] + r_offset) / r0[rim]).max()),
+        "face_radius_radial": float(np.hypot(*surface(rim, beside)[:, :2].T).max()),
         "ke0": res.history["kinetic"][0], "viscous": en["viscous"], "plastic": en["plastic"],
         "hourglass": en["hourglass"], "energy_ratio": en["energy_ratio"],
         "max_plastic_strain": float(part.ps.eps_p.max()), "steps": res.steps,
@@ -200,6 +219,8 @@ def run_bricks(n: int) -> dict[str, float]:
     return {
         "spacing": 2.0 * R0 / n, "entities": comm.allreduce(part.n_cells, op=MPI.SUM),
         "length": zmax - zmin, "face_radius": radius, "face_radius_hoop": radius,
+        "length_centres": zmax - zmin, "face_radius_centres": radius,
+        "face_radius_radial": radius,
         "ke0": res.history["kinetic"][0],
         "viscous": en["viscous"], "plastic": en["plastic"], "hourglass": en["hourglass"],
         "energy_ratio": en["energy_ratio"],
@@ -232,16 +253,20 @@ figures: dict[str, tuple[float, str]] = {
     "initial_kinetic_energy_exact": (ke_exact, "J"),
 }
 lines = ["| method | spacing [mm] | entities | length [mm] | dL vs bricks | face diameter [mm] "
-         "| dD vs bricks | hoop-scaled dD | viscous / KE0 | hourglass / KE0 | energy ratio "
-         "| max eps_p | steps | s |", "|---" * 14 + "|"]  # fmt: skip
+         "| dD vs bricks | centres dL | centres dD | hoop-scaled dD | radial dD | viscous / KE0 "
+         "| hourglass / KE0 | energy ratio | max eps_p | steps | s |",
+         "|---" * 17 + "|"]  # fmt: skip
 for kind, r in rows:
     dl = r["length"] / ref["length"] - 1.0
     dd = r["face_radius"] / ref["face_radius"] - 1.0
     dh = r["face_radius_hoop"] / ref["face_radius"] - 1.0
+    dlc = r["length_centres"] / ref["length"] - 1.0
+    dDc = r["face_radius_centres"] / ref["face_radius"] - 1.0
+    dDr = r["face_radius_radial"] / ref["face_radius"] - 1.0
     lines.append(
         f"| {kind} | {r['spacing'] * 1e3:.3g} | {r['entities']:.0f} | {r['length'] * 1e3:.3f} "
         f"| {100 * dl:+.2f} % | {2e3 * r['face_radius']:.3f} | {100 * dd:+.2f} % "
-        f"| {100 * dh:+.2f} % "
+        f"| {100 * dlc:+.2f} % | {100 * dDc:+.2f} % | {100 * dh:+.2f} % | {100 * dDr:+.2f} % "
         f"| {100 * r['viscous'] / r['ke0']:.2f} % | {100 * r['hourglass'] / r['ke0']:.2f} % "
         f"| {r['energy_ratio']:.4f} | {r['max_plastic_strain']:.2f} | {r['steps']:.0f} "
         f"| {r['seconds']:.0f} |"
@@ -250,6 +275,9 @@ for kind, r in rows:
     figures[f"{tag}_length"] = (r["length"], "m")
     figures[f"{tag}_face_diameter"] = (2.0 * r["face_radius"], "m")
     figures[f"{tag}_face_diameter_hoop"] = (2.0 * r["face_radius_hoop"], "m")
+    figures[f"{tag}_length_centres"] = (r["length_centres"], "m")
+    figures[f"{tag}_face_diameter_radial"] = (2.0 * r["face_radius_radial"], "m")
+    figures[f"{tag}_face_diameter_centres"] = (2.0 * r["face_radius_centres"], "m")
     figures[f"{tag}_viscous_fraction"] = (r["viscous"] / r["ke0"], "1")
     figures[f"{tag}_energy_ratio"] = (r["energy_ratio"], "1")
 finest = [r for k, r in rows if k == "TL-SPH"][-1]

@@ -60,6 +60,31 @@
 # before the contact's time-step bound: the penalty frequency then matches the particles' own and
 # the two add up.
 #
+# ## The Hertz geometry (``--geometry hertz``)
+#
+# Two changes make the model the one Hertz describes, and the answer then converges to his:
+#
+# * a sphere whose surface is a sphere: :func:`fenics_sph.sph.generators.sphere_shells` puts
+#   the particles on concentric shells (golden-spiral points, equal volumes on each shell, the
+#   outermost at R - dr/2), run as total-Lagrangian SPH (its renormalized reference gradients
+#   pass the patch test on this irregular cloud, where the Eulerian FORM 0-3 want a lattice);
+# * a block that is a half-space for the contact: 8 R wide and 6 R deep (26 and 19 Hertz
+#   contact radii a = 0.31 R), its hexahedra graded by sinh(3 s) / sinh(3) towards the point
+#   of impact, so the cells under the contact (0.6 R / ppr) resolve a, bottom fixed. The
+#   contact lasts 8 times the sphere's and the block's P-wave transit 2 R / c, so the response
+#   is quasi-static (Hertz's own assumption) and the far boundaries enter only through their
+#   static compliance, which decays with (a / distance).
+#
+# Measured (SLSFAC 1, SOFT 0, the TL part's default viscosity; ``demos/validate.py`` collects
+# the figures at R/dx 6, 12, 18 into ``docs/validation.md``):
+#
+# | R/dx | particles | hexahedra | F_max / Hertz | t_c / Hertz | rebound speed | steps |
+# |---|---|---|---|---|---|---|
+# | 6 | 905 | 1152 | 0.990 | 0.990 | 0.943 | 227 |
+# | 12 | 7238 | 9216 | 1.006 | 0.981 | 0.939 | 441 |
+#
+# The 6 % lost from the rebound speed is the artificial viscosity's (Q1 1.5, Q2 0.06).
+#
 # Run ``python demos/demo_sphere_on_block.py`` (about a minute on 2 threads: the printed table);
 # it writes the contact force history (``contact_force.csv``), ParaView files
 # (``particles_sphere.pvd``, the block's VTX), the energies and a PNG of the force against

@@ -201,7 +201,9 @@ def test_convergence_taylor_demo_quick(tmp_path):
         assert f[f"{tag}_viscous_fraction"] < 0.03
     assert 28e-3 < ref_l < 32.4e-3  # shortened by 10 us of impact
     dl = [abs(f[f"sph_{h}mm_length"] / ref_l - 1.0) for h in ("1.2", "0.9")]
-    dd = [abs(f[f"sph_{h}mm_face_diameter"] / ref_d - 1.0) for h in ("1.2", "0.9")]
+    # the particle-centre measure (the face layer's outermost centres plus their initial gap to
+    # R0) at this early time; the F-extrapolated rim is compared at 80 us by demos/validate.py
+    dd = [abs(f[f"sph_{h}mm_face_diameter_centres"] / ref_d - 1.0) for h in ("1.2", "0.9")]
     assert dl[1] < dl[0] < 0.03
     assert dd[1] < dd[0] < 0.25
     assert f["finest_sph_length_error"] == pytest.approx(f["sph_0.9mm_length"] / ref_l - 1.0)
