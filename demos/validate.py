@@ -297,7 +297,7 @@ E_slab in 1e-4, 1e-2, 1, 1e2, 1e4, speeds 1 and 5 m/s, spacings 2 and 8 mm, 150 
 contact's defaults except SOFT (`NodesToSurfaceContact(block, slab, soft=S)`). The same sweep
 runs in `tests/test_contact_energy.py`.
 
-| SOFT | worst |energy ratio - 1| over the 20 runs | within 1 % |
+| SOFT | worst deviation of the energy ratio from 1 (20 runs) | within 1 % |
 |---|---|---|
 {rows}
 """)
