@@ -91,6 +91,33 @@ def order(errors: list[float], spacings: list[float]) -> list[float]:
     return out
 
 
+def richardson(h: list[float], v: list[float]) -> tuple[float, float]:
+    """Order p and limit of v(h) = v_inf + C h^p through three values (any spacings).
+
+    Solves (v1 - v0) / (v2 - v1) = (h0^p - h1^p) / (h1^p - h2^p) for p by bisection on
+    [0.05, 6]; NaNs when the differences change sign (no monotone convergence).
+    """
+    d0, d1 = v[1] - v[0], v[2] - v[1]
+    if d0 * d1 <= 0.0:
+        return math.nan, math.nan
+
+    def f(p: float) -> float:
+        return (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - d0 / d1
+
+    lo, hi = 0.05, 6.0
+    if f(lo) * f(hi) > 0.0:
+        return math.nan, math.nan
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if f(lo) * f(mid) <= 0.0:
+            hi = mid
+        else:
+            lo = mid
+    p = 0.5 * (lo + hi)
+    c = d1 / (h[1] ** p - h[2] ** p)
+    return p, v[2] + c * h[2] ** p
+
+
 def fmt_orders(orders: list[float]) -> str:
     return ", ".join("n/a" if not math.isfinite(p) else f"{p:.2f}" for p in orders)
 
@@ -157,9 +184,10 @@ if wanted("taylor"):
     ed = [tb[f"sph_{h}_face_diameter"] / dr - 1 for h in sph]
     hb = [float(h[:-2]) for h in bricks]
     bd = [tb[f"bricks_{h}_face_diameter"] for h in bricks]
-    # the bricks' own order from three meshes (Richardson: differences of successive values)
-    b_order = (math.log(abs(bd[0] - bd[1]) / abs(bd[1] - bd[2])) / math.log(hb[0] / hb[1])
-               if len(bd) == 3 and bd[1] != bd[2] else math.nan)  # fmt: skip
+    # the bricks' own order and limit from their three meshes (Richardson, any spacings)
+    b_order, b_limit = richardson(hb, bd) if len(bd) == 3 else (math.nan, math.nan)
+    bl = [tb[f"bricks_{h}_length"] for h in bricks]
+    bl_order, bl_limit = richardson(hb, bl) if len(bl) == 3 else (math.nan, math.nan)
     met_l, met_d = abs(el[-1]) <= 0.01, abs(ed[-1]) <= 0.02
     met_v = tb[f"sph_{sph[-1]}_viscous_fraction"] <= 0.03
     src = work / "taylor" / "convergence_taylor.png"
@@ -183,8 +211,10 @@ final length, D the impact-face diameter, dL and dD against the finest bricks.
 {chr(10).join(lines)}
 
 TL-SPH observed order against the finest bricks: length {fmt_orders(order(el, hs))}, face
-diameter {fmt_orders(order(ed, hs))}. The bricks' face diameter is itself converging (Richardson
-order {b_order:.2f} from the three meshes): the finest mesh is a moving target.
+diameter {fmt_orders(order(ed, hs))}. The bricks themselves converge: Richardson from their three
+meshes gives the face diameter's order {b_order:.2f} and limit {1e3 * b_limit:.3f} mm (the
+finest mesh {100 * (dr / b_limit - 1):+.2f} % from it), the length's order {bl_order:.2f} and
+limit {1e3 * bl_limit:.3f} mm: the finest mesh is a moving target for the diameter.
 Goal at the finest SPH spacing: length within 1 % ({"met" if met_l else "NOT met"}), face
 diameter within 2 % ({"met" if met_d else "NOT met"}), viscous heat <= 3 % of the initial
 kinetic energy ({"met" if met_v else "NOT met"}).
