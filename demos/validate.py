@@ -236,6 +236,11 @@ if wanted("hertz"):
         f"| {f['rebound_speed_ratio']:.3f} | {f['energy_ratio_max']:.4f} |"
         for p, f in zip(pprs, hz, strict=True)
     )
+    # the block's size: the same sphere at R/dx 12 on a 12 R x 10 R block (36 x 36 x 24 cells,
+    # graded by sinh(4.3 s): the same 0.6 R/ppr cells under the contact)
+    big = run_demo("demo_sphere_on_block.py", "hertz_12_big", "--geometry", "hertz", "--ppr",
+                   "12", "--width", "12", "--depth", "10", "--cells", "36", "--depth-cells",
+                   "24", "--grading", "4.3")  # fmt: skip
     ef = [f["peak_force_ratio"] - 1 for f in hz]
     et = [f["contact_time_ratio"] - 1 for f in hz]
     hs = [1.0 / p for p in pprs]
@@ -267,6 +272,12 @@ Observed orders (against Hertz, whose own assumptions leave an O(1 %) floor: the
 6 % of the speed to the artificial viscosity): peak force {fmt_orders(order(ef, hs))}, contact
 time {fmt_orders(order(et, hs))}. Goal, within 3 % at R/dx 12 and finer:
 {"met" if met else "NOT met"}.
+
+The block's size: at R/dx 12 on a 12 R x 10 R block (36 x 36 x 24 cells, sinh(4.3 s) grading,
+the same cells under the contact) F_max is {100 * (big["peak_force_ratio"] - 1):+.2f} % and
+t_c {100 * (big["contact_time_ratio"] - 1):+.2f} % of Hertz's (energy ratio up to
+{big["energy_ratio_max"]:.4f}): the 8 R x 6 R block is not yet a half-space for the contact
+time at the 3 % level; the drift of t_c with refinement above is its static stiffness.
 
 ![Hertz force history](validation/hertz.png)
 """)
