@@ -82,8 +82,13 @@
 # |---|---|---|---|---|---|---|
 # | 6 | 905 | 1152 | 0.990 | 0.990 | 0.943 | 227 |
 # | 12 | 7238 | 9216 | 1.006 | 0.981 | 0.939 | 441 |
+# | 18 | 24428 | 31104 | 1.011 | 0.976 | 0.938 | 651 |
 #
-# The 6 % lost from the rebound speed is the artificial viscosity's (Q1 1.5, Q2 0.06).
+# The 6 % lost from the rebound speed is the artificial viscosity's (Q1 1.5, Q2 0.06). The
+# block is not quite a half-space for the contact time: at R/dx 12 a 12 R x 10 R block (36 x
+# 36 x 24 cells, sinh(4.3 s), the same cells under the contact) gave F_max 1.012 and t_c 1.009
+# of Hertz's (energy ratio up to 1.010 there), so the drift of t_c from -1.0 % to -2.4 % above
+# is the 8 R x 6 R block's static stiffness, not the sphere.
 #
 # Run ``python demos/demo_sphere_on_block.py`` (about a minute on 2 threads: the printed table);
 # it writes the contact force history (``contact_force.csv``), ParaView files

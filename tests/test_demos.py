@@ -120,7 +120,7 @@ def test_sphere_on_block_demo_serial_and_two_ranks(tmp_path):
 def test_sphere_on_block_hertz_geometry_coarse(tmp_path):
     """The Hertz geometry (shell sphere as TL-SPH, graded 8 R x 6 R block) at the coarse R/dx 6:
     peak force and contact time within 5 % of Hertz's. The three resolutions of
-    ``demos/validate.py`` (R/dx 6, 12, 18) land within 2 % (measured here -1.1 % and -1.0 %);
+    ``demos/validate.py`` (R/dx 6, 12, 18) land within 2.4 % (measured here -1.0 % and -1.0 %);
     the lattice sphere's flat pole gives -26 % in the contact time at this resolution, so a
     faceted or rigidly backed model fails. The energy balance holds within 1 %."""
     f = _run(tmp_path, "demo_sphere_on_block.py", "--geometry", "hertz", "--ppr", "6")
