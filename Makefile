@@ -6,6 +6,7 @@
 #   make bench           print the benchmark figures
 #   make validate        run every validation case and write docs/validation.md (about an hour
 #                        on 2 cores; VALIDATE_FLAGS=--reuse rebuilds the page from earlier runs)
+#   make docs            the HTML documentation in docs/_build/html (warnings are errors)
 #   PYTHON=/path/python  choose the interpreter that creates .venv (Python >= 3.12)
 #   EXTRAS=              install without the dolfinx-solver-real wheel (conda/Docker DOLFINx:
 #                        also set VENV_FLAGS=--system-site-packages)
@@ -34,7 +35,7 @@ $(shell \
   done)
 endef
 
-.PHONY: demo test test-serial test-mpi lint bench validate clean venv
+.PHONY: demo test test-serial test-mpi lint bench validate clean venv docs
 
 venv: $(VENV)/.installed
 
@@ -76,6 +77,10 @@ test-mpi: venv
 
 test: lint test-serial test-mpi
 
+docs: venv
+	$(VPY) -m pip install --quiet --group docs
+	$(VPY) -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
+
 bench: venv
 	$(VPY) benchmarks/neighbours.py
 
@@ -84,4 +89,4 @@ validate: venv
 	$(VPY) demos/validate.py --work $(DEMO_OUT)/validate $(VALIDATE_FLAGS)
 
 clean:
-	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache docs/_build docs/demos

@@ -292,9 +292,9 @@ if wanted("contact") or wanted("lasso"):
     import dolfinx
 
     from fenics_sph.coupling.contact import NodesToSurfaceContact
+    from fenics_sph.deck.build import build_simulation
     from fenics_sph.fem import SolidPart
-    from fenics_sph.io.deck_to_model import build_simulation
-    from fenics_sph.io.keyword import read_deck
+    from fenics_sph.keyword import read_deck
     from fenics_sph.materials.strength import Elastic, Material
     from fenics_sph.simulation import Simulation
     from fenics_sph.sph.generators import box

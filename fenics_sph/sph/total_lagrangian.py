@@ -48,6 +48,7 @@ import numpy.typing as npt
 from fenics_sph import _checks
 from fenics_sph._numba_cache import function_address
 from fenics_sph.errors import InstabilityError
+from fenics_sph.io.particles_vtk import PartParticleWriter
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE, pressure_all
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _dk
@@ -271,6 +272,10 @@ class TotalLagrangianSPHPart:
         self.dt_particle = int(ps.gid[i])
         return float(dt[i])
 
+    def controlling_entity(self) -> str | None:
+        """The particle that set the last :meth:`stable_dt` (``"particle <gid>"``), or None."""
+        return f"particle {self.dt_particle}" if self.dt_particle >= 0 else None
+
     def energies(self) -> dict[str, float]:
         """Internal energy, hourglass energy, viscous heat, plastic work at t^n.
 
@@ -364,6 +369,10 @@ class TotalLagrangianSPHPart:
     _CKPT_OWN = ("hist", "f", "_f_hg", "_edot", "_mu_max", "_stretch", "active", "_avisc",
                  "_vlast")  # fmt: skip
 
+    def state_ids(self) -> dict[str, np.ndarray]:
+        """The row ids of :meth:`state` (the particles' global ids)."""
+        return {"ids:particles": self.ps.gid[: self._n]}
+
     def state(self) -> dict[str, np.ndarray]:
         """The state to continue exactly (see :mod:`fenics_sph.io.checkpoint` for the keys).
 
@@ -444,8 +453,6 @@ class TotalLagrangianSPHPart:
             "active": self.active.astype(np.int8),
         }
 
-    def open_output(self, directory: Path, *, comm: MPI.Comm) -> Any:
+    def open_output(self, directory: Path, *, comm: MPI.Comm) -> PartParticleWriter:
         """A writer of this part's ParaView series and final CSV (rank 0 of the run writes)."""
-        from fenics_sph.sph.part import _SPHWriter
-
-        return _SPHWriter(self, Path(directory), comm)  # type: ignore[arg-type]
+        return PartParticleWriter(self, Path(directory), comm)
