@@ -258,9 +258,10 @@ Reference: Hertz's quasi-static impact (Johnson, *Contact Mechanics*, 1985, sec.
 F_max {f0["peak_force_hertz"]:.3f} N, t_c {1e3 * f0["contact_time_hertz"]:.4f} ms (R 10 mm,
 v 2 m/s, E 10 MPa and nu 0.3 for both, rho 1000). Settings: `demos/demo_sphere_on_block.py
 --geometry hertz`: the sphere's particles on concentric shells (`sphere_shells`, its surface a
-sphere) as total-Lagrangian SPH with its defaults; the block 8 R wide and 6 R deep (19 and 26
+sphere) as total-Lagrangian SPH with its defaults; the block 8 R wide and 6 R deep (26 and 19
 Hertz contact radii; the contact lasts 8 times the sphere's wave transit, so it is
-quasi-static and the block a half-space for it), its hexahedra graded (sinh) to 0.6 R/ppr
+quasi-static and the far boundaries act through their static compliance), its hexahedra
+graded (sinh) to 0.6 R/ppr
 under the contact, bottom fixed; nodes-to-surface penalty contact SLSFAC 1 (the demo's),
 SOFT 0. Command: `python demos/demo_sphere_on_block.py --geometry hertz --ppr P`.
 
