@@ -29,50 +29,54 @@
 # finest spacing within 1 % and 2 % of it, with the artificial-viscosity heat at most 3 % of
 # the initial kinetic energy.
 #
-# Measures: the length is the axial extent of the particles plus one layer (of the nodes for
-# the bricks); the face radius is the largest radius of the particles that started in the
-# layer at the wall plus the gap between the outermost lattice points and $R_0$ at the start
-# (the SPH demo's convention), of the nodes that started on z = 0 for the bricks. That
-# measure leaves out the stretch of the half spacing between the outermost particle centres
-# and the surface (the hoop stretch at the rim is above 2), an O(dx) bias; the column
-# "hoop-scaled" takes the outermost ring of the face layer at r R0 / r_0 instead (its centre
-# radius stretched by the particle's own hoop stretch r / r_0 out to the surface R0).
+# Measures: the length and the impact-face diameter of the material surface. Each particle's
+# own deformation gradient carries its reference offset to the surface, x_i + F_i (X_s - X_i)
+# (the linear reconstruction TL-SPH's corrected F is exact for): the top layer to z = L0, the
+# face layer to z = 0, and the outermost ring of the face layer to the material rim point
+# (R0, z = 0), the material point the bricks' rim node is. The length is top minus bottom; the
+# face radius is the largest radius of the rim points. The older particle-centre measures stay
+# as columns: "centres" (the extent of the centres plus one layer; the face layer's outermost
+# centre radius plus its initial gap to R0), "hoop-scaled" (that centre radius times R0 / r0)
+# and "radial" (the rim point at the face layer's own height).
 #
 # ## Measured
 #
-# ``python demos/demo_convergence_taylor.py`` (80 us, 1 rank, 2 threads of a shared host):
+# ``python demos/demo_convergence_taylor.py`` (80 us, 1 rank, 2 threads of a host loaded by
+# other jobs, so the seconds are long):
 #
-# | method | dx [mm] | n | L [mm] | dL | D [mm] | dD | dD hoop | visc % KE0 | hg % KE0 | E ratio |
-# |---|---|---|---|---|---|---|---|---|---|---|
-# | bricks | 1.07 | 1080 | 21.446 | -0.49 % | 13.840 | -6.76 % | | 1.16 | 2.19 | 1.0014 |
-# | bricks | 0.8 | 2560 | 21.531 | -0.09 % | 14.430 | -2.79 % | | 0.97 | 1.96 | 1.0009 |
-# | bricks | 0.533 | 8784 | 21.551 | 0 | 14.843 | 0 | | 0.82 | 1.52 | 1.0006 |
-# | TL-SPH | 0.8 | 2080 | 22.090 | +2.50 % | 11.466 | -22.75 % | -21.03 % | 2.55 | 3.05 | 1.0022 |
-# | TL-SPH | 0.6 | 4752 | 21.955 | +1.87 % | 11.973 | -19.34 % | -17.99 % | 2.18 | 3.26 | 1.0025 |
-# | TL-SPH | 0.45 | 11808 | 21.843 | +1.36 % | 12.878 | -13.24 % | -13.21 % | 1.56 | 2.90 | 1.0013 |
+# | method | dx [mm] | L [mm] | dL | D [mm] | dD | visc | hg | E ratio | steps |
+# |---|---|---|---|---|---|---|---|---|---|
+# | bricks | 1.07 | 21.446 | -0.49 % | 13.840 | -6.76 % | 1.16 % | 2.19 % | 1.0014 | 2496 |
+# | bricks | 0.8 | 21.531 | -0.09 % | 14.430 | -2.79 % | 0.97 % | 1.96 % | 1.0009 | 4449 |
+# | bricks | 0.533 | 21.551 | +0.00 % | 14.843 | +0.00 % | 0.82 % | 1.52 % | 1.0006 | 9313 |
+# | TL-SPH | 0.8 | 21.729 | +0.83 % | 12.652 | -14.76 % | 2.27 % | 0.71 % | 1.0009 | 3824 |
+# | TL-SPH | 0.6 | 21.657 | +0.49 % | 13.030 | -12.22 % | 2.00 % | 0.57 % | 1.0013 | 6860 |
+# | TL-SPH | 0.45 | 21.614 | +0.29 % | 13.684 | -7.81 % | 1.46 % | 0.48 % | 1.0006 | 8236 |
 #
-# (n: hexahedra or particles; D the impact-face diameter; visc and hg: viscous heat and
-# hourglass energy in % of the initial kinetic energy; the runs took 3, 10, 55 s for the
-# bricks and 22, 90, 395 s for the particles, 2285, 4000, 7455 steps; peak plastic strain
-# 2.00, 2.35, 2.83 and 1.75, 2.08, 2.46.)
+# (dx: the particle spacing, for the bricks the diameter over the cells across; dL, dD:
+# against the finest brick mesh; visc and hg: the viscous heat and the
+# hourglass energy in % of the initial kinetic energy.)
 #
 # What it shows, honestly:
 #
-# * TL-SPH converges monotonically towards the bricks, at about first order (length error
-#   2.50, 1.87, 1.36 %: observed order 1.0 then 1.1), with the viscous heat below 3 % of the
-#   kinetic energy at every spacing (2.55 % at the coarsest, 1.56 % at the finest) and energy
-#   ratios within 0.25 %. With FORM 0 and the same defaults the issue measured the opposite:
-#   a foot too wide that widens further under refinement.
-# * The goal at the finest spacing is not reached: the length is 1.36 % long (goal 1 %) and
-#   the face diameter 13 % small (goal 2 %). The TL foot is too stiff at these spacings, not
-#   too soft; the diameter error falls from 23 % to 13 % but would need spacings near 0.2 mm
-#   (about 10^5 particles) at this rate. Part of it is the hourglass control: at dx 0.8 mm a
-#   coefficient of 0.02 instead of the default 0.1 gave a face diameter of 12.24 mm and a
-#   length of 22.00 mm against 11.46 mm and 22.09 mm (Python API, h = 1.2 dx; a measurement,
-#   not a new default: the goal is the defaults).
-# * The brick reference is itself not converged in the face diameter (+4.3 %, +2.9 % per
-#   refinement: the rim node of the face is a corner of the mesh), so "within 2 % of the
-#   finest brick mesh" is a moving target; its length is converged to 0.1 %.
+# * The hourglass control was the cause of a stiff foot: Ganzenmueller's spring of stiffness
+#   gamma E acted on the physical non-affine flow of the plastic zone, where the material's
+#   own tangent stiffness is E_t = E / 1170. With LAMMPS-SMD's ``smd/tlsph`` rule (the
+#   spring only while both particles are elastic, a viscous form above an effective plastic
+#   strain of 1e-3; no coefficient changed) the face diameter at dx 0.8 mm went from 11.47 mm
+#   to 12.71 mm and the length from 22.09 mm to 21.94 mm (centre measures). At dx 0.8 mm,
+#   switching the hourglass control off then gives 12.88 / 21.91 mm and the viscosity off
+#   12.84 / 21.81 mm: neither is now what holds the diameter back.
+# * The length converges to the bricks: +0.83 %, +0.49 %, +0.29 % at 0.8, 0.6,
+#   0.45 mm (goal 1 % at the finest: met). The viscous heat is
+#   1.46 % of the kinetic energy at the finest (goal 3 %: met).
+# * The face diameter converges too, but slowly: -14.76 %, -12.22 %, -7.81 %
+#   (goal 2 %: NOT met). The remaining error is the
+#   discretisation of the foot: F is a corrected kernel average over 2 h0 = 2.4 dx of a
+#   reference neighbourhood whose deformation varies by a factor 2 over a few spacings at the
+#   rim corner. The brick reference itself still moves: Richardson from its three meshes
+#   gives order 2.1 and a limit of 15.16 mm for the diameter (the finest mesh 2.1 % below it),
+#   21.55 mm for the length (converged).
 #
 # Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
 # minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
