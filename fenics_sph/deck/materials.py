@@ -13,6 +13,7 @@ from typing import Any
 from fenics_sph.deck._common import _fail, _Log, from_card
 from fenics_sph.keyword import model as km
 from fenics_sph.materials.eos import Gruneisen, LinearPolynomial
+from fenics_sph.materials.failure import Failure
 from fenics_sph.materials.strength import (
     Elastic,
     ElasticPlasticHydro,
@@ -44,7 +45,12 @@ def _plastic_kinematic(mat: km.MatPlasticKinematic, log: _Log) -> PlasticKinemat
 
 def _johnson_cook(mat: km.MatJohnsonCook, log: _Log) -> JohnsonCook:
     if any((mat.d1, mat.d2, mat.d3, mat.d4, mat.d5)):
-        log.issue(mat, mat.keyword, "damage D1-D5 is not implemented: the material never fails")
+        log.note(mat, mat.keyword, "damage D1-D5 with sigma* = mean stress / von Mises "
+                 "(positive in tension: published D3 < 0 as printed)")  # fmt: skip
+    if mat.it:
+        log.note(mat, mat.keyword, "IT ignored: the radial return always iterates to round-off")
+    if mat.numint or mat.dtf:
+        log.note(mat, mat.keyword, "NUMINT and DTF (shell element deletion) are ignored")
     if mat.vp or mat.rateop:
         log.note(mat, mat.keyword, "VP and RATEOP are ignored (the LS-DYNA VP = 0 rate form)")
     if mat.pc == 0.0:
@@ -56,7 +62,49 @@ def _johnson_cook(mat: km.MatJohnsonCook, log: _Log) -> JohnsonCook:
         epso=_positive_or(mat.epso, 1.0), cp=_positive_or(mat.cp, math.inf),
         pr=mat.pr if mat.pr else None, e=mat.e if mat.e > 0.0 else None,
         pc=mat.pc if mat.pc < 0.0 else -math.inf,
+        d1=mat.d1, d2=mat.d2, d3=mat.d3, d4=mat.d4, d5=mat.d5, efmin=mat.efmin,
+        spall=int(mat.spall) if mat.pc < 0.0 else 0, erode=mat.erod == 0.0,
     )  # fmt: skip
+
+
+def _add_erosion(deck: km.Deck, mid: int, log: _Log) -> Failure | None:
+    """The ``*MAT_ADD_EROSION`` of material ``mid`` as a :class:`Failure`, or None."""
+    card = deck.add_erosion.get(mid)
+    if card is None:
+        return None
+    excl = card.excl
+
+    def used(name: str) -> float | None:
+        v = float(getattr(card, name))
+        return None if v == 0.0 or v == excl else v
+
+    for name, what in (("mneps", "minimum principal strain"), ("voleps", "volumetric strain"),
+                       ("mxeps", "maximum principal strain"), ("epssh", "shear strain"),
+                       ("sigth", "Tuler-Butcher stress"), ("impulse", "Tuler-Butcher impulse"),
+                       ("idam", "damage (IDAM card)")):  # fmt: skip
+        if used(name) is not None:
+            log.issue(card, "MAT_ADD_EROSION", f"{name.upper()} ({what}) is not simulated",
+                      name)  # fmt: skip
+    if used("effeps") is not None:
+        log.note(card, "MAT_ADD_EROSION", "EFFEPS compared with the effective plastic strain",
+                 "effeps")  # fmt: skip
+    numfip = int(card.numfip)
+    if numfip < 0:
+        log.issue(card, "MAT_ADD_EROSION", "NUMFIP < 0 (a percentage of the points) read as 1",
+                  "numfip")  # fmt: skip
+        numfip = 1
+
+    def val(name: str, off: float) -> float:
+        v = used(name)
+        return off if v is None else v
+
+    with from_card(card, deck):
+        return Failure(
+            mxpres=val("mxpres", math.inf), mnpres=val("mnpres", -math.inf),
+            sigp1=val("sigp1", math.inf), sigvm=val("sigvm", math.inf),
+            effeps=val("effeps", math.inf), failtm=val("failtm", math.inf),
+            ncs=max(int(card.ncs), 1), numfip=max(numfip, 1),
+        )  # fmt: skip
 
 
 def _hydro(mat: km.MatElasticPlasticHydro, log: _Log) -> ElasticPlasticHydro:
@@ -153,6 +201,8 @@ def _material(
             eos = make(eos_card, mat.ro)
         rho = mat.ro / eos.v0
         e = eos.e0 / mat.ro
+    failure = _add_erosion(deck, part.mid, log)
     with from_card(mat, deck):
-        material = Material(strength, eos, mid=part.mid, eosid=part.eosid if eos else 0)
+        material = Material(strength, eos, mid=part.mid, eosid=part.eosid if eos else 0,
+                            failure=failure)  # fmt: skip
     return material, rho, e

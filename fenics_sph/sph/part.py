@@ -43,6 +43,7 @@ from fenics_sph._numba_cache import function_address, jit_on_first_call
 from fenics_sph.errors import InstabilityError
 from fenics_sph.io.particles_vtk import PartParticleWriter
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
+from fenics_sph.materials.failure import failure_all, failure_of
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _k
 from fenics_sph.sph import distributed as _dist
@@ -132,6 +133,12 @@ class SPHPart:
         symmetry_planes: mirror planes (``*BOUNDARY_SPH_SYMMETRY_PLANE``).
         maxv: particles faster than this are deactivated (``*CONTROL_SPH`` MAXV).
         box: particles outside it are deactivated (``*CONTROL_SPH`` BOXID).
+        erosion: what a particle whose material fails (:mod:`fenics_sph.materials.failure`)
+            becomes (``*CONTROL_SPH`` IEROD): 0 and 1, partially deactivated: no deviatoric
+            stress and no tension from the next step on, still in the neighbour sums with its
+            mass and momentum (LS-DYNA's IEROD 1 also zeroes the compression: not done); 2,
+            totally deactivated like MAXV and BOXID (out of every sum; its kinetic and internal
+            energy booked as eroded).
         skin: neighbour-list skin as a fraction of the largest search radius.
         name: part name for messages.
         comm: the part's communicator. COMM_SELF: the part lives on one rank (in a multi-rank
@@ -168,6 +175,7 @@ class SPHPart:
         symmetry_planes: tuple[SymmetryPlane, ...] = (),
         maxv: float = np.inf,
         box: Box | None = None,
+        erosion: int = 0,
         skin: float = 0.15,
         name: str = "sph",
         comm: MPI.Comm = MPI.COMM_SELF,
@@ -178,6 +186,9 @@ class SPHPart:
             raise TypeError(f"SPHPart: particles must be a ParticleSet, got {type(particles)}")
         comm = _checks.communicator("SPHPart", "comm", comm)
         maxv = _checks.real("SPHPart", "maxv", maxv, gt=0.0, finite=False)
+        erosion = _checks.integer("SPHPart", "erosion", erosion, ge=0)
+        if erosion > 2:
+            raise ValueError(f"SPHPart: erosion (IEROD) must be 0, 1 or 2, got {erosion}")
         skin = _checks.real("SPHPart", "skin", skin, ge=0.0)
         rebalance = _checks.real("SPHPart", "rebalance", rebalance, ge=1.0)
         rebalance_every = _checks.integer("SPHPart", "rebalance_every", rebalance_every, ge=1)
@@ -206,6 +217,7 @@ class SPHPart:
         self.symmetry_planes = tuple(symmetry_planes)
         self.maxv = float(maxv)
         self.box = box
+        self.erosion = int(erosion)
         self.ps = particles.owned()
         if self.distributed:
             self.ps = self._initial_share(self.ps)
@@ -254,11 +266,22 @@ class SPHPart:
         self._nhist = max(
             1, *(int(getattr(m.strength, "n_hist", 1)) for m in self.materials.values())
         )
-        self.hist = np.zeros((n, self._nhist))
+        # failure (damage, spall, erosion criteria): its 3 columns after the widest strength's
+        fails = {pid: failure_of(m) for pid, m in self.materials.items()}
+        self._failure = {pid: f for pid, f in fails.items() if f is not None}
+        self._foff = self._nhist
+        self._fprops = {pid: f.props() for pid, f in self._failure.items()}
+        self.hist = np.zeros((n, self._nhist + (3 if self._failure else 0)))
         for pid, mat in self.materials.items():
             sel = ps.part == pid
             nh = int(mat.strength.n_hist)
             self.hist[sel, :nh] = mat.strength.init_hist(int(sel.sum()))
+        self._fstatus = np.zeros(n)
+        self.eroded_kinetic = 0.0
+        self.eroded_internal = 0.0
+        #: this rank's eroded (internal, kinetic) energy by part id, for matsum
+        self.eroded_by_part: dict[int, tuple[float, float]] = {}
+        self.n_failed = 0
         self._rho_ref = ps.rho.copy()
         # reference spacing of the artificial stress: the initial particle spacing (m/rho)^(1/d),
         # exact on the lattices of the generators whatever CSLH was
@@ -300,6 +323,7 @@ class SPHPart:
         self.n_singular = 0
         self.viscous_energy = 0.0
         self.plastic_work = 0.0
+        self._t_now = 0.0
         self.dt_particle = -1
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in part_ids}
         self._part_mask = {pid: ps.part == pid for pid in part_ids}
@@ -441,6 +465,8 @@ class SPHPart:
             "internal": _k.masked_dot(self.ps.m, self.ps.e, act, n),
             "viscous": self.viscous_energy,
             "plastic": self.plastic_work,
+            "eroded_internal": self.eroded_internal,
+            "eroded_kinetic": self.eroded_kinetic,
         }
 
     def part_energies(self) -> dict[int, dict[str, float]]:
@@ -456,6 +482,7 @@ class SPHPart:
     def compute_forces(self, t: float, dt_prev: float) -> None:
         """Advance the particle state over ``dt_prev`` and fill ``f`` at time ``t``."""
         self._steps += 1
+        self._t_now = float(t)
         if self._needs_rebuild():
             self._rebuild()
         else:
@@ -801,21 +828,67 @@ class SPHPart:
                 self._omega,
             )  # fmt: skip
             self._apply_gradh()  # for the force pass at these positions and the next L
+        failed = (self.hist[:n, self._foff + 2] != 0.0) if self._failure else None
         for pid, mask in self._part_mask.items():
             mat = self.materials[pid]
             mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
             upd, eos = self._faddr[pid]
-            self.plastic_work += _k.advance_state(
-                upd, eos, self._sprops[pid], self._eprops[pid],
-                self._pc[pid], mask_act, self.dim, dt, self._lgrad, self._edot, rho_prev,
-                ps.rho, ps.h, ps.h0, self.hmin, self.hmax, self._evolve_h, continuity, ps.s,
-                ps.e, ps.p, ps.cs, self.hist, ps.m,
-                bool(getattr(mat.eos, "energy_dependent", True)), ps.x, self._pk,
-            )  # fmt: skip
+            groups = [(mask_act, self._pc[pid])]
+            if failed is not None and pid in self._failure and failed.any():
+                # failed particles keep no tension: their pressure update is cut at 0
+                groups = [(mask_act & ~failed, self._pc[pid]),
+                          (mask_act & failed, max(self._pc[pid], 0.0))]  # fmt: skip
+            for gmask, pc in groups:
+                self.plastic_work += _k.advance_state(
+                    upd, eos, self._sprops[pid], self._eprops[pid],
+                    pc, np.ascontiguousarray(gmask), self.dim, dt, self._lgrad, self._edot,
+                    rho_prev, ps.rho, ps.h, ps.h0, self.hmin, self.hmax, self._evolve_h,
+                    continuity, ps.s, ps.e, ps.p, ps.cs, self.hist, ps.m,
+                    bool(getattr(mat.eos, "energy_dependent", True)), ps.x, self._pk,
+                )  # fmt: skip
         ps.eps_p[:n] = self.hist[:, 0]
         # not np.dot: BLAS threads spin after the call and halve the next Numba kernel's cores
         self.viscous_energy += dt * _k.masked_dot(ps.m, self._evisc, act, n)
+        if self._failure:
+            self._fail(dt)
         self._deactivate()
+
+    def _fail(self, dt: float) -> None:
+        """The material failure of the owned particles after their state update (IEROD)."""
+        ps = self.ps
+        n = self._n
+        act = ps.active[:n]
+        if self._fstatus.shape[0] != n:
+            self._fstatus = np.zeros(n)
+        t = self._t_now
+        for pid, fp in self._fprops.items():
+            mask = self._part_mask[pid]
+            mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
+            self.n_failed += int(failure_all(
+                fp, ps.s[:n], ps.p[:n], self.hist, self._foff, t, dt,
+                np.ascontiguousarray(mask_act), self._fstatus,
+            ))  # fmt: skip
+        failed = act & (self._fstatus != 0.0)
+        if self.erosion == 2 and failed.any():
+            self._book_eroded(failed)
+            act &= ~failed
+
+    def _book_eroded(self, gone: np.ndarray) -> None:
+        """Book the kinetic and internal energy of owned particles about to be deactivated."""
+        ps = self.ps
+        n = self._n
+        m = ps.m[:n][gone]
+        v = ps.v[:n][gone]
+        ke = 0.5 * m * np.einsum("ij,ij->i", v, v)
+        ie = m * ps.e[:n][gone]
+        self.eroded_kinetic += float(ke.sum())
+        self.eroded_internal += float(ie.sum())
+        pids = ps.part[:n][gone]
+        for pid in np.unique(pids):
+            sel = pids == pid
+            old = self.eroded_by_part.get(int(pid), (0.0, 0.0))
+            self.eroded_by_part[int(pid)] = (old[0] + float(ie[sel].sum()),
+                                             old[1] + float(ke[sel].sum()))  # fmt: skip
 
     def _update_eos(self) -> None:
         ps = self.ps
@@ -836,13 +909,18 @@ class SPHPart:
         ps = self.ps
         n = self._n
         act = ps.active[:n]
+        keep = np.ones(n, dtype=np.bool_)
         if np.isfinite(self.maxv):
             speed2 = np.einsum("ij,ij->i", ps.v[:n], ps.v[:n])
-            act &= speed2 <= self.maxv * self.maxv
+            keep &= speed2 <= self.maxv * self.maxv
         if self.box is not None:
             lo = np.asarray(self.box.lower)[: self.dim]
             hi = np.asarray(self.box.upper)[: self.dim]
-            act &= np.all((ps.x[:n] >= lo) & (ps.x[:n] <= hi), axis=1)
+            keep &= np.all((ps.x[:n] >= lo) & (ps.x[:n] <= hi), axis=1)
+        gone = act & ~keep
+        if gone.any():
+            self._book_eroded(gone)
+            act &= keep
 
     def _check(self, t: float) -> None:
         ps = self.ps
@@ -904,7 +982,8 @@ class SPHPart:
             out[f"particles:{k.lstrip('_')}"] = getattr(self, k)[:n]
         out["particles:rank"] = np.full(n, self.comm.rank, dtype=np.int32)
         kind = "rank" if self.distributed else "global"
-        out[f"{kind}:energies"] = np.array([self.viscous_energy, self.plastic_work])
+        out[f"{kind}:energies"] = np.array([self.viscous_energy, self.plastic_work,
+                                            self.eroded_internal, self.eroded_kinetic])  # fmt: skip
         out["global:counters"] = np.array(
             [self._steps, self._balanced_at, self.n_rebuilds, self.n_rebalances, self.n_migrated],
             dtype=np.int64,
@@ -952,7 +1031,9 @@ class SPHPart:
         else:
             e = data.value("energies")
             e = e if not self.distributed or self.comm.rank == 0 else np.zeros_like(e)
-        self.viscous_energy, self.plastic_work = (float(v) for v in e)
+        self.viscous_energy, self.plastic_work, self.eroded_internal, self.eroded_kinetic = (
+            float(v) for v in e
+        )
         counters = [int(c) for c in data.value("counters")]
         self._dt_last = float(data.value("dt_last")[0])
         # the lists of the last build, at its positions and smoothing lengths

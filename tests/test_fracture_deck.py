@@ -1,0 +1,108 @@
+"""Damage and erosion from a keyword deck: *MAT_JOHNSON_COOK D1-D5 and *MAT_ADD_EROSION.
+
+``fracture_bar.k`` is the self-stretched bar of ``test_fem_erosion`` as a deck (D1 = 0.04,
+D2 = 0). ``fenics-sph info`` lists the damage as simulated and only the one criterion of its
+*MAT_ADD_EROSION card that is not (MXEPS, a principal strain); ``fenics-sph run`` erodes the
+cells whose plastic strain passed 0.04 and its glstat.csv balances, counting the eroded energy.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from mpi4py import MPI
+
+import numpy as np
+import pytest
+
+from fenics_sph.cli import main
+from fenics_sph.io.history import read_csv
+
+DECK = Path(__file__).parent / "data" / "decks" / "fracture_bar.k"
+RANK0 = MPI.COMM_WORLD.rank == 0
+
+
+def test_info_lists_damage_as_simulated(capsys):
+    assert main(["info", str(DECK)]) == 0
+    out = capsys.readouterr().out
+    if RANK0:
+        head, _, notes = out.partition("notes:")
+        assert "not simulated (1):" in head
+        assert "MXEPS (maximum principal strain) is not simulated" in head
+        assert "D1-D5" not in head and "never fails" not in out
+        assert "damage D1-D5 with sigma* = mean stress / von Mises" in notes
+
+
+def test_run_erodes_and_balances(tmp_path):
+    out = MPI.COMM_WORLD.bcast(tmp_path, root=0) / "out"
+    js = out.parent / "run.json"
+    assert main(["run", str(DECK), "--out", str(out), "--no-progress", "--json", str(js)]) == 0
+    if RANK0:
+        g = read_csv(out / "glstat.csv")
+        assert g["eroded_internal"][-1] > 0.05 * g["kinetic"][0]
+        assert g["eroded_kinetic"][-1] == 0.0  # the nodes of deleted cells fly on, kept
+        total = g["kinetic"] + g["internal"] + g["hourglass"] + g["eroded_internal"]
+        np.testing.assert_allclose(g["total"], total, rtol=1e-12)
+        assert np.max(np.abs(g["energy_ratio"] - 1.0)) < 0.01
+        # without the eroded energy the balance would miss it
+        assert np.min(total - g["eroded_internal"]) < 0.95 * total[0]
+        assert json.loads(js.read_text())
+        ms = read_csv(out / "matsum.csv")
+        last = ms["t"] == ms["t"].max()
+        assert ms["eroded_internal"][last][0] == g["eroded_internal"][-1]
+
+
+@pytest.mark.serial
+def test_two_ranks_erode_as_one(tmp_path):
+    """The deck on 2 ranks (a subprocess) writes the serial glstat.csv and matsum.csv to 1e-10
+    of each column's scale: the same cells fail, in the same steps."""
+    serial, two = tmp_path / "serial", tmp_path / "two"
+    assert main(["run", str(DECK), "--out", str(serial), "--no-progress"]) == 0
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="passive")
+    cmd = [str(Path(sys.executable).parent / "mpiexec"), "-n", "2", sys.executable, "-m",
+           "mpi4py", "-m", "fenics_sph.cli", "run", str(DECK), "--out", str(two),
+           "--no-progress"]  # fmt: skip
+    subprocess.run(cmd, check=True, env=env, timeout=600, capture_output=True)
+    for name in ("glstat.csv", "matsum.csv"):
+        a, b = read_csv(serial / name), read_csv(two / name)
+        assert a.keys() == b.keys() and a["t"].shape == b["t"].shape
+        for k in a:
+            scale = max(float(np.max(np.abs(a[k]))), 1e-300)
+            if k.endswith("momentum"):  # zero (symmetric bar): the scale is m V0
+                scale = float(np.max(a["mass"])) * 200.0
+            assert float(np.max(np.abs(a[k] - b[k]))) <= 1e-10 * scale, (name, k)
+    assert read_csv(serial / "glstat.csv")["eroded_internal"][-1] > 0.0
+
+
+@pytest.mark.serial
+def test_deck_solid_to_sph(tmp_path, capsys):
+    """The bar with ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` (NQ 2, IPSPH 2): failed cells become
+    particles; mass and momentum of nodes plus particles stay (1e-10), the balance 1 %."""
+    from fenics_sph.deck import build_simulation
+    from fenics_sph.keyword import read_deck
+
+    text = DECK.read_text().replace(
+        "*END", "*DEFINE_ADAPTIVE_SOLID_TO_SPH\n         1         1         2         2\n*END"
+    )
+    deck_path = tmp_path / "bar_sph.k"
+    deck_path.write_text(text)
+    assert main(["info", str(deck_path)]) == 0
+    out = capsys.readouterr().out
+    head, _, notes = out.partition("notes:")
+    assert "DEFINE_ADAPTIVE" not in head and "not simulated (1):" in head
+    assert "640 SPH particles of part 2 reserved" in notes
+    sim, info = build_simulation(read_deck(deck_path), comm=MPI.COMM_SELF, progress=False)
+    solid, debris = next(p for p in sim.parts if not hasattr(p, "ps")), sim.parts[-1]
+    m0 = float(solid.m.sum())
+    summary = sim.run(info.end_time)
+    act = debris.active
+    assert act.any() and solid.n_eroded == int(act.sum()) // 8
+    m1 = float(solid.m.sum()) + float(debris.m[act].sum())
+    assert abs(m1 - m0) <= 1e-10 * m0
+    mom = solid.m @ solid.v + debris.m[act] @ debris.v[act]
+    assert np.max(np.abs(mom)) <= 1e-10 * m0 * 200.0  # the bar's momentum is 0
+    assert abs(summary.energies["energy_ratio"] - 1.0) < 0.01
