@@ -166,6 +166,8 @@ def run_sph(dx: float) -> dict[str, float]:
     face = part.X[:, 2] < part.X[:, 2].min() + 0.5 * dz
     tic = time.perf_counter()
     res = sim.run(t_end)
+    if res.stopped_by is not None:  # a signal ends the whole study, not one run of it
+        raise SystemExit(128 + res.stopped_by)
     x = part.x
     en = res.energies
     X, F = part.X, part.F
@@ -213,6 +215,8 @@ def run_bricks(n: int) -> dict[str, float]:
                      progress=False)  # fmt: skip
     tic = time.perf_counter()
     res = sim.run(t_end)
+    if res.stopped_by is not None:  # a signal ends the whole study, not one run of it
+        raise SystemExit(128 + res.stopped_by)
     no = part.n_owned
     x, x0 = part.x[:no], part.x0[:no]
     face = np.isclose(x0[:, 2], 0.0)

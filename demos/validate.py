@@ -323,7 +323,7 @@ if wanted("contact"):
                         c = NodesToSurfaceContact(blk, slab, soft=soft)
                         sim = Simulation([blk, slab], comm=MPI.COMM_SELF, contacts=[c],
                                          progress=False)  # fmt: skip
-                        sim.run(1.0, max_steps=150)
+                        sim.run(1.0, max_steps=150, stop_on_signal=False)
                         dev = float(np.abs(np.asarray(sim.history["energy_ratio"]) - 1).max())
                         worst = max(worst, dev)
             sweep[str(soft)] = worst
@@ -363,7 +363,7 @@ if wanted("lasso"):
             ratios.append(total / (s.history["total"][0] + e["external_work"]))
 
         sim.add_callback(per_step)
-        sim.run(info.end_time)
+        sim.run(info.end_time, stop_on_signal=False)
         lasso = {"max": max(ratios), "min": min(ratios), "steps": len(ratios)}
         path.write_text(json.dumps(lasso))
     sections.append(f"""## The lasso 2D SPH deck against a rigid wall
