@@ -60,6 +60,36 @@
 # before the contact's time-step bound: the penalty frequency then matches the particles' own and
 # the two add up.
 #
+# ## The Hertz geometry (``--geometry hertz``)
+#
+# Two changes make the model the one Hertz describes, and the answer then converges to his:
+#
+# * a sphere whose surface is a sphere: :func:`fenics_sph.sph.generators.sphere_shells` puts
+#   the particles on concentric shells (golden-spiral points, equal volumes on each shell, the
+#   outermost at R - dr/2), run as total-Lagrangian SPH (its renormalized reference gradients
+#   pass the patch test on this irregular cloud, where the Eulerian FORM 0-3 want a lattice);
+# * a block that is a half-space for the contact: 8 R wide and 6 R deep (26 and 19 Hertz
+#   contact radii a = 0.31 R), its hexahedra graded by sinh(3 s) / sinh(3) towards the point
+#   of impact, so the cells under the contact (0.6 R / ppr) resolve a, bottom fixed. The
+#   contact lasts 8 times the sphere's and the block's P-wave transit 2 R / c, so the response
+#   is quasi-static (Hertz's own assumption) and the far boundaries enter only through their
+#   static compliance, which decays with (a / distance).
+#
+# Measured (SLSFAC 1, SOFT 0, the TL part's default viscosity; ``demos/validate.py`` collects
+# the figures at R/dx 6, 12, 18 into ``docs/validation.md``):
+#
+# | R/dx | particles | hexahedra | F_max / Hertz | t_c / Hertz | rebound speed | steps |
+# |---|---|---|---|---|---|---|
+# | 6 | 905 | 1152 | 0.990 | 0.990 | 0.943 | 227 |
+# | 12 | 7238 | 9216 | 1.006 | 0.981 | 0.939 | 441 |
+# | 18 | 24428 | 31104 | 1.011 | 0.976 | 0.938 | 651 |
+#
+# The 6 % lost from the rebound speed is the artificial viscosity's (Q1 1.5, Q2 0.06). The
+# block is not quite a half-space for the contact time: at R/dx 12 a 12 R x 10 R block (36 x
+# 36 x 24 cells, sinh(4.3 s), the same cells under the contact) gave F_max 1.012 and t_c 1.009
+# of Hertz's (energy ratio up to 1.010 there), so the drift of t_c from -1.0 % to -2.4 % above
+# is the 8 R x 6 R block's static stiffness, not the sphere.
+#
 # Run ``python demos/demo_sphere_on_block.py`` (about a minute on 2 threads: the printed table);
 # it writes the contact force history (``contact_force.csv``), ParaView files
 # (``particles_sphere.pvd``, the block's VTX), the energies and a PNG of the force against
@@ -84,8 +114,9 @@ from fenics_sph.io.summary import write_figures
 from fenics_sph.materials.strength import Elastic, Material
 from fenics_sph.simulation import Output, Simulation
 from fenics_sph.sph.approximation import Formulation
-from fenics_sph.sph.generators import sphere
+from fenics_sph.sph.generators import sphere, sphere_shells
 from fenics_sph.sph.part import SPHPart
+from fenics_sph.sph.total_lagrangian import TotalLagrangianSPHPart
 
 parser = argparse.ArgumentParser(description="SPH sphere on an FE block (Hertz)")
 parser.add_argument("--radius", type=float, default=10e-3, help="sphere radius R [m]")
@@ -97,11 +128,52 @@ parser.add_argument("--e-block", type=float, default=1.0e7, help="block Young's 
 parser.add_argument("--nu-block", type=float, default=0.3, help="block Poisson's ratio")
 parser.add_argument("--rho-block", type=float, default=1000.0, help="block density [kg/m^3]")
 parser.add_argument("--ppr", type=int, default=6, help="particles per radius (dx = R / ppr)")
-parser.add_argument("--cells", type=int, default=20, help="block cells along its width")
+parser.add_argument("--cells", type=int, default=None, help="block cells along its width")
 parser.add_argument("--slsfac", type=float, default=1.0, help="penalty scale SLSFAC")
+parser.add_argument(
+    "--geometry",
+    choices=("lattice", "hertz"),
+    default="lattice",
+    help="lattice: the cut-lattice sphere on a 6 R x 3 R uniform block; hertz: "
+    "the shell sphere (TL-SPH) on an 8 R x 6 R block graded to R / ppr "
+    "under the contact (the defaults of the five options below)",
+)
+parser.add_argument(
+    "--sphere",
+    choices=("lattice", "shells"),
+    default=None,
+    help="particles cut from a cubic lattice, or on concentric shells "
+    "(a spherical surface; total-Lagrangian SPH)",
+)
+parser.add_argument("--width", type=float, default=None, help="block width / R")
+parser.add_argument("--depth", type=float, default=None, help="block depth / R")
+parser.add_argument(
+    "--grading",
+    type=float,
+    default=None,
+    help="sinh grading of the block's cells towards the contact (0: uniform)",
+)
+parser.add_argument(
+    "--depth-cells",
+    type=int,
+    default=None,
+    help="block cells through the depth (default cells / 2)",
+)
 parser.add_argument("--out", default="demo_out/sphere_on_block", help="output directory")
 parser.add_argument("--json", default=None, help="write the figures as JSON")
 args, _ = parser.parse_known_args()
+_preset = {
+    "lattice": {"sphere": "lattice", "width": 6.0, "depth": 3.0, "grading": 0.0, "cells": 20},
+    # sinh grading b = 3 over 2 ppr cells of an 8 R width: centre cells 4 R b / sinh(b) / ppr
+    # = 0.6 R / ppr, the sphere's spacing or finer under the contact
+    "hertz": {"sphere": "shells", "width": 8.0, "depth": 6.0, "grading": 3.0,
+              "cells": 2 * args.ppr},
+}[args.geometry]  # fmt: skip
+for _key, _value in _preset.items():
+    if getattr(args, _key) is None:
+        setattr(args, _key, _value)
+if args.depth_cells is None and args.geometry == "hertz":
+    args.depth_cells = max(round(4 * args.ppr / 3), 1)
 
 comm = MPI.COMM_WORLD
 rank0 = comm.rank == 0
@@ -129,24 +201,37 @@ if rank0:
 # lowest particles start 0.02 dx above touching (contact thickness dx / 2).
 
 # +
-width, depth = 6.0 * R, 3.0 * R
+width, depth = args.width * R, args.depth * R
 nc = args.cells
-nz = max(nc // 2, 1)
+nz = args.depth_cells if args.depth_cells is not None else max(nc // 2, 1)
 msh = dolfinx.mesh.create_box(
     comm, [[-width / 2, -width / 2, -depth], [width / 2, width / 2, 0.0]],
     [nc, nc, nz], dolfinx.mesh.CellType.hexahedron,
 )  # fmt: skip
+if args.grading > 0.0:
+    # x -> W/2 sinh(b s) / sinh(b) (s = 2 x / W), z -> -D sinh(b t) / sinh(b) (t = -z / D):
+    # cells fine under the contact, coarse towards the far sides and the fixed bottom
+    b = args.grading
+    gx = msh.geometry.x
+    for c in (0, 1):
+        gx[:, c] = 0.5 * width * np.sinh(b * gx[:, c] / (0.5 * width)) / math.sinh(b)
+    gx[:, 2] = -depth * np.sinh(b * (-gx[:, 2] / depth)) / math.sinh(b)
 block = SolidPart(msh, Elastic(args.rho_block, e=args.e_block, pr=args.nu_block), name="block")
 bottom = block.locate_nodes(lambda x: np.isclose(x[2], -depth))
 block.add_bc(FixedNodes(bottom[bottom < block.n_owned]))
 
-ps = sphere([0.0, 0.0, 0.0], R, dx=dx, density=args.rho, exact_mass=True,
-            velocity=[0.0, 0.0, -v0])  # fmt: skip
-ps.x[:, 2] += -ps.x[:, 2].min() + 0.52 * dx
-ball = SPHPart(
-    ps, Material(Elastic(args.rho, e=args.e_sphere, pr=args.nu_sphere)),
-    formulation=Formulation.AVERAGED, name="sphere", comm=MPI.COMM_SELF,
-)  # fmt: skip
+sphere_mat = Material(Elastic(args.rho, e=args.e_sphere, pr=args.nu_sphere))
+ball: SPHPart | TotalLagrangianSPHPart
+if args.sphere == "shells":
+    ps = sphere_shells([0.0, 0.0, 0.0], R, dx=dx, density=args.rho, velocity=[0.0, 0.0, -v0])
+    ps.x[:, 2] += -ps.x[:, 2].min() + 0.52 * dx
+    ball = TotalLagrangianSPHPart(ps, sphere_mat, name="sphere")
+else:
+    ps = sphere([0.0, 0.0, 0.0], R, dx=dx, density=args.rho, exact_mass=True,
+                velocity=[0.0, 0.0, -v0])  # fmt: skip
+    ps.x[:, 2] += -ps.x[:, 2].min() + 0.52 * dx
+    ball = SPHPart(ps, sphere_mat, formulation=Formulation.AVERAGED, name="sphere",
+                   comm=MPI.COMM_SELF)  # fmt: skip
 contact = NodesToSurfaceContact(ball, block, penalty_scale=args.slsfac)
 # -
 
@@ -211,10 +296,13 @@ def faceted_impact(
         curve.append((t_c, f))
 
 
-t_facet, f_facet, curve_facet = faceted_impact(
-    float(ps.m.sum()), v0, layer_z * dx, layer_n.astype(float)
-)
-if rank0:
+if args.sphere == "lattice":
+    t_facet, f_facet, curve_facet = faceted_impact(
+        float(ps.m.sum()), v0, layer_z * dx, layer_n.astype(float)
+    )
+else:  # the shells' surface is a sphere: no flat layers (figures NaN, written as null)
+    t_facet, f_facet, curve_facet = math.nan, math.nan, np.zeros((0, 2))
+if rank0 and args.sphere == "lattice":
     print(f"faceted sphere: lowest layer {layer_n[0]} particles, next {layer_z[1] * dx * 1e3:.3g}"
           f" mm up; k_p = {k_particle:.3g} N/m; F_max {f_facet:.3f} N, "
           f"t_c {t_facet * 1e3:.3f} ms")  # fmt: skip
@@ -303,8 +391,9 @@ if rank0:
     th = np.linspace(0.0, t_hertz, 200)
     ax.plot(th * 1e3, f_hertz * np.sin(np.pi * th / t_hertz) ** 1.5, "k--",
             label=r"Hertz ($F_{max} \sin^{3/2}(\pi t / t_c)$)")  # fmt: skip
-    ax.plot(curve_facet[:, 0] * 1e3, curve_facet[:, 1], "C3:",
-            label="faceted lattice sphere (flat layers + penalty springs)")  # fmt: skip
+    if curve_facet.size:
+        ax.plot(curve_facet[:, 0] * 1e3, curve_facet[:, 1], "C3:",
+                label="faceted lattice sphere (flat layers + penalty springs)")  # fmt: skip
     ax.set_xlabel("t - t_first contact [ms]")
     ax.set_ylabel("contact force [N]")
     ax.set_title(f"R = {R * 1e3:g} mm, v = {v0:g} m/s, E = {args.e_sphere:.3g} / "

@@ -54,8 +54,9 @@ def test_time_loop_velocity_gradient_is_the_public_operator(dim: int, form: Form
     mode = formulation_spec(form).mode
     nlist = build_neighbours(public_ps.x, public_ps.h, support=CUBIC_SPLINE.support, mode=mode)
     public = velocity_gradient(public_ps, nlist, kernel=CUBIC_SPLINE, formulation=form)
-    # both see the same cloud: the part reorders nothing on one rank
-    np.testing.assert_array_equal(part.ps.gid[: part.n_owned], public_ps.gid)
+    # both see the same cloud; the part stores it in cell order: compare row by id
+    np.testing.assert_array_equal(np.sort(part.ps.gid[: part.n_owned]), public_ps.gid)
+    public = public[np.searchsorted(public_ps.gid, part.ps.gid[: part.n_owned])]
     scale = np.abs(public).max()
     assert scale > 1.0  # a gradient of order |a| was measured
     np.testing.assert_allclose(loop, public, rtol=0.0, atol=1e-12 * scale)

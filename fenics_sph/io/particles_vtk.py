@@ -571,7 +571,15 @@ class PartParticleWriter:
             return
         fields = self.part.output_fields()
         ids = fields.pop("id")
-        self._writer.write(t, self.part.x, fields, ids=ids)
+        x = self.part.x
+        if self._pcomm.size == 1 and not np.all(ids[1:] > ids[:-1]):
+            # an SPH part stores its particles in cell order: a part on one rank is written in
+            # the order of its ids, as given (a distributed part's pieces go by rank anyway)
+            order = np.argsort(ids, kind="stable")
+            ids = ids[order]
+            x = x[order]
+            fields = {k: v[order] for k, v in fields.items()}
+        self._writer.write(t, x, fields, ids=ids)
 
     def close(self, *, final_csv: bool = True) -> dict[str, str]:
         """Close the series and write ``particles_final*.csv``; returns ``{name: path}``."""
