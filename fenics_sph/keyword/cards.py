@@ -395,7 +395,7 @@ for _name in _ASCII_DATABASES:
         fixed=(("name", _name),),
     )
 
-#: Keywords the deck reader keeps as placeholders (``OtherProperty``: id and RO, the block kept
+#: Keywords the deck reader keeps as stand-in entities (``OtherProperty``: id and RO, the block kept
 #: verbatim in ``Deck.unsupported``) and the FE builders read on demand with
 #: :func:`~.reader.read_raw_block` (the orthotropic ply materials of composite shells).
 ON_DEMAND: dict[str, KeywordSpec] = {

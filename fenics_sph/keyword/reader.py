@@ -1402,7 +1402,7 @@ class _Reader:
 
 
 def _src(entity: Any) -> m.Source:
-    """Where an entity was read (a placeholder for entities built in code)."""
+    """Where an entity was read (``<model>``, line 0, for entities built in code)."""
     return entity.origin if entity.origin is not None else m.Source("<model>", 0)
 
 
@@ -1419,7 +1419,7 @@ def read_raw_block(raw: m.RawBlock, deck: m.Deck) -> list[Any]:
     """The entities of a kept block whose keyword is in :data:`~.cards.ON_DEMAND`.
 
     The deck reader keeps such blocks verbatim (``Deck.unsupported``, with an ``OtherProperty``
-    placeholder); the FE builders read them with this when they need their fields.
+    stand-in); the FE builders read them with this when they need their fields.
 
     Args:
         raw: The kept block.
