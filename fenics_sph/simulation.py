@@ -578,6 +578,7 @@ class Simulation:
                     break
         except InstabilityError as err:
             path = self._write_last_good()
+            self._abandon_output()
             if bar is not None:
                 bar.close()
             good = self._good
@@ -727,6 +728,24 @@ class Simulation:
                 plot_energies(directory / "glstat.csv", directory / "energies.png")
                 files["energies_png"] = str(directory / "energies.png")
         return files
+
+    def _abandon_output(self) -> None:
+        """Close the output files after an instability, writing nothing of the bad state.
+
+        Collective, as every stop of a run is: closing an ADIOS2 (VTX) file is, and a writer
+        left open was closed by the garbage collector at a different moment on each rank,
+        which deadlocked a later collective.
+        """
+        if self.output is None:
+            return
+        writers, self._writers = self._writers, []
+        for w in writers:
+            w.close(final_csv=False)
+        for r in self.recorders:
+            r.close()
+        if self._energy_file is not None:
+            self._energy_file.close()
+            self._energy_file = None
 
     # -- checkpoints and restart -------------------------------------------------------------
     def _stateful(self) -> dict[str, Part | Contact]:

@@ -154,5 +154,8 @@ def test_energy_jump_stops_the_run(tmp_path):
     nodes = [int(m.group(k)) for k in range(5, 9)]
     assert nodes == contact._sgid[contact.facet_nodes[seg]].tolist()
     assert err.last_good is not None
+    # the output files are closed by the stop itself (collectively): a VTX writer left to the
+    # garbage collector closed at a different moment on each rank and deadlocked the next test
+    assert not sim._writers and sim._energy_file is None
     MPI.COMM_WORLD.Barrier()
     assert all((out / f"last_good_{n}.csv").exists() for n in ("block", "slab"))
