@@ -15,6 +15,7 @@ contact survives its segments being eroded under the particles it holds.
 from __future__ import annotations
 
 import importlib.util
+import math
 import sys
 from pathlib import Path
 
@@ -106,3 +107,37 @@ def test_tiny_deck_conserves_mass_and_momentum_through_erosion(tmp_path):
     en = summary.energies
     assert en["eroded_internal"] > 0.0
     assert abs(en["energy_ratio"] - 1.0) < 0.01
+
+
+def test_ogrid_plate_mesh_quality():
+    """The O-grid quarter plate: every corner Jacobian positive and not sheared past 45 deg
+    (scaled >= 0.7), cells nearly square in plan (aspect <= 4) across the fine band, spacing h
+    there radially and through the thickness, the quarter disk's volume, and the node sets."""
+    for h in (1.0, 0.5, 0.33):
+        s = MP.PerforationSetup(h=h)
+        nodes, hexes = MP.plate_mesh(s)
+        jac, aspect = MP.hex_quality(nodes, hexes)
+        assert jac.min() > 0.7
+        centre = nodes[hexes].mean(axis=1)
+        r = np.hypot(centre[:, 0], centre[:, 1])
+        band = (r > s.band[0]) & (r < s.band[1])
+        assert aspect[band].max() <= 4.0
+        assert aspect.max() <= 20.0
+        nz = round(MP.PLATE_THICK / h)
+        assert hexes.shape[0] % nz == 0
+        rr = np.unique(np.round(np.hypot(nodes[:, 0], nodes[:, 1]), 9))
+        in_band = rr[(rr >= s.band[0] - 1e-9) & (rr <= s.band[1] + 1e-9)]
+        np.testing.assert_allclose(np.diff(in_band), (s.band[1] - s.band[0]) / round(6.0 / h))
+        # the prisms' volumes (shoelace area of the bottom quad times the layer height) fill
+        # the polygonal quarter disk inscribed in r_out (2 n sectors) times the thickness
+        x, y, z = (nodes[hexes][:, :, k] for k in range(3))
+        area = 0.5 * sum(x[:, i] * y[:, (i + 1) % 4] - x[:, (i + 1) % 4] * y[:, i]
+                         for i in range(4))  # fmt: skip
+        assert area.min() > 0.0  # counter-clockwise seen from +z
+        vol = area * (z[:, 4] - z[:, 0])
+        sectors = 2 * MP.n_core(s)
+        poly = 0.5 * s.r_out**2 * sectors * math.sin(0.5 * math.pi / sectors) * MP.PLATE_THICK
+        assert abs(vol.sum() - poly) < 1e-9 * poly
+        # symmetry planes exactly at 0, outer ring at r_out
+        assert np.count_nonzero(nodes[:, 0] == 0.0) == np.count_nonzero(nodes[:, 1] == 0.0)
+        assert np.isclose(np.hypot(nodes[:, 0], nodes[:, 1]).max(), s.r_out)

@@ -50,6 +50,7 @@ JC_A, JC_B, JC_N, JC_C, JC_M = 490.0, 807.0, 0.73, 0.0114, 0.94  # MPa, MPa, -, 
 TM, TR, CP = 1800.0, 293.0, 452.0  # K, K, mJ/(g K) = J/(kg K)
 EPSO = 5.0e-4 * 1.0e-3  # 5e-4 /s in 1/ms
 D1, D2, D3, D4, D5 = 0.0705, 1.732, -0.54, -0.015, 0.0
+DC, PD = 0.3, 0.0  # critical damage and damage threshold (Borvik et al. 2001, MAT 107)
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,16 @@ class PerforationSetup:
         damage: Johnson-Cook D1-D5 of the plate.
         elform: the plate's *SECTION_SOLID ELFORM (1 one-point with hourglass control, 2
             selective-reduced 2 x 2 x 2).
+        material: the plate's model: 107 ``*MAT_MODIFIED_JOHNSON_COOK`` (Borvik's coupled
+            damage: the deviator softens as (1 - beta D), erosion at D = DC = 0.3) or 15
+            ``*MAT_JOHNSON_COOK`` with a linear EOS (no softening, erosion at D = 1).
+        beta: MAT 107 BETA, the damage coupling (0: none).
+        mesh: "ogrid" (a quarter disk: square core, rings of spacing h across ``band``, graded
+            outwards) or "box" (the square of ``graded`` lines: h out to r_fine).
+        band: inner and outer radius of the O-grid's fine annulus (the nose's rim at 10 mm).
+        core: half-width of the O-grid's square core over band[0] (< 0.707).
+        n_core: cells along the core's edge (0: from ``aspect``).
+        aspect: largest sector width over h at the band's middle radius (when n_core is 0).
     """
 
     velocity: float = 200.0
@@ -94,6 +105,13 @@ class PerforationSetup:
     max_steps: int = 0
     damage: tuple[float, float, float, float, float] = (D1, D2, D3, D4, D5)
     elform: int = 1
+    mesh: str = "ogrid"
+    material: int = 107
+    beta: float = 1.0
+    band: tuple[float, float] = (7.0, 13.0)
+    core: float = 0.5
+    n_core: int = 0
+    aspect: float = 3.0
 
 
 def graded(h: float, r_fine: float, r_out: float, growth: float) -> np.ndarray:
@@ -109,15 +127,131 @@ def graded(h: float, r_fine: float, r_out: float, growth: float) -> np.ndarray:
     return np.asarray(xs)
 
 
+def polar_radii(
+    h: float, band: tuple[float, float], r_out: float, growth: float, dtheta: float
+) -> np.ndarray:
+    """Ring radii band[0] .. r_out: spacing about h across the band, then growing by ``growth``
+    but never wider than the sector (r dtheta), so that cells stay square in plan."""
+    n_band = max(1, round((band[1] - band[0]) / h))
+    rs = list(band[0] + (band[1] - band[0]) * np.arange(n_band + 1) / n_band)
+    w = (band[1] - band[0]) / n_band
+    while rs[-1] < r_out - 1e-9:
+        w = max(min(w * growth, rs[-1] * dtheta), w)
+        rs.append(min(rs[-1] + w, r_out))
+    if len(rs) > n_band + 2 and rs[-1] - rs[-2] < 0.5 * (rs[-2] - rs[-3]):
+        rs.pop(-2)  # no sliver at the edge
+    return np.asarray(rs)
+
+
+def n_core(s: PerforationSetup) -> int:
+    """Cells along an edge of the O-grid's square core (the quarter has 2 n_core sectors).
+
+    ``s.n_core`` when given, else the smallest n whose sectors are at most ``s.aspect`` h wide
+    at the middle of the band.
+    """
+    if s.n_core > 0:
+        return s.n_core
+    arc = 0.5 * math.pi * 0.5 * (s.band[0] + s.band[1])
+    return max(1, math.ceil(arc / (2.0 * s.aspect * s.h) - 1e-9))
+
+
+def ogrid_quads(s: PerforationSetup) -> tuple[np.ndarray, np.ndarray]:
+    """The quarter disk's O-grid: nodes (m, 2) and quadrilaterals (k, 4, counter-clockwise).
+
+    A square core [0, a]^2 (a = core * band[0]) of n x n cells under the nose; rings blended
+    from the square's outer edges to the circle r = band[0], their radial spacing going from
+    a / n to h on the diagonal (wider towards the axes); circular rings of spacing about h
+    across the band; rings growing by ``growth`` to r_out. Every ring has the 2 n sectors of
+    the core's outer edges, equal in angle on the circles.
+    """
+    n = n_core(s)
+    a = s.core * s.band[0]
+    if not a * math.sqrt(2.0) < s.band[0] - 1e-9:
+        raise ValueError(
+            f"PerforationSetup: the core's corner a sqrt(2) = {a * math.sqrt(2.0):g} mm must "
+            f"lie inside band[0] = {s.band[0]:g} mm (core < 0.707)"
+        )
+    g = np.linspace(0.0, a, n + 1)
+    cx, cy = np.meshgrid(g, g, indexing="ij")
+    nodes = [np.column_stack([cx.ravel(), cy.ravel()])]
+    cid = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    quads = [np.column_stack([cid[:-1, :-1].ravel(), cid[1:, :-1].ravel(),
+                              cid[1:, 1:].ravel(), cid[:-1, 1:].ravel()])]  # fmt: skip
+    # the core's outer boundary by angle: x = a (j = 0..n), then y = a (i = n-1..0)
+    ring = np.concatenate([cid[n, :], cid[n - 1 :: -1, n]])
+    sq = nodes[0][ring]
+    theta = 0.5 * math.pi * np.arange(2 * n + 1) / (2 * n)
+    circ = np.column_stack([np.cos(theta), np.sin(theta)])
+    circ[-1, 0] = 0.0  # exactly on the symmetry plane x = 0
+    # transition rings: spacing from a / n at the square to h at the circle, counted on the
+    # diagonal (the shortest ray, band[0] - a sqrt 2), so that no ring is thinner than that
+    gap = s.band[0] - a * math.sqrt(2.0)
+    s0, s1 = a / n, s.h
+    m = max(1, round(gap / (0.5 * (s0 + s1))))
+    w = np.linspace(s0, s1, m)
+    ts = np.cumsum(w) / w.sum()
+    rings = [(1.0 - t) * sq + t * s.band[0] * circ for t in ts[:-1]]
+    radii = polar_radii(s.h, s.band, s.r_out, s.growth, 0.25 * math.pi / n)
+    rings += [r * circ for r in radii]
+    count = nodes[0].shape[0]
+    prev = ring
+    nb = 2 * n + 1
+    for pts in rings:
+        ids = count + np.arange(nb)
+        nodes.append(pts)
+        count += nb
+        quads.append(np.column_stack([prev[:-1], ids[:-1], ids[1:], prev[1:]]))
+        prev = ids
+    return np.concatenate(nodes), np.concatenate(quads)
+
+
 def plate_mesh(s: PerforationSetup) -> tuple[np.ndarray, np.ndarray]:
     """Nodes (m, 3) and hexahedra (k, 8, LS-DYNA order, 0-based) of the quarter plate.
 
-    The plate spans 0 <= x, y <= r_out and -12 <= z <= 0 (impact face at z = 0).
+    The plate spans the quarter disk of radius r_out (O-grid, ``mesh="ogrid"``) or the square
+    0 <= x, y <= r_out (``mesh="box"``), and -12 <= z <= 0 (impact face at z = 0), with
+    round(12 / h) layers through the thickness.
     """
-    xs = graded(s.h, s.r_fine, s.r_out, s.growth)
     nz = max(1, round(PLATE_THICK / s.h))
     zs = np.linspace(-PLATE_THICK, 0.0, nz + 1)
-    return tensor_hexahedra(xs, xs, zs)
+    if s.mesh == "box":
+        xs = graded(s.h, s.r_fine, s.r_out, s.growth)
+        return tensor_hexahedra(xs, xs, zs)
+    if s.mesh != "ogrid":
+        raise ValueError(f"PerforationSetup: mesh must be 'ogrid' or 'box', got {s.mesh!r}")
+    xy, quads = ogrid_quads(s)
+    nn = xy.shape[0]
+    nodes = np.column_stack([np.tile(xy, (nz + 1, 1)), np.repeat(zs, nn)])
+    k = np.arange(nz)[:, None, None] * nn
+    bottom = quads[None, :, :] + k
+    hexes = np.concatenate([bottom, bottom + nn], axis=2).reshape(-1, 8)
+    return nodes, hexes
+
+
+def hex_quality(nodes: np.ndarray, hexes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Scaled corner Jacobians and edge aspect ratios of hexahedra (LS-DYNA node order).
+
+    Args:
+        nodes: (m, 3) coordinates.
+        hexes: (k, 8) 0-based node indices.
+
+    Returns:
+        (k,) the smallest of the 8 corner Jacobians det[e1, e2, e3] / (|e1| |e2| |e3|) (1 for a
+        cuboid, <= 0 for an inverted or degenerate corner) and (k,) the longest over the
+        shortest of the 12 edges.
+    """
+    x = nodes[hexes]  # (k, 8, 3)
+    # each corner's three edges, ordered so that the triple is right-handed for a good hex
+    nbr = np.array([[1, 3, 4], [2, 0, 5], [3, 1, 6], [0, 2, 7],
+                    [7, 5, 0], [4, 6, 1], [5, 7, 2], [6, 4, 3]])  # fmt: skip
+    e = x[:, nbr, :] - x[:, :, None, :]  # (k, 8, 3, 3)
+    det = np.linalg.det(e)
+    scale = np.prod(np.linalg.norm(e, axis=3), axis=2)
+    jac = (det / scale).min(axis=1)
+    edges = np.array([[0, 1], [1, 2], [2, 3], [3, 0], [4, 5], [5, 6], [6, 7], [7, 4],
+                      [0, 4], [1, 5], [2, 6], [3, 7]])  # fmt: skip
+    lens = np.linalg.norm(x[:, edges[:, 1]] - x[:, edges[:, 0]], axis=2)
+    return jac, lens.max(axis=1) / lens.min(axis=1)
 
 
 def projectile_lattice(s: PerforationSetup) -> tuple[np.ndarray, float]:
@@ -164,12 +298,48 @@ def _node_set(sid: int, ids: np.ndarray) -> list[str]:
     return lines
 
 
+def _plate_material(s: PerforationSetup) -> list[str]:
+    """The plate's *MAT cards (MID 2) and, for MAT 15, its *EOS_LINEAR_POLYNOMIAL (EOSID 2)."""
+    if s.material == 107:
+        return [
+            "*MAT_MODIFIED_JOHNSON_COOK",
+            "$      mid        ro         e        pr      beta       xsi        cp     alpha",
+            _card(2, RHO, E, NU, s.beta, 0.9, CP, 0.0),
+            "$    e0dot        tr        tm        t0     flag1     flag2",
+            _card(EPSO, TR, TM, TR, 0, 0),
+            "$        a         b         n         c         m",
+            _card(JC_A, JC_B, JC_N, JC_C, JC_M),
+            "$       q1        c1        q2        c2",
+            _card(0.0, 0.0, 0.0, 0.0),
+            "$       dc        pd        d1        d2        d3        d4        d5",
+            _card(DC, PD, *s.damage),
+            "$       tc      tauc",
+            _card(0.0, 0.0),
+        ]
+    if s.material != 15:
+        raise ValueError(f"PerforationSetup: material must be 107 or 15, got {s.material}")
+    g = E / (2.0 * (1.0 + NU))
+    k_bulk = E / (3.0 * (1.0 - 2.0 * NU))
+    return [
+        "*MAT_JOHNSON_COOK",
+        "$      mid        ro         g         e        pr       dtf        vp    rateop",
+        _card(2, RHO, g, E, NU, 0.0, 0.0, 0.0),
+        "$        a         b         n         c         m        tm        tr      epso",
+        _card(JC_A, JC_B, JC_N, JC_C, JC_M, TM, TR, EPSO),
+        "$       cp        pc     spall        it        d1        d2        d3        d4",
+        _card(CP, 0.0, 0.0, 0.0, *s.damage[:4]),
+        "$       d5      c2/p      erod     efmin    numint",
+        _card(s.damage[4], 0.0, 0.0, 0.0, 0.0),
+        "*EOS_LINEAR_POLYNOMIAL",
+        "$    eosid        c0        c1",
+        _card(2, 0.0, k_bulk),
+    ]
+
+
 def deck_text(s: PerforationSetup) -> str:
     """The keyword deck as text."""
     plate, hexes = plate_mesh(s)
     proj, mass = projectile_lattice(s)
-    g = E / (2.0 * (1.0 + NU))
-    k_bulk = E / (3.0 * (1.0 - 2.0 * NU))
     nid0 = 10 ** (len(str(plate.shape[0])) + 1) + 1  # particles after the plate nodes
     pmass = proj.shape[0] * mass * 4.0
     lines = [
@@ -179,8 +349,8 @@ def deck_text(s: PerforationSetup) -> str:
         "$ Units: mm, ms, g -> N, MPa, mm/ms = m/s, g/mm^3, mJ. Written by make_perforation.py",
         f"$ projectile: {proj.shape[0]} SPH particles (dx {s.dx_sph:g} mm) = {pmass:.2f} g in the"
         f" full model, {s.velocity:g} m/s",
-        f"$ plate: {hexes.shape[0]} hexahedra, {s.h:g} mm out to {s.r_fine:g} mm, clamped at"
-        f" {s.r_out:g} mm",
+        f"$ plate: {hexes.shape[0]} hexahedra ({s.mesh}), {s.h:g} mm in the plug zone, clamped"
+        f" at {s.r_out:g} mm",
         "*CONTROL_TERMINATION",
         _card(s.end_time, s.max_steps, 0.0, 0.0, 0.0),
         "*CONTROL_TIMESTEP",
@@ -207,25 +377,14 @@ def deck_text(s: PerforationSetup) -> str:
         _card(0.0, 0.0, 0.0, 0.0),
         "*PART",
         "plate (one-point hexahedra, Weldox 460 E)",
-        _card(2, 2, 2, 2, 1, 0, 0, 0),
+        _card(2, 2, 2, 2 if s.material == 15 else 0, 1, 0, 0, 0),
         "*SECTION_SOLID",
         _card(2, s.elform, 0),
         "*HOURGLASS",
         "$     hgid       ihq        qm       ibq        q1        q2    qb/vdc        qw",
         _card(1, 5, s.qm, 0, 1.5, 0.06, 0.1, 0.1),
         "$ Weldox 460 E: Borvik, Hopperstad, Berstad, Langseth, Eur. J. Mech. A/Solids 20 (2001)",
-        "*MAT_JOHNSON_COOK",
-        "$      mid        ro         g         e        pr       dtf        vp    rateop",
-        _card(2, RHO, g, E, NU, 0.0, 0.0, 0.0),
-        "$        a         b         n         c         m        tm        tr      epso",
-        _card(JC_A, JC_B, JC_N, JC_C, JC_M, TM, TR, EPSO),
-        "$       cp        pc     spall        it        d1        d2        d3        d4",
-        _card(CP, 0.0, 0.0, 0.0, *s.damage[:4]),
-        "$       d5      c2/p      erod     efmin    numint",
-        _card(s.damage[4], 0.0, 0.0, 0.0, 0.0),
-        "*EOS_LINEAR_POLYNOMIAL",
-        "$    eosid        c0        c1",
-        _card(2, 0.0, k_bulk),
+        *_plate_material(s),
         "*INITIAL_VELOCITY_GENERATION",
         _card(1, 2, 0.0, 0.0, 0.0, -s.velocity, 0, 0),
         _card(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0),
@@ -237,7 +396,11 @@ def deck_text(s: PerforationSetup) -> str:
     tol = 1e-9
     on_x0 = np.flatnonzero(np.abs(plate[:, 0]) < tol) + 1
     on_y0 = np.flatnonzero(np.abs(plate[:, 1]) < tol) + 1
-    edge = np.flatnonzero((plate[:, 0] > s.r_out - tol) | (plate[:, 1] > s.r_out - tol)) + 1
+    if s.mesh == "box":
+        outer = np.maximum(plate[:, 0], plate[:, 1])
+    else:
+        outer = np.hypot(plate[:, 0], plate[:, 1])
+    edge = np.flatnonzero(outer > s.r_out - 1e-6) + 1
     lines += [*_node_set(1, on_x0), "*BOUNDARY_SPC_SET", _card(1, 0, 1, 0, 0, 0, 0, 0)]
     lines += [*_node_set(2, on_y0), "*BOUNDARY_SPC_SET", _card(2, 0, 0, 1, 0, 0, 0, 0)]
     if s.clamped:
@@ -283,11 +446,13 @@ def main() -> None:
     parser.add_argument("--end-time", type=float, default=d.end_time, help="ENDTIM (ms)")
     parser.add_argument("--adaptive", action="store_true", help="failed cells become SPH")
     parser.add_argument("--elform", type=int, default=d.elform, help="plate ELFORM (1 or 2)")
+    parser.add_argument("--mesh", default=d.mesh, help="plate mesh: ogrid or box")
+    parser.add_argument("--material", type=int, default=d.material, help="plate MAT: 107 or 15")
     parser.add_argument("--out", default="perforation.k", help="deck file")
     a = parser.parse_args()
     s = PerforationSetup(velocity=a.velocity, h=a.h, dx_sph=a.dx_sph, r_fine=a.r_fine,
                          r_out=a.r_out, end_time=a.end_time, adaptive=a.adaptive,
-                         elform=a.elform)  # fmt: skip
+                         elform=a.elform, mesh=a.mesh, material=a.material)  # fmt: skip
     Path(a.out).write_text(deck_text(s))
     print(f"wrote {a.out}")
 

@@ -421,6 +421,7 @@ def build_solid_part(ctx: _Context, pid: int) -> tuple[DeckSolidPart, FEPartInfo
         kw = getattr(mat_card, "keyword", "?")
         log.issue(part, "PART", f"FE part {pid} uses *{kw} (MID {part.mid}), which solid "
                   "parts do not support (MAT_ELASTIC, MAT_PLASTIC_KINEMATIC, MAT_JOHNSON_COOK, "
+                  "MAT_MODIFIED_JOHNSON_COOK, "
                   f"MAT_ELASTIC_PLASTIC_HYDRO, MAT_NULL): its {n_el} solid element(s) are left "
                   "out")  # fmt: skip
         return None

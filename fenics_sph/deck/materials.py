@@ -1,7 +1,8 @@
 """Material and EOS cards of a deck as :class:`~fenics_sph.materials.Material` s.
 
-MAT 1 (ELASTIC), 3 (PLASTIC_KINEMATIC), 15 (JOHNSON_COOK), 10 (ELASTIC_PLASTIC_HYDRO), 9 (NULL)
-with ``*EOS_LINEAR_POLYNOMIAL`` or ``*EOS_GRUNEISEN``; shared by SPH and FE parts.
+MAT 1 (ELASTIC), 3 (PLASTIC_KINEMATIC), 15 (JOHNSON_COOK), 107 (MODIFIED_JOHNSON_COOK),
+10 (ELASTIC_PLASTIC_HYDRO), 9 (NULL) with ``*EOS_LINEAR_POLYNOMIAL`` or ``*EOS_GRUNEISEN``;
+shared by SPH and FE parts.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from fenics_sph.materials.strength import (
     ElasticPlasticHydro,
     JohnsonCook,
     Material,
+    ModifiedJohnsonCook,
     Null,
     PlasticKinematic,
 )
@@ -64,6 +66,34 @@ def _johnson_cook(mat: km.MatJohnsonCook, log: _Log) -> JohnsonCook:
         pc=mat.pc if mat.pc < 0.0 else -math.inf,
         d1=mat.d1, d2=mat.d2, d3=mat.d3, d4=mat.d4, d5=mat.d5, efmin=mat.efmin,
         spall=int(mat.spall) if mat.pc < 0.0 else 0, erode=mat.erod == 0.0,
+    )  # fmt: skip
+
+
+def _modified_johnson_cook(mat: km.MatModifiedJohnsonCook, log: _Log) -> ModifiedJohnsonCook:
+    if mat.flag1 != 0.0:
+        log.issue(mat, mat.keyword, "FLAG1 = 1 (Zerilli-Armstrong) is not simulated: the fields "
+                  "are read as the modified Johnson-Cook A, B, N, C, M, Q1, C1, Q2, C2",
+                  "flag1")  # fmt: skip
+    if mat.flag2 != 0.0:
+        log.issue(mat, mat.keyword, "FLAG2 = 1 (Cockcroft-Latham) is not simulated: no "
+                  "fracture criterion", "flag2")  # fmt: skip
+    if mat.alpha:
+        log.note(mat, mat.keyword, "ALPHA (thermal expansion) is ignored", "alpha")
+    if mat.beta:
+        log.note(mat, mat.keyword, f"BETA {mat.beta:g}: the damage softens the deviatoric "
+                 "stress (1 - BETA D); the pressure (K mu from E, PR) is not softened",
+                 "beta")  # fmt: skip
+    jc = mat.flag2 == 0.0
+    tm = _positive_or(mat.tm, math.inf)
+    return ModifiedJohnsonCook(
+        mat.ro, e=mat.e, pr=mat.pr, a=mat.a, b=mat.b, n=mat.n, c=mat.c,
+        m=mat.m if mat.m > 0.0 or math.isfinite(tm) else 1.0, tm=tm, tr=mat.tr, t0=mat.t0,
+        e0dot=_positive_or(mat.e0dot, 1.0), cp=_positive_or(mat.cp, math.inf), beta=mat.beta,
+        xsi=mat.xsi, q1=mat.q1, c1=mat.c1, q2=mat.q2, c2=mat.c2,
+        dc=_positive_or(mat.dc, 1.0) if jc else 1.0, pd=mat.pd if jc else 0.0,
+        d1=mat.d1 if jc else 0.0, d2=mat.d2 if jc else 0.0, d3=mat.d3 if jc else 0.0,
+        d4=mat.d4 if jc else 0.0, d5=mat.d5 if jc else 0.0,
+        tc=_positive_or(mat.tc, math.inf), tauc=_positive_or(mat.tauc, math.inf),
     )  # fmt: skip
 
 
@@ -135,6 +165,7 @@ _MATERIALS: dict[type, tuple[Callable[[Any, _Log], Any], bool]] = {
     km.MatElastic: (_elastic, False),
     km.MatPlasticKinematic: (_plastic_kinematic, False),
     km.MatJohnsonCook: (_johnson_cook, True),
+    km.MatModifiedJohnsonCook: (_modified_johnson_cook, False),
     km.MatElasticPlasticHydro: (_hydro, True),
     km.MatNull: (_null, True),
 }
@@ -175,6 +206,7 @@ def _material(
             part, deck,
             f"{kind} part {part.pid} uses *{mat.keyword} (MID {part.mid}), which {kind} parts "
             f"do not support; supported: MAT_ELASTIC, MAT_PLASTIC_KINEMATIC, MAT_JOHNSON_COOK, "
+            f"MAT_MODIFIED_JOHNSON_COOK, "
             f"MAT_ELASTIC_PLASTIC_HYDRO, MAT_NULL ({supported})",
             "mid",
         )  # fmt: skip

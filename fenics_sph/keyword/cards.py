@@ -153,6 +153,18 @@ KEYWORDS: dict[str, KeywordSpec] = {
         options=_T,
         store=_MAT,
     ),
+    "MAT_MODIFIED_JOHNSON_COOK": _spec(
+        m.MatModifiedJohnsonCook,
+        _TITLE,
+        card("mid ro e pr beta xsi cp alpha"),
+        card("e0dot tr tm t0 flag1 flag2"),
+        card("a b n c m"),
+        card("q1 c1 q2 c2"),
+        card("dc pd d1 d2 d3 d4 d5"),
+        card("tc tauc"),
+        options=_T,
+        store=_MAT,
+    ),
     "MAT_NULL": _spec(
         m.MatNull, _TITLE, card("mid ro pc mu terod cerod ym pr"), options=_T, store=_MAT
     ),
@@ -439,6 +451,7 @@ ALIASES: dict[str, str] = {
     "MAT_015": "MAT_JOHNSON_COOK",
     "MAT_020": "MAT_RIGID",
     "MAT_024": "MAT_PIECEWISE_LINEAR_PLASTICITY",
+    "MAT_107": "MAT_MODIFIED_JOHNSON_COOK",
 }
 
 #: Layouts of the keywords read into arrays or variable-length lists by dedicated handlers.

@@ -51,6 +51,7 @@ __all__ = [
     "MatEnhancedCompositeDamage",
     "MatJohnsonCook",
     "MatLaminatedCompositeFabric",
+    "MatModifiedJohnsonCook",
     "MatNull",
     "MatPiecewiseLinearPlasticity",
     "MatPlasticKinematic",
@@ -293,6 +294,49 @@ class MatJohnsonCook(Material):
     erod: float = 0.0
     efmin: float = 1.0e-6
     numint: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class MatModifiedJohnsonCook(Material):
+    """``*MAT_MODIFIED_JOHNSON_COOK`` (MAT_107, Borvik et al. 2001).
+
+    Modified Johnson-Cook flow stress (FLAG1 0) or Zerilli-Armstrong (FLAG1 1; the fields
+    A, B, N, C, M and Q1, C1, Q2, C2 then hold its parameters), the Johnson-Cook fracture
+    criterion with critical damage DC and threshold PD (FLAG2 0) or Cockcroft-Latham (FLAG2 1,
+    PD is then WC), damage coupling BETA, erosion at the critical temperature TC and the
+    critical shear stress TAUC.
+    """
+
+    e: float = 0.0
+    pr: float = 0.0
+    beta: float = 0.0
+    xsi: float = 0.0
+    cp: float = 0.0
+    alpha: float = 0.0
+    e0dot: float = 0.0
+    tr: float = 0.0
+    tm: float = 0.0
+    t0: float = 0.0
+    flag1: float = 0.0
+    flag2: float = 0.0
+    a: float = 0.0
+    b: float = 0.0
+    n: float = 0.0
+    c: float = 0.0
+    m: float = 0.0
+    q1: float = 0.0
+    c1: float = 0.0
+    q2: float = 0.0
+    c2: float = 0.0
+    dc: float = 0.0
+    pd: float = 0.0
+    d1: float = 0.0
+    d2: float = 0.0
+    d3: float = 0.0
+    d4: float = 0.0
+    d5: float = 0.0
+    tc: float = 0.0
+    tauc: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)

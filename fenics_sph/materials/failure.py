@@ -64,6 +64,7 @@ __all__ = [
     "failure_of",
     "johnson_cook_failure_strain",
     "principal_stress_max",
+    "principal_stress_range",
 ]
 
 _F8 = npt.NDArray[np.float64]
@@ -92,15 +93,23 @@ _P_FAILTM = 19
 _P_NCS = 20
 _P_FIDX = 21  # history column of the strength model's own failed flag, -1 for none
 _P_ERODE = 22  # 1: damage and add-erosion failures erode (status 2), 0: status 1
-_NPROPS = 23
+_P_DC = 23  # critical damage (MAT 107 DC; 1 for MAT 15)
+_P_PD = 24  # damage threshold (MAT 107 PD)
+_P_RATE = 25  # 0: 1 + D4 ln eps_dot* (MAT 15), 1: (1 + eps_dot*)^D4 (MAT 107)
+_P_BETA = 26  # damage coupling of the strength (the deviator is (1 - beta D) s~)
+_P_TC = 27  # critical temperature (MAT 107 TC)
+_P_TAUC = 28  # critical maximum shear stress (MAT 107 TAUC)
+_NPROPS = 29
 
 
 @numba.njit(**KERNEL_OPTIONS)
 def johnson_cook_failure_strain(
     d1: float, d2: float, d3: float, d4: float, d5: float, efmin: float,
-    triax: float, rate_star: float, tstar: float,
+    triax: float, rate_star: float, tstar: float, rate_form: int = 0,
 ) -> float:  # fmt: skip
     """``max(EFMIN, [D1 + D2 exp(D3 sigma*)] [1 + D4 ln eps_dot*] [1 + D5 T*])``.
+
+    With ``rate_form`` 1 the rate term is MAT 107's ``(1 + eps_dot*)^D4`` (no cut-off).
 
     Args:
         d1: D1.
@@ -112,9 +121,13 @@ def johnson_cook_failure_strain(
         triax: stress triaxiality ``sigma_m / sigma_eff`` (positive in tension).
         rate_star: ``eps_dot / EPSO`` (values below 1 are read as 1).
         tstar: homologous temperature (clipped to [0, 1]).
+        rate_form: 0 MAT 15's rate term, 1 MAT 107's.
     """
     ef = d1 + d2 * math.exp(d3 * triax)
-    if d4 != 0.0 and rate_star > 1.0:
+    if rate_form == 1:
+        if d4 != 0.0:
+            ef *= (1.0 + max(rate_star, 0.0)) ** d4
+    elif d4 != 0.0 and rate_star > 1.0:
         ef *= 1.0 + d4 * math.log(rate_star)
     if d5 != 0.0:
         ef *= 1.0 + d5 * min(max(tstar, 0.0), 1.0)
@@ -147,6 +160,31 @@ def principal_stress_max(s: np.ndarray, p: float) -> float:
 
 
 @numba.njit(**KERNEL_OPTIONS)
+def principal_stress_range(s: np.ndarray) -> float:
+    """``sigma_1 - sigma_3`` (twice the maximum shear stress) of a symmetric deviator (3, 3).
+
+    The eigenvalues ``2 sqrt(J2 / 3) cos(theta + 2 k pi / 3)`` as in
+    :func:`principal_stress_max`; the pressure cancels.
+    """
+    s00 = s[0, 0]
+    s11 = s[1, 1]
+    s22 = s[2, 2]
+    s01 = 0.5 * (s[0, 1] + s[1, 0])
+    s12 = 0.5 * (s[1, 2] + s[2, 1])
+    s02 = 0.5 * (s[0, 2] + s[2, 0])
+    j2 = 0.5 * (s00 * s00 + s11 * s11 + s22 * s22) + s01 * s01 + s12 * s12 + s02 * s02
+    if j2 <= 0.0:
+        return 0.0
+    j3 = (s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02)
+          + s02 * (s01 * s12 - s11 * s02))  # fmt: skip
+    c = 1.5 * math.sqrt(3.0) * j3 / j2**1.5
+    c = min(max(c, -1.0), 1.0)
+    theta = math.acos(c) / 3.0
+    r = 2.0 * math.sqrt(j2 / 3.0)
+    return r * (math.cos(theta) - math.cos(theta + 2.0 * math.pi / 3.0))
+
+
+@numba.njit(**KERNEL_OPTIONS)
 def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: np.ndarray,
            off: int) -> float:  # fmt: skip
     """Evaluate point failure; returns the new status (also in ``hist[off + 2]``)."""
@@ -166,20 +204,29 @@ def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: n
     new = STATUS_SOUND
     if fidx >= 0 and hist[fidx] != 0.0:  # the strength model failed the point itself (FS)
         new = erode
-    # Johnson-Cook damage
-    if fp[_P_JC] != 0.0 and dep > 0.0 and q > 0.0:
+    # Johnson-Cook damage; D_dot = DC / (eps_f - PD) eps_p_dot above PD (MAT 15: DC 1, PD 0)
+    dc = fp[_P_DC]
+    pd = fp[_P_PD]
+    if fp[_P_JC] != 0.0 and dep > 0.0 and q > 0.0 and ep > pd:
         tidx = int(fp[_P_TIDX])
         tstar = 0.0
         if tidx >= 0 and math.isfinite(fp[_P_TM]):
             tstar = (hist[tidx] - fp[_P_TR]) / (fp[_P_TM] - fp[_P_TR])
         rate_star = dep / (dt * fp[_P_EPSO]) if dt > 0.0 else 1.0
+        # sigma* of the effective (undamaged) stress: the deviator was softened by 1 - beta D
+        qe = q / (1.0 - fp[_P_BETA] * hist[off])
         ef = johnson_cook_failure_strain(
             fp[_P_D1], fp[_P_D1 + 1], fp[_P_D1 + 2], fp[_P_D1 + 3], fp[_P_D1 + 4], fp[_P_EFMIN],
-            -p / q, rate_star, tstar,
+            -p / qe, rate_star, tstar, int(fp[_P_RATE]),
         )  # fmt: skip
-        hist[off] += dep / ef
-        if hist[off] >= 1.0:
+        hist[off] += dc * min(dep, ep - pd) / max(ef - pd, 1.0e-12 * ef, 1.0e-300)
+        if hist[off] >= dc:
+            hist[off] = dc
             new = erode
+    if math.isfinite(fp[_P_TC]) and int(fp[_P_TIDX]) >= 0 and hist[int(fp[_P_TIDX])] >= fp[_P_TC]:
+        new = erode
+    if math.isfinite(fp[_P_TAUC]) and 0.5 * principal_stress_range(s) >= fp[_P_TAUC]:
+        new = erode
     # criteria counted towards NCS (*MAT_ADD_EROSION) and the plastic failure strain
     met = 0
     if ep >= fp[_P_FS]:
@@ -242,7 +289,7 @@ def failure_all(
     cut the tension of failed ones in their pressure update (SPH: ``p >= 0``).
 
     Args:
-        fprops: (23,) the :meth:`Failure.props`.
+        fprops: (29,) the :meth:`Failure.props`.
         s: (n, 3, 3) deviatoric stresses at the end of the step.
         p: (n,) pressures at the end of the step.
         hist: (n, nh) histories; ``hist[:, 0]`` the effective plastic strain, the failure's
@@ -290,6 +337,14 @@ class Failure:
         failed_index: history column of the strength model's own failed flag (-1: none).
         erode: failures delete the element / deactivate the particle (LS-DYNA EROD = 0); with
             False a failed point keeps only compression and is not removed.
+        dc: critical damage: failure at D = DC, D growing as DC / (eps_f - PD) d eps_p (MAT
+            107; 1 for MAT 15's D = int d eps_p / eps_f).
+        pd: damage threshold: no damage below this effective plastic strain (MAT 107 PD).
+        rate_form: 0 the rate term 1 + D4 ln eps_dot* (MAT 15), 1 (1 + eps_dot*)^D4 (MAT 107).
+        beta: the strength's damage coupling (its deviator is (1 - beta D) times the
+            effective one): sigma* is taken with the effective von Mises stress.
+        tc: critical temperature (MAT 107 TC; inf: none).
+        tauc: critical maximum shear stress (sigma_1 - sigma_3) / 2 (MAT 107 TAUC; inf: none).
     """
 
     d1: float = 0.0
@@ -316,6 +371,12 @@ class Failure:
     dtmin: float = 0.0
     failed_index: int = -1
     erode: bool = True
+    dc: float = 1.0
+    pd: float = 0.0
+    rate_form: int = 0
+    beta: float = 0.0
+    tc: float = math.inf
+    tauc: float = math.inf
 
     n_hist: ClassVar[int] = 3
     hist_names: ClassVar[tuple[str, ...]] = ("damage", "eps_p_seen", "failure_status")
@@ -348,6 +409,16 @@ class Failure:
             raise ValueError(f"{name}: NUMFIP must be >= 1, got {self.numfip}")
         if not self.dtmin >= 0.0:
             raise ValueError(f"{name}: DTMIN must be >= 0, got {self.dtmin}")
+        if not 0.0 < self.dc <= 1.0:
+            raise ValueError(f"{name}: DC must be in (0, 1], got {self.dc}")
+        if not self.pd >= 0.0:
+            raise ValueError(f"{name}: PD must be >= 0, got {self.pd}")
+        if self.rate_form not in (0, 1):
+            raise ValueError(f"{name}: rate_form must be 0 or 1, got {self.rate_form}")
+        if not (0.0 <= self.beta <= 1.0 and self.beta * self.dc < 1.0):
+            raise ValueError(f"{name}: BETA must be in [0, 1] with BETA DC < 1, got {self.beta}")
+        if not (self.tc > 0.0 and self.tauc > 0.0):
+            raise ValueError(f"{name}: TC and TAUC must be > 0, got {self.tc}, {self.tauc}")
         if self.jc_damage and self.johnson_cook_strain(0.0) <= 0.0 and self.efmin <= 0.0:
             raise ValueError(f"{name}: D1 + D2 must be > 0 (the failure strain at sigma* = 0)")
 
@@ -363,7 +434,7 @@ class Failure:
         return float(
             johnson_cook_failure_strain(
                 self.d1, self.d2, self.d3, self.d4, self.d5, self.efmin, triaxiality,
-                rate_star, tstar,
+                rate_star, tstar, self.rate_form,
             )
         )  # fmt: skip
 
@@ -375,10 +446,11 @@ class Failure:
             or math.isfinite(self.mxpres) or math.isfinite(self.mnpres)
             or math.isfinite(self.sigp1) or math.isfinite(self.sigvm)
             or math.isfinite(self.effeps) or math.isfinite(self.failtm) or self.dtmin > 0.0
+            or math.isfinite(self.tc) or math.isfinite(self.tauc)
         )  # fmt: skip
 
     def props(self) -> _F8:
-        """The criteria packed as (23,) float64 for :func:`failure_all`."""
+        """The criteria packed as (29,) float64 for :func:`failure_all`."""
         out = np.zeros(_NPROPS)
         out[_P_JC] = 1.0 if self.jc_damage else 0.0
         out[_P_D1 : _P_D1 + 5] = (self.d1, self.d2, self.d3, self.d4, self.d5)
@@ -399,6 +471,12 @@ class Failure:
         out[_P_NCS] = self.ncs
         out[_P_FIDX] = self.failed_index
         out[_P_ERODE] = 1.0 if self.erode else 0.0
+        out[_P_DC] = self.dc
+        out[_P_PD] = self.pd
+        out[_P_RATE] = self.rate_form
+        out[_P_BETA] = self.beta
+        out[_P_TC] = self.tc
+        out[_P_TAUC] = self.tauc
         return out
 
     def with_strength(self, strength: Any) -> Failure:
@@ -429,6 +507,11 @@ class Failure:
             kw["pc"] = float(strength.pc)
         if not bool(getattr(strength, "erode", True)):
             kw["erode"] = False
+        # MAT 107: critical damage, threshold, rate form, coupling, TC and TAUC
+        if int(getattr(strength, "lsdyna_type", 0)) == 107:
+            for key in ("dc", "pd", "rate_form", "beta", "tc", "tauc"):
+                if getattr(self, key) == getattr(Failure, key):
+                    kw[key] = getattr(strength, key)
         return replace(self, **kw)
 
 

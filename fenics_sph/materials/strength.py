@@ -50,6 +50,7 @@ __all__ = [
     "ElasticPlasticHydro",
     "JohnsonCook",
     "Material",
+    "ModifiedJohnsonCook",
     "Null",
     "PlasticKinematic",
     "default_eos",
@@ -706,6 +707,232 @@ class JohnsonCook(_HistMixin):
         return _johnson_cook_update
 
 
+# --- *MAT_MODIFIED_JOHNSON_COOK (MAT 107) ---------------------------------------------------------
+@numba.njit(**KERNEL_OPTIONS)
+def _mjc_yield(ep: float, props: np.ndarray) -> tuple[float, float]:
+    """``A + B ep^N + Q1 (1 - exp(-C1 ep)) + Q2 (1 - exp(-C2 ep))`` and its slope."""
+    sy, h = _jc_yield(ep, props)
+    q1 = props[13]
+    c1 = props[14]
+    q2 = props[15]
+    c2 = props[16]
+    if q1 != 0.0:
+        x = math.exp(-c1 * ep)
+        sy += q1 * (1.0 - x)
+        h += q1 * c1 * x
+    if q2 != 0.0:
+        x = math.exp(-c2 * ep)
+        sy += q2 * (1.0 - x)
+        h += q2 * c2 * x
+    return sy, h
+
+
+@numba.njit(**KERNEL_OPTIONS)
+def _modified_johnson_cook_update(
+    s: np.ndarray,
+    d: np.ndarray,
+    w: np.ndarray,
+    dt: float,
+    rho: float,
+    e: float,
+    props: np.ndarray,
+    hist: np.ndarray,
+) -> float:
+    g = props[0]
+    c = props[5]
+    m = props[6]
+    tm = props[7]
+    tr = props[8]
+    epso = props[9]
+    cp = props[10]
+    chi = props[11]
+    beta = props[12]
+    didx = int(props[17])
+    if hist[2] != 0.0:  # failed: no deviatoric strength left
+        s[:, :] = 0.0
+        return 0.0
+    # effective (undamaged) deviator s~ = s / (1 - beta D), D of the previous step (explicit)
+    keep = 1.0 - beta * hist[didx] if didx >= 0 else 1.0
+    if keep != 1.0:
+        _scale(s, 1.0 / keep)
+    _rotate(s, w, dt)
+    rate = _elastic_predictor(s, d, dt, g)
+    factor = (1.0 + rate / epso) ** c if c != 0.0 else 1.0
+    tstar = (hist[1] - tr) / (tm - tr)  # temperature lagged by one step (explicit)
+    if tstar > 0.0:
+        factor *= 1.0 - min(tstar, 1.0) ** m
+    q = _von_mises(s)
+    dwp = 0.0
+    if q > _mjc_yield(hist[0], props)[0] * factor:
+        dep, sy_n, sy_np1 = _return_iso(q, hist[0], g, _LAW_MJC, props, factor)
+        _scale(s, 1.0 - 3.0 * g * dep / q)
+        hist[0] += dep
+        dwp = keep * 0.5 * (sy_n + sy_np1) * dep  # the work of the (damaged) stress
+        hist[1] += chi * dwp / (rho * cp)
+    if keep != 1.0:
+        _scale(s, keep)
+    return dwp
+
+
+@dataclass(frozen=True)
+class ModifiedJohnsonCook(_HistMixin):
+    """Borvik's modified Johnson-Cook model with coupled damage, LS-DYNA MAT 107.
+
+    ``*MAT_MODIFIED_JOHNSON_COOK`` with FLAG1 = 0 and FLAG2 = 0 (Borvik, Hopperstad, Berstad
+    and Langseth 2001, *Eur. J. Mech. A/Solids* 20:685-712)::
+
+        sigma_eq = (1 - beta D) (A + B p^N + Q1 (1 - e^(-C1 p)) + Q2 (1 - e^(-C2 p)))
+                   (1 + eps_dot*)^C (1 - T*^M),
+        eps_dot* = eps_dot / E0DOT,  T* = (T - TR) / (TM - TR) clipped to [0, 1],
+        T_dot = XSI sigma_eq p_dot / (rho CP)          (adiabatic heating),
+
+    with ``p`` the effective plastic strain and the damage ``D`` of the Johnson-Cook fracture
+    criterion (evaluated by :class:`fenics_sph.materials.failure.Failure` with this model's DC,
+    PD, D1-D5, TC and TAUC: ``D_dot = DC / (p_f - PD) p_dot`` above the threshold PD, the
+    element erodes at D = DC). The coupling is the effective-stress concept: the radial return
+    acts on the undamaged deviator ``s~ = s / (1 - beta D)`` (D lagged by one step, as the
+    temperature), and the stress the forces see is ``(1 - beta D) s~``, so the elastic shear
+    modulus degrades with the flow stress. **Only the deviator** is softened: the pressure is
+    the part's, ``K mu`` from E and PR (or its EOS). ``eps_dot`` is the effective total strain
+    rate, as this code's MAT 15 uses (LS-DYNA MAT 15 VP = 0); Borvik's viscoplastic form uses
+    the plastic rate, the same once the flow is plastic. History: ``eps_p, temperature,
+    failed`` (``init_hist`` sets ``T = T0``, TR when T0 is 0).
+
+    Attributes:
+        rho0: RO.
+        e: E, Young's modulus.
+        pr: PR, Poisson's ratio.
+        beta: BETA, damage coupling (0 none, 1 full).
+        xsi: XSI, Taylor-Quinney coefficient.
+        cp: CP, specific heat (inf: no heating).
+        e0dot: E0DOT, reference strain rate (the ``epso`` the failure reads).
+        tr: TR, room temperature.
+        tm: TM, melt temperature (inf: no thermal softening).
+        t0: T0, initial temperature (0: TR).
+        a, b, n, c, m: A, B, N, C, M.
+        q1, c1, q2, c2: Q1, C1, Q2, C2, Voce hardening terms.
+        dc: DC, critical damage (erosion at D = DC).
+        pd: PD, damage threshold (effective plastic strain).
+        d1, d2, d3, d4, d5: D1-D5 of the fracture strain
+            ``p_f = (D1 + D2 exp(D3 sigma*)) (1 + eps_dot*)^D4 (1 + D5 T*)``.
+        tc: TC, critical temperature (inf: none).
+        tauc: TAUC, critical maximum shear stress (inf: none).
+    """
+
+    rho0: float
+    _: KW_ONLY
+    e: float
+    pr: float
+    a: float
+    beta: float = 0.0
+    xsi: float = 0.9
+    cp: float = math.inf
+    e0dot: float = 1.0
+    tr: float = 0.0
+    tm: float = math.inf
+    t0: float = 0.0
+    b: float = 0.0
+    n: float = 1.0
+    c: float = 0.0
+    m: float = 1.0
+    q1: float = 0.0
+    c1: float = 0.0
+    q2: float = 0.0
+    c2: float = 0.0
+    dc: float = 1.0
+    pd: float = 0.0
+    d1: float = 0.0
+    d2: float = 0.0
+    d3: float = 0.0
+    d4: float = 0.0
+    d5: float = 0.0
+    tc: float = math.inf
+    tauc: float = math.inf
+
+    lsdyna_keyword: ClassVar[str] = "*MAT_MODIFIED_JOHNSON_COOK"
+    lsdyna_type: ClassVar[int] = 107
+    hist_names: ClassVar[tuple[str, ...]] = ("eps_p", "temperature", "failed")
+    #: the failure's rate term is (1 + eps_dot*)^D4 (MAT 15: 1 + D4 ln eps_dot*)
+    rate_form: ClassVar[int] = 1
+    efmin: ClassVar[float] = 0.0
+
+    def __post_init__(self) -> None:
+        name = "ModifiedJohnsonCook"
+        _finite(
+            name, RO=self.rho0, E=self.e, PR=self.pr, A=self.a, B=self.b, N=self.n, C=self.c,
+            M=self.m, TR=self.tr, E0DOT=self.e0dot, BETA=self.beta, XSI=self.xsi, Q1=self.q1,
+            C1=self.c1, Q2=self.q2, C2=self.c2, DC=self.dc, PD=self.pd, D1=self.d1, D2=self.d2,
+            D3=self.d3, D4=self.d4, D5=self.d5, T0=self.t0,
+        )  # fmt: skip
+        _check_elastic(name, self.rho0, self.e, self.pr)
+        _check(self.a > 0.0, name, f"A must be > 0, got {self.a}")
+        _check(self.b >= 0.0, name, f"B must be >= 0, got {self.b}")
+        _check(self.n >= 0.0, name, f"N must be >= 0, got {self.n}")
+        _check(self.c >= 0.0, name, f"C must be >= 0, got {self.c}")
+        _check(self.m > 0.0, name, f"M must be > 0, got {self.m}")
+        _check(self.c1 >= 0.0 and self.c2 >= 0.0, name, "C1 and C2 must be >= 0")
+        _check(self.tm > self.tr, name, f"TM must be > TR, got TM={self.tm}, TR={self.tr}")
+        _check(self.e0dot > 0.0, name, f"E0DOT must be > 0, got {self.e0dot}")
+        _check(self.cp > 0.0, name, f"CP must be > 0, got {self.cp}")
+        _check(0.0 <= self.beta <= 1.0, name, f"BETA must be in [0, 1], got {self.beta}")
+        _check(0.0 <= self.xsi <= 1.0, name, f"XSI must be in [0, 1], got {self.xsi}")
+        _check(0.0 < self.dc <= 1.0, name, f"DC must be in (0, 1], got {self.dc}")
+        _check(self.beta * self.dc < 1.0, name, "BETA DC must be < 1 (no stress left)")
+        _check(self.pd >= 0.0, name, f"PD must be >= 0, got {self.pd}")
+        _check(self.tc > 0.0, name, f"TC must be > 0, got {self.tc}")
+        _check(self.tauc > 0.0, name, f"TAUC must be > 0, got {self.tauc}")
+
+    @property
+    def g(self) -> float:
+        """The shear modulus E / (2 (1 + PR))."""
+        return self.e / (2.0 * (1.0 + self.pr))
+
+    @property
+    def epso(self) -> float:
+        """E0DOT under the name the failure reads."""
+        return self.e0dot
+
+    @property
+    def jc_damage(self) -> bool:
+        """Whether the fracture criterion is on (any of D1-D5 non-zero)."""
+        return any((self.d1, self.d2, self.d3, self.d4, self.d5))
+
+    def shear_modulus(self) -> float:
+        """G."""
+        return self.g
+
+    def bulk_modulus(self) -> float:
+        """``E / (3 (1 - 2 PR))``."""
+        return self.e / (3.0 * (1.0 - 2.0 * self.pr))
+
+    def init_hist(self, n: int) -> _F8:
+        """(n, 3) float64 with ``eps_p = 0``, ``T = T0`` (TR when 0) and not failed."""
+        hist = np.zeros((n, 3), dtype=np.float64)
+        hist[:, 1] = self.t0 if self.t0 > 0.0 else self.tr
+        return hist
+
+    def props(self) -> _F8:
+        """``[G, 0, A, B, N, C, M, TM, TR, E0DOT, CP, XSI, BETA, Q1, C1, Q2, C2, didx]``.
+
+        ``didx`` is the history column of the damage (3, the failure's first column, right
+        after this model's three), -1 when no damage is computed (D1-D5 all 0).
+        """
+        didx = float(self.n_hist) if self.jc_damage and self.beta > 0.0 else -1.0
+        return np.array(
+            [
+                self.g, 0.0, self.a, self.b, self.n, self.c, self.m, self.tm, self.tr,
+                self.e0dot, self.cp, self.xsi, self.beta, self.q1, self.c1, self.q2, self.c2,
+                didx,
+            ],
+            dtype=np.float64,
+        )  # fmt: skip
+
+    @property
+    def update(self) -> Any:
+        """The jitted pointwise update (damage-coupled radial return, adiabatic heating)."""
+        return _modified_johnson_cook_update
+
+
 # --- *MAT_ELASTIC_PLASTIC_HYDRO (MAT 10) ----------------------------------------------------------
 @numba.njit(**KERNEL_OPTIONS)
 def _hydro_yield(ep: float, props: np.ndarray) -> tuple[float, float]:
@@ -725,6 +952,7 @@ def _hydro_yield(ep: float, props: np.ndarray) -> tuple[float, float]:
 
 _LAW_JC = 0
 _LAW_HYDRO = 1
+_LAW_MJC = 2
 
 
 @numba.njit(**KERNEL_OPTIONS)
@@ -732,6 +960,8 @@ def _yield(law: int, ep: float, props: np.ndarray) -> tuple[float, float]:
     """The one place that maps a hardening law to its function (keeps the kernels cacheable)."""
     if law == _LAW_JC:
         return _jc_yield(ep, props)
+    if law == _LAW_MJC:
+        return _mjc_yield(ep, props)
     return _hydro_yield(ep, props)
 
 
