@@ -160,6 +160,9 @@ parser.add_argument(
     "--elform", type=int, default=1, help="plate ELFORM: 1 one-point, 2 selective-reduced 2 x 2 x 2"
 )
 parser.add_argument("--adaptive", action="store_true", help="failed cells become SPH (ICPL 0)")
+parser.add_argument("--material", type=int, default=107,
+                    help="plate material: 107 (MAT_MODIFIED_JOHNSON_COOK, coupled damage) or 15")
+parser.add_argument("--mesh", default="ogrid", help="plate mesh: ogrid (default) or box")
 parser.add_argument("--out", default="demo_out/perforation", help="output directory")
 parser.add_argument("--json", default=None, help="write the figures as JSON")
 args, _ = parser.parse_known_args()
@@ -192,8 +195,9 @@ def run_speed(v: float) -> dict[str, float]:
     """Write the deck for impact speed v [m/s], run it (or reuse its run.json), return figures."""
     t_end = args.end_time if args.end_time is not None else 0.25
     setup = mp.PerforationSetup(
-        velocity=v, h=args.h, dx_sph=args.dx_sph, end_time=t_end, elform=args.elform
-    )
+        velocity=v, h=args.h, dx_sph=args.dx_sph, end_time=t_end, elform=args.elform,
+        material=args.material, mesh=args.mesh,
+    )  # fmt: skip
     run_dir = out / f"v{v:g}"
     deck_path = run_dir / "perforation.k"
     if args.reuse and (run_dir / "run.json").exists():

@@ -142,3 +142,48 @@ def test_bad_fields():
         _mjc(beta=1.5)
     with pytest.raises(ValueError, match="PD"):
         _mjc(pd=-0.1)
+
+
+def test_deck_card_fields(tmp_path):
+    """The perforation deck's *MAT_MODIFIED_JOHNSON_COOK reads into the model field by field;
+    FLAG2 = 1 (Cockcroft-Latham) is reported as not simulated, at its file and line."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    from fenics_sph.deck._common import _Log
+    from fenics_sph.deck.materials import _modified_johnson_cook
+    from fenics_sph.keyword import read_deck
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location(
+        "make_perforation", root / "demos" / "decks" / "make_perforation.py"
+    )
+    mp = importlib.util.module_from_spec(spec)
+    sys.modules["make_perforation"] = mp
+    spec.loader.exec_module(mp)
+    text = mp.deck_text(mp.PerforationSetup(h=3.0, dx_sph=5.0, r_out=24.0, growth=1.5))
+    path = tmp_path / "p.k"
+    path.write_text(text)
+    deck = read_deck(path)
+    log = _Log(deck, strict=False)
+    mat = _modified_johnson_cook(deck.materials[2], log)
+    assert isinstance(mat, ModifiedJohnsonCook)
+    assert (mat.a, mat.b, mat.n, mat.c, mat.m) == (490.0, 807.0, 0.73, 0.0114, 0.94)
+    assert (mat.dc, mat.pd, mat.beta, mat.xsi) == (0.3, 0.0, 1.0, 0.9)
+    assert (mat.d1, mat.d2, mat.d3, mat.d4, mat.d5) == (0.0705, 1.732, -0.54, -0.015, 0.0)
+    assert (mat.tm, mat.tr, mat.t0, mat.e0dot, mat.cp) == (1800.0, 293.0, 293.0, 5e-7, 452.0)
+    assert math.isinf(mat.tc) and math.isinf(mat.tauc) and not log.issues
+    fail = failure_of(mat)
+    assert (fail.dc, fail.rate_form, fail.beta, fail.epso) == (0.3, 1, 1.0, 5e-7)
+    flagged = text.replace(
+        f"{5e-4 * 1e-3:10.4g}{293.0:10.4g}{1800.0:10.4g}{293.0:10.4g}{0:10d}{0:10d}",
+        f"{5e-4 * 1e-3:10.4g}{293.0:10.4g}{1800.0:10.4g}{293.0:10.4g}{0:10d}{1:10d}",
+    )
+    assert flagged != text
+    path.write_text(flagged)
+    deck = read_deck(path)
+    log = _Log(deck, strict=False)
+    mat = _modified_johnson_cook(deck.materials[2], log)
+    assert not mat.jc_damage and len(log.issues) == 1
+    assert "FLAG2" in str(log.issues[0]) and "p.k:" in str(log.issues[0])

@@ -88,7 +88,8 @@ def _modified_johnson_cook(mat: km.MatModifiedJohnsonCook, log: _Log) -> Modifie
     return ModifiedJohnsonCook(
         mat.ro, e=mat.e, pr=mat.pr, a=mat.a, b=mat.b, n=mat.n, c=mat.c,
         m=mat.m if mat.m > 0.0 or math.isfinite(tm) else 1.0, tm=tm, tr=mat.tr, t0=mat.t0,
-        e0dot=_positive_or(mat.e0dot, 1.0), cp=_positive_or(mat.cp, math.inf), beta=mat.beta,
+        e0dot=_positive_or(mat.e0dot, 1.0), cp=_positive_or(mat.cp, math.inf),
+        beta=mat.beta if jc else 0.0,
         xsi=mat.xsi, q1=mat.q1, c1=mat.c1, q2=mat.q2, c2=mat.c2,
         dc=_positive_or(mat.dc, 1.0) if jc else 1.0, pd=mat.pd if jc else 0.0,
         d1=mat.d1 if jc else 0.0, d2=mat.d2 if jc else 0.0, d3=mat.d3 if jc else 0.0,
