@@ -54,3 +54,33 @@ def test_exposed_facets_become_segments():
     assert np.all(nrm[:, 2] > 0.0)  # outward: up, away from the cells left
     seg, dist, _, _ = contact.nearest(np.array([[1.5 * H, 1.5 * H, 1.2 * H]]), 0.5 * H)
     assert seg[0] >= 0 and abs(dist[0] - 0.2 * H) < 1e-12
+
+
+def test_penetration_into_an_exposed_face_is_ignored_then_grows():
+    """A particle inside the top layer, within reach of the middle plane: when the layer erodes,
+    the face it exposes does not throw the particle out with a spring compressed from nothing
+    (its penetration is kept as an initial one, LS-DYNA IGNORE = 1); pushed further in, the
+    particle feels the spring of the extra penetration only."""
+    comm = MPI.COMM_WORLD
+    msh = dolfinx.mesh.create_box(comm, [[0.0, 0.0, 0.0], [N * H, N * H, 2 * H]], [N, N, 2],
+                                  dolfinx.mesh.CellType.hexahedron)  # fmt: skip
+    mat = Material(PlasticKinematic(7850.0, e=2.0e11, pr=0.3, sigy=3.0e8),
+                   failure=Failure(failtm=1.0))  # fmt: skip
+    slab = SolidPart(msh, mat)
+    ps = box([1.5 * H, 1.5 * H, 1.1 * H], [2.5 * H, 2.5 * H, 1.2 * H], dx=H, density=7850.0)
+    probe = SPHPart(ps, Material(PlasticKinematic(7850.0, e=2.0e11, pr=0.3, sigy=3.0e8)))
+    contact = NodesToSurfaceContact(probe, slab, thickness=0.3 * H)
+    dt = 1.0e-7
+    contact.apply(0.0, dt)
+    assert contact.n_contacts == 0  # 0.9 H under the top face (totals over the ranks)
+    top = slab.mesh.geometry.x[slab.mesh.geometry.dofmaps[0][: slab.n_cells]][:, :, 2].mean(1) > H
+    slab.history[np.repeat(top, slab.n_points), slab._foff + 2] = 2.0
+    slab._fail_and_erode(dt, dt)
+    contact.apply(dt, dt)  # the middle plane is exposed: 0.1 H from the particle, t = 0.3 H
+    assert contact.n_contacts == 0 and contact.force[2] == 0.0
+    pushed = []
+    for step in (1, 2):
+        probe.x[: probe.n_owned, 2] -= 0.01 * H
+        contact.apply((1 + step) * dt, dt)
+        pushed.append(contact.force[2])
+    assert pushed[0] > 0.0 and np.isclose(pushed[1], 2.0 * pushed[0], rtol=1e-9)

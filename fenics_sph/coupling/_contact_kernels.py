@@ -293,7 +293,7 @@ def nearest_brute(points, xs, fnodes, fac, dist):
 def contact_forces(
     xp, vp, mp, act, thick, fp, xs, vs, fnodes, kseg, kslave, mseg, msum, mnode, soft,
     sofscl_dt2, lo, hi, start, items, origin, h, dims, vdc, fs, fd, dc, dt, ft, d0, init,
-    cfac, cw, cforce, cfel, estore, ediss, omega2, pen,
+    fresh, prevseg, cfac, cw, cforce, cfel, estore, ediss, omega2, pen,
 ):  # fmt: skip  # pragma: no cover - jitted
     """Penalty forces on the slave particles (gather form: each particle writes its own rows).
 
@@ -302,7 +302,9 @@ def contact_forces(
     side of the segment's plane the point is on, the tie-break of ``_nearest`` making that the
     outer side wherever a face in front of it meets the edge), penetration
     ``d = -g - d0_i > 0`` with ``d0_i`` the initial penetration still left (``init``: set it
-    from this pass; it only shrinks, LS-DYNA IGNORE = 1); normal force
+    from this pass; it only shrinks, LS-DYNA IGNORE = 1; likewise on a segment that erosion has
+    just exposed, ``fresh[f]``, for a particle that was not on it: ``prevseg[i] != f``); normal
+    force
     ``F_n = max(k d - c v_n, 0)`` with ``c = 2 VDC sqrt(k m*)``; Coulomb friction by an elastic
     tangential spring (stiffness k) capped at ``mu F_n``, ``mu = FD + (FS - FD) exp(-DC |v_t|)``.
 
@@ -367,7 +369,7 @@ def contact_forces(
             ft[i, 0] = ft[i, 1] = ft[i, 2] = 0.0
             d0[i] = 0.0
             continue
-        if init:
+        if init or (fresh[f] and prevseg[i] != f):
             d0[i] = max(d, 0.0)
         elif d < d0[i]:
             d0[i] = max(d, 0.0)  # the initial penetration is given up as the particle leaves

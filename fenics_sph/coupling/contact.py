@@ -27,7 +27,10 @@ point, so linear momentum balances to round-off. Penalty stiffness (LS-DYNA SOFT
 dt is the first time step, then frozen, so the stiffness stays constant. An initial
 penetration (found at the first pass) is not pushed out: it is subtracted from the
 penetration and given up as the particle leaves (LS-DYNA IGNORE = 1; IGNORE = 0 moves the node
-instead).
+instead). The same holds on a segment that the master's erosion has just exposed, for a
+particle that was not on it: a particle already within reach of the new face (next to the
+deleted cell, inside the plate) is not thrown out by a spring compressed from nothing (on the
+perforation demo's 0.5 mm plate that spring created 4 % of the total energy in one step).
 
 ``stable_dt()`` is ``0.8 / omega``, ``omega^2 = k (1/m_i + 1/m_node)``, over every particle
 within reach of a segment (before it touches, so the step is bounded when the contact starts):
@@ -330,9 +333,14 @@ class NodesToSurfaceContact:
         old_keys = [tuple(sorted(r)) for r in old_gid[old_fn].tolist()]
         facets, cells = self._exposed_facets()
         self._setup_segments(facets, cells)
-        new_index = {tuple(sorted(r)): i for i, r in
-                     enumerate(self._sgid[self.facet_nodes].tolist())}  # fmt: skip
+        new_keys = [tuple(sorted(r)) for r in self._sgid[self.facet_nodes].tolist()]
+        new_index = {k: i for i, k in enumerate(new_keys)}
         remap = np.array([new_index.get(k, -1) for k in old_keys] + [-1], dtype=np.int32)
+        # the segments erosion exposed: a particle already within reach of one (inside the
+        # plate, next to the eroded cell) keeps its penetration as an initial one (IGNORE = 1)
+        # instead of being thrown out by a spring compressed from nothing
+        old_set = set(old_keys)
+        self._fresh = np.array([k not in old_set for k in new_keys], dtype=np.bool_)
         self._rs = np.zeros_like(self.surface_x)
         self._gather_surface()
         # the last pass's positions of the surface nodes in the new numbering (a node new to
@@ -414,6 +422,7 @@ class NodesToSurfaceContact:
         rows = np.arange(no, dtype=np.int32)
         self._gather_pattern(sgid, imap.local_to_global(rows).astype(np.int64), rows)
         self._area = area
+        self._fresh = np.zeros(self.facet_nodes.shape[0], dtype=np.bool_)
 
     def _replicate_segments(
         self, gids: np.ndarray, xf: np.ndarray, kseg: np.ndarray, mnode: np.ndarray
@@ -547,9 +556,11 @@ class NodesToSurfaceContact:
                 self.facet_nodes, self._kseg, self._kslave, self._mseg, self._msum, self._mnode,
                 self.soft, sofscl_dt2, self._lo, self._hi, self._start, self._items, self._origin,
                 self._h, self._dims, self.vdc, self.fs, self.fd, self.dc, float(dt), self._ft,
-                self._d0, self._passes == 0 and self.ignore_initial, self._cfac, self._cw,
+                self._d0, self._passes == 0 and self.ignore_initial, self._fresh, self._pfac,
+                self._cfac, self._cw,
                 self._cforce, self._cfel, self._estore, self._ediss, self._omega2, self._pen,
             )  # fmt: skip
+            self._fresh[:] = False  # new segments are fresh for the pass that exposed them
             _ck.scatter_reactions(self._cfac, self._cw, self._cforce, self.facet_nodes, self._rs)
             if self._dist:
                 # reactions of the particles of all ranks onto the replicated surface nodes
