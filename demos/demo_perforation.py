@@ -35,7 +35,9 @@
 # * Weldox 460 E, Borvik et al. 2001 (Eur. J. Mech. A/Solids 20:685): E 200 GPa, nu 0.33,
 #   rho 7850 kg/m^3, Cp 452 J/(kg K); Johnson-Cook strength A 490 MPa, B 807 MPa, n 0.73,
 #   C 0.0114, m 0.94, reference rate 5e-4 /s, Tm 1800 K, Tr 293 K; damage D1 0.0705,
-#   D2 1.732, D3 -0.54, D4 -0.015, D5 0; Taylor-Quinney 0.9 (the code's default);
+#   D2 1.732, D3 -0.54, D4 -0.015, D5 0; Taylor-Quinney 0.9; critical damage D_C 0.3 and
+#   damage threshold p_d 0 of their coupled model (these two as recalled from Borvik et al.
+#   2001 and its use in Borvik et al. 2002 Part II, **not checked against a reachable copy**);
 # * experiment: ballistic limit 184.5 m/s, no perforation at 181.5 m/s (B8) and 184.8 m/s
 #   (B16) (Borvik et al. 2002, Table 1).
 #
@@ -58,12 +60,28 @@
 # * A quarter model: the planes x = 0 and y = 0 are symmetry planes, for the plate nodes by
 #   ``*BOUNDARY_SPC_SET`` (u_x = 0 on x = 0, u_y = 0 on y = 0) and for the projectile's
 #   particles by ``*BOUNDARY_SPH_SYMMETRY_PLANE``.
-# * The plate: one-point hexahedra of ``--h`` mm (12 / h through the thickness) out to 14 mm
-#   from the axis (the plug and its shear band at r = 10 mm), then growing by 1.25 a cell to
-#   the clamped edge at 50 mm (the real plate was clamped at a 500 mm diameter; its global
-#   deformation was small for blunt noses, 2-3 mm). Johnson-Cook strength with adiabatic
-#   heating and the Johnson-Cook damage; a cell whose point reaches D = 1 is eroded (its
-#   nodes stay as free masses, its energy is booked as eroded internal energy).
+# * The plate (``make_perforation.plate_mesh``, ``mesh="ogrid"``): one-point hexahedra on
+#   an O-grid of the quarter disk of radius 50 mm, clamped there (the real plate was clamped
+#   at a 500 mm diameter; its global deformation was small for blunt noses, 2-3 mm). A square
+#   core of 3.5 mm under the nose, rings blended from the square to the circle r = 7 mm, rings
+#   of radial spacing ``--h`` across the annulus 7-13 mm (the nose's rim and its shear band at
+#   r = 10 mm), then rings growing by 1.25 (never wider than the sector) to the edge;
+#   ``--h`` also through the thickness (12 / h layers). 2 n sectors over the quarter, n the
+#   smallest for which a sector is at most 3 h wide at r = 10 mm: every corner Jacobian is
+#   positive (scaled >= 0.707, at the core's corner), the aspect ratio is <= 3.4 in the band,
+#   <= 13 at the clamped edge (thin layers under wide outer sectors; h 0.5-1), checked by
+#   ``tests/test_perforation_deck.py``. ``--mesh box`` is the earlier square mesh.
+# * Its material (``--material 107``, the default): ``*MAT_MODIFIED_JOHNSON_COOK`` (MAT 107),
+#   Borvik et al.'s coupled model: the flow stress (A + B p^n)(1 + eps_dot*)^C (1 - T*^m) is
+#   softened by (1 - BETA D) with BETA 1, the damage grows as D_C / (p_f - p_d) dp above
+#   p_d = 0 with the Johnson-Cook fracture strain p_f = (D1 + D2 exp(D3 sigma*))
+#   (1 + eps_dot*)^D4 (1 + D5 T*), and a cell erodes when D reaches D_C = 0.3 (so just before
+#   fracture the band carries 70 % of the undamaged stress). Adiabatic heating, XSI 0.9. Only
+#   the deviator is softened (the pressure is K mu from E and PR); the rate is the total
+#   effective strain rate, as this code's MAT 15 (Borvik's viscoplastic form uses the plastic
+#   rate). ``--material 15``: ``*MAT_JOHNSON_COOK`` and a linear EOS, damage without softening,
+#   erosion at D = 1 (the earlier model). An eroded cell's nodes stay as free masses, its energy
+#   is booked as eroded internal energy.
 # * The projectile: SPH particles (``--dx-sph``), elastic-plastic as above. It is SPH
 #   because the code's only contact is particles against brick faces
 #   (``*CONTACT_AUTOMATIC_NODES_TO_SURFACE``): there is no brick-to-brick contact and
@@ -74,40 +92,57 @@
 #   part per run, and the projectile is one, so the sweep with conversion is built through the
 #   Python API (see the last section).
 #
-# ## Measured (h = 1 mm, dx_sph = 1.25 mm, ELFORM 1, 0.25 ms; 6,912 hexahedra, 3,224
-# particles in the quarter; host load 12-14 on 2 cores, 1 thread a run)
+# ## Measured
 #
-# | v_i [m/s] | v_r [m/s] | plate | eroded cells | steps | wall | energy ratio |
-# |---|---|---|---|---|---|---|
-# | 300 | 0 | dished 15 mm, no cell failed (max D 0.71; to 0.15 ms) | 0 | 2322 | 206 s | 1.0005 |
-# | 350 | 0 (rebound 48) | dished, no cell failed (max D 0.88) | 0 | 5253 | 860 s | 1.0003 |
-# | 400 | 48.6 | plugged | 276 | 6503 | 1257 s | 1.0002 |
-# | 500 | 287.2 | plugged | 360 | 8337 | 1678 s | 1.0001 |
-# | 600 | 417.2 | plugged | 386 | 8442 | 1356 s | 1.0001 |
+# dx_sph = 1.25 mm (3,224 particles in the quarter), ELFORM 1 (QM 0.1 stiffness hourglass
+# control), MAT 107 on the O-grid; 1,404 / 3,072 / 9,504 hexahedra at h = 1 / 0.75 / 0.5 mm.
+# Host: 2 cores shared by 4 sessions, load 4-12 during the runs, 1 thread a run, up to 6 runs
+# at once (so the wall times are only indicative). v_r is the projectile's speed at the end
+# (0: stopped or rebounding, the rebound in brackets).
 #
-# Recht-Ipson fit: a = 0.90, p = 2.10, **v_bl = 397 m/s against the experiment's 184.5 m/s
-# (+115 %)**: the 10 % target is missed by far. The plate is much too strong at this mesh:
-# up to 350 m/s it dishes (15 mm at the centre) instead of shearing out a plug, and when it
-# plugs, it takes more energy than the experiment's plate. Likely causes, in order:
+# | h [mm] | v_i [m/s] | v_r [m/s] | eroded cells | steps | end [ms] | wall | energy ratio |
+# |---|---|---|---|---|---|---|---|
+# | 1 | 300 | 0 (rebound 38.5) | 0 (max D 0.24) | 4943 | 0.25 | 565 s | 1.0003 |
+# | 1 | 350 | 84.7 | 72 | 4974 | 0.2 | 526 s | 1.0002 |
+# | 1 | 400 | 179.3 | 84 | 5505 | 0.2 | 804 s | 1.0001 |
+# | 1 | 500 | 323.0 | 136 | 4392 | 0.15 | 513 s | 1.0001 |
+# | 0.75 | 300 | 0 (rebound 26.0) | 28 | 8557 | 0.25 | 1247 s | 1.0004 |
+# | 0.75 | 350 | 131.6 | 128 | 7464 | 0.2 | 1182 s | 1.0002 |
+# | 0.75 | 400 | 218.8 | 186 | 10240 | 0.25 | 1611 s | 1.0001 |
+# | 0.75 | 500 | 343.0 | 253 | 6343 | 0.15 | 1142 s | 1.0002 |
+# | 0.5 | 300 | stopped by the contact's energy check at 0.058 ms (163 m/s, slowing) | | 3138 | | | 1.0010 |
+# | 0.5 | 400 | 257.9 | 503 | 10079 | 0.15 | 1466 s | 1.0007 |
 #
-# 1. **mesh size**: the shear band of the experiment is a fraction of a millimetre wide;
-#    1 mm cells spread it over at least one cell, so the strain there is lower and D = 1 is
-#    reached later. Refining helps strongly: at h = 0.75 mm (dx_sph 1.0 mm, 14,400 cells,
-#    2122 s to 0.12 ms) the 400 m/s shot leaves at 153 m/s, still slowing slightly (h = 1 mm:
-#    49 m/s), 485 cells eroded. An axisymmetric SPH model of this test (armorsim, above)
-#    reports its limit at 207.8 m/s with 0.4 mm particles and 184.1 m/s with 0.25 mm; a
-#    quarter model of 0.25 mm cells is 242,000 cells, out of reach of a 2-core host for a
-#    sweep (h = 2 mm never failed a cell at 300 m/s).
-# 2. **no damage softening**: Borvik et al. 2001 couple the damage to the stress
-#    (sigma_eq (1 - D), fracture at the critical damage D_C = 0.3), which localises the band;
-#    MAT 15 here accumulates D with no softening until it erodes the cell at D = 1.
-# 3. **one-point hexahedra**: part of the shear is carried by hourglass modes that the single
-#    point does not see (hourglass energy 6.7 % of the total at 300 m/s). ELFORM 2
-#    (``--elform 2``) at 300 m/s eroded 1213 cells with an energy ratio of 1.19: the
-#    selective-reduced element's erosion does not balance energy, so it is not used.
-# 4. thermal softening is included (adiabatic, chi 0.9; T reached 630-920 K) and is not the
-#    cause; the plate's clamped edge at 50 mm (500 mm in the test) makes it stiffer in
-#    bending, which the dishing below 400 m/s shows.
+# Recht-Ipson fits (the demo's least squares, p free with 3 perforating runs): h = 1 mm:
+# a 1.01, p 1.6, **v_bl 327 m/s**; h = 0.75 mm: a 0.85, p 2.2, **v_bl 322 m/s**. Against
+# the experiment's 184.5 m/s that is **+77 % / +75 %: the 10 % goal is missed**. With the
+# box mesh and MAT 15 at h = 1 mm (the earlier model) it was 397 m/s (+115 %).
+#
+# Mesh convergence at 400 m/s (MAT 107, O-grid): v_r = 179.3 / 218.8 / 257.9 m/s at
+# h = 1 / 0.75 / 0.5 mm (h = 0.5 to 0.15 ms, 10,079 steps, 1466 s, energy ratio 1.0007,
+# 503 cells eroded): the residual grows by the same 39 m/s at each 0.25 mm step, so it is
+# *not* converged at 0.5 mm and the limit still falls with refinement (the bracket is 300-350
+# m/s at h = 1 and 0.75 mm; the fits' v_bl differ by less than their spread because the
+# shape p is poorly fixed by three points). At 300 m/s the O-grid plates stop the projectile
+# at h = 1 and 0.75 mm (rebounds 38.5 and 26 m/s); at h = 0.5 mm the MAT 107 run was stopped
+# by the contact's event-energy check at 0.058 ms (163 m/s, still slowing), and a MAT 15 run
+# on the same mesh (no softening) was at 71 m/s and slowing at 0.123 ms when it was stopped
+# to free the cores (h = 0.75 mm MAT 107 at that time: about 62 m/s). So, in order:
+#
+# 1. **mesh size** is still the main cause: the O-grid puts 6 / 8 / 12 cells across the
+#    annulus 7-13 mm at h = 1 / 0.75 / 0.5 mm, and 12 / 16 / 24 through the thickness, and
+#    the answer keeps moving. Borvik's axisymmetric elements in the band were about
+#    0.2-0.25 mm; a quarter model at 0.25 mm is 62,000 cells at a step 1/4 of the 1 mm one,
+#    out of reach for a sweep on this host (0.5 mm: 25 minutes a run under load).
+# 2. **the coupled damage** (MAT 107, D_C 0.3) localises: at the same 1 mm the limit fell
+#    from 397 m/s (box mesh, MAT 15) to 327 m/s (O-grid, MAT 107), and every perforating run
+#    plugs with the band at the rim (max D = D_C in the eroded cells).
+# 3. the projectile's rim: a square lattice of 1.25 mm particles makes the nose's edge
+#    jagged by about a particle (the outermost particles lie between r = 9.2 and 9.9 mm,
+#    contact thickness 0.625 mm), wider than the 0.5 mm cells of the band; a polar lattice
+#    (rings of particles) would give the plug a circular edge. Not done.
+# 4. one-point hexahedra: the hourglass energy is 2-6 % of the total (less on finer meshes);
+#    the clamped edge at 50 mm (500 mm in the test) stiffens the plate in bending.
 #
 # Bricks converting to SPH (``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` ICPL 0) are not run: the deck
 # builder allows one SPH part per run and the projectile is that part.
@@ -116,9 +151,11 @@
 # velocity against impact velocity with the fit and the experiment's limit and stopped shots,
 # and the projectile's speed against time for each run.
 #
-# Run ``python demos/demo_perforation.py --speeds 300,350,400,500,600`` (about 2 hours on 2
-# loaded cores), ``--reuse`` to collect runs already in ``--out``, ``--h 2`` for a coarse
-# quick look. The deck each run writes (``v*/perforation.k``) also runs with ``fenics-sph run``.
+# Run ``python demos/demo_perforation.py`` (h = 0.75 mm, 300-500 m/s: about 1.5 hours on 2
+# loaded cores), ``--h 0.5`` for the finest sweep, ``--end-time`` to shorten the runs that
+# perforate early, ``--reuse`` to collect runs already in ``--out``, ``--h 1`` for a quicker
+# look, ``--material 15 --mesh box`` for the earlier model. The deck each run writes
+# (``v*/perforation.k``) also runs with ``fenics-sph run``.
 
 # +
 import argparse
@@ -150,8 +187,8 @@ V_BL_EXP = 184.5  # m/s, Borvik et al. 2002
 STOPPED_EXP = ((181.5, 0.0), (184.8, 0.0))  # tests B8 and B16: no perforation
 
 parser = argparse.ArgumentParser(description="blunt projectile perforating a Weldox 460 E plate")
-parser.add_argument("--speeds", default="300,350,400,500,600", help="impact speeds [m/s]")
-parser.add_argument("--h", type=float, default=1.0, help="plate cell size in the plug zone [mm]")
+parser.add_argument("--speeds", default="300,350,400,500", help="impact speeds [m/s]")
+parser.add_argument("--h", type=float, default=0.75, help="plate cell size in the plug zone [mm]")
 parser.add_argument("--dx-sph", type=float, default=1.25, help="projectile particle spacing [mm]")
 parser.add_argument("--end-time", type=float, default=None,
                     help="end time [ms] (default: 0.25 ms)")  # fmt: skip
@@ -309,7 +346,8 @@ if rank0:
 
     out.mkdir(parents=True, exist_ok=True)
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
-    ax.plot(vi, vr, "o", color="C0", label=f"this model (h = {args.h:g} mm, eroding bricks)")
+    what = f"MAT {args.material}, h = {args.h:g} mm, eroding bricks"
+    ax.plot(vi, vr, "o", color="C0", label=f"this model ({what})")
     if math.isfinite(fit["v_bl"]):
         vv = np.linspace(min(vi.min(), fit["v_bl"]) - 10, vi.max() + 10, 300)
         ax.plot(vv, recht_ipson(vv, fit["a"], fit["p"], fit["v_bl"]), "-", color="C0",
