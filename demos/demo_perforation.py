@@ -110,7 +110,7 @@
 # | 0.75 | 350 | 131.6 | 128 | 7464 | 0.2 | 1182 s | 1.0002 |
 # | 0.75 | 400 | 218.8 | 186 | 10240 | 0.25 | 1611 s | 1.0001 |
 # | 0.75 | 500 | 343.0 | 253 | 6343 | 0.15 | 1142 s | 1.0002 |
-# | 0.5 | 300 | stopped by the contact's energy check at 0.058 ms (163 m/s, slowing) | | 3138 | | | 1.0010 |
+# | 0.5 | 300 | contact check stopped it at 0.058 ms (163 m/s) | - | 3138 | - | - | 1.0010 |
 # | 0.5 | 400 | 257.9 | 503 | 10079 | 0.15 | 1466 s | 1.0007 |
 #
 # Recht-Ipson fits (the demo's least squares, p free with 3 perforating runs): h = 1 mm:
@@ -197,8 +197,12 @@ parser.add_argument(
     "--elform", type=int, default=1, help="plate ELFORM: 1 one-point, 2 selective-reduced 2 x 2 x 2"
 )
 parser.add_argument("--adaptive", action="store_true", help="failed cells become SPH (ICPL 0)")
-parser.add_argument("--material", type=int, default=107,
-                    help="plate material: 107 (MAT_MODIFIED_JOHNSON_COOK, coupled damage) or 15")
+parser.add_argument(
+    "--material",
+    type=int,
+    default=107,
+    help="plate material: 107 (MAT_MODIFIED_JOHNSON_COOK, coupled damage) or 15",
+)
 parser.add_argument("--mesh", default="ogrid", help="plate mesh: ogrid (default) or box")
 parser.add_argument("--out", default="demo_out/perforation", help="output directory")
 parser.add_argument("--json", default=None, help="write the figures as JSON")
