@@ -111,21 +111,28 @@
 # | 0.75 | 400 | 218.8 | 186 | 10240 | 0.25 | 1611 s | 1.0001 |
 # | 0.75 | 500 | 343.0 | 253 | 6343 | 0.15 | 1142 s | 1.0002 |
 # | 0.5 | 300 | contact check stopped it at 0.058 ms (163 m/s) | - | 3138 | - | - | 1.0010 |
+# | 0.5 | 320 | contact check stopped it at 0.049 ms (196 m/s) | - | 2658 | - | - | 1.0009 |
+# | 0.5 | 350 | 196.5 | 417 | 11508 | 0.18 | 1077 s | 1.0009 |
 # | 0.5 | 400 | 257.9 | 503 | 10079 | 0.15 | 1466 s | 1.0007 |
+# | 0.5 | 500 | 357.9 | 604 | 8844 | 0.12 | 1026 s | 1.0005 |
 #
 # Recht-Ipson fits (the demo's least squares, p free with 3 perforating runs): h = 1 mm:
-# a 1.01, p 1.6, **v_bl 327 m/s**; h = 0.75 mm: a 0.85, p 2.2, **v_bl 322 m/s**. Against
-# the experiment's 184.5 m/s that is **+77 % / +75 %: the 10 % goal is missed**. With the
-# box mesh and MAT 15 at h = 1 mm (the earlier model) it was 397 m/s (+115 %).
+# a 1.01, p 1.6, **v_bl 327 m/s**; h = 0.75 mm: a 0.85, p 2.2, **v_bl 322 m/s**; h = 0.5 mm:
+# a 0.79, p 2.7, **v_bl 290 m/s**, an extrapolation (no stopped run at 0.5 mm: below 350 m/s the
+# runs were stopped by the contact check; with p = 2 the same three points give about 265).
+# Against the experiment's 184.5 m/s that is **+77 % / +75 % / +57 %: the 10 % goal is
+# missed**. With the box mesh and MAT 15 at h = 1 mm (the earlier model) it was 397 m/s.
 #
 # Mesh convergence at 400 m/s (MAT 107, O-grid): v_r = 179.3 / 218.8 / 257.9 m/s at
-# h = 1 / 0.75 / 0.5 mm (h = 0.5 to 0.15 ms, 10,079 steps, 1466 s, energy ratio 1.0007,
-# 503 cells eroded): the residual grows by the same 39 m/s at each 0.25 mm step, so it is
+# h = 1 / 0.75 / 0.5 mm, and 84.7 / 131.6 / 196.5 m/s at 350 m/s: the residual grows by
+# about the same amount at each 0.25 mm step (39 / 39 m/s at 400, 47 / 65 at 350), so it is
 # *not* converged at 0.5 mm and the limit still falls with refinement (the bracket is 300-350
-# m/s at h = 1 and 0.75 mm; the fits' v_bl differ by less than their spread because the
-# shape p is poorly fixed by three points). At 300 m/s the O-grid plates stop the projectile
-# at h = 1 and 0.75 mm (rebounds 38.5 and 26 m/s); at h = 0.5 mm the MAT 107 run was stopped
-# by the contact's event-energy check at 0.058 ms (163 m/s, still slowing), and a MAT 15 run
+# m/s at h = 1 and 0.75 mm; their fits' v_bl differ by less than the fits' own spread, the
+# shape p being poorly fixed by three points). At 300 m/s the O-grid plates stop the projectile
+# at h = 1 and 0.75 mm (rebounds 38.5 and 26 m/s); at h = 0.5 mm the MAT 107 runs at 300 and
+# 320 m/s were stopped by the contact's event-energy check at 0.058 and 0.049 ms (an event of
+# 4.2 / 1.9 % of the total energy at the nose particle 1000038, whose segment eroded or that
+# slid onto a just-exposed face; the global energy ratio was 1.001), and a MAT 15 run
 # on the same mesh (no softening) was at 71 m/s and slowing at 0.123 ms when it was stopped
 # to free the cores (h = 0.75 mm MAT 107 at that time: about 62 m/s). So, in order:
 #
@@ -134,9 +141,9 @@
 #    the answer keeps moving. Borvik's axisymmetric elements in the band were about
 #    0.2-0.25 mm; a quarter model at 0.25 mm is 62,000 cells at a step 1/4 of the 1 mm one,
 #    out of reach for a sweep on this host (0.5 mm: 25 minutes a run under load).
-# 2. **the coupled damage** (MAT 107, D_C 0.3) localises: at the same 1 mm the limit fell
-#    from 397 m/s (box mesh, MAT 15) to 327 m/s (O-grid, MAT 107), and every perforating run
-#    plugs with the band at the rim (max D = D_C in the eroded cells).
+# 2. **the O-grid and the coupled damage together** (MAT 107, D_C 0.3) lowered the limit at
+#    the same 1 mm from 397 m/s (box mesh, MAT 15) to 327 m/s; the two were not separated
+#    (no MAT 15 sweep on the O-grid). Every perforating run eroded cells at D = D_C.
 # 3. the projectile's rim: a square lattice of 1.25 mm particles makes the nose's edge
 #    jagged by about a particle (the outermost particles lie between r = 9.2 and 9.9 mm,
 #    contact thickness 0.625 mm), wider than the 0.5 mm cells of the band; a polar lattice
@@ -147,9 +154,9 @@
 # Bricks converting to SPH (``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` ICPL 0) are not run: the deck
 # builder allows one SPH part per run and the projectile is that part.
 #
-# The plot (``residual_velocity.png``, copied to ``docs/validation/perforation.png``): residual
-# velocity against impact velocity with the fit and the experiment's limit and stopped shots,
-# and the projectile's speed against time for each run.
+# The plot (``residual_velocity.png``; the 0.75 mm sweep, the finest with a stopped run, is
+# ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
+# and the experiment's limit and stopped shots, and the projectile's speed against time.
 #
 # Run ``python demos/demo_perforation.py`` (h = 0.75 mm, 300-500 m/s: about 1.5 hours on 2
 # loaded cores), ``--h 0.5`` for the finest sweep, ``--end-time`` to shorten the runs that
