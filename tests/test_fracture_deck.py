@@ -106,3 +106,86 @@ def test_deck_solid_to_sph(tmp_path, capsys):
     mom = solid.m @ solid.v + debris.m[act] @ debris.v[act]
     assert np.max(np.abs(mom)) <= 1e-10 * m0 * 200.0  # the bar's momentum is 0
     assert abs(summary.energies["energy_ratio"] - 1.0) < 0.01
+
+
+def _bar_with_cluster(tmp_path: Path, adaptive: bool) -> Path:
+    """The bar deck plus 18 SPH particles of an elastic steel part (PID 3) at rest, a layer
+    just above the middle of the bar's top face (z = 5 mm): within reach of the debris of the
+    cells below it, beyond the particles' reach of nothing else (no contact is defined)."""
+    lines = ["*SECTION_SPH", f"{2:10d}{1.2:10.3g}", "*MAT_ELASTIC",
+             f"{2:10d}{7850.0:10.4g}{2.0e11:10.3g}{0.3:10.3g}", "*PART", "cluster",
+             f"{3:10d}{2:10d}{2:10d}", "*NODE"]  # fmt: skip
+    dx = 2.5e-3
+    pts = [(0.045 + i * dx, 0.00125 + j * dx, 0.00625) for i in range(6) for j in range(3)]
+    lines += [f"{1001 + k:8d}{x:16.8g}{y:16.8g}{z:16.8g}" for k, (x, y, z) in enumerate(pts)]
+    lines += ["*ELEMENT_SPH"]
+    lines += [f"{1001 + k:8d}{3:8d}{7850.0 * dx**3:16.8g}" for k in range(len(pts))]
+    if adaptive:
+        lines += ["*DEFINE_ADAPTIVE_SOLID_TO_SPH", f"{1:10d}{1:10d}{2:10d}{2:10d}"]
+    text = DECK.read_text().replace("*END", "\n".join(lines) + "\n*END")
+    path = Path(tmp_path) / f"bar_cluster_{int(adaptive)}.k"
+    if MPI.COMM_WORLD.rank == 0:
+        path.write_text(text)
+    MPI.COMM_WORLD.barrier()
+    return path
+
+
+def _run_bar_cluster(path: Path, comm: MPI.Comm) -> dict:
+    """Run the deck; the sums over the ranks of the mass, momentum, the cluster's momentum."""
+    from fenics_sph.deck import build_simulation
+    from fenics_sph.keyword import read_deck
+
+    sim, info = build_simulation(read_deck(path), comm=comm, progress=False)
+    sph = [p for p in sim.parts if hasattr(p, "ps")]
+    solid = next(p for p in sim.parts if not hasattr(p, "ps"))
+    assert len(sph) == 1  # the debris join the deck's SPH part: one neighbour search
+    part = sph[0]
+    act0 = part.active
+    m0 = comm.allreduce(
+        float(solid.m[: solid.n_owned].sum()) + float(part.m[: part.n_owned][act0].sum())
+    )
+    summary = sim.run(info.end_time)
+    n = part.n_owned
+    act = part.active
+    cluster = act & (part.ps.part[:n] == 3)
+    debris = act & (part.ps.part[:n] == 2)
+    ns = solid.n_owned
+    mom = solid.m[:ns] @ solid.v[:ns] + part.m[:n][act] @ part.v[:n][act]
+    return {
+        "m0": m0,
+        "m1": comm.allreduce(float(solid.m[:ns].sum()) + float(part.m[:n][act].sum())),
+        "momentum": comm.allreduce(mom),
+        "cluster": comm.allreduce(part.m[:n][cluster] @ part.v[:n][cluster]),
+        "n_cluster": comm.allreduce(int(cluster.sum())),
+        "n_debris": comm.allreduce(int(debris.sum())),
+        "n_eroded": int(solid.n_eroded),
+        "ratio": summary.energies["energy_ratio"],
+    }
+
+
+def test_debris_join_the_decks_sph_part_and_push_its_particles(tmp_path):
+    """A deck with particles of its own and *DEFINE_ADAPTIVE_SOLID_TO_SPH: the failed cells'
+    particles join the deck's SPH part (LS-DYNA's SPH parts share one neighbour search), so the
+    debris push the cluster resting above the bar, which without the conversion never moves
+    (no contact is defined). Mass and momentum of nodes plus particles stay to 1e-10, the
+    energy balance to 1 %; on 2 ranks the sums are the serial ones to 1e-10."""
+    tmp = MPI.COMM_WORLD.bcast(tmp_path, root=0)
+    plain = _run_bar_cluster(_bar_with_cluster(tmp, False), MPI.COMM_SELF)
+    scale = plain["m0"] * 200.0  # the bar's momentum is 0 (antisymmetric stretch)
+    assert plain["n_eroded"] > 0 and plain["n_debris"] == 0
+    assert np.linalg.norm(plain["cluster"]) <= 1e-16 * scale  # nothing reaches the cluster
+    path = _bar_with_cluster(tmp, True)
+    conv = _run_bar_cluster(path, MPI.COMM_SELF)
+    assert conv["n_debris"] == 8 * conv["n_eroded"] > 0
+    assert conv["n_cluster"] == 18
+    assert abs(conv["m1"] - conv["m0"]) <= 1e-10 * conv["m0"]
+    assert np.max(np.abs(conv["momentum"])) <= 1e-10 * scale
+    # the debris moved the cluster: a momentum far above round-off, of the debris' order
+    assert np.linalg.norm(conv["cluster"]) > 1e-4 * scale
+    assert abs(conv["ratio"] - 1.0) < 0.01
+    if MPI.COMM_WORLD.size == 2:
+        two = _run_bar_cluster(path, MPI.COMM_WORLD)
+        assert two["n_debris"] == conv["n_debris"] and two["n_cluster"] == 18
+        assert abs(two["m1"] - conv["m1"]) <= 1e-10 * conv["m0"]
+        np.testing.assert_allclose(two["momentum"], conv["momentum"], atol=1e-10 * scale)
+        np.testing.assert_allclose(two["cluster"], conv["cluster"], atol=1e-10 * scale)

@@ -34,6 +34,10 @@ The mapping (LS-DYNA Keyword User's Manual):
 * ``*RIGIDWALL_PLANAR`` (``_ID``, ``_FINITE``): a stonewall on the slave particles and FE nodes
   (NSID, NSIDEX, BOXID, OFFSET, chosen at t = 0 as LS-DYNA does) with friction FRIC.
 * ``*BOUNDARY_SPH_SYMMETRY_PLANE``: mirror ghosts.
+* ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` (ICPL 0; :mod:`fenics_sph.coupling.adaptive`): the
+  particles of every brick of IPID are reserved, inactive, in the run's one SPH part (part
+  IPSPH, the brick's material), so the debris of a failed cell and the deck's own particles
+  meet as LS-DYNA's SPH parts do; they meet the mesh through the contacts the deck defines.
 * ``*LOAD_BODY_X/Y/Z``: LS-DYNA's base acceleration; the body force acts opposite to it, so a
   curve of +9.81 on ``*LOAD_BODY_Z`` is gravity along -z. Only a constant curve is exact; a
   time-varying one is taken at t = 0 and reported.
@@ -59,6 +63,7 @@ Units are the deck's: nothing is converted.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -348,24 +353,41 @@ def _check_element_parts(deck: km.Deck) -> None:
 # --------------------------------------------------------------------------- solid to SPH
 
 
-def _adaptive_sph(
-    deck: km.Deck, fe_parts: list[Any], sph_part: Any, log: _Log, comm: MPI.Comm
-) -> list[Any]:
-    """The SPH parts that ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` makes of failing bricks.
+@dataclass(frozen=True)
+class _Reserve:
+    """The particles one ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` card reserves in a brick part."""
+
+    card: Any
+    conv: Any  # AdaptiveSolidToSPH
+    material: Material
+    label: str
+
+
+def _adaptive_reserves(
+    deck: km.Deck, fe_parts: list[Any], sph_pids: set[int], total_lagrangian: bool, log: _Log,
+    comm: MPI.Comm,
+) -> list[_Reserve]:  # fmt: skip
+    """The particle reserves of ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` (collective).
 
     One :class:`AdaptiveSolidToSPH` per card whose IPID is a hexahedral brick part with a
-    failure model; its reserve becomes an SPH part of its own (IPSPH, the brick's material,
-    CSLH from ISSPH), distributed over ``comm``. What cannot be done is reported: ICPL 1, a
-    part set, a deck that already has SPH particles (one SPH part per run).
+    failure model: its ``NQ^3`` particles a cell (IPSPH, the brick's material, CSLH from
+    ISSPH) join the run's one SPH part, inactive until their cell fails, so debris and the
+    deck's particles share one neighbour search as LS-DYNA's SPH parts do. Each card's global
+    ids follow the deck's particles and the earlier cards'. What cannot be done is reported:
+    ICPL 1, a part set, an IPSPH that is already an SPH part, a total-Lagrangian deck (FORM 7/8:
+    its particles have no current-configuration neighbours for debris to join).
     """
     from fenics_sph.coupling.adaptive import AdaptiveSolidToSPH
 
-    out: list[Any] = []
+    out: list[_Reserve] = []
     by_pid = {int(getattr(p, "pid", -1)): p for p in fe_parts}
+    gid_next = int(deck.sph.nid.max(initial=0)) + 1
+    taken = set(sph_pids)
     for card in deck.adaptive_sph:
         kw = "DEFINE_ADAPTIVE_SOLID_TO_SPH"
         why = None
         solid = by_pid.get(int(card.ipid))
+        pid = int(card.ipsph) or int(card.ipid)
         if card.ipid <= 0:
             why = "IPID must be a part id (part sets are not simulated)"
         elif solid is None:
@@ -374,8 +396,12 @@ def _adaptive_sph(
             why = f"part {card.ipid} is not made of hexahedra"
         elif getattr(solid, "failure", None) is None:
             why = f"part {card.ipid}'s material cannot fail (no damage or erosion criterion)"
-        elif sph_part is not None or out:
-            why = "the deck has SPH particles already (one SPH part per run)"
+        elif total_lagrangian:
+            why = (f"the deck's particles are total-Lagrangian (*CONTROL_SPH FORM "
+                   f"{deck.control_sph.form}): debris particles cannot join them")  # fmt: skip
+        elif pid in taken:
+            why = (f"IPSPH {pid} is already an SPH part of the run: the debris need a part id "
+                   "of their own")  # fmt: skip
         if why is not None:
             log.issue(card, kw, f"not simulated: {why}")
             continue
@@ -388,23 +414,30 @@ def _adaptive_sph(
         if card.issph and not isinstance(sec, km.SectionSPH):
             log.issue(card, kw, f"ISSPH {card.issph} is not a *SECTION_SPH: CSLH 1.2", "issph")
         with from_card(card, deck):
-            conv = AdaptiveSolidToSPH(solid, nq=max(int(card.nq), 1),
-                                      pid=int(card.ipsph) or int(card.ipid), cslh=cslh,
-                                      gid_offset=int(deck.sph.nid.max(initial=0)) + 1)  # fmt: skip
-            csph = deck.control_sph
-            form = int(csph.form) if int(csph.form) in (0, 1, 2, 3) else 0
-            bulk = deck.control_bulk_viscosity
-            sph = SPHPart(conv.particles, {conv.pid: solid.material}, formulation=form,
-                          viscosity=ArtificialViscosity.from_lsdyna(bulk.q1, bulk.q2),
-                          conductivity=ArtificialConductivity(0.0), name="debris",
-                          comm=comm)  # fmt: skip
-            conv.bind(sph)
-        sph.part_labels = {conv.pid: f"part {conv.pid} (debris of part {card.ipid})"}
+            conv = AdaptiveSolidToSPH(solid, nq=max(int(card.nq), 1), pid=pid, cslh=cslh,
+                                      gid_offset=gid_next)  # fmt: skip
+        gid_next += conv.k * int(comm.allreduce(solid.n_cells))
+        taken.add(pid)
+        out.append(_Reserve(card, conv, solid.material, f"part {pid} (debris of part {card.ipid})"))
         log.note(card, kw, f"part {card.ipid}: {conv.particles.n} SPH particles of part "
-                 f"{conv.pid} reserved ({conv.k} a cell at its Gauss points, inactive until "
+                 f"{pid} reserved ({conv.k} a cell at its Gauss points, inactive until "
                  "the cell fails; ICPL 0, free debris)")  # fmt: skip
-        out.append(sph)
     return out
+
+
+def _debris_part(deck: km.Deck, reserves: list[_Reserve], comm: MPI.Comm) -> SPHPart:
+    """The SPH part of a deck without particles of its own: the reserves' debris alone."""
+    csph = deck.control_sph
+    form = int(csph.form) if int(csph.form) in (0, 1, 2, 3) else 0
+    bulk = deck.control_bulk_viscosity
+    ps = ParticleSet.concatenate([r.conv.particles for r in reserves])
+    with from_card(reserves[0].card, deck):
+        sph = SPHPart(ps, {r.conv.pid: r.material for r in reserves}, formulation=form,
+                      viscosity=ArtificialViscosity.from_lsdyna(bulk.q1, bulk.q2),
+                      conductivity=ArtificialConductivity(0.0), name="debris",
+                      comm=comm)  # fmt: skip
+    sph.part_labels = {r.conv.pid: r.label for r in reserves}
+    return sph
 
 
 # --------------------------------------------------------------------------- walls
@@ -630,13 +663,16 @@ class _SPHBuild:
         """The particles this rank owns, at their deck coordinates (x, y, z even in 2D)."""
         gid = self.part.ps.gid[: self.part.n_owned]
         order = np.argsort(self.nid, kind="stable")
-        rows = order[np.searchsorted(self.nid, gid, sorter=order)]
-        return _NodeGroup(self.part.name, self.x3[rows], gid)
+        pos = np.minimum(np.searchsorted(self.nid, gid, sorter=order), max(self.nid.size - 1, 0))
+        rows = order[pos]
+        deck = self.nid[rows] == gid  # not the reserved debris of *DEFINE_ADAPTIVE_SOLID_TO_SPH
+        return _NodeGroup(self.part.name, self.x3[rows[deck]], gid[deck])
 
     def count(self) -> tuple[int, float]:
         """Number and mass of the particles over the ranks of the part (collective)."""
         part = self.part
-        local = (part.n_owned, float(part.m.sum()))
+        act = part.ps.active[: part.n_owned]  # not the inactive reserve of debris
+        local = (int(act.sum()), float(part.m[act].sum()))
         if not getattr(part, "distributed", False):
             return local
         n, m = zip(*part.comm.allgather(local), strict=True)
@@ -674,11 +710,16 @@ def _control_sph_options(csph: km.ControlSPH, log: _Log) -> None:
             log.note(csph, "CONTROL_SPH", what, name)
 
 
-def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBuild:
+def _build_sph(
+    deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm, reserves: Sequence[_Reserve] = ()
+) -> _SPHBuild:
     """The one SPH part of the deck's particles, distributed over ``comm`` (collective).
 
     Every rank builds the whole particle set from the deck; the part keeps this rank's share
     (RCB domains, :mod:`fenics_sph.sph.distributed`) when ``comm`` has more than one rank.
+    The ``reserves`` of ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` (each rank's own cells' particles)
+    join the part, inactive, with their bricks' materials: the deck's particles are then
+    dealt out over the ranks first, so that every rank gives its own share.
     """
     csph = deck.control_sph
     sph = deck.sph
@@ -779,6 +820,13 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
             dim, x3[:, :dim].copy(), v3[:, :dim].copy(), sph.mass.copy(), rho, h, e=e,
             part=sph.pid, gid=nid,
         )  # fmt: skip
+    if reserves and dim == 3:  # (2D: refused below, a 2D deck with solid parts)
+        if comm.size > 1:  # each rank's share, as the reserves are
+            ps = ps.subset(np.arange(comm.rank, ps.n, comm.size))
+        ps = ParticleSet.concatenate([ps, *(r.conv.particles for r in reserves)])
+        for r in reserves:
+            materials[r.conv.pid] = r.material
+            smoothing[r.conv.pid] = SmoothingLength()
     box = None
     if csph.boxid:
         if csph.boxid not in deck.boxes:
@@ -806,6 +854,7 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
         else f"part {pid}"
         for pid in pids_present
     }
+    labels.update({r.conv.pid: r.label for r in reserves})
     if total_lagrangian:
         tl = _total_lagrangian(deck, csph, log, ps, materials, viscosity, kernel, planes, maxv,
                                box, comm)  # fmt: skip
@@ -993,14 +1042,25 @@ def build_simulation(
             file=deck.source,
         )
     _check_element_parts(deck)
-    built = _build_sph(deck, log, t_end, comm) if len(deck.sph) else None
+    reserves: list[_Reserve] = []
+    if deck.adaptive_sph:  # the bricks first: their failing cells' particles join the SPH part
+        fe_parts, fe_infos = build_fe_parts(deck, comm=comm, log=log, end_time=t_end)
+        sph_pids = {int(p) for p in np.unique(deck.sph.pid)} if len(deck.sph) else set()
+        tl = len(deck.sph) > 0 and deck.control_sph.form in _TL_FORMS
+        reserves = _adaptive_reserves(deck, fe_parts, sph_pids, tl, log, comm)
+    built = _build_sph(deck, log, t_end, comm, reserves) if len(deck.sph) else None
     dim = built.dim if built is not None else 3
-    fe_parts, fe_infos = build_fe_parts(deck, comm=comm, log=log, end_time=t_end)
+    if not deck.adaptive_sph:
+        fe_parts, fe_infos = build_fe_parts(deck, comm=comm, log=log, end_time=t_end)
     if fe_parts and dim != 3:
         raise _fail(deck.control_sph, deck, f"a {dim}D SPH deck with solid parts: solids are "
                     "3D, set IDIM 3", "idim")  # fmt: skip
     sph_part = built.part if built is not None else None
-    debris = _adaptive_sph(deck, fe_parts, sph_part, log, comm)
+    debris: list[Any] = []
+    if reserves and sph_part is None:
+        debris = [_debris_part(deck, reserves, comm)]
+    for r in reserves:
+        r.conv.bind(sph_part if sph_part is not None else debris[0])
     parts: list[Any] = ([sph_part] if sph_part is not None else []) + fe_parts + debris
     if not parts:
         raise KeywordError(
