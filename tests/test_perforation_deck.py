@@ -22,6 +22,7 @@ from pathlib import Path
 from mpi4py import MPI
 
 import numpy as np
+import pytest
 
 from fenics_sph.cli import main
 from fenics_sph.deck import build_simulation
@@ -71,13 +72,16 @@ def test_geometry_of_the_quarter_model():
     assert np.all(np.diff(xs) > 0.0)
 
 
-def test_info_simulates_the_whole_deck(tmp_path, capsys):
-    deck = _deck(tmp_path, MP.PerforationSetup(h=3.0, dx_sph=5.0))
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_info_simulates_the_whole_deck(tmp_path, capsys, adaptive):
+    """The deck (MAT 107 bricks, no EOS) is simulated whole, with the debris conversion too."""
+    deck = _deck(tmp_path, MP.PerforationSetup(h=3.0, dx_sph=5.0, adaptive=adaptive))
     assert main(["info", str(deck)]) == 0
     out = capsys.readouterr().out
     if RANK0:
         assert "not simulated (0):" in out
         assert "symmetry planes: 2" in out
+        assert ("SPH particles of part 3 reserved" in out) == adaptive
 
 
 def test_tiny_deck_conserves_mass_and_momentum_through_erosion(tmp_path):

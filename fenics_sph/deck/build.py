@@ -419,7 +419,12 @@ def _adaptive_reserves(
                                       gid_offset=gid_next)  # fmt: skip
         gid_next += conv.k * int(comm.allreduce(solid.n_cells))
         taken.add(pid)
-        out.append(_Reserve(card, conv, solid.material, f"part {pid} (debris of part {card.ipid})"))
+        # a brick part without an EOS holds its bare strength model (hypoelastic pressure); the
+        # debris particles need a Material (then the SPH default EOS from its bulk modulus)
+        debris_mat = solid.material
+        if not isinstance(debris_mat, Material):
+            debris_mat = Material(debris_mat)
+        out.append(_Reserve(card, conv, debris_mat, f"part {pid} (debris of part {card.ipid})"))
         log.note(card, kw, f"part {card.ipid}: {conv.particles.n} SPH particles of part "
                  f"{pid} reserved ({conv.k} a cell at its Gauss points, inactive until "
                  "the cell fails; ICPL 0, free debris)")  # fmt: skip
