@@ -88,9 +88,8 @@
 #   ``*MAT_RIGID`` is not simulated. The contact follows the plate's erosion (the faces the
 #   eroded cells expose become master segments).
 # * ``--adaptive``: the failed hexahedra become NQ^3 SPH particles (ICPL 0,
-#   ``*DEFINE_ADAPTIVE_SOLID_TO_SPH``) instead of vanishing. The deck builder allows one SPH
-#   part per run, and the projectile is one, so the sweep with conversion is built through the
-#   Python API (see the last section).
+#   ``*DEFINE_ADAPTIVE_SOLID_TO_SPH``) instead of vanishing; the debris join the projectile's
+#   SPH part (reserved inactive there). Not run in the sweeps below.
 #
 # ## Measured
 #
@@ -150,9 +149,6 @@
 #    (rings of particles) would give the plug a circular edge. Not done.
 # 4. one-point hexahedra: the hourglass energy is 2-6 % of the total (less on finer meshes);
 #    the clamped edge at 50 mm (500 mm in the test) stiffens the plate in bending.
-#
-# Bricks converting to SPH (``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` ICPL 0) are not run: the deck
-# builder allows one SPH part per run and the projectile is that part.
 #
 # The plot (``residual_velocity.png``; the 0.75 mm sweep, the finest with a stopped run, is
 # ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
@@ -244,7 +240,7 @@ def run_speed(v: float) -> dict[str, float]:
     t_end = args.end_time if args.end_time is not None else 0.25
     setup = mp.PerforationSetup(
         velocity=v, h=args.h, dx_sph=args.dx_sph, end_time=t_end, elform=args.elform,
-        material=args.material, mesh=args.mesh,
+        material=args.material, mesh=args.mesh, adaptive=args.adaptive,
     )  # fmt: skip
     run_dir = out / f"v{v:g}"
     deck_path = run_dir / "perforation.k"
