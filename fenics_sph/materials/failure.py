@@ -19,6 +19,11 @@ which the strength ``update`` does not see):
   published constants, which only makes sense read as ``-p`` (its ``p`` the mean stress).
   ``eps_f`` is evaluated with the state at the end of the step (explicit, forward Euler in the
   plastic strain), which is exact on a path of constant triaxiality, rate and temperature.
+* **Modified Johnson-Cook damage** (Borvik et al. 2001, LS-DYNA *MAT_MODIFIED_JOHNSON_COOK,
+  MAT 107): ``D_dot = DC / (eps_f - PD) eps_p_dot`` above the threshold ``eps_p > PD``,
+  failure at ``D = DC``, the rate term ``(1 + eps_dot*)^D4``; the strength softens its
+  deviator by ``1 - BETA D``, so ``sigma*`` is taken with the effective von Mises stress
+  ``q / (1 - BETA D)``. The critical temperature TC and maximum shear stress TAUC erode too.
 * **Spall** (MAT 15 SPALL): 2, the maximum principal stress ``sigma_1 >= -PC``; 3, the
   hydrostatic tension ``p <= PC``. A spalled point keeps no deviatoric stress and is not eroded
   (LS-DYNA: it carries compression only; here an SPH particle does, see below). SPALL 1,
