@@ -140,9 +140,10 @@
 #    the answer keeps moving. Borvik's axisymmetric elements in the band were about
 #    0.2-0.25 mm; a quarter model at 0.25 mm is 62,000 cells at a step 1/4 of the 1 mm one,
 #    out of reach for a sweep on this host (0.5 mm: 25 minutes a run under load).
-# 2. **the O-grid and the coupled damage together** (MAT 107, D_C 0.3) lowered the limit at
-#    the same 1 mm from 397 m/s (box mesh, MAT 15) to 327 m/s; the two were not separated
-#    (no MAT 15 sweep on the O-grid). Every perforating run eroded cells at D = D_C.
+# 2. **the O-grid and the coupled damage** both help, at the same 1 mm: 400 m/s leaves at
+#    48.6 m/s with the box mesh and MAT 15, 144.1 m/s with the O-grid and MAT 15 (350 m/s:
+#    stopped, rebound 27; 160-166 s a run at load 3.6), 179.3 m/s with the O-grid and MAT 107
+#    (350 m/s: 84.7 m/s). Every MAT 107 run that perforated eroded its cells at D = D_C.
 # 3. the projectile's rim: a square lattice of 1.25 mm particles makes the nose's edge
 #    jagged by about a particle (the outermost particles lie between r = 9.2 and 9.9 mm,
 #    contact thickness 0.625 mm), wider than the 0.5 mm cells of the band; a polar lattice
