@@ -129,9 +129,10 @@
 # m/s at h = 1 and 0.75 mm; their fits' v_bl differ by less than the fits' own spread, the
 # shape p being poorly fixed by three points). At 300 m/s the O-grid plates stop the projectile
 # at h = 1 and 0.75 mm (rebounds 38.5 and 26 m/s); at h = 0.5 mm the MAT 107 runs at 300 and
-# 320 m/s were stopped by the contact's event-energy check at 0.058 and 0.049 ms (an event of
-# 4.2 / 1.9 % of the total energy at the nose particle 1000038, whose segment eroded or that
-# slid onto a just-exposed face; the global energy ratio was 1.001), and a MAT 15 run
+# 320 (and 335) m/s were stopped by the contact's event-energy check at 0.058 and 0.049
+# (0.041) ms: one contact event of 4.2 / 1.9 (3.1) % of the total energy, each time at particle
+# 1000038, the outermost particle of the nose's jagged rim (r = 9.88 mm, in the band), while
+# the global energy ratio was 1.001; not resolved. A MAT 15 run
 # on the same mesh (no softening) was at 71 m/s and slowing at 0.123 ms when it was stopped
 # to free the cores (h = 0.75 mm MAT 107 at that time: about 62 m/s). So, in order:
 #
@@ -142,8 +143,9 @@
 #    out of reach for a sweep on this host (0.5 mm: 25 minutes a run under load).
 # 2. **the O-grid and the coupled damage** both help, at the same 1 mm: 400 m/s leaves at
 #    48.6 m/s with the box mesh and MAT 15, 144.1 m/s with the O-grid and MAT 15 (350 m/s:
-#    stopped, rebound 27; 160-166 s a run at load 3.6), 179.3 m/s with the O-grid and MAT 107
-#    (350 m/s: 84.7 m/s). Every MAT 107 run that perforated eroded its cells at D = D_C.
+#    stopped, rebound 27; 500 m/s: 313.0; v_bl 368.5 m/s; 141-166 s a run at load 1-4),
+#    179.3 m/s with the O-grid and MAT 107 (v_bl 327 m/s). Every MAT 107 run that perforated
+#    eroded its cells at D = D_C.
 # 3. the projectile's rim: a square lattice of 1.25 mm particles makes the nose's edge
 #    jagged by about a particle (the outermost particles lie between r = 9.2 and 9.9 mm,
 #    contact thickness 0.625 mm), wider than the 0.5 mm cells of the band; a polar lattice
