@@ -338,32 +338,33 @@ def _make_velocity_gradient(DIM: int, NEED_B: bool):
             act = active[i]
             ren = act and (form[i] & RENORMALIZED) != 0
             gh = act and not ren and (form[i] & GRADH) != 0
-            if ren:
-                irho = 1.0 / pk[i, PK_RHO]
-                b = np.zeros((3, 3))
-                b[0, 0] = buf[0, i, B00] * irho
-                if DIM > 1:
-                    b[0, 1] = b[1, 0] = buf[0, i, B01] * irho
-                    b[1, 1] = buf[0, i, B11] * irho
-                if DIM > 2:
-                    b[0, 2] = b[2, 0] = buf[0, i, B02] * irho
-                    b[1, 2] = b[2, 1] = buf[0, i, B12] * irho
-                    b[2, 2] = buf[0, i, B22] * irho
-                if not invert_transpose(b, DIM, cmat[i]):  # identity when singular
-                    nsing += 1
-            elif NEED_B and not gh:
-                # (without renormalised particles C stays the identity it was made: the owned
-                # rows are never written otherwise)
-                for a in range(3):
-                    for c in range(3):
-                        cmat[i, a, c] = 1.0 if a == c else 0.0
+            if NEED_B:  # (compile-time: ren is never true without renormalised particles)
+                if ren:
+                    irho = 1.0 / pk[i, PK_RHO]
+                    b = np.zeros((3, 3))
+                    b[0, 0] = buf[0, i, B00] * irho
+                    if DIM > 1:
+                        b[0, 1] = b[1, 0] = buf[0, i, B01] * irho
+                        b[1, 1] = buf[0, i, B11] * irho
+                    if DIM > 2:
+                        b[0, 2] = b[2, 0] = buf[0, i, B02] * irho
+                        b[1, 2] = b[2, 1] = buf[0, i, B12] * irho
+                        b[2, 2] = buf[0, i, B22] * irho
+                    if not invert_transpose(b, DIM, cmat[i]):  # identity when singular
+                        nsing += 1
+                elif not gh:
+                    # (without renormalised particles C stays the identity it was made: the owned
+                    # rows are never written otherwise)
+                    for a in range(3):
+                        for c in range(3):
+                            cmat[i, a, c] = 1.0 if a == c else 0.0
             irho = 1.0 / pk[i, PK_RHO] if act else 0.0
             # L = raw C^T (= raw B^{-1}), zero for inactive particles; the rows and columns
             # beyond DIM stay the zeros they were made
             for a in range(DIM):
                 for e in range(DIM):
                     val = 0.0
-                    if ren:
+                    if NEED_B and ren:
                         for f in range(DIM):
                             val += buf[0, i, a * DIM + f] * cmat[i, e, f]
                     elif gh:  # C = I / Omega
