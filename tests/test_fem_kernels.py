@@ -20,6 +20,7 @@ from fenics_sph.fem import (
 from fenics_sph.fem._kernels import fb_bmatrix
 from fenics_sph.fem.solid import TENSOR_TO_FB
 from fenics_sph.materials import Elastic
+from fenics_sph.materials.strength import LANES
 
 E, NU, RHO = 200.0e9, 0.3, 7800.0
 STEEL = Elastic(RHO, e=E, pr=NU)
@@ -256,7 +257,9 @@ def test_lane_blocked_hex8_kernel_equals_the_cell_by_cell_kernel(form):
         )  # fmt: skip
         return energies, state, rate, f[0], int(err[0]), float(dtmin[0]), int(dtcell[0])
 
-    work = (np.zeros((nt, _kernels.HEX8_WORK)), np.zeros((2 * nt, 3, 3)))
+    part.compute_forces(0.0, 0.0)  # resolves the lane update
+    work = (np.zeros((nt, _kernels.HEX8_WORK)), np.zeros((nt, _kernels.HEX8_LANES)),
+            np.zeros((nt, LANES, part._hist.shape[1])), part._lanes_addr)  # fmt: skip
     x = part.x.copy()
     for case in ("distorted", "inverted"):
         if case == "inverted":  # pull a node of cell 17 through the opposite face

@@ -26,7 +26,18 @@ import numpy as np
 
 from fenics_sph._numba_cache import FASTMATH, KERNEL_OPTIONS, jit_variants, pin_dispatcher_uuid
 from fenics_sph.materials.eos import pressure_from_address
-from fenics_sph.materials.strength import update_from_address
+from fenics_sph.materials.strength import (
+    LANE_ROWS,
+    LANES,
+    LD,
+    LDWP,
+    LE,
+    LRHO,
+    LS,
+    LW,
+    lanes_from_address,
+    update_from_address,
+)
 
 # Flanagan-Belytschko node permutations (0-based) for the closed-form B-matrix, nodes in FB order
 # (bottom face 1-2-3-4 counter-clockwise seen from the top face 5-6-7-8).
@@ -630,6 +641,18 @@ def _material_point(
         + (s02 + sk[0, 2] + sk[2, 0]) * dk[0, 2]
         + (s12 + sk[1, 2] + sk[2, 1]) * dk[1, 2]
     )  # fmt: skip
+    return _pressure_energy(use_eos, eos, eprops, pc, bulk, shear, dt, rk, trd, sd, p_old, p, e,
+                            csound, k), dwp  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _pressure_energy(use_eos, eos, eprops, pc, bulk, shear, dt, rk, trd, sd, p_old, p, e, csound,
+                     k):  # fmt: skip
+    """Pressure, energy and sound speed of point ``k`` once its deviator is updated.
+
+    See :func:`_material_point`; ``sd`` is the trapezoidal deviatoric stress power. Returns the
+    stress work per unit volume.
+    """
     if use_eos:
         p_new, cb = eos(rk, e[k] + dt * (sd - p_old * trd) / rk, eprops)
         c2 = cb * cb + 4.0 / 3.0 * shear / rk
@@ -641,7 +664,7 @@ def _material_point(
     p[k] = p_new
     e[k] += dw / rk
     csound[k] = math.sqrt(c2)
-    return dw, dwp
+    return dw
 
 
 @jit_variants(HEX1_SIGNATURE, min_size=FE_PARALLEL_MIN, **_STEP_OPTIONS)
@@ -1130,10 +1153,20 @@ _R8Q = 72
 _R8BAD = _R8Q + 8 * _Q8_ROWS  # 1 where a point's Jacobian is not positive
 _R8AMAX = _R8BAD + 1  # largest face area on x^n
 _R8FE = _R8AMAX + 1  # element nodal forces (24, row 3 a + i)
-N8_ROWS = _R8FE + 24
+_R8VOL = _R8FE + 24  # the cell's volume on the current configuration
+_R8TRM = _R8VOL + 1  # its mean volumetric rate (sum_q tr d_q dV_q) / V_m
+N8_ROWS = _R8TRM + 1
+# rows of hex8_step's own after the lane update's in its point scratch (LANES columns, point q of
+# lane k at column 8 k + q: the order of the point state, the block's points contiguous in it)
+_M8TRD = LANE_ROWS  # tr d
+_M8DV = LANE_ROWS + 1  # dV_m
+_M8SD = LANE_ROWS + 2  # the trapezoidal deviatoric stress power (s_old + s_new) / 2 : d
+_M8SO = LANE_ROWS + 3  # the old s_xx, s_yy, s_zz, s_xy + s_yx, s_xz + s_zx, s_yz + s_zy
+#: Doubles of one thread's point scratch of :func:`hex8_step` (the caller allocates (nt, this)).
+HEX8_LANES = (LANE_ROWS + 9) * LANES
 #: Doubles of one thread's scratch of :func:`hex8_step` (the caller allocates (nt, this)).
 HEX8_WORK = N8_ROWS * _W
-HEX8_SIGNATURE = _T.UniTuple(_F8, 3)(*FULL_SIGNATURE.args, _C2, _C3)
+HEX8_SIGNATURE = _T.UniTuple(_F8, 3)(*FULL_SIGNATURE.args, _C2, _C2, _C3, _N1)
 # Its two lane helpers have no signature: each has one call site (a signature would compile
 # them at import, 3 s of every cold start, also of runs without these elements).
 
@@ -1470,30 +1503,37 @@ def _lane_point_force(sc, dn, rq):
 def hex8_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi, wq,
     vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,
-    work, mats,
+    work, lanes, hlanes, lanes_addr,
 ):  # fmt: skip
     """:func:`full_step` of 2 x 2 x 2 hexahedra on blocks of ``_W`` cells (SIMD across cells).
 
     The same arithmetic as :func:`full_step` (results equal to round-off): the kinematics of
     each Gauss point (:func:`_lane_point_kinematics`), the face areas and the nodal forces
     (:func:`_lane_point_force`) run as loops over the lanes of a block, as in
-    :func:`hex1_step`; the material update, the bulk viscosity, the B-bar pressure mean and
-    the time step run cell by cell. A cell with a non-positive Jacobian at any point gives no
-    force (its time step is 0) and is reported in ``err``.
+    :func:`hex1_step`, and so does the strength update: the model's lane update
+    (``strength.LANE_SIGNATURE``, one call for the block's ``LANES`` = 64 points, SIMD over
+    them for the models that have one, else ``strength.point_lanes``: its pointwise update
+    point by point). The pressure, energy, bulk viscosity, B-bar pressure mean and time step
+    run cell by cell. A cell with a non-positive Jacobian at any point gives no force (its
+    time step is 0) and is reported in ``err``.
 
     Args:
         update_addr ... dtcell: as :func:`full_step` with ``cells``: (nc, 8) int32 hexahedra,
             ``dndxi``: (8, 8, 3), ``wq``: (8,), ``faces``: (6, 4).
         work: (nt, HEX8_WORK) float64 scratch (nt = ``fbuf.shape[0]``).
-        mats: (2 nt, 3, 3) float64 scratch (the ``d``, ``w`` of a point for the material).
+        lanes: (nt, HEX8_LANES) and hlanes: (nt, LANES, hist.shape[1]) float64
+            scratch of the lane update (its points and their history rows).
+        lanes_addr: (2,) int64 addresses of the lane update (``_numba_cache.function_address``
+            with ``strength.LANE_SIGNATURE``).
 
     Returns:
         (internal energy, plastic work, bulk viscosity work) increments.
     """
-    update = update_from_address(update_addr[0], update_addr[1])
+    update_lanes = lanes_from_address(lanes_addr[0], lanes_addr[1])
     eos = pressure_from_address(eos_addr[0], eos_addr[1])
     nc = cells.shape[0]
     nt = fbuf.shape[0]
+    nh = hist.shape[1]
     e_int = 0.0
     e_pl = 0.0
     e_visc = 0.0
@@ -1501,8 +1541,8 @@ def hex8_step(
         fb = fbuf[t]
         fb[:, :] = 0.0
         sc = work[t]
-        dk = mats[2 * t]
-        wk = mats[2 * t + 1]
+        m = lanes[t]
+        hl = hlanes[t]
         hdt = 0.5 * dt
         c0 = nc * t // nt
         c1 = nc * (t + 1) // nt
@@ -1524,7 +1564,7 @@ def hex8_step(
                 sc[_RMX * _W + i] = sc[_RX * _W + i] - hdt * sc[_RVX * _W + i]
             for i in range(2 * _W):
                 sc[_R8BAD * _W + i] = 0.0  # the flags and the face areas
-            # --- lanes: kinematics of the points, face areas --------------------------------
+            # --- lanes: kinematics of the points, face areas, cell volumes ------------------
             for q in range(8):
                 _lane_point_kinematics(sc, dndxi[q], wq[q], hdt, _R8Q + _Q8_ROWS * q)
             for fc in range(6):
@@ -1536,12 +1576,7 @@ def hex8_step(
                     sc[_R8AMAX * _W + k] = max(
                         sc[_R8AMAX * _W + k], _lane_area(sc, k, fa0, fa1, fa2, fa3)
                     )
-            # --- cell by cell: material points, bulk viscosity, B-bar, time step ------------
-            for k in range(nk):
-                c = cb + k
-                bad = sc[_R8BAD * _W + k] != 0.0
-                if bad:
-                    err[0] = c
+            for k in range(_W):
                 volm = 0.0
                 vol = 0.0
                 trm = 0.0
@@ -1551,38 +1586,122 @@ def hex8_step(
                     volm += dvq
                     vol += sc[b + _Q8_DET * _W] * wq[q]
                     trm += (sc[b] + sc[b + 4 * _W] + sc[b + 8 * _W]) * dvq
-                if selective:
-                    trm /= volm
+                sc[_R8VOL * _W + k] = vol
+                sc[_R8TRM * _W + k] = trm / volm
+            # --- lanes: the points' d, w, density and state into the lane update's rows ------
+            for k in range(_W):
+                cq = min(cb + k, c1 - 1)
+                for q in range(8):
+                    b = (_R8Q + _Q8_ROWS * q) * _W + k
+                    lq = 8 * k + q
+                    kq = cq * 8 + q
+                    d00 = sc[b]
+                    d11 = sc[b + 4 * _W]
+                    d22 = sc[b + 8 * _W]
+                    if selective:
+                        shift = (sc[_R8TRM * _W + k] - (d00 + d11 + d22)) / 3.0
+                        d00 += shift
+                        d11 += shift
+                        d22 += shift
+                    g01 = sc[b + _W]
+                    g02 = sc[b + 2 * _W]
+                    g10 = sc[b + 3 * _W]
+                    g12 = sc[b + 5 * _W]
+                    g20 = sc[b + 6 * _W]
+                    g21 = sc[b + 7 * _W]
+                    m[LD * LANES + lq] = d00
+                    m[(LD + 1) * LANES + lq] = d11
+                    m[(LD + 2) * LANES + lq] = d22
+                    m[(LD + 3) * LANES + lq] = 0.5 * (g01 + g10)
+                    m[(LD + 4) * LANES + lq] = 0.5 * (g02 + g20)
+                    m[(LD + 5) * LANES + lq] = 0.5 * (g12 + g21)
+                    m[LW * LANES + lq] = 0.5 * (g01 - g10)
+                    m[(LW + 1) * LANES + lq] = 0.5 * (g02 - g20)
+                    m[(LW + 2) * LANES + lq] = 0.5 * (g12 - g21)
+                    m[_M8TRD * LANES + lq] = d00 + d11 + d22
+                    m[_M8DV * LANES + lq] = sc[b + _Q8_DVM * _W]
+                    m[LRHO * LANES + lq] = rho0 * vol0[cq, q] / (sc[b + _Q8_DET * _W] * wq[q])
+                    m[LE * LANES + lq] = e[kq]
+                    for i in range(3):
+                        for j in range(3):
+                            m[(LS + 3 * i + j) * LANES + lq] = s[kq, i, j]
+                    for j in range(nh):
+                        hl[lq, j] = hist[kq, j]
+            # the block's points in the state arrays: cb * 8 + lq, lq < npts
+            npts = 8 * nk
+            pb = 8 * cb
+            if dt > 0.0:
+                for lq in range(LANES):  # the old deviator's terms of the stress power
+                    o = _M8SO * LANES + lq
+                    r = LS * LANES + lq
+                    m[o] = m[r]
+                    m[o + LANES] = m[r + 4 * LANES]
+                    m[o + 2 * LANES] = m[r + 8 * LANES]
+                    m[o + 3 * LANES] = m[r + LANES] + m[r + 3 * LANES]
+                    m[o + 4 * LANES] = m[r + 2 * LANES] + m[r + 6 * LANES]
+                    m[o + 5 * LANES] = m[r + 5 * LANES] + m[r + 7 * LANES]
+                update_lanes(m, dt, props, hl, update_addr)
+                # --- lanes: pressure, energy, sound speed (_material_point) -----------------
+                for lq in range(LANES):
+                    o = _M8SO * LANES + lq
+                    r = LS * LANES + lq
+                    dd = LD * LANES + lq
+                    m[_M8SD * LANES + lq] = 0.5 * (
+                        (m[o] + m[r]) * m[dd]
+                        + (m[o + LANES] + m[r + 4 * LANES]) * m[dd + LANES]
+                        + (m[o + 2 * LANES] + m[r + 8 * LANES]) * m[dd + 2 * LANES]
+                        + (m[o + 3 * LANES] + m[r + LANES] + m[r + 3 * LANES]) * m[dd + 3 * LANES]
+                        + (m[o + 4 * LANES] + m[r + 2 * LANES] + m[r + 6 * LANES])
+                        * m[dd + 4 * LANES]
+                        + (m[o + 5 * LANES] + m[r + 5 * LANES] + m[r + 7 * LANES])
+                        * m[dd + 5 * LANES]
+                    )  # fmt: skip
+                if use_eos:
+                    for lq in range(npts):
+                        kq = pb + lq
+                        dw = _pressure_energy(
+                            True, eos, eprops, pc, bulk, shear, dt, m[LRHO * LANES + lq],
+                            m[_M8TRD * LANES + lq], m[_M8SD * LANES + lq], p[kq], p, e, csound, kq,
+                        )  # fmt: skip
+                        e_int += dw * m[_M8DV * LANES + lq]
+                else:
+                    for lq in range(npts):
+                        kq = pb + lq
+                        dw = _pressure_energy(
+                            False, eos, eprops, pc, bulk, shear, dt, m[LRHO * LANES + lq],
+                            m[_M8TRD * LANES + lq], m[_M8SD * LANES + lq], p[kq], p, e, csound, kq,
+                        )  # fmt: skip
+                        e_int += dw * m[_M8DV * LANES + lq]
+                for lq in range(npts):
+                    kq = pb + lq
+                    e_pl += m[LDWP * LANES + lq] * m[_M8DV * LANES + lq]
+                    for i in range(3):
+                        for j in range(3):
+                            s[kq, i, j] = m[(LS + 3 * i + j) * LANES + lq]
+                    for j in range(nh):
+                        hist[kq, j] = hl[lq, j]
+            # --- cell by cell: bulk viscosity, B-bar, time step -----------------------------
+            for k in range(nk):
+                c = cb + k
+                bad = sc[_R8BAD * _W + k] != 0.0
+                if bad:
+                    err[0] = c
+                vol = sc[_R8VOL * _W + k]
                 length = -1.0  # vol^(1/3), taken where the viscosity acts (tr d < 0) only
                 cmax = 0.0
                 rmin = math.inf
                 for q in range(8):
                     b = (_R8Q + _Q8_ROWS * q) * _W + k
-                    _sym_skew(sc[b], sc[b + _W], sc[b + 2 * _W], sc[b + 3 * _W],
-                              sc[b + 4 * _W], sc[b + 5 * _W], sc[b + 6 * _W], sc[b + 7 * _W],
-                              sc[b + 8 * _W], dk, wk)  # fmt: skip
-                    if selective:
-                        shift = (trm - (dk[0, 0] + dk[1, 1] + dk[2, 2])) / 3.0
-                        for i in range(3):
-                            dk[i, i] += shift
-                    kq = c * 8 + q
-                    dvq = sc[b + _Q8_DVM * _W]
-                    trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
-                    rk = rho0 * vol0[c, q] / (sc[b + _Q8_DET * _W] * wq[q])
-                    sk = s[kq]
-                    if dt > 0.0:
-                        dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
-                                                  shear, sk, dk, wk, dt, rk, trd, p, e, csound,
-                                                  hist[kq], kq)  # fmt: skip
-                        e_int += dw * dvq
-                        e_pl += dwp * dvq
+                    lq = 8 * k + q
+                    kq = pb + lq
+                    trd = m[_M8TRD * LANES + lq]
                     rate[kq] = trd
                     qv = 0.0
                     if trd < 0.0:
                         if length < 0.0:
                             length = vol ** (1.0 / 3.0)
-                        qv = _bulk_viscosity(trd, rk, length, csound[kq], q1, q2)
-                        e_visc -= qv * trd * dvq * dt
+                        qv = _bulk_viscosity(trd, m[LRHO * LANES + lq], length, csound[kq], q1, q2)
+                        e_visc -= qv * trd * m[_M8DV * LANES + lq] * dt
                     sc[b + _Q8_PQ * _W] = p[kq] + qv
                     cmax = max(cmax, csound[kq])
                     rmin = min(rmin, trd)
@@ -1596,26 +1715,27 @@ def hex8_step(
                     pm /= vol
                     for q in range(8):
                         sc[(_R8Q + _Q8_ROWS * q + _Q8_PQ) * _W + k] = pm
-                for q in range(8):
-                    b = (_R8Q + _Q8_ROWS * q) * _W + k
-                    sk = s[c * 8 + q]
-                    pq = sc[b + _Q8_PQ * _W]
-                    sc[b] = sk[0, 0] - pq
-                    sc[b + _W] = sk[0, 1]
-                    sc[b + 2 * _W] = sk[0, 2]
-                    sc[b + 3 * _W] = sk[1, 0]
-                    sc[b + 4 * _W] = sk[1, 1] - pq
-                    sc[b + 5 * _W] = sk[1, 2]
-                    sc[b + 6 * _W] = sk[2, 0]
-                    sc[b + 7 * _W] = sk[2, 1]
-                    sc[b + 8 * _W] = sk[2, 2] - pq
                 # element time step on x^n (fenics_sph.fem.timestep)
                 lc = 0.0 if bad else vol / sc[_R8AMAX * _W + k]
                 dte = _element_dt(lc, cmax, rmin, q1, q2)
                 if dte < dtm:
                     dtm = dte
                     dtc = c
-            # --- lanes: nodal forces --------------------------------------------------------
+            # --- lanes: sigma = s - (p + q) I, nodal forces ---------------------------------
+            for q in range(8):
+                for k in range(_W):
+                    b = (_R8Q + _Q8_ROWS * q) * _W + k
+                    lq = 8 * k + q
+                    pq = sc[b + _Q8_PQ * _W]
+                    sc[b] = m[LS * LANES + lq] - pq
+                    sc[b + _W] = m[(LS + 1) * LANES + lq]
+                    sc[b + 2 * _W] = m[(LS + 2) * LANES + lq]
+                    sc[b + 3 * _W] = m[(LS + 3) * LANES + lq]
+                    sc[b + 4 * _W] = m[(LS + 4) * LANES + lq] - pq
+                    sc[b + 5 * _W] = m[(LS + 5) * LANES + lq]
+                    sc[b + 6 * _W] = m[(LS + 6) * LANES + lq]
+                    sc[b + 7 * _W] = m[(LS + 7) * LANES + lq]
+                    sc[b + 8 * _W] = m[(LS + 8) * LANES + lq] - pq
             for i in range(24 * _W):
                 sc[_R8FE * _W + i] = 0.0
             for q in range(8):

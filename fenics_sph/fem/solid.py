@@ -70,7 +70,12 @@ from fenics_sph.fem.mass import lumped_mass
 from fenics_sph.fem.timestep import characteristic_lengths, element_time_steps
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
 from fenics_sph.materials.failure import STATUS_ERODE, failure_all, failure_of
-from fenics_sph.materials.strength import UPDATE_SIGNATURE
+from fenics_sph.materials.strength import (
+    LANE_SIGNATURE,
+    LANES,
+    UPDATE_SIGNATURE,
+    point_lanes,
+)
 
 __all__ = ["ElementFormulation", "HourglassControl", "HourglassType", "SolidPart"]
 
@@ -294,7 +299,9 @@ class SolidPart(_NodalPart):
             self._ptr, self._nelem, self._nlocal = _node_csr(self._kcells, n)
         self._fbuf = np.zeros((0, n, 3))  # per-thread force buffers, sized at first use
         self._work8 = np.zeros((0, _kernels.HEX8_WORK))  # scratch of hex8_step, the same
-        self._mats8 = np.zeros((0, 3, 3))
+        self._lanes8 = np.zeros((0, _kernels.HEX8_LANES))  # and of its lane update
+        self._hlanes8 = np.zeros((0, LANES, self._hist.shape[1]))
+        self._lanes_addr: npt.NDArray[np.int64] | None = None  # resolved at the first call
         # the element time steps of the last force evaluation (min, cell), from the same pass
         self._dtmin = np.empty(0)
         self._dtcell = np.empty(0, dtype=np.int64)
@@ -604,8 +611,16 @@ class SolidPart(_NodalPart):
         nt = fbuf.shape[0]
         if self._work8.shape[0] != nt:  # the kernel's scratch, allocated here (not in it)
             self._work8 = np.zeros((nt, _kernels.HEX8_WORK))
-            self._mats8 = np.zeros((2 * nt, 3, 3))
-        return _kernels.hex8_step(*args, self._work8, self._mats8)  # type: ignore[no-any-return]
+            self._lanes8 = np.zeros((nt, _kernels.HEX8_LANES))
+            self._hlanes8 = np.zeros((nt, LANES, self._hist.shape[1]))
+        if self._lanes_addr is None:
+            # the strength model's SIMD lane update, or its pointwise one lane by lane
+            strength = getattr(self.material, "strength", self.material)
+            self._lanes = getattr(strength, "update_lanes", point_lanes)
+            self._lanes_addr = function_address(self._lanes, LANE_SIGNATURE)
+        return _kernels.hex8_step(  # type: ignore[no-any-return]
+            *args, self._work8, self._lanes8, self._hlanes8, self._lanes_addr
+        )
 
     def _updated_lagrangian_alive(
         self, dt: float, fbuf: _F8, mat: tuple[Any, ...]

@@ -45,6 +45,7 @@ from fenics_sph._numba_cache import (
 from fenics_sph.materials.eos import LinearPolynomial
 
 __all__ = [
+    "LANE_SIGNATURE",
     "UPDATE_SIGNATURE",
     "Elastic",
     "ElasticPlasticHydro",
@@ -53,6 +54,7 @@ __all__ = [
     "Null",
     "PlasticKinematic",
     "default_eos",
+    "point_lanes",
     "update_stress_all",
     "update_stress_all_work",
 ]
@@ -324,6 +326,11 @@ class Elastic(_HistMixin):
     def update(self) -> Any:
         """The jitted pointwise update (elastic, no dissipation)."""
         return _elastic_update
+
+    @property
+    def update_lanes(self) -> Any:
+        """The jitted lane update (:data:`LANE_SIGNATURE`; SIMD over a block of points)."""
+        return _elastic_lanes
 
 
 # --- *MAT_PLASTIC_KINEMATIC (MAT 3) ---------------------------------------------------------------
@@ -1050,6 +1057,148 @@ def update_stress_all(
     """
     dwp = np.empty(s.shape[0])
     return update_stress_all_work(fn, s, d, w, dt, rho, e, props, hist, active, dwp)
+
+
+# --- lane updates: a block of points at a time -----------------------------------------------
+#: Points of one call of a lane update: a block of 8 hexahedra times their 8 Gauss points.
+LANES = 64
+#: Rows of a lane update's point scratch ``m`` (LANE_ROWS * LANES,), row r of point i at
+#: ``m[r * LANES + i]`` (flat, so the row offsets are constants and SIMD loops provably
+#: touch disjoint rows; a 2-D array's runtime row stride kept the loops scalar): the
+#: deviator s (9, row-major, updated in place), the rate of deformation d (6: xx, yy, zz, xy,
+#: xz, yz), the spin w (3: w_xy, w_xz, w_yz; w is skew), rho, e, the output dwp, a row the
+#: update may use (the effective strain rate) and a row of 3 x 3 temporaries.
+LS, LD, LW, LRHO, LE, LDWP, LRATE, LTMP = 0, 9, 15, 18, 19, 20, 21, 22
+LANE_ROWS = 23
+#: Signature of every lane update ``update_lanes(m, dt, props, hist, addr)``: ``m`` as above,
+#: ``hist`` (LANES, n_hist) the points' history rows (in place) and ``addr`` the (2,) int64
+#: addresses of the model's pointwise ``update`` (used by :func:`point_lanes` only).
+LANE_SIGNATURE = _T.void(_A1, _T.float64, _A1, _A2, _T.Array(_T.int64, 1, "C"))
+
+#: ``lanes_from_address(c_addr, jit_addr)`` in jitted code: a lane update from its addresses.
+lanes_from_address = function_from_address(LANE_SIGNATURE)
+
+
+@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+def _lanes_rotate_predict(m: _F8, dt: float, g: float) -> None:
+    """:func:`_rotate` and :func:`_elastic_predictor` of every lane of ``m``, rate to LRATE.
+
+    The same arithmetic as the pointwise pair (a lane without spin keeps its s: the rotation
+    is computed and discarded, a select, so the loop runs as SIMD over the lanes).
+    """
+    h = 0.5 * dt
+    for i in range(LANES):
+        w01 = m[LW * LANES + i]
+        w02 = m[(LW + 1) * LANES + i]
+        w12 = m[(LW + 2) * LANES + i]
+        # _cayley with w[1, 0] = -w[0, 1], w[2, 0] = -w[0, 2], w[2, 1] = -w[1, 2]
+        v0 = h * 0.5 * (-w12 - w12)
+        v1 = h * 0.5 * (w02 + w02)
+        v2 = h * 0.5 * (-w01 - w01)
+        rotates = not (v0 == 0.0 and v1 == 0.0 and v2 == 0.0)
+        vv = v0 * v0 + v1 * v1 + v2 * v2
+        f = 2.0 / (1.0 + vv)
+        r00 = 1.0 + f * (v0 * v0 - vv)
+        r01 = f * (-v2 + v0 * v1)
+        r02 = f * (v1 + v0 * v2)
+        r10 = f * (v2 + v0 * v1)
+        r11 = 1.0 + f * (v1 * v1 - vv)
+        r12 = f * (-v0 + v1 * v2)
+        r20 = f * (-v1 + v0 * v2)
+        r21 = f * (v0 + v1 * v2)
+        r22 = 1.0 + f * (v2 * v2 - vv)
+        a00 = m[LS * LANES + i]
+        a01 = m[(LS + 1) * LANES + i]
+        a02 = m[(LS + 2) * LANES + i]
+        a10 = m[(LS + 3) * LANES + i]
+        a11 = m[(LS + 4) * LANES + i]
+        a12 = m[(LS + 5) * LANES + i]
+        a20 = m[(LS + 6) * LANES + i]
+        a21 = m[(LS + 7) * LANES + i]
+        a22 = m[(LS + 8) * LANES + i]
+        t00 = r00 * a00 + r01 * a10 + r02 * a20
+        t10 = r10 * a00 + r11 * a10 + r12 * a20
+        t20 = r20 * a00 + r21 * a10 + r22 * a20
+        t01 = r00 * a01 + r01 * a11 + r02 * a21
+        t11 = r10 * a01 + r11 * a11 + r12 * a21
+        t21 = r20 * a01 + r21 * a11 + r22 * a21
+        t02 = r00 * a02 + r01 * a12 + r02 * a22
+        t12 = r10 * a02 + r11 * a12 + r12 * a22
+        t22 = r20 * a02 + r21 * a12 + r22 * a22
+        if rotates:
+            a00 = t00 * r00 + t01 * r01 + t02 * r02
+            a01 = t00 * r10 + t01 * r11 + t02 * r12
+            a02 = t00 * r20 + t01 * r21 + t02 * r22
+            a10 = t10 * r00 + t11 * r01 + t12 * r02
+            a11 = t10 * r10 + t11 * r11 + t12 * r12
+            a12 = t10 * r20 + t11 * r21 + t12 * r22
+            a20 = t20 * r00 + t21 * r01 + t22 * r02
+            a21 = t20 * r10 + t21 * r11 + t22 * r12
+            a22 = t20 * r20 + t21 * r21 + t22 * r22
+        # the elastic predictor 2 G dt d' (d symmetric: 0.5 (d_ij + d_ji) = d_ij)
+        d00 = m[LD * LANES + i]
+        d11 = m[(LD + 1) * LANES + i]
+        d22 = m[(LD + 2) * LANES + i]
+        d01 = m[(LD + 3) * LANES + i]
+        d02 = m[(LD + 4) * LANES + i]
+        d12 = m[(LD + 5) * LANES + i]
+        tr3 = (d00 + d11 + d22) / 3.0
+        e00 = 0.5 * (d00 + d00) - tr3
+        e11 = 0.5 * (d11 + d11) - tr3
+        e22 = 0.5 * (d22 + d22) - tr3
+        e01 = 0.5 * (d01 + d01)
+        e02 = 0.5 * (d02 + d02)
+        e12 = 0.5 * (d12 + d12)
+        c = 2.0 * g * dt
+        m[LS * LANES + i] = a00 + c * e00
+        m[(LS + 1) * LANES + i] = a01 + c * e01
+        m[(LS + 2) * LANES + i] = a02 + c * e02
+        m[(LS + 3) * LANES + i] = a10 + c * e01
+        m[(LS + 4) * LANES + i] = a11 + c * e11
+        m[(LS + 5) * LANES + i] = a12 + c * e12
+        m[(LS + 6) * LANES + i] = a20 + c * e02
+        m[(LS + 7) * LANES + i] = a21 + c * e12
+        m[(LS + 8) * LANES + i] = a22 + c * e22
+        dd = e00 * e00 + e11 * e11 + e22 * e22 + 2.0 * (e01 * e01 + e02 * e02 + e12 * e12)
+        m[LRATE * LANES + i] = math.sqrt(2.0 / 3.0 * dd)
+
+
+@numba.njit(**KERNEL_OPTIONS)
+def _elastic_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any) -> None:
+    """:func:`_elastic_update` of a block of points (SIMD over the lanes)."""
+    _lanes_rotate_predict(m, dt, props[0])
+    for i in range(LANES):
+        m[LDWP * LANES + i] = 0.0
+
+
+@numba.njit(**KERNEL_OPTIONS)
+def point_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any) -> None:
+    """A lane update of any model: its pointwise ``update`` (addresses ``addr``) lane by lane."""
+    update = update_from_address(addr[0], addr[1])
+    s = m[LTMP * LANES : LTMP * LANES + 9].reshape((3, 3))
+    d = m[LTMP * LANES + 9 : LTMP * LANES + 18].reshape((3, 3))
+    w = m[LTMP * LANES + 18 : LTMP * LANES + 27].reshape((3, 3))
+    for i in range(LANES):
+        for r in range(9):
+            s[r // 3, r % 3] = m[(LS + r) * LANES + i]
+        d[0, 0] = m[LD * LANES + i]
+        d[1, 1] = m[(LD + 1) * LANES + i]
+        d[2, 2] = m[(LD + 2) * LANES + i]
+        d[0, 1] = d[1, 0] = m[(LD + 3) * LANES + i]
+        d[0, 2] = d[2, 0] = m[(LD + 4) * LANES + i]
+        d[1, 2] = d[2, 1] = m[(LD + 5) * LANES + i]
+        w[0, 0] = w[1, 1] = w[2, 2] = 0.0
+        w[0, 1] = m[LW * LANES + i]
+        w[1, 0] = -w[0, 1]
+        w[0, 2] = m[(LW + 1) * LANES + i]
+        w[2, 0] = -w[0, 2]
+        w[1, 2] = m[(LW + 2) * LANES + i]
+        w[2, 1] = -w[1, 2]
+        m[LDWP * LANES + i] = update(
+            s, d, w, dt, m[LRHO * LANES + i], m[LE * LANES + i], props, hist[i]
+        )
+        for r in range(9):
+            m[(LS + r) * LANES + i] = s[r // 3, r % 3]
 
 
 # --- material = strength + EOS --------------------------------------------------------------------
