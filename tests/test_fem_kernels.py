@@ -219,25 +219,35 @@ def test_selective_reduced_force_is_work_conjugate_to_the_mean_volumetric_rate()
     assert float(np.sum(part.f * part.v)) == pytest.approx(power, rel=1e-10)
 
 
+@pytest.mark.parametrize("strength", ["elastic", "mat3", "jc"])
 @pytest.mark.parametrize("form", [ElementFormulation.FULL, ElementFormulation.SELECTIVE_REDUCED])
-def test_lane_blocked_hex8_kernel_equals_the_cell_by_cell_kernel(form):
-    """hex8_step (blocks of 8 cells as SIMD lanes) is full_step's arithmetic: on a distorted
-    mesh of 45 cells (5 blocks, the last one partial) with a random velocity and stress, an
-    EOS (a different pressure at every point) and bulk viscosity, one step gives the same
-    forces, stresses, energies, rates and time step to round-off; a cell turned inside out is
-    reported (time step 0) and gives no force in both."""
+def test_lane_blocked_hex8_kernel_equals_the_cell_by_cell_kernel(form, strength):
+    """hex8_step (blocks of 8 cells as SIMD lanes, the strength update over a block's 64
+    points) is full_step's arithmetic with the pointwise update: on a distorted mesh of 45
+    cells (5 blocks, the last one partial) with a random velocity and stress, an EOS (a
+    different pressure at every point) and bulk viscosity, one step gives the same forces,
+    stresses, energies, rates and time step to round-off, for the elastic model and the
+    plastic ones (MAT 3 with mixed hardening and Cowper-Symonds rate, Johnson-Cook with
+    heating; both flow, and a few points have failed); a cell turned inside out is reported
+    (time step 0) and gives no force in both."""
     from fenics_sph.fem import _kernels
-    from fenics_sph.materials import LinearPolynomial, Material
+    from fenics_sph.materials import JohnsonCook, LinearPolynomial, Material, PlasticKinematic
 
     msh = box(MPI.COMM_SELF, (5, 3, 3))
     distort(msh, 0.05)
-    mat = Material(STEEL, LinearPolynomial(RHO, c1=STEEL.bulk_modulus(), c2=3.0e11, c4=0.5))
-    part = SolidPart(msh, mat, element=form)
+    mat3 = PlasticKinematic(RHO, e=E, pr=NU, sigy=2.0e8, etan=2.0e9, beta=0.5, src=40.0, srp=5.0)
+    g = E / (2 + 2 * NU)
+    jc = JohnsonCook(RHO, g=g, a=2.0e8, b=3.0e8, n=0.3, c=0.02, tm=1800.0, tr=300.0, cp=450.0)
+    model = {"elastic": STEEL, "mat3": mat3, "jc": jc}[strength]
+    eos = LinearPolynomial(RHO, c1=STEEL.bulk_modulus(), c2=3.0e11, c4=0.5)
+    part = SolidPart(msh, Material(model, eos), element=form)
     rng = np.random.default_rng(3)
     s, p = part.point_stress
     a = rng.standard_normal(s.shape) * 1e8
     s[:] = 0.5 * (a + a.transpose(0, 2, 1)) - np.einsum("kii->k", a)[:, None, None] / 3 * np.eye(3)
     p[:] = rng.standard_normal(p.shape) * 1e8
+    if strength != "elastic":  # a few failed points (no deviatoric strength)
+        part._hist[::37, {"mat3": 1, "jc": 2}[strength]] = 1.0
     v = rng.standard_normal(part.v.shape) * 50.0
     dt = 0.5 * part.stable_dt()
     nt = 1
@@ -275,6 +285,8 @@ def test_lane_blocked_hex8_kernel_equals_the_cell_by_cell_kernel(form):
         assert new[4] == ref[4] and new[6] == ref[6]
         assert new[5] == pytest.approx(ref[5], rel=1e-12)
         assert abs(ref[0][0]) > 0.0 and np.abs(ref[3]).max() > 0.0  # a step that does work
+        if strength != "elastic":
+            assert ref[0][1] > 0.0  # the points flow
         if case == "inverted":
             assert ref[4] >= 0 and ref[5] == 0.0  # the last bad cell; the time step 0
         else:

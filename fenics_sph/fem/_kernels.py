@@ -587,8 +587,12 @@ def _lane_force(sc, k, a):
 
 
 @numba.njit(_F8(_C1, _I8, _I8, _I8, _I8, _I8), **_LANE_OPTIONS)
-def _lane_area(sc, k, a, b, c, d):
-    """:func:`_area` of the face a-b-c-d of lane ``k`` (nodes of the rows _RX, _RY, _RZ)."""
+def _lane_area4(sc, k, a, b, c, d):
+    """``(2 A)^2`` of the face a-b-c-d of lane ``k`` (:func:`_area`, nodes of the rows _RX...).
+
+    The callers take one square root of the largest: ``0.5 sqrt`` is monotone and correctly
+    rounded, so that is the largest :func:`_area` exactly, at one root a cell instead of six.
+    """
     u0 = sc[(_RX + c) * _W + k] - sc[(_RX + a) * _W + k]
     u1 = sc[(_RY + c) * _W + k] - sc[(_RY + a) * _W + k]
     u2 = sc[(_RZ + c) * _W + k] - sc[(_RZ + a) * _W + k]
@@ -598,7 +602,7 @@ def _lane_area(sc, k, a, b, c, d):
     c0 = u1 * w2 - u2 * w1
     c1 = u2 * w0 - u0 * w2
     c2 = u0 * w1 - u1 * w0
-    return 0.5 * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    return c0 * c0 + c1 * c1 + c2 * c2
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
@@ -777,10 +781,12 @@ def hex1_step(
                 sc[_RVOL * _W + k] = 1.0 if bad else vol
                 sc[_RVOLM * _W + k] = 1.0 if bad else volm
                 sc[_RRV * _W + k] = 1.0 / (1.0 if bad else vol)
-                sc[_RAMAX * _W + k] = max(
-                    max(_lane_area(sc, k, 0, 1, 2, 3), _lane_area(sc, k, 4, 5, 6, 7)),
-                    max(_lane_area(sc, k, 0, 1, 5, 4), _lane_area(sc, k, 1, 2, 6, 5)),
-                    max(_lane_area(sc, k, 2, 3, 7, 6), _lane_area(sc, k, 3, 0, 4, 7)),
+                sc[_RAMAX * _W + k] = 0.5 * math.sqrt(
+                    max(
+                        max(_lane_area4(sc, k, 0, 1, 2, 3), _lane_area4(sc, k, 4, 5, 6, 7)),
+                        max(_lane_area4(sc, k, 0, 1, 5, 4), _lane_area4(sc, k, 1, 2, 6, 5)),
+                        max(_lane_area4(sc, k, 2, 3, 7, 6), _lane_area4(sc, k, 3, 0, 4, 7)),
+                    )
                 )
             if hg_kind != HG_NONE:
                 # hourglass shape vectors gamma and rates q' (with the current B and V)
@@ -1574,8 +1580,10 @@ def hex8_step(
                 fa3 = faces[fc, 3]
                 for k in range(_W):
                     sc[_R8AMAX * _W + k] = max(
-                        sc[_R8AMAX * _W + k], _lane_area(sc, k, fa0, fa1, fa2, fa3)
+                        sc[_R8AMAX * _W + k], _lane_area4(sc, k, fa0, fa1, fa2, fa3)
                     )
+            for k in range(_W):
+                sc[_R8AMAX * _W + k] = 0.5 * math.sqrt(sc[_R8AMAX * _W + k])
             for k in range(_W):
                 volm = 0.0
                 vol = 0.0

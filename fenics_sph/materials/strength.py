@@ -349,20 +349,30 @@ def _plastic_kinematic_update(
     hist: np.ndarray,
 ) -> float:
     g = props[0]
+    beta = props[4]
+    if hist[1] != 0.0:  # failed: no deviatoric strength left
+        s[:, :] = 0.0
+        return 0.0
+    _rotate(s, w, dt)
+    if beta < 1.0:
+        _rotate_sym6(hist, _PK_ALPHA, w, dt)
+    rate = _elastic_predictor(s, d, dt, g)
+    return _plastic_kinematic_return(s, rate, props, hist)
+
+
+@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+def _plastic_kinematic_return(
+    s: np.ndarray, rate: float, props: np.ndarray, hist: np.ndarray
+) -> float:
+    """The radial return of :func:`_plastic_kinematic_update` after its elastic predictor."""
+    g = props[0]
     sigy = props[2]
     ep_mod = props[3]
     beta = props[4]
     src = props[5]
     srp = props[6]
     fs = props[7]
-    if hist[1] != 0.0:  # failed: no deviatoric strength left
-        s[:, :] = 0.0
-        return 0.0
     a = _PK_ALPHA
-    _rotate(s, w, dt)
-    if beta < 1.0:
-        _rotate_sym6(hist, a, w, dt)
-    rate = _elastic_predictor(s, d, dt, g)
     factor = 1.0
     if src > 0.0:
         factor = 1.0 + (rate / src) ** (1.0 / srp)
@@ -507,6 +517,11 @@ class PlasticKinematic(_HistMixin):
         """The jitted pointwise update (radial return, mixed hardening)."""
         return _plastic_kinematic_update
 
+    @property
+    def update_lanes(self) -> Any:
+        """The jitted lane update (:data:`LANE_SIGNATURE`; SIMD rotation and predictor)."""
+        return _plastic_kinematic_lanes
+
 
 # --- *MAT_JOHNSON_COOK (MAT 15) -------------------------------------------------------------------
 @numba.njit(**KERNEL_OPTIONS)
@@ -535,6 +550,18 @@ def _johnson_cook_update(
     props: np.ndarray,
     hist: np.ndarray,
 ) -> float:
+    if hist[2] != 0.0:  # failed (damage or spall): no deviatoric strength left
+        s[:, :] = 0.0
+        return 0.0
+    _rotate(s, w, dt)
+    rate = _elastic_predictor(s, d, dt, props[0])
+    return _johnson_cook_return(s, rate, rho, props, hist)
+
+
+@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+def _johnson_cook_return(s: np.ndarray, rate: float, rho: float, props: np.ndarray,
+                         hist: np.ndarray) -> float:  # fmt: skip
+    """The return of :func:`_johnson_cook_update` after its elastic predictor, and the heat."""
     g = props[0]
     c = props[5]
     m = props[6]
@@ -543,11 +570,6 @@ def _johnson_cook_update(
     epso = props[9]
     cp = props[10]
     chi = props[11]
-    if hist[2] != 0.0:  # failed (damage or spall): no deviatoric strength left
-        s[:, :] = 0.0
-        return 0.0
-    _rotate(s, w, dt)
-    rate = _elastic_predictor(s, d, dt, g)
     rate_star = rate / epso
     factor = 1.0 + c * math.log(rate_star) if rate_star > 1.0 else 1.0
     tstar = (hist[1] - tr) / (tm - tr)  # temperature lagged by one step (explicit)
@@ -711,6 +733,11 @@ class JohnsonCook(_HistMixin):
     def update(self) -> Any:
         """The jitted pointwise update (iterated radial return, adiabatic heating)."""
         return _johnson_cook_update
+
+    @property
+    def update_lanes(self) -> Any:
+        """The jitted lane update (:data:`LANE_SIGNATURE`; SIMD rotation and predictor)."""
+        return _johnson_cook_lanes
 
 
 # --- *MAT_ELASTIC_PLASTIC_HYDRO (MAT 10) ----------------------------------------------------------
@@ -1199,6 +1226,73 @@ def point_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any) -> None:
         )
         for r in range(9):
             m[(LS + r) * LANES + i] = s[r // 3, r % 3]
+
+
+@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+def _lane_to_matrix(m: _F8, r: int, i: int, a: _F8) -> None:
+    """The 3 x 3 row-major rows ``r..r+8`` of lane ``i`` into ``a``."""
+    for k in range(9):
+        a[k // 3, k % 3] = m[(r + k) * LANES + i]
+
+
+@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+def _matrix_to_lane(a: _F8, m: _F8, r: int, i: int) -> None:
+    """``a`` (3, 3) into the rows ``r..r+8`` of lane ``i``."""
+    for k in range(9):
+        m[(r + k) * LANES + i] = a[k // 3, k % 3]
+
+
+@numba.njit(**KERNEL_OPTIONS)
+def _plastic_kinematic_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any) -> None:
+    """:func:`_plastic_kinematic_update` of a block of points.
+
+    The rotation and elastic predictor run as SIMD over the lanes; the back stress rotation
+    and the radial return (:func:`_plastic_kinematic_return`) lane by lane.
+    """
+    _lanes_rotate_predict(m, dt, props[0])
+    s = m[LTMP * LANES : LTMP * LANES + 9].reshape((3, 3))
+    w = m[LTMP * LANES + 9 : LTMP * LANES + 18].reshape((3, 3))
+    for i in range(LANES):
+        h = hist[i]
+        if h[1] != 0.0:  # failed: no deviatoric strength left
+            for k in range(9):
+                m[(LS + k) * LANES + i] = 0.0
+            m[LDWP * LANES + i] = 0.0
+            continue
+        if props[4] < 1.0:
+            w[0, 0] = w[1, 1] = w[2, 2] = 0.0
+            w[0, 1] = m[LW * LANES + i]
+            w[1, 0] = -w[0, 1]
+            w[0, 2] = m[(LW + 1) * LANES + i]
+            w[2, 0] = -w[0, 2]
+            w[1, 2] = m[(LW + 2) * LANES + i]
+            w[2, 1] = -w[1, 2]
+            _rotate_sym6(h, _PK_ALPHA, w, dt)
+        _lane_to_matrix(m, LS, i, s)
+        m[LDWP * LANES + i] = _plastic_kinematic_return(s, m[LRATE * LANES + i], props, h)
+        _matrix_to_lane(s, m, LS, i)
+
+
+@numba.njit(**KERNEL_OPTIONS)
+def _johnson_cook_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any) -> None:
+    """:func:`_johnson_cook_update` of a block of points.
+
+    The rotation and elastic predictor run as SIMD over the lanes; the return
+    (:func:`_johnson_cook_return`) lane by lane.
+    """
+    _lanes_rotate_predict(m, dt, props[0])
+    s = m[LTMP * LANES : LTMP * LANES + 9].reshape((3, 3))
+    for i in range(LANES):
+        h = hist[i]
+        if h[2] != 0.0:  # failed (damage or spall): no deviatoric strength left
+            for k in range(9):
+                m[(LS + k) * LANES + i] = 0.0
+            m[LDWP * LANES + i] = 0.0
+            continue
+        _lane_to_matrix(m, LS, i, s)
+        rho = m[LRHO * LANES + i]
+        m[LDWP * LANES + i] = _johnson_cook_return(s, m[LRATE * LANES + i], rho, props, h)
+        _matrix_to_lane(s, m, LS, i)
 
 
 # --- material = strength + EOS --------------------------------------------------------------------
