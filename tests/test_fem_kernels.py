@@ -267,6 +267,7 @@ def test_lane_blocked_hex8_kernel_equals_the_cell_by_cell_kernel(form, strength)
         )  # fmt: skip
         return energies, state, rate, f[0], int(err[0]), float(dtmin[0]), int(dtcell[0])
 
+    assert part._faces.tolist() == [list(f) for f in _kernels.HEX8_FACES]  # hex8's constants
     part.compute_forces(0.0, 0.0)  # resolves the lane update
     work = (np.zeros((nt, _kernels.HEX8_WORK)), np.zeros((nt, _kernels.HEX8_LANES)),
             np.zeros((nt, LANES, part._hist.shape[1])), part._lanes_addr)  # fmt: skip

@@ -658,11 +658,28 @@ def _pressure_energy(use_eos, eos, eprops, pc, bulk, shear, dt, rk, trd, sd, p_o
     stress work per unit volume.
     """
     if use_eos:
-        p_new, cb = eos(rk, e[k] + dt * (sd - p_old * trd) / rk, eprops)
-        c2 = cb * cb + 4.0 / 3.0 * shear / rk
+        p_new, c2 = _eos_pressure(eos, eprops, shear, dt, rk, trd, sd, p_old, e[k])
     else:
-        p_new = p_old - bulk * trd * dt
-        c2 = (bulk + 4.0 / 3.0 * shear) / rk
+        p_new, c2 = _bulk_pressure(bulk, shear, dt, rk, trd, p_old)
+    return _point_energy(p_new, c2, pc, dt, rk, trd, sd, p_old, p, e, csound, k)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _eos_pressure(eos, eprops, shear, dt, rk, trd, sd, p_old, ek):
+    """``p(rho, e)`` with the energy predicted from the old pressure, and ``c^2``."""
+    p_new, cb = eos(rk, ek + dt * (sd - p_old * trd) / rk, eprops)
+    return p_new, cb * cb + 4.0 / 3.0 * shear / rk
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _bulk_pressure(bulk, shear, dt, rk, trd, p_old):
+    """The hypoelastic ``p' = -K tr d`` and ``c^2``."""
+    return p_old - bulk * trd * dt, (bulk + 4.0 / 3.0 * shear) / rk
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _point_energy(p_new, c2, pc, dt, rk, trd, sd, p_old, p, e, csound, k):
+    """Store the pressure (limited below by ``pc``), energy and sound speed of point ``k``."""
     p_new = max(p_new, pc)
     dw = dt * (sd - 0.5 * (p_old + p_new) * trd)
     p[k] = p_new
@@ -1172,6 +1189,9 @@ _M8SO = LANE_ROWS + 3  # the old s_xx, s_yy, s_zz, s_xy + s_yx, s_xz + s_zx, s_y
 HEX8_LANES = (LANE_ROWS + 9) * LANES
 #: Doubles of one thread's scratch of :func:`hex8_step` (the caller allocates (nt, this)).
 HEX8_WORK = N8_ROWS * _W
+#: The faces of a hexahedron in tensor-product node order, as :func:`hex8_step` spells them out
+#: (``solid.TENSOR_TO_FB[HEX_FACES]``).
+HEX8_FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (1, 3, 7, 5), (3, 2, 6, 7), (2, 0, 4, 6))
 HEX8_SIGNATURE = _T.UniTuple(_F8, 3)(*FULL_SIGNATURE.args, _C2, _C2, _C3, _N1)
 # Its two lane helpers have no signature: each has one call site (a signature would compile
 # them at import, 3 s of every cold start, also of runs without these elements).
@@ -1524,8 +1544,10 @@ def hex8_step(
     time step is 0) and is reported in ``err``.
 
     Args:
-        update_addr ... dtcell: as :func:`full_step` with ``cells``: (nc, 8) int32 hexahedra,
-            ``dndxi``: (8, 8, 3), ``wq``: (8,), ``faces``: (6, 4).
+        update_addr ... dtcell: as :func:`full_step` with ``cells``: (nc, 8) int32 hexahedra
+            (tensor-product order), ``dndxi``: (8, 8, 3), ``wq``: (8,); ``faces`` is not read:
+            the faces are the constants :data:`HEX8_FACES` (read from the array at run time,
+            the area loop stayed scalar).
         work: (nt, HEX8_WORK) float64 scratch (nt = ``fbuf.shape[0]``).
         lanes: (nt, HEX8_LANES) and hlanes: (nt, LANES, hist.shape[1]) float64
             scratch of the lane update (its points and their history rows).
@@ -1573,17 +1595,14 @@ def hex8_step(
             # --- lanes: kinematics of the points, face areas, cell volumes ------------------
             for q in range(8):
                 _lane_point_kinematics(sc, dndxi[q], wq[q], hdt, _R8Q + _Q8_ROWS * q)
-            for fc in range(6):
-                fa0 = faces[fc, 0]
-                fa1 = faces[fc, 1]
-                fa2 = faces[fc, 2]
-                fa3 = faces[fc, 3]
-                for k in range(_W):
-                    sc[_R8AMAX * _W + k] = max(
-                        sc[_R8AMAX * _W + k], _lane_area4(sc, k, fa0, fa1, fa2, fa3)
+            for k in range(_W):  # the faces of HEX8_FACES as constants: SIMD over the lanes
+                sc[_R8AMAX * _W + k] = 0.5 * math.sqrt(
+                    max(
+                        max(_lane_area4(sc, k, 0, 1, 3, 2), _lane_area4(sc, k, 4, 5, 7, 6)),
+                        max(_lane_area4(sc, k, 0, 1, 5, 4), _lane_area4(sc, k, 1, 3, 7, 5)),
+                        max(_lane_area4(sc, k, 3, 2, 6, 7), _lane_area4(sc, k, 2, 0, 4, 6)),
                     )
-            for k in range(_W):
-                sc[_R8AMAX * _W + k] = 0.5 * math.sqrt(sc[_R8AMAX * _W + k])
+                )
             for k in range(_W):
                 volm = 0.0
                 vol = 0.0
@@ -1664,30 +1683,39 @@ def hex8_step(
                         + (m[o + 5 * LANES] + m[r + 5 * LANES] + m[r + 7 * LANES])
                         * m[dd + 5 * LANES]
                     )  # fmt: skip
+                # the block's points as views: indices from 0 (SIMD; p[pb + lq] was scalar)
+                pv = p[pb : pb + npts]
+                ev = e[pb : pb + npts]
+                cv = csound[pb : pb + npts]
                 if use_eos:
                     for lq in range(npts):
-                        kq = pb + lq
-                        dw = _pressure_energy(
-                            True, eos, eprops, pc, bulk, shear, dt, m[LRHO * LANES + lq],
-                            m[_M8TRD * LANES + lq], m[_M8SD * LANES + lq], p[kq], p, e, csound, kq,
-                        )  # fmt: skip
+                        rk = m[LRHO * LANES + lq]
+                        trd = m[_M8TRD * LANES + lq]
+                        sd = m[_M8SD * LANES + lq]
+                        p_new, c2 = _eos_pressure(eos, eprops, shear, dt, rk, trd, sd, pv[lq],
+                                                  ev[lq])  # fmt: skip
+                        dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, ev, cv, lq)
                         e_int += dw * m[_M8DV * LANES + lq]
-                else:
+                else:  # a loop without the EOS call, which kept it scalar
                     for lq in range(npts):
-                        kq = pb + lq
-                        dw = _pressure_energy(
-                            False, eos, eprops, pc, bulk, shear, dt, m[LRHO * LANES + lq],
-                            m[_M8TRD * LANES + lq], m[_M8SD * LANES + lq], p[kq], p, e, csound, kq,
-                        )  # fmt: skip
+                        rk = m[LRHO * LANES + lq]
+                        trd = m[_M8TRD * LANES + lq]
+                        sd = m[_M8SD * LANES + lq]
+                        p_new, c2 = _bulk_pressure(bulk, shear, dt, rk, trd, pv[lq])
+                        dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, ev, cv, lq)
                         e_int += dw * m[_M8DV * LANES + lq]
+                sv = s[pb : pb + npts]
+                hv = hist[pb : pb + npts]
                 for lq in range(npts):
-                    kq = pb + lq
                     e_pl += m[LDWP * LANES + lq] * m[_M8DV * LANES + lq]
                     for i in range(3):
                         for j in range(3):
-                            s[kq, i, j] = m[(LS + 3 * i + j) * LANES + lq]
+                            sv[lq, i, j] = m[(LS + 3 * i + j) * LANES + lq]
                     for j in range(nh):
-                        hist[kq, j] = hl[lq, j]
+                        hv[lq, j] = hl[lq, j]
+            rv = rate[pb : pb + npts]
+            for lq in range(npts):
+                rv[lq] = m[_M8TRD * LANES + lq]
             # --- cell by cell: bulk viscosity, B-bar, time step -----------------------------
             for k in range(nk):
                 c = cb + k
@@ -1703,7 +1731,6 @@ def hex8_step(
                     lq = 8 * k + q
                     kq = pb + lq
                     trd = m[_M8TRD * LANES + lq]
-                    rate[kq] = trd
                     qv = 0.0
                     if trd < 0.0:
                         if length < 0.0:
