@@ -1,6 +1,7 @@
 """Cost of one explicit step of a brick part, beside dolfinx's assembly of the 2x2x2 UFL form.
 
-    python benchmarks/fe_step.py [--sizes 20 40] [--steps 30] [--repeats 5] [--json FILE]
+    python benchmarks/fe_step.py [--sizes 20 40] [--steps 30] [--repeats 5] [--clock cpu]
+        [--json FILE]
     NUMBA_NUM_THREADS=1 mpiexec -n 2 python benchmarks/fe_step.py
 
 For n^3 hexahedra: ms per step of ``compute_forces``, ``stable_dt`` with its reduction over the
@@ -33,17 +34,22 @@ from fenics_sph.fem.reference import neo_hooke_form
 from fenics_sph.materials import Elastic
 from fenics_sph.simulation import _drift, _kick
 
+#: The clock of :func:`_time`: wall time, or this process's CPU time (``--clock cpu``: on a
+#: host shared with other jobs, wall time counts the time the process waits for a core, which
+#: made the ratios of one run swing 2x at a load of 10 on 2 cores; CPU time does not).
+_CLOCK = {"wall": time.perf_counter, "cpu": time.process_time}
 
-def _time(fn, steps, comm, repeats):
+
+def _time(fn, steps, comm, repeats, clock=time.perf_counter):
     fn()
     best = float("inf")
     for _ in range(repeats):
         comm.Barrier()
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(steps):
             fn()
         comm.Barrier()
-        best = min(best, comm.allreduce((time.perf_counter() - t0) / steps, op=MPI.MAX))
+        best = min(best, comm.allreduce((clock() - t0) / steps, op=MPI.MAX))
     return best
 
 
@@ -53,12 +59,14 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--json", type=str, default=None)
+    parser.add_argument("--clock", choices=sorted(_CLOCK), default="wall")
     args = parser.parse_args()
+    clock = _CLOCK[args.clock]
     comm = MPI.COMM_WORLD
     threads = numba.get_num_threads()
     if comm.rank == 0:
         print(f"ranks={comm.size} numba_threads={threads} "
-              f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', '')} "
+              f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', '')} clock={args.clock} "
               f"load average {os.getloadavg()[0]:.2f}")  # fmt: skip
     mat = Elastic(7800.0, e=210.0e9, pr=0.3)
     figures: dict[str, dict[str, float | str]] = {}
@@ -83,7 +91,7 @@ def main() -> None:
                 _drift(part.x, part.v, dt, part.n_owned)
                 state["t"] += dt
 
-            times[label] = _time(step, args.steps, comm, args.repeats)
+            times[label] = _time(step, args.steps, comm, args.repeats, clock)
         u = dolfinx.fem.Function(dolfinx.fem.functionspace(msh, ("Lagrange", 1, (3,))))
         u.x.array[:] = 1e-3 * np.sin(np.arange(u.x.array.size))
         nh = NeoHookean(7800.0, e=210.0e9, pr=0.3)
@@ -95,7 +103,7 @@ def main() -> None:
             dolfinx.fem.assemble_vector(vec.array, form)
             vec.scatter_reverse(dolfinx.la.InsertMode.add)
 
-        times["ufl_neo_hooke_2x2x2"] = _time(assemble, args.steps, comm, args.repeats)
+        times["ufl_neo_hooke_2x2x2"] = _time(assemble, args.steps, comm, args.repeats, clock)
         for label, t in times.items():
             rate = ncells / t
             # dolfinx assembles on one thread per rank; the Numba kernels use all threads
@@ -126,7 +134,7 @@ def main() -> None:
             json.dump({"figures": figures}, fh, indent=2)
 
 
-def shells(sizes, steps, repeats, json_path) -> None:
+def shells(sizes, steps, repeats, json_path, clock=time.perf_counter) -> None:
     """Shell element updates per second (``--shell-sizes``; ``--shell-sizes 0`` skips them).
 
     For n x n Belytschko-Tsay quadrilaterals and 2 n^2 C0 triangles (elastic, 2 points through
@@ -160,7 +168,7 @@ def shells(sizes, steps, repeats, json_path) -> None:
                 _drift(part.x, part.v, dt, no)
                 state["t"] += dt
 
-            t = _time(step, steps, comm, repeats)
+            t = _time(step, steps, comm, repeats, clock)
             rate = ncells / t
             per_core = rate / (comm.size * threads)
             label = f"shell_{'bt_quad' if cell == 'quadrilateral' else 'c0_tri'}_{ncells}"
@@ -195,5 +203,6 @@ if __name__ == "__main__":
     _main_args.add_argument("--steps", type=int, default=30)
     _main_args.add_argument("--repeats", type=int, default=5)
     _main_args.add_argument("--json", type=str, default=None)
+    _main_args.add_argument("--clock", type=str, default="wall")
     _known = _main_args.parse_known_args()[0]
-    shells(_shell_args.shell_sizes, _known.steps, _known.repeats, _known.json)
+    shells(_shell_args.shell_sizes, _known.steps, _known.repeats, _known.json, _CLOCK[_known.clock])
