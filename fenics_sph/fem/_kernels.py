@@ -1616,12 +1616,22 @@ def hex8_step(
                 sc[_R8VOL * _W + k] = vol
                 sc[_R8TRM * _W + k] = trm / volm
             # --- lanes: the points' d, w, density and state into the lane update's rows ------
+            # the block's cells and points as views, indices from 0 (the lanes past the range
+            # read the first cell): SIMD, where p[8 cb + lq] was scalar with index wraparound
+            npts = 8 * nk
+            pb = 8 * cb
+            v0b = vol0[cb : cb + nk]
+            eb = e[pb : pb + npts]
+            sb = s[pb : pb + npts]
+            hb = hist[pb : pb + npts]
+            pv = p[pb : pb + npts]
+            cv = csound[pb : pb + npts]
             for k in range(_W):
-                cq = min(cb + k, c1 - 1)
+                kk = k if k < nk else 0
                 for q in range(8):
                     b = (_R8Q + _Q8_ROWS * q) * _W + k
                     lq = 8 * k + q
-                    kq = cq * 8 + q
+                    kq = 8 * kk + q
                     d00 = sc[b]
                     d11 = sc[b + 4 * _W]
                     d22 = sc[b + 8 * _W]
@@ -1647,16 +1657,13 @@ def hex8_step(
                     m[(LW + 2) * LANES + lq] = 0.5 * (g12 - g21)
                     m[_M8TRD * LANES + lq] = d00 + d11 + d22
                     m[_M8DV * LANES + lq] = sc[b + _Q8_DVM * _W]
-                    m[LRHO * LANES + lq] = rho0 * vol0[cq, q] / (sc[b + _Q8_DET * _W] * wq[q])
-                    m[LE * LANES + lq] = e[kq]
+                    m[LRHO * LANES + lq] = rho0 * v0b[kk, q] / (sc[b + _Q8_DET * _W] * wq[q])
+                    m[LE * LANES + lq] = eb[kq]
                     for i in range(3):
                         for j in range(3):
-                            m[(LS + 3 * i + j) * LANES + lq] = s[kq, i, j]
+                            m[(LS + 3 * i + j) * LANES + lq] = sb[kq, i, j]
                     for j in range(nh):
-                        hl[lq, j] = hist[kq, j]
-            # the block's points in the state arrays: cb * 8 + lq, lq < npts
-            npts = 8 * nk
-            pb = 8 * cb
+                        hl[lq, j] = hb[kq, j]
             if dt > 0.0:
                 for lq in range(LANES):  # the old deviator's terms of the stress power
                     o = _M8SO * LANES + lq
@@ -1683,18 +1690,14 @@ def hex8_step(
                         + (m[o + 5 * LANES] + m[r + 5 * LANES] + m[r + 7 * LANES])
                         * m[dd + 5 * LANES]
                     )  # fmt: skip
-                # the block's points as views: indices from 0 (SIMD; p[pb + lq] was scalar)
-                pv = p[pb : pb + npts]
-                ev = e[pb : pb + npts]
-                cv = csound[pb : pb + npts]
                 if use_eos:
                     for lq in range(npts):
                         rk = m[LRHO * LANES + lq]
                         trd = m[_M8TRD * LANES + lq]
                         sd = m[_M8SD * LANES + lq]
                         p_new, c2 = _eos_pressure(eos, eprops, shear, dt, rk, trd, sd, pv[lq],
-                                                  ev[lq])  # fmt: skip
-                        dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, ev, cv, lq)
+                                                  eb[lq])  # fmt: skip
+                        dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, eb, cv, lq)
                         e_int += dw * m[_M8DV * LANES + lq]
                 else:  # a loop without the EOS call, which kept it scalar
                     for lq in range(npts):
@@ -1702,17 +1705,15 @@ def hex8_step(
                         trd = m[_M8TRD * LANES + lq]
                         sd = m[_M8SD * LANES + lq]
                         p_new, c2 = _bulk_pressure(bulk, shear, dt, rk, trd, pv[lq])
-                        dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, ev, cv, lq)
+                        dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, eb, cv, lq)
                         e_int += dw * m[_M8DV * LANES + lq]
-                sv = s[pb : pb + npts]
-                hv = hist[pb : pb + npts]
                 for lq in range(npts):
                     e_pl += m[LDWP * LANES + lq] * m[_M8DV * LANES + lq]
                     for i in range(3):
                         for j in range(3):
-                            sv[lq, i, j] = m[(LS + 3 * i + j) * LANES + lq]
+                            sb[lq, i, j] = m[(LS + 3 * i + j) * LANES + lq]
                     for j in range(nh):
-                        hv[lq, j] = hl[lq, j]
+                        hb[lq, j] = hl[lq, j]
             rv = rate[pb : pb + npts]
             for lq in range(npts):
                 rv[lq] = m[_M8TRD * LANES + lq]
@@ -1729,16 +1730,15 @@ def hex8_step(
                 for q in range(8):
                     b = (_R8Q + _Q8_ROWS * q) * _W + k
                     lq = 8 * k + q
-                    kq = pb + lq
                     trd = m[_M8TRD * LANES + lq]
                     qv = 0.0
                     if trd < 0.0:
                         if length < 0.0:
                             length = vol ** (1.0 / 3.0)
-                        qv = _bulk_viscosity(trd, m[LRHO * LANES + lq], length, csound[kq], q1, q2)
+                        qv = _bulk_viscosity(trd, m[LRHO * LANES + lq], length, cv[lq], q1, q2)
                         e_visc -= qv * trd * m[_M8DV * LANES + lq] * dt
-                    sc[b + _Q8_PQ * _W] = p[kq] + qv
-                    cmax = max(cmax, csound[kq])
+                    sc[b + _Q8_PQ * _W] = pv[lq] + qv
+                    cmax = max(cmax, cv[lq])
                     rmin = min(rmin, trd)
                 if selective and not bad:
                     # the mean pressure, the transpose of the mean volumetric rate (B-bar; see
