@@ -9,8 +9,10 @@ updated-Lagrangian elements run one fused pass per element (:func:`hex1_step`,
 once, kinematics, material update and forces, the nodal forces added into per-thread buffers
 (:func:`reduce_buffers` sums them). The hexahedron kernels work on blocks of ``_W`` cells as
 SIMD lanes (the element arithmetic as loops over a block's cells); the material update runs
-point by point. The total-Lagrangian kernel writes element force blocks ``fe: (n_cells,
-n_nodes, 3)`` that :func:`gather_forces` sums per node. Scratch arrays are allocated once per
+point by point in :func:`hex1_step` and over a block's 64 points in one call of the model's
+lane update in :func:`hex8_step` (``strength.LANE_SIGNATURE``). The total-Lagrangian kernel
+writes element force blocks ``fe: (n_cells, n_nodes, 3)`` that :func:`gather_forces` sums per
+node. Scratch arrays are allocated once per
 ``prange`` iteration (thread), never per element, or passed in (:func:`hex8_step`).
 
 Sign convention: ``fe`` is the force the element applies *to* its nodes, ``-int B^T sigma dV``
@@ -1525,6 +1527,120 @@ def _lane_point_force(sc, dn, rq):
         sc[(_R8FE + 23) * _W + k] -= p20 * d70 + p21 * d71 + p22 * d72
 
 
+# The two point passes of hex8_step as helpers typed at their one call (lazily: a signature
+# compiled them at import) and inlined by LLVM: compiled once for the serial and the parallel
+# variant of the kernel alike, where written in its body each variant (and the parfor
+# lowering) processed them again.
+@numba.njit(**_LANE_OPTIONS)  # typed lazily by hex8_step, its one caller
+def _lane_points_in(sc, m, hl, nk, selective, rho0, v0b, wq, eb, sb, hb):
+    """A block's points into the lane update's rows of ``m`` and ``hl``.
+
+    d (with the mean volumetric rate when ``selective``), w, tr d, dV_m, rho, e, s and the
+    history, and the old deviator's terms of the stress power. The views ``v0b`` (nk, 8),
+    ``eb``, ``sb``, ``hb`` start at the block's first cell; the lanes past ``nk`` read the
+    first cell.
+    """
+    nh = hb.shape[1]
+    for k in range(_W):
+        kk = k if k < nk else 0
+        for q in range(8):
+            b = (_R8Q + _Q8_ROWS * q) * _W + k
+            lq = 8 * k + q
+            kq = 8 * kk + q
+            d00 = sc[b]
+            d11 = sc[b + 4 * _W]
+            d22 = sc[b + 8 * _W]
+            if selective:
+                shift = (sc[_R8TRM * _W + k] - (d00 + d11 + d22)) / 3.0
+                d00 += shift
+                d11 += shift
+                d22 += shift
+            g01 = sc[b + _W]
+            g02 = sc[b + 2 * _W]
+            g10 = sc[b + 3 * _W]
+            g12 = sc[b + 5 * _W]
+            g20 = sc[b + 6 * _W]
+            g21 = sc[b + 7 * _W]
+            m[LD * LANES + lq] = d00
+            m[(LD + 1) * LANES + lq] = d11
+            m[(LD + 2) * LANES + lq] = d22
+            m[(LD + 3) * LANES + lq] = 0.5 * (g01 + g10)
+            m[(LD + 4) * LANES + lq] = 0.5 * (g02 + g20)
+            m[(LD + 5) * LANES + lq] = 0.5 * (g12 + g21)
+            m[LW * LANES + lq] = 0.5 * (g01 - g10)
+            m[(LW + 1) * LANES + lq] = 0.5 * (g02 - g20)
+            m[(LW + 2) * LANES + lq] = 0.5 * (g12 - g21)
+            m[_M8TRD * LANES + lq] = d00 + d11 + d22
+            m[_M8DV * LANES + lq] = sc[b + _Q8_DVM * _W]
+            m[LRHO * LANES + lq] = rho0 * v0b[kk, q] / (sc[b + _Q8_DET * _W] * wq[q])
+            m[LE * LANES + lq] = eb[kq]
+            for i in range(3):
+                for j in range(3):
+                    m[(LS + 3 * i + j) * LANES + lq] = sb[kq, i, j]
+            for j in range(nh):
+                hl[lq, j] = hb[kq, j]
+    for lq in range(LANES):  # the old deviator's terms of the stress power
+        o = _M8SO * LANES + lq
+        r = LS * LANES + lq
+        m[o] = m[r]
+        m[o + LANES] = m[r + 4 * LANES]
+        m[o + 2 * LANES] = m[r + 8 * LANES]
+        m[o + 3 * LANES] = m[r + LANES] + m[r + 3 * LANES]
+        m[o + 4 * LANES] = m[r + 2 * LANES] + m[r + 6 * LANES]
+        m[o + 5 * LANES] = m[r + 5 * LANES] + m[r + 7 * LANES]
+
+
+@numba.njit(**_LANE_OPTIONS)  # typed lazily by hex8_step, its one caller
+def _lane_points_out(m, hl, npts, use_eos, eos, eprops, pc, bulk, shear, dt, pv, eb, cv, sb, hb):
+    """After the lane update: pressure, energy, sound speed of the block's ``npts`` points.
+
+    As :func:`_material_point`; their deviator and history go back into the views ``pv`` ...
+    ``hb`` of the state. Returns the (stress work, plastic work) of the block.
+    """
+    nh = hb.shape[1]
+    de_int = 0.0
+    de_pl = 0.0
+    for lq in range(LANES):
+        o = _M8SO * LANES + lq
+        r = LS * LANES + lq
+        dd = LD * LANES + lq
+        m[_M8SD * LANES + lq] = 0.5 * (
+            (m[o] + m[r]) * m[dd]
+            + (m[o + LANES] + m[r + 4 * LANES]) * m[dd + LANES]
+            + (m[o + 2 * LANES] + m[r + 8 * LANES]) * m[dd + 2 * LANES]
+            + (m[o + 3 * LANES] + m[r + LANES] + m[r + 3 * LANES]) * m[dd + 3 * LANES]
+            + (m[o + 4 * LANES] + m[r + 2 * LANES] + m[r + 6 * LANES])
+            * m[dd + 4 * LANES]
+            + (m[o + 5 * LANES] + m[r + 5 * LANES] + m[r + 7 * LANES])
+            * m[dd + 5 * LANES]
+        )  # fmt: skip
+    if use_eos:
+        for lq in range(npts):
+            rk = m[LRHO * LANES + lq]
+            trd = m[_M8TRD * LANES + lq]
+            sd = m[_M8SD * LANES + lq]
+            p_new, c2 = _eos_pressure(eos, eprops, shear, dt, rk, trd, sd, pv[lq],
+                                      eb[lq])  # fmt: skip
+            dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, eb, cv, lq)
+            de_int += dw * m[_M8DV * LANES + lq]
+    else:  # a loop without the EOS call, which kept it scalar
+        for lq in range(npts):
+            rk = m[LRHO * LANES + lq]
+            trd = m[_M8TRD * LANES + lq]
+            sd = m[_M8SD * LANES + lq]
+            p_new, c2 = _bulk_pressure(bulk, shear, dt, rk, trd, pv[lq])
+            dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, eb, cv, lq)
+            de_int += dw * m[_M8DV * LANES + lq]
+    for lq in range(npts):
+        de_pl += m[LDWP * LANES + lq] * m[_M8DV * LANES + lq]
+        for i in range(3):
+            for j in range(3):
+                sb[lq, i, j] = m[(LS + 3 * i + j) * LANES + lq]
+        for j in range(nh):
+            hb[lq, j] = hl[lq, j]
+    return de_int, de_pl
+
+
 @jit_variants(HEX8_SIGNATURE, min_size=FE_PARALLEL_MIN, **_STEP_OPTIONS)
 def hex8_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi, wq,
@@ -1561,7 +1677,6 @@ def hex8_step(
     eos = pressure_from_address(eos_addr[0], eos_addr[1])
     nc = cells.shape[0]
     nt = fbuf.shape[0]
-    nh = hist.shape[1]
     e_int = 0.0
     e_pl = 0.0
     e_visc = 0.0
@@ -1626,94 +1741,13 @@ def hex8_step(
             hb = hist[pb : pb + npts]
             pv = p[pb : pb + npts]
             cv = csound[pb : pb + npts]
-            for k in range(_W):
-                kk = k if k < nk else 0
-                for q in range(8):
-                    b = (_R8Q + _Q8_ROWS * q) * _W + k
-                    lq = 8 * k + q
-                    kq = 8 * kk + q
-                    d00 = sc[b]
-                    d11 = sc[b + 4 * _W]
-                    d22 = sc[b + 8 * _W]
-                    if selective:
-                        shift = (sc[_R8TRM * _W + k] - (d00 + d11 + d22)) / 3.0
-                        d00 += shift
-                        d11 += shift
-                        d22 += shift
-                    g01 = sc[b + _W]
-                    g02 = sc[b + 2 * _W]
-                    g10 = sc[b + 3 * _W]
-                    g12 = sc[b + 5 * _W]
-                    g20 = sc[b + 6 * _W]
-                    g21 = sc[b + 7 * _W]
-                    m[LD * LANES + lq] = d00
-                    m[(LD + 1) * LANES + lq] = d11
-                    m[(LD + 2) * LANES + lq] = d22
-                    m[(LD + 3) * LANES + lq] = 0.5 * (g01 + g10)
-                    m[(LD + 4) * LANES + lq] = 0.5 * (g02 + g20)
-                    m[(LD + 5) * LANES + lq] = 0.5 * (g12 + g21)
-                    m[LW * LANES + lq] = 0.5 * (g01 - g10)
-                    m[(LW + 1) * LANES + lq] = 0.5 * (g02 - g20)
-                    m[(LW + 2) * LANES + lq] = 0.5 * (g12 - g21)
-                    m[_M8TRD * LANES + lq] = d00 + d11 + d22
-                    m[_M8DV * LANES + lq] = sc[b + _Q8_DVM * _W]
-                    m[LRHO * LANES + lq] = rho0 * v0b[kk, q] / (sc[b + _Q8_DET * _W] * wq[q])
-                    m[LE * LANES + lq] = eb[kq]
-                    for i in range(3):
-                        for j in range(3):
-                            m[(LS + 3 * i + j) * LANES + lq] = sb[kq, i, j]
-                    for j in range(nh):
-                        hl[lq, j] = hb[kq, j]
+            _lane_points_in(sc, m, hl, nk, selective, rho0, v0b, wq, eb, sb, hb)
             if dt > 0.0:
-                for lq in range(LANES):  # the old deviator's terms of the stress power
-                    o = _M8SO * LANES + lq
-                    r = LS * LANES + lq
-                    m[o] = m[r]
-                    m[o + LANES] = m[r + 4 * LANES]
-                    m[o + 2 * LANES] = m[r + 8 * LANES]
-                    m[o + 3 * LANES] = m[r + LANES] + m[r + 3 * LANES]
-                    m[o + 4 * LANES] = m[r + 2 * LANES] + m[r + 6 * LANES]
-                    m[o + 5 * LANES] = m[r + 5 * LANES] + m[r + 7 * LANES]
                 update_lanes(m, dt, props, hl, update_addr)
-                # --- lanes: pressure, energy, sound speed (_material_point) -----------------
-                for lq in range(LANES):
-                    o = _M8SO * LANES + lq
-                    r = LS * LANES + lq
-                    dd = LD * LANES + lq
-                    m[_M8SD * LANES + lq] = 0.5 * (
-                        (m[o] + m[r]) * m[dd]
-                        + (m[o + LANES] + m[r + 4 * LANES]) * m[dd + LANES]
-                        + (m[o + 2 * LANES] + m[r + 8 * LANES]) * m[dd + 2 * LANES]
-                        + (m[o + 3 * LANES] + m[r + LANES] + m[r + 3 * LANES]) * m[dd + 3 * LANES]
-                        + (m[o + 4 * LANES] + m[r + 2 * LANES] + m[r + 6 * LANES])
-                        * m[dd + 4 * LANES]
-                        + (m[o + 5 * LANES] + m[r + 5 * LANES] + m[r + 7 * LANES])
-                        * m[dd + 5 * LANES]
-                    )  # fmt: skip
-                if use_eos:
-                    for lq in range(npts):
-                        rk = m[LRHO * LANES + lq]
-                        trd = m[_M8TRD * LANES + lq]
-                        sd = m[_M8SD * LANES + lq]
-                        p_new, c2 = _eos_pressure(eos, eprops, shear, dt, rk, trd, sd, pv[lq],
-                                                  eb[lq])  # fmt: skip
-                        dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, eb, cv, lq)
-                        e_int += dw * m[_M8DV * LANES + lq]
-                else:  # a loop without the EOS call, which kept it scalar
-                    for lq in range(npts):
-                        rk = m[LRHO * LANES + lq]
-                        trd = m[_M8TRD * LANES + lq]
-                        sd = m[_M8SD * LANES + lq]
-                        p_new, c2 = _bulk_pressure(bulk, shear, dt, rk, trd, pv[lq])
-                        dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, eb, cv, lq)
-                        e_int += dw * m[_M8DV * LANES + lq]
-                for lq in range(npts):
-                    e_pl += m[LDWP * LANES + lq] * m[_M8DV * LANES + lq]
-                    for i in range(3):
-                        for j in range(3):
-                            sb[lq, i, j] = m[(LS + 3 * i + j) * LANES + lq]
-                    for j in range(nh):
-                        hb[lq, j] = hl[lq, j]
+                de_int, de_pl = _lane_points_out(m, hl, npts, use_eos, eos, eprops, pc, bulk,
+                                                 shear, dt, pv, eb, cv, sb, hb)  # fmt: skip
+                e_int += de_int
+                e_pl += de_pl
             rv = rate[pb : pb + npts]
             for lq in range(npts):
                 rv[lq] = m[_M8TRD * LANES + lq]
