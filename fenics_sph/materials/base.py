@@ -20,6 +20,12 @@ Strength models (deviatoric stress, Jaumann rate, radial return)::
         hist:  (n_hist,) float64, updated in place
         returns the plastic work dissipated in the step, per unit volume (J / m^3 in SI)
 
+A strength model may also expose ``update_lanes(m, dt, props, hist, addr)``
+(``strength.LANE_SIGNATURE``): the same update on a block of ``strength.LANES`` points whose
+s, d, w, rho, e are rows of ``m`` (SIMD over the points; :func:`strength.point_lanes` is the
+fallback, the pointwise update point by point). The fully integrated hexahedra call it once a
+block of 8 cells.
+
 Equations of state (pressure from density and specific internal energy)::
 
     pressure(rho, e, props) -> (p, c)
