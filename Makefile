@@ -8,6 +8,7 @@
 #                        on 2 cores; VALIDATE_FLAGS=--reuse rebuilds the page from earlier runs)
 #   make docs            the HTML documentation in docs/_build/html (warnings are errors)
 #   PYTHON=/path/python  choose the interpreter that creates .venv (Python >= 3.12)
+#   INSTALLER=pip        install .venv with pip instead of uv
 #   EXTRAS=              install without the dolfinx-solver-real wheel (conda/Docker DOLFINx:
 #                        also set VENV_FLAGS=--system-site-packages)
 
@@ -21,6 +22,11 @@ WORKERS ?= 2
 DEMO_OUT ?= demo_out
 # the deck `make demo` runs (regenerate it with demos/decks/make_projectile_plate.py)
 DEMO_DECK ?= demos/decks/sph_projectile_plate.k
+# The installer of .venv: uv (from PyPI into .venv; the same packages as pip, fetched in parallel
+# and not byte-compiled: a fresh .venv in about 15 s instead of 65 s), or pip (INSTALLER=pip;
+# always with VENV_FLAGS, whose system site-packages uv would not see).
+INSTALLER ?= uv
+PIP_INSTALL = $(VPY) -m pip install --quiet --upgrade "pip>=25.1" && $(VPY) -m pip install --quiet
 # One Numba thread per rank under mpiexec (2 cores); passive OpenMP waits on shared hosts.
 export OMP_WAIT_POLICY ?= passive
 
@@ -51,8 +57,13 @@ $(VENV)/.installed: pyproject.toml
 	  echo "creating $(VENV) with $$py"; \
 	  "$$py" -m venv $(VENV_FLAGS) $(VENV) || exit 1; \
 	fi
-	$(VPY) -m pip install --quiet --upgrade "pip>=25.1"
-	$(VPY) -m pip install --quiet -e ".$(EXTRAS)" --group dev
+	@if [ "$(INSTALLER)" = uv ] && [ -z "$(VENV_FLAGS)" ] && $(VPY) -m pip install --quiet uv; then \
+	  echo "installing with uv (INSTALLER=pip to use pip)"; \
+	  $(VPY) -m uv pip install --quiet --python $(VPY) -e ".$(EXTRAS)" --group dev \
+	    || { echo "uv failed: installing with pip"; $(PIP_INSTALL) -e ".$(EXTRAS)" --group dev; }; \
+	else \
+	  $(PIP_INSTALL) -e ".$(EXTRAS)" --group dev; \
+	fi
 	@touch $@
 
 demo: venv
@@ -78,7 +89,9 @@ test-mpi: venv
 test: lint test-serial test-mpi
 
 docs: venv
-	$(VPY) -m pip install --quiet --group docs
+	@if $(VPY) -m uv --version >/dev/null 2>&1; then \
+	  $(VPY) -m uv pip install --quiet --python $(VPY) --group docs; \
+	else $(PIP_INSTALL) --group docs; fi
 	$(VPY) -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
 
 bench: venv
