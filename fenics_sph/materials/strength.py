@@ -1198,36 +1198,6 @@ def _elastic_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any) -> None:
         m[LDWP * LANES + i] = 0.0
 
 
-@numba.njit(**KERNEL_OPTIONS)
-def point_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any) -> None:
-    """A lane update of any model: its pointwise ``update`` (addresses ``addr``) lane by lane."""
-    update = update_from_address(addr[0], addr[1])
-    s = m[LTMP * LANES : LTMP * LANES + 9].reshape((3, 3))
-    d = m[LTMP * LANES + 9 : LTMP * LANES + 18].reshape((3, 3))
-    w = m[LTMP * LANES + 18 : LTMP * LANES + 27].reshape((3, 3))
-    for i in range(LANES):
-        for r in range(9):
-            s[r // 3, r % 3] = m[(LS + r) * LANES + i]
-        d[0, 0] = m[LD * LANES + i]
-        d[1, 1] = m[(LD + 1) * LANES + i]
-        d[2, 2] = m[(LD + 2) * LANES + i]
-        d[0, 1] = d[1, 0] = m[(LD + 3) * LANES + i]
-        d[0, 2] = d[2, 0] = m[(LD + 4) * LANES + i]
-        d[1, 2] = d[2, 1] = m[(LD + 5) * LANES + i]
-        w[0, 0] = w[1, 1] = w[2, 2] = 0.0
-        w[0, 1] = m[LW * LANES + i]
-        w[1, 0] = -w[0, 1]
-        w[0, 2] = m[(LW + 1) * LANES + i]
-        w[2, 0] = -w[0, 2]
-        w[1, 2] = m[(LW + 2) * LANES + i]
-        w[2, 1] = -w[1, 2]
-        m[LDWP * LANES + i] = update(
-            s, d, w, dt, m[LRHO * LANES + i], m[LE * LANES + i], props, hist[i]
-        )
-        for r in range(9):
-            m[(LS + r) * LANES + i] = s[r // 3, r % 3]
-
-
 @numba.njit(forceinline=True, **KERNEL_OPTIONS)
 def _lane_to_matrix(m: _F8, r: int, i: int, a: _F8) -> None:
     """The 3 x 3 row-major rows ``r..r+8`` of lane ``i`` into ``a``."""
@@ -1240,6 +1210,40 @@ def _matrix_to_lane(a: _F8, m: _F8, r: int, i: int) -> None:
     """``a`` (3, 3) into the rows ``r..r+8`` of lane ``i``."""
     for k in range(9):
         m[(r + k) * LANES + i] = a[k // 3, k % 3]
+
+
+@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+def _lane_spin(m: _F8, i: int, w: _F8) -> None:
+    """The spin (3, 3) of lane ``i`` from its rows ``LW..LW+2`` (w_01, w_02, w_12) into ``w``."""
+    w[0, 0] = w[1, 1] = w[2, 2] = 0.0
+    w[0, 1] = m[LW * LANES + i]
+    w[1, 0] = -w[0, 1]
+    w[0, 2] = m[(LW + 1) * LANES + i]
+    w[2, 0] = -w[0, 2]
+    w[1, 2] = m[(LW + 2) * LANES + i]
+    w[2, 1] = -w[1, 2]
+
+
+@numba.njit(**KERNEL_OPTIONS)
+def point_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any) -> None:
+    """A lane update of any model: its pointwise ``update`` (addresses ``addr``) lane by lane."""
+    update = update_from_address(addr[0], addr[1])
+    s = m[LTMP * LANES : LTMP * LANES + 9].reshape((3, 3))
+    d = m[LTMP * LANES + 9 : LTMP * LANES + 18].reshape((3, 3))
+    w = m[LTMP * LANES + 18 : LTMP * LANES + 27].reshape((3, 3))
+    for i in range(LANES):
+        _lane_to_matrix(m, LS, i, s)
+        d[0, 0] = m[LD * LANES + i]
+        d[1, 1] = m[(LD + 1) * LANES + i]
+        d[2, 2] = m[(LD + 2) * LANES + i]
+        d[0, 1] = d[1, 0] = m[(LD + 3) * LANES + i]
+        d[0, 2] = d[2, 0] = m[(LD + 4) * LANES + i]
+        d[1, 2] = d[2, 1] = m[(LD + 5) * LANES + i]
+        _lane_spin(m, i, w)
+        m[LDWP * LANES + i] = update(
+            s, d, w, dt, m[LRHO * LANES + i], m[LE * LANES + i], props, hist[i]
+        )
+        _matrix_to_lane(s, m, LS, i)
 
 
 @numba.njit(**KERNEL_OPTIONS)
@@ -1260,13 +1264,7 @@ def _plastic_kinematic_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any
             m[LDWP * LANES + i] = 0.0
             continue
         if props[4] < 1.0:
-            w[0, 0] = w[1, 1] = w[2, 2] = 0.0
-            w[0, 1] = m[LW * LANES + i]
-            w[1, 0] = -w[0, 1]
-            w[0, 2] = m[(LW + 1) * LANES + i]
-            w[2, 0] = -w[0, 2]
-            w[1, 2] = m[(LW + 2) * LANES + i]
-            w[2, 1] = -w[1, 2]
+            _lane_spin(m, i, w)
             _rotate_sym6(h, _PK_ALPHA, w, dt)
         _lane_to_matrix(m, LS, i, s)
         m[LDWP * LANES + i] = _plastic_kinematic_return(s, m[LRATE * LANES + i], props, h)
