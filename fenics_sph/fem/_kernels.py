@@ -9,8 +9,10 @@ updated-Lagrangian elements run one fused pass per element (:func:`hex1_step`,
 once, kinematics, material update and forces, the nodal forces added into per-thread buffers
 (:func:`reduce_buffers` sums them). The hexahedron kernels work on blocks of ``_W`` cells as
 SIMD lanes (the element arithmetic as loops over a block's cells); the material update runs
-point by point. The total-Lagrangian kernel writes element force blocks ``fe: (n_cells,
-n_nodes, 3)`` that :func:`gather_forces` sums per node. Scratch arrays are allocated once per
+point by point in :func:`hex1_step` and over a block's 64 points in one call of the model's
+lane update in :func:`hex8_step` (``strength.LANE_SIGNATURE``). The total-Lagrangian kernel
+writes element force blocks ``fe: (n_cells, n_nodes, 3)`` that :func:`gather_forces` sums per
+node. Scratch arrays are allocated once per
 ``prange`` iteration (thread), never per element, or passed in (:func:`hex8_step`).
 
 Sign convention: ``fe`` is the force the element applies *to* its nodes, ``-int B^T sigma dV``
@@ -26,7 +28,18 @@ import numpy as np
 
 from fenics_sph._numba_cache import FASTMATH, KERNEL_OPTIONS, jit_variants, pin_dispatcher_uuid
 from fenics_sph.materials.eos import pressure_from_address
-from fenics_sph.materials.strength import update_from_address
+from fenics_sph.materials.strength import (
+    LANE_ROWS,
+    LANES,
+    LD,
+    LDWP,
+    LE,
+    LRHO,
+    LS,
+    LW,
+    lanes_from_address,
+    update_from_address,
+)
 
 # Flanagan-Belytschko node permutations (0-based) for the closed-form B-matrix, nodes in FB order
 # (bottom face 1-2-3-4 counter-clockwise seen from the top face 5-6-7-8).
@@ -576,8 +589,12 @@ def _lane_force(sc, k, a):
 
 
 @numba.njit(_F8(_C1, _I8, _I8, _I8, _I8, _I8), **_LANE_OPTIONS)
-def _lane_area(sc, k, a, b, c, d):
-    """:func:`_area` of the face a-b-c-d of lane ``k`` (nodes of the rows _RX, _RY, _RZ)."""
+def _lane_area4(sc, k, a, b, c, d):
+    """``(2 A)^2`` of the face a-b-c-d of lane ``k`` (:func:`_area`, nodes of the rows _RX...).
+
+    The callers take one square root of the largest: ``0.5 sqrt`` is monotone and correctly
+    rounded, so that is the largest :func:`_area` exactly, at one root a cell instead of six.
+    """
     u0 = sc[(_RX + c) * _W + k] - sc[(_RX + a) * _W + k]
     u1 = sc[(_RY + c) * _W + k] - sc[(_RY + a) * _W + k]
     u2 = sc[(_RZ + c) * _W + k] - sc[(_RZ + a) * _W + k]
@@ -587,7 +604,7 @@ def _lane_area(sc, k, a, b, c, d):
     c0 = u1 * w2 - u2 * w1
     c1 = u2 * w0 - u0 * w2
     c2 = u0 * w1 - u1 * w0
-    return 0.5 * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    return c0 * c0 + c1 * c1 + c2 * c2
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
@@ -630,18 +647,47 @@ def _material_point(
         + (s02 + sk[0, 2] + sk[2, 0]) * dk[0, 2]
         + (s12 + sk[1, 2] + sk[2, 1]) * dk[1, 2]
     )  # fmt: skip
+    return _pressure_energy(use_eos, eos, eprops, pc, bulk, shear, dt, rk, trd, sd, p_old, p, e,
+                            csound, k), dwp  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _pressure_energy(use_eos, eos, eprops, pc, bulk, shear, dt, rk, trd, sd, p_old, p, e, csound,
+                     k):  # fmt: skip
+    """Pressure, energy and sound speed of point ``k`` once its deviator is updated.
+
+    See :func:`_material_point`; ``sd`` is the trapezoidal deviatoric stress power. Returns the
+    stress work per unit volume.
+    """
     if use_eos:
-        p_new, cb = eos(rk, e[k] + dt * (sd - p_old * trd) / rk, eprops)
-        c2 = cb * cb + 4.0 / 3.0 * shear / rk
+        p_new, c2 = _eos_pressure(eos, eprops, shear, dt, rk, trd, sd, p_old, e[k])
     else:
-        p_new = p_old - bulk * trd * dt
-        c2 = (bulk + 4.0 / 3.0 * shear) / rk
+        p_new, c2 = _bulk_pressure(bulk, shear, dt, rk, trd, p_old)
+    return _point_energy(p_new, c2, pc, dt, rk, trd, sd, p_old, p, e, csound, k)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _eos_pressure(eos, eprops, shear, dt, rk, trd, sd, p_old, ek):
+    """``p(rho, e)`` with the energy predicted from the old pressure, and ``c^2``."""
+    p_new, cb = eos(rk, ek + dt * (sd - p_old * trd) / rk, eprops)
+    return p_new, cb * cb + 4.0 / 3.0 * shear / rk
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _bulk_pressure(bulk, shear, dt, rk, trd, p_old):
+    """The hypoelastic ``p' = -K tr d`` and ``c^2``."""
+    return p_old - bulk * trd * dt, (bulk + 4.0 / 3.0 * shear) / rk
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _point_energy(p_new, c2, pc, dt, rk, trd, sd, p_old, p, e, csound, k):
+    """Store the pressure (limited below by ``pc``), energy and sound speed of point ``k``."""
     p_new = max(p_new, pc)
     dw = dt * (sd - 0.5 * (p_old + p_new) * trd)
     p[k] = p_new
     e[k] += dw / rk
     csound[k] = math.sqrt(c2)
-    return dw, dwp
+    return dw
 
 
 @jit_variants(HEX1_SIGNATURE, min_size=FE_PARALLEL_MIN, **_STEP_OPTIONS)
@@ -754,10 +800,12 @@ def hex1_step(
                 sc[_RVOL * _W + k] = 1.0 if bad else vol
                 sc[_RVOLM * _W + k] = 1.0 if bad else volm
                 sc[_RRV * _W + k] = 1.0 / (1.0 if bad else vol)
-                sc[_RAMAX * _W + k] = max(
-                    max(_lane_area(sc, k, 0, 1, 2, 3), _lane_area(sc, k, 4, 5, 6, 7)),
-                    max(_lane_area(sc, k, 0, 1, 5, 4), _lane_area(sc, k, 1, 2, 6, 5)),
-                    max(_lane_area(sc, k, 2, 3, 7, 6), _lane_area(sc, k, 3, 0, 4, 7)),
+                sc[_RAMAX * _W + k] = 0.5 * math.sqrt(
+                    max(
+                        max(_lane_area4(sc, k, 0, 1, 2, 3), _lane_area4(sc, k, 4, 5, 6, 7)),
+                        max(_lane_area4(sc, k, 0, 1, 5, 4), _lane_area4(sc, k, 1, 2, 6, 5)),
+                        max(_lane_area4(sc, k, 2, 3, 7, 6), _lane_area4(sc, k, 3, 0, 4, 7)),
+                    )
                 )
             if hg_kind != HG_NONE:
                 # hourglass shape vectors gamma and rates q' (with the current B and V)
@@ -1130,10 +1178,23 @@ _R8Q = 72
 _R8BAD = _R8Q + 8 * _Q8_ROWS  # 1 where a point's Jacobian is not positive
 _R8AMAX = _R8BAD + 1  # largest face area on x^n
 _R8FE = _R8AMAX + 1  # element nodal forces (24, row 3 a + i)
-N8_ROWS = _R8FE + 24
+_R8VOL = _R8FE + 24  # the cell's volume on the current configuration
+_R8TRM = _R8VOL + 1  # its mean volumetric rate (sum_q tr d_q dV_q) / V_m
+N8_ROWS = _R8TRM + 1
+# rows of hex8_step's own after the lane update's in its point scratch (LANES columns, point q of
+# lane k at column 8 k + q: the order of the point state, the block's points contiguous in it)
+_M8TRD = LANE_ROWS  # tr d
+_M8DV = LANE_ROWS + 1  # dV_m
+_M8SD = LANE_ROWS + 2  # the trapezoidal deviatoric stress power (s_old + s_new) / 2 : d
+_M8SO = LANE_ROWS + 3  # the old s_xx, s_yy, s_zz, s_xy + s_yx, s_xz + s_zx, s_yz + s_zy
+#: Doubles of one thread's point scratch of :func:`hex8_step` (the caller allocates (nt, this)).
+HEX8_LANES = (LANE_ROWS + 9) * LANES
 #: Doubles of one thread's scratch of :func:`hex8_step` (the caller allocates (nt, this)).
 HEX8_WORK = N8_ROWS * _W
-HEX8_SIGNATURE = _T.UniTuple(_F8, 3)(*FULL_SIGNATURE.args, _C2, _C3)
+#: The faces of a hexahedron in tensor-product node order, as :func:`hex8_step` spells them out
+#: (``solid.TENSOR_TO_FB[HEX_FACES]``).
+HEX8_FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (1, 3, 7, 5), (3, 2, 6, 7), (2, 0, 4, 6))
+HEX8_SIGNATURE = _T.UniTuple(_F8, 3)(*FULL_SIGNATURE.args, _C2, _C2, _C3, _N1)
 # Its two lane helpers have no signature: each has one call site (a signature would compile
 # them at import, 3 s of every cold start, also of runs without these elements).
 
@@ -1466,31 +1527,153 @@ def _lane_point_force(sc, dn, rq):
         sc[(_R8FE + 23) * _W + k] -= p20 * d70 + p21 * d71 + p22 * d72
 
 
+# The two point passes of hex8_step as helpers typed at their one call (lazily: a signature
+# compiled them at import) and inlined by LLVM: compiled once for the serial and the parallel
+# variant of the kernel alike, where written in its body each variant (and the parfor
+# lowering) processed them again.
+@numba.njit(**_LANE_OPTIONS)  # typed lazily by hex8_step, its one caller
+def _lane_points_in(sc, m, hl, nk, selective, rho0, v0b, wq, eb, sb, hb):
+    """A block's points into the lane update's rows of ``m`` and ``hl``.
+
+    d (with the mean volumetric rate when ``selective``), w, tr d, dV_m, rho, e, s and the
+    history, and the old deviator's terms of the stress power. The views ``v0b`` (nk, 8),
+    ``eb``, ``sb``, ``hb`` start at the block's first cell; the lanes past ``nk`` read the
+    first cell.
+    """
+    nh = hb.shape[1]
+    for k in range(_W):
+        kk = k if k < nk else 0
+        for q in range(8):
+            b = (_R8Q + _Q8_ROWS * q) * _W + k
+            lq = 8 * k + q
+            kq = 8 * kk + q
+            d00 = sc[b]
+            d11 = sc[b + 4 * _W]
+            d22 = sc[b + 8 * _W]
+            if selective:
+                shift = (sc[_R8TRM * _W + k] - (d00 + d11 + d22)) / 3.0
+                d00 += shift
+                d11 += shift
+                d22 += shift
+            g01 = sc[b + _W]
+            g02 = sc[b + 2 * _W]
+            g10 = sc[b + 3 * _W]
+            g12 = sc[b + 5 * _W]
+            g20 = sc[b + 6 * _W]
+            g21 = sc[b + 7 * _W]
+            m[LD * LANES + lq] = d00
+            m[(LD + 1) * LANES + lq] = d11
+            m[(LD + 2) * LANES + lq] = d22
+            m[(LD + 3) * LANES + lq] = 0.5 * (g01 + g10)
+            m[(LD + 4) * LANES + lq] = 0.5 * (g02 + g20)
+            m[(LD + 5) * LANES + lq] = 0.5 * (g12 + g21)
+            m[LW * LANES + lq] = 0.5 * (g01 - g10)
+            m[(LW + 1) * LANES + lq] = 0.5 * (g02 - g20)
+            m[(LW + 2) * LANES + lq] = 0.5 * (g12 - g21)
+            m[_M8TRD * LANES + lq] = d00 + d11 + d22
+            m[_M8DV * LANES + lq] = sc[b + _Q8_DVM * _W]
+            m[LRHO * LANES + lq] = rho0 * v0b[kk, q] / (sc[b + _Q8_DET * _W] * wq[q])
+            m[LE * LANES + lq] = eb[kq]
+            for i in range(3):
+                for j in range(3):
+                    m[(LS + 3 * i + j) * LANES + lq] = sb[kq, i, j]
+            for j in range(nh):
+                hl[lq, j] = hb[kq, j]
+    for lq in range(LANES):  # the old deviator's terms of the stress power
+        o = _M8SO * LANES + lq
+        r = LS * LANES + lq
+        m[o] = m[r]
+        m[o + LANES] = m[r + 4 * LANES]
+        m[o + 2 * LANES] = m[r + 8 * LANES]
+        m[o + 3 * LANES] = m[r + LANES] + m[r + 3 * LANES]
+        m[o + 4 * LANES] = m[r + 2 * LANES] + m[r + 6 * LANES]
+        m[o + 5 * LANES] = m[r + 5 * LANES] + m[r + 7 * LANES]
+
+
+@numba.njit(**_LANE_OPTIONS)  # typed lazily by hex8_step, its one caller
+def _lane_points_out(m, hl, npts, use_eos, eos, eprops, pc, bulk, shear, dt, pv, eb, cv, sb, hb):
+    """After the lane update: pressure, energy, sound speed of the block's ``npts`` points.
+
+    As :func:`_material_point`; their deviator and history go back into the views ``pv`` ...
+    ``hb`` of the state. Returns the (stress work, plastic work) of the block.
+    """
+    nh = hb.shape[1]
+    de_int = 0.0
+    de_pl = 0.0
+    for lq in range(LANES):
+        o = _M8SO * LANES + lq
+        r = LS * LANES + lq
+        dd = LD * LANES + lq
+        m[_M8SD * LANES + lq] = 0.5 * (
+            (m[o] + m[r]) * m[dd]
+            + (m[o + LANES] + m[r + 4 * LANES]) * m[dd + LANES]
+            + (m[o + 2 * LANES] + m[r + 8 * LANES]) * m[dd + 2 * LANES]
+            + (m[o + 3 * LANES] + m[r + LANES] + m[r + 3 * LANES]) * m[dd + 3 * LANES]
+            + (m[o + 4 * LANES] + m[r + 2 * LANES] + m[r + 6 * LANES])
+            * m[dd + 4 * LANES]
+            + (m[o + 5 * LANES] + m[r + 5 * LANES] + m[r + 7 * LANES])
+            * m[dd + 5 * LANES]
+        )  # fmt: skip
+    if use_eos:
+        for lq in range(npts):
+            rk = m[LRHO * LANES + lq]
+            trd = m[_M8TRD * LANES + lq]
+            sd = m[_M8SD * LANES + lq]
+            p_new, c2 = _eos_pressure(eos, eprops, shear, dt, rk, trd, sd, pv[lq],
+                                      eb[lq])  # fmt: skip
+            dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, eb, cv, lq)
+            de_int += dw * m[_M8DV * LANES + lq]
+    else:  # a loop without the EOS call, which kept it scalar
+        for lq in range(npts):
+            rk = m[LRHO * LANES + lq]
+            trd = m[_M8TRD * LANES + lq]
+            sd = m[_M8SD * LANES + lq]
+            p_new, c2 = _bulk_pressure(bulk, shear, dt, rk, trd, pv[lq])
+            dw = _point_energy(p_new, c2, pc, dt, rk, trd, sd, pv[lq], pv, eb, cv, lq)
+            de_int += dw * m[_M8DV * LANES + lq]
+    for lq in range(npts):
+        de_pl += m[LDWP * LANES + lq] * m[_M8DV * LANES + lq]
+        for i in range(3):
+            for j in range(3):
+                sb[lq, i, j] = m[(LS + 3 * i + j) * LANES + lq]
+        for j in range(nh):
+            hb[lq, j] = hl[lq, j]
+    return de_int, de_pl
+
+
 @jit_variants(HEX8_SIGNATURE, min_size=FE_PARALLEL_MIN, **_STEP_OPTIONS)
 def hex8_step(
     update_addr, props, use_eos, eos_addr, eprops, pc, bulk, shear, x, v, dt, cells, dndxi, wq,
     vol0, rho0, selective, s, p, e, hist, csound, rate, q1, q2, fbuf, err, faces, dtmin, dtcell,
-    work, mats,
+    work, lanes, hlanes, lanes_addr,
 ):  # fmt: skip
     """:func:`full_step` of 2 x 2 x 2 hexahedra on blocks of ``_W`` cells (SIMD across cells).
 
     The same arithmetic as :func:`full_step` (results equal to round-off): the kinematics of
     each Gauss point (:func:`_lane_point_kinematics`), the face areas and the nodal forces
     (:func:`_lane_point_force`) run as loops over the lanes of a block, as in
-    :func:`hex1_step`; the material update, the bulk viscosity, the B-bar pressure mean and
-    the time step run cell by cell. A cell with a non-positive Jacobian at any point gives no
-    force (its time step is 0) and is reported in ``err``.
+    :func:`hex1_step`, and so does the strength update: the model's lane update
+    (``strength.LANE_SIGNATURE``, one call for the block's ``LANES`` = 64 points, SIMD over
+    them for the models that have one, else ``strength.point_lanes``: its pointwise update
+    point by point). The pressure, energy, bulk viscosity, B-bar pressure mean and time step
+    run cell by cell. A cell with a non-positive Jacobian at any point gives no force (its
+    time step is 0) and is reported in ``err``.
 
     Args:
-        update_addr ... dtcell: as :func:`full_step` with ``cells``: (nc, 8) int32 hexahedra,
-            ``dndxi``: (8, 8, 3), ``wq``: (8,), ``faces``: (6, 4).
+        update_addr ... dtcell: as :func:`full_step` with ``cells``: (nc, 8) int32 hexahedra
+            (tensor-product order), ``dndxi``: (8, 8, 3), ``wq``: (8,); ``faces`` is not read:
+            the faces are the constants :data:`HEX8_FACES` (read from the array at run time,
+            the area loop stayed scalar).
         work: (nt, HEX8_WORK) float64 scratch (nt = ``fbuf.shape[0]``).
-        mats: (2 nt, 3, 3) float64 scratch (the ``d``, ``w`` of a point for the material).
+        lanes: (nt, HEX8_LANES) and hlanes: (nt, LANES, hist.shape[1]) float64
+            scratch of the lane update (its points and their history rows).
+        lanes_addr: (2,) int64 addresses of the lane update (``_numba_cache.function_address``
+            with ``strength.LANE_SIGNATURE``).
 
     Returns:
         (internal energy, plastic work, bulk viscosity work) increments.
     """
-    update = update_from_address(update_addr[0], update_addr[1])
+    update_lanes = lanes_from_address(lanes_addr[0], lanes_addr[1])
     eos = pressure_from_address(eos_addr[0], eos_addr[1])
     nc = cells.shape[0]
     nt = fbuf.shape[0]
@@ -1501,8 +1684,8 @@ def hex8_step(
         fb = fbuf[t]
         fb[:, :] = 0.0
         sc = work[t]
-        dk = mats[2 * t]
-        wk = mats[2 * t + 1]
+        m = lanes[t]
+        hl = hlanes[t]
         hdt = 0.5 * dt
         c0 = nc * t // nt
         c1 = nc * (t + 1) // nt
@@ -1524,24 +1707,18 @@ def hex8_step(
                 sc[_RMX * _W + i] = sc[_RX * _W + i] - hdt * sc[_RVX * _W + i]
             for i in range(2 * _W):
                 sc[_R8BAD * _W + i] = 0.0  # the flags and the face areas
-            # --- lanes: kinematics of the points, face areas --------------------------------
+            # --- lanes: kinematics of the points, face areas, cell volumes ------------------
             for q in range(8):
                 _lane_point_kinematics(sc, dndxi[q], wq[q], hdt, _R8Q + _Q8_ROWS * q)
-            for fc in range(6):
-                fa0 = faces[fc, 0]
-                fa1 = faces[fc, 1]
-                fa2 = faces[fc, 2]
-                fa3 = faces[fc, 3]
-                for k in range(_W):
-                    sc[_R8AMAX * _W + k] = max(
-                        sc[_R8AMAX * _W + k], _lane_area(sc, k, fa0, fa1, fa2, fa3)
+            for k in range(_W):  # the faces of HEX8_FACES as constants: SIMD over the lanes
+                sc[_R8AMAX * _W + k] = 0.5 * math.sqrt(
+                    max(
+                        max(_lane_area4(sc, k, 0, 1, 3, 2), _lane_area4(sc, k, 4, 5, 7, 6)),
+                        max(_lane_area4(sc, k, 0, 1, 5, 4), _lane_area4(sc, k, 1, 3, 7, 5)),
+                        max(_lane_area4(sc, k, 3, 2, 6, 7), _lane_area4(sc, k, 2, 0, 4, 6)),
                     )
-            # --- cell by cell: material points, bulk viscosity, B-bar, time step ------------
-            for k in range(nk):
-                c = cb + k
-                bad = sc[_R8BAD * _W + k] != 0.0
-                if bad:
-                    err[0] = c
+                )
+            for k in range(_W):
                 volm = 0.0
                 vol = 0.0
                 trm = 0.0
@@ -1551,40 +1728,51 @@ def hex8_step(
                     volm += dvq
                     vol += sc[b + _Q8_DET * _W] * wq[q]
                     trm += (sc[b] + sc[b + 4 * _W] + sc[b + 8 * _W]) * dvq
-                if selective:
-                    trm /= volm
+                sc[_R8VOL * _W + k] = vol
+                sc[_R8TRM * _W + k] = trm / volm
+            # --- lanes: the points' d, w, density and state into the lane update's rows ------
+            # the block's cells and points as views, indices from 0 (the lanes past the range
+            # read the first cell): SIMD, where p[8 cb + lq] was scalar with index wraparound
+            npts = 8 * nk
+            pb = 8 * cb
+            v0b = vol0[cb : cb + nk]
+            eb = e[pb : pb + npts]
+            sb = s[pb : pb + npts]
+            hb = hist[pb : pb + npts]
+            pv = p[pb : pb + npts]
+            cv = csound[pb : pb + npts]
+            _lane_points_in(sc, m, hl, nk, selective, rho0, v0b, wq, eb, sb, hb)
+            if dt > 0.0:
+                update_lanes(m, dt, props, hl, update_addr)
+                de_int, de_pl = _lane_points_out(m, hl, npts, use_eos, eos, eprops, pc, bulk,
+                                                 shear, dt, pv, eb, cv, sb, hb)  # fmt: skip
+                e_int += de_int
+                e_pl += de_pl
+            rv = rate[pb : pb + npts]
+            for lq in range(npts):
+                rv[lq] = m[_M8TRD * LANES + lq]
+            # --- cell by cell: bulk viscosity, B-bar, time step -----------------------------
+            for k in range(nk):
+                c = cb + k
+                bad = sc[_R8BAD * _W + k] != 0.0
+                if bad:
+                    err[0] = c
+                vol = sc[_R8VOL * _W + k]
                 length = -1.0  # vol^(1/3), taken where the viscosity acts (tr d < 0) only
                 cmax = 0.0
                 rmin = math.inf
                 for q in range(8):
                     b = (_R8Q + _Q8_ROWS * q) * _W + k
-                    _sym_skew(sc[b], sc[b + _W], sc[b + 2 * _W], sc[b + 3 * _W],
-                              sc[b + 4 * _W], sc[b + 5 * _W], sc[b + 6 * _W], sc[b + 7 * _W],
-                              sc[b + 8 * _W], dk, wk)  # fmt: skip
-                    if selective:
-                        shift = (trm - (dk[0, 0] + dk[1, 1] + dk[2, 2])) / 3.0
-                        for i in range(3):
-                            dk[i, i] += shift
-                    kq = c * 8 + q
-                    dvq = sc[b + _Q8_DVM * _W]
-                    trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
-                    rk = rho0 * vol0[c, q] / (sc[b + _Q8_DET * _W] * wq[q])
-                    sk = s[kq]
-                    if dt > 0.0:
-                        dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
-                                                  shear, sk, dk, wk, dt, rk, trd, p, e, csound,
-                                                  hist[kq], kq)  # fmt: skip
-                        e_int += dw * dvq
-                        e_pl += dwp * dvq
-                    rate[kq] = trd
+                    lq = 8 * k + q
+                    trd = m[_M8TRD * LANES + lq]
                     qv = 0.0
                     if trd < 0.0:
                         if length < 0.0:
                             length = vol ** (1.0 / 3.0)
-                        qv = _bulk_viscosity(trd, rk, length, csound[kq], q1, q2)
-                        e_visc -= qv * trd * dvq * dt
-                    sc[b + _Q8_PQ * _W] = p[kq] + qv
-                    cmax = max(cmax, csound[kq])
+                        qv = _bulk_viscosity(trd, m[LRHO * LANES + lq], length, cv[lq], q1, q2)
+                        e_visc -= qv * trd * m[_M8DV * LANES + lq] * dt
+                    sc[b + _Q8_PQ * _W] = pv[lq] + qv
+                    cmax = max(cmax, cv[lq])
                     rmin = min(rmin, trd)
                 if selective and not bad:
                     # the mean pressure, the transpose of the mean volumetric rate (B-bar; see
@@ -1596,26 +1784,27 @@ def hex8_step(
                     pm /= vol
                     for q in range(8):
                         sc[(_R8Q + _Q8_ROWS * q + _Q8_PQ) * _W + k] = pm
-                for q in range(8):
-                    b = (_R8Q + _Q8_ROWS * q) * _W + k
-                    sk = s[c * 8 + q]
-                    pq = sc[b + _Q8_PQ * _W]
-                    sc[b] = sk[0, 0] - pq
-                    sc[b + _W] = sk[0, 1]
-                    sc[b + 2 * _W] = sk[0, 2]
-                    sc[b + 3 * _W] = sk[1, 0]
-                    sc[b + 4 * _W] = sk[1, 1] - pq
-                    sc[b + 5 * _W] = sk[1, 2]
-                    sc[b + 6 * _W] = sk[2, 0]
-                    sc[b + 7 * _W] = sk[2, 1]
-                    sc[b + 8 * _W] = sk[2, 2] - pq
                 # element time step on x^n (fenics_sph.fem.timestep)
                 lc = 0.0 if bad else vol / sc[_R8AMAX * _W + k]
                 dte = _element_dt(lc, cmax, rmin, q1, q2)
                 if dte < dtm:
                     dtm = dte
                     dtc = c
-            # --- lanes: nodal forces --------------------------------------------------------
+            # --- lanes: sigma = s - (p + q) I, nodal forces ---------------------------------
+            for q in range(8):
+                for k in range(_W):
+                    b = (_R8Q + _Q8_ROWS * q) * _W + k
+                    lq = 8 * k + q
+                    pq = sc[b + _Q8_PQ * _W]
+                    sc[b] = m[LS * LANES + lq] - pq
+                    sc[b + _W] = m[(LS + 1) * LANES + lq]
+                    sc[b + 2 * _W] = m[(LS + 2) * LANES + lq]
+                    sc[b + 3 * _W] = m[(LS + 3) * LANES + lq]
+                    sc[b + 4 * _W] = m[(LS + 4) * LANES + lq] - pq
+                    sc[b + 5 * _W] = m[(LS + 5) * LANES + lq]
+                    sc[b + 6 * _W] = m[(LS + 6) * LANES + lq]
+                    sc[b + 7 * _W] = m[(LS + 7) * LANES + lq]
+                    sc[b + 8 * _W] = m[(LS + 8) * LANES + lq] - pq
             for i in range(24 * _W):
                 sc[_R8FE * _W + i] = 0.0
             for q in range(8):
