@@ -290,12 +290,13 @@ def test_deck_form_keeps_its_meaning_and_is_warned(form, capsys):
         assert "patch test" in warning
 
 
-def test_deck_form8_refuses_symmetry_planes_and_cli_reports_the_form(tmp_path, capsys):
+def test_deck_form8_refuses_a_plane_facing_away_and_cli_reports_the_form(tmp_path, capsys):
     from fenics_sph.cli import main
     from fenics_sph.deck.build import build_simulation
     from fenics_sph.keyword import KeywordError, parse_deck
 
-    with pytest.raises(KeywordError, match=r"BOUNDARY_SPH_SYMMETRY_PLANE.*whole body"):
+    # the plane's vector points away from the bar (x > 0): the particles lie behind it
+    with pytest.raises(KeywordError, match=r"BOUNDARY_SPH_SYMMETRY_PLANE.*behind"):
         build_simulation(parse_deck(_bar_deck(10, 8, symmetry=True), source="bar.k"),
                          comm=MPI.COMM_WORLD)  # fmt: skip
     path = Path(MPI.COMM_WORLD.bcast(str(tmp_path), root=0)) / "bar0.k"

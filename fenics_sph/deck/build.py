@@ -19,8 +19,9 @@ The mapping (LS-DYNA Keyword User's Manual):
   BOXID (``*DEFINE_BOX``); NCBS is ignored because the neighbour lists are rebuilt by a skin.
   FORM 7 and 8 (total Lagrangian, 8 with renormalized gradients) build a
   :class:`~fenics_sph.sph.total_lagrangian.TotalLagrangianSPHPart` instead: neighbours and
-  kernel gradients in the reference configuration, no symmetry planes (refused), MAXV and
-  BOXID not applied, h fixed at h0 (HMIN, HMAX have no effect); it is not distributed (every
+  kernel gradients in the reference configuration, symmetry planes as mirror images of the
+  reference configuration (mutually orthogonal planes), MAXV and BOXID not applied, h fixed
+  at h0 (HMIN, HMAX have no effect); it is not distributed (every
   rank advances all particles). FORM 0-3 on a solid part (a strength model with G > 0) is
   reported in ``info.formulation_warnings``: at large strain (a Taylor bar's foot) those
   particles separate instead of straining, and refinement does not converge (FORM 8 does).
@@ -810,7 +811,8 @@ def _build_sph(deck: km.Deck, log: _Log, t_end: float, comm: MPI.Comm) -> _SPHBu
         tl = _total_lagrangian(deck, csph, log, ps, materials, viscosity, kernel, planes, maxv,
                                box, comm)  # fmt: skip
         tl.part_labels = labels
-        return _SPHBuild(tl, part_infos, dim, formulation, viscosity, 0, x3, nid, warnings)
+        return _SPHBuild(tl, part_infos, dim, formulation, viscosity, len(planes), x3, nid,
+                         warnings)  # fmt: skip
     ierod = int(csph.ierod)
     if ierod == 1:
         log.issue(csph, "CONTROL_SPH", "IEROD 1 is simulated as 0: failed particles lose their "
@@ -865,9 +867,6 @@ def _total_lagrangian(
 ) -> TotalLagrangianSPHPart:  # fmt: skip
     """The total-Lagrangian part of a FORM 7 / 8 deck (replicated on every rank)."""
     form = int(csph.form)
-    if planes:
-        raise _fail(deck.sph_symmetry_planes[0], deck, f"FORM {form} (total-Lagrangian SPH) has "
-                    "no symmetry planes: model the whole body")  # fmt: skip
     if kernel is not get_kernel(0):
         raise KeywordError(f"SPHKERN 1: FORM {form} uses the cubic spline (SPHKERN 0)",
                            file=deck.source, keyword="SECTION_SPH")  # fmt: skip
@@ -882,8 +881,11 @@ def _total_lagrangian(
                  f"distributed; each of the {comm.size} ranks advances all particles")  # fmt: skip
     try:
         return TotalLagrangianSPHPart(ps, materials, viscosity=viscosity,
-                                      renormalized=form == 8, name="sph")  # fmt: skip
+                                      renormalized=form == 8, symmetry_planes=planes,
+                                      name="sph")  # fmt: skip
     except ValueError as err:
+        if "symmetry_planes" in str(err):
+            raise _fail(deck.sph_symmetry_planes[0], deck, str(err), "vtx") from None
         raise KeywordError(str(err), file=deck.source, keyword="ELEMENT_SPH") from None
 
 

@@ -28,14 +28,26 @@ Reveles and Campbell 2006, "SPH in a total Lagrangian formalism", CMES 14; Ganze
   along the current pair direction with the reference kernel slope; its heat goes into the
   internal energy and is reported as viscous energy.
 
+Symmetry planes (LS-DYNA ``*BOUNDARY_SPH_SYMMETRY_PLANE``) are mirror images in the reference
+configuration: every particle within the kernel's reach of a plane gets an image (X_g = Q X_s +
+t, Q the reflection; images of images where orthogonal planes meet), whose position, velocity
+and state follow its source at every step (x_g = Q x_s + t, v_g = Q v_s, F_g = Q F_s Q, P_g = Q
+P_s Q). The images complete the kernel support of the particles at the plane: their F is not a
+one-sided fit, and the pair forces carry no boundary term there. The image rows' reference
+gradients are the mirrors of their sources' (g_gl = Q g_sl*, l* the image of l), so the forces
+stay those of the mirrored body's energy. A plane ties the material on it to the plane (a
+bilateral, frictionless constraint); a rigid wall is a unilateral one and acts at the particle
+centres only (measured on the Taylor bar: the face layer then spreads 10 % less than the same
+material in bricks at dx 0.8 mm, with a symmetry plane at the face 2-4 % more).
+
 A part on a communicator of several ranks is not distributed: every rank advances the whole
 part (pass ``comm=MPI.COMM_SELF``; the driver counts it once), so the result does not depend
-on the number of ranks. No symmetry planes: model the whole body.
+on the number of ranks.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -57,6 +69,7 @@ from fenics_sph.sph.kernels import CUBIC_SPLINE
 from fenics_sph.sph.neighbours import NeighbourMode, build_neighbours
 from fenics_sph.sph.options import ArtificialViscosity
 from fenics_sph.sph.particles import ParticleSet
+from fenics_sph.sph.symmetry import SymmetryPlane
 
 __all__ = ["TotalLagrangianSPHPart"]
 
@@ -87,6 +100,8 @@ class TotalLagrangianSPHPart:
             gradient (FORM 7: F is then not the identity in the reference configuration near a
             free surface, so that body starts stressed).
         hourglass: Ganzenmueller's coefficient gamma (0 switches the control off).
+        symmetry_planes: mirror planes of the reference configuration (mutually orthogonal;
+            every particle on the side the normal points to).
         name: part name for messages and output.
         comm: the part's communicator; it must be COMM_SELF (every rank holds a copy).
 
@@ -106,6 +121,7 @@ class TotalLagrangianSPHPart:
         viscosity: ArtificialViscosity | None = None,
         renormalized: bool = True,
         hourglass: float = 0.1,
+        symmetry_planes: Sequence[SymmetryPlane] = (),
         name: str = "tlsph",
         comm: MPI.Comm = MPI.COMM_SELF,
     ) -> None:
@@ -124,6 +140,8 @@ class TotalLagrangianSPHPart:
         ps = particles.owned()
         if ps.n == 0:
             raise ValueError(f"{where} '{name}': the particle set is empty")
+        n_real = ps.n
+        ps = self._with_images(where, name, ps, tuple(symmetry_planes))
         part_ids = [int(p) for p in np.unique(ps.part)]
         if isinstance(materials, Material):
             mats = {pid: materials for pid in part_ids}
@@ -150,8 +168,8 @@ class TotalLagrangianSPHPart:
         self.hourglass_plastic_strain = 1.0e-3
         self.ps = ps
         self.dim = ps.dim
-        n = ps.n
-        self._n = n
+        n = ps.n  # the rows: the particles, then their images
+        self._n = n_real
         self.X = np.ascontiguousarray(ps.x, dtype=np.float64).copy()
         self.rho0 = ps.rho.copy()
         self.vol0 = ps.m / ps.rho
@@ -170,7 +188,12 @@ class TotalLagrangianSPHPart:
         )  # fmt: skip
         if nnz and int(self._rev.min()) < 0:
             raise RuntimeError(f"{where} '{name}': the reference neighbour lists are not symmetric")
-        self._idx = {pid: np.flatnonzero(ps.part == pid).astype(np.int64) for pid in part_ids}
+        self._mirror_gradients()
+        #: the CSR offsets of the particles' rows (the pair loops run over them only)
+        self._off = self.offsets[: n_real + 1]
+        real = np.arange(n) < n_real
+        self._idx = {pid: np.flatnonzero((ps.part == pid) & real).astype(np.int64)
+                     for pid in part_ids}  # fmt: skip
         self._shear = np.empty(n)
         self._young = np.empty(n)
         n_hist = max(max(int(np.asarray(m.strength.init_hist(1)).shape[1]) for m in mats.values()),
@@ -196,6 +219,8 @@ class TotalLagrangianSPHPart:
             self._faddr[pid] = (function_address(strength.update, UPDATE_SIGNATURE),
                                 function_address(mat.eos.pressure, PRESSURE_SIGNATURE))  # fmt: skip
             self._energy_dependent[pid] = bool(getattr(mat.eos, "energy_dependent", True))
+        self._shear[n_real:] = self._shear[self._src]
+        self._young[n_real:] = self._young[self._src]
         # state (3 x 3 tensors)
         self.F = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
         self._Fdot = np.zeros((n, 3, 3))
@@ -210,7 +235,7 @@ class TotalLagrangianSPHPart:
         # hourglass forces) were paired with, and that pass's dt^{n-1/2}: their work is booked
         # with the velocities of the step they drove at the next pass (see compute_forces)
         self._avisc = np.zeros((n, self.dim))
-        self._vlast = np.array(ps.v[:n], dtype=np.float64, copy=True)
+        self._vlast = np.array(ps.v[:n_real], dtype=np.float64, copy=True)
         self._dt_last = 0.0
         self._heat_scratch = np.zeros(n)
         self.active = np.ones(n, dtype=np.bool_)
@@ -227,6 +252,141 @@ class TotalLagrangianSPHPart:
                          self._eprops[pid], p, c, self._pc[pid])  # fmt: skip
             ps.p[idx] = p
             ps.cs[idx] = c
+        self._images_state()
+
+    # -- symmetry planes: the image rows ---------------------------------------------------------
+    def _with_images(self, where: str, name: str, ps: ParticleSet,
+                     planes: tuple[SymmetryPlane, ...]) -> ParticleSet:  # fmt: skip
+        """``ps`` with the images of its particles in ``planes`` appended (rows n.., see below).
+
+        Sets ``_src`` (g,) the source particle of each image row, ``_q`` (g, 3, 3) its
+        orthogonal map and ``_t`` (g, 3) its translation, ``_mask`` (n + g,) the planes (a bit
+        each) a row is mirrored through and ``_row_of`` (2^k, n) the row of each (planes,
+        particle) or -1.
+        """
+        dim, n = ps.dim, ps.n
+        pads: list[tuple[np.ndarray, np.ndarray]] = []
+        for k, plane in enumerate(planes):
+            if not isinstance(plane, SymmetryPlane):
+                raise TypeError(f"{where}: symmetry_planes[{k}] must be a SymmetryPlane, got "
+                                f"{plane!r}")  # fmt: skip
+            p0, nrm = plane.padded(dim)
+            for j, (_, other) in enumerate(pads):
+                if abs(float(nrm @ other)) > 1e-9:
+                    raise ValueError(f"{where} '{name}': symmetry_planes[{j}] and [{k}] are "
+                                     "not orthogonal (images of images need that)")  # fmt: skip
+            pads.append((p0, nrm))
+        x3 = np.zeros((n, 3))
+        x3[:, :dim] = ps.x[:n]
+        dist = np.array([(x3 - p0) @ nrm for p0, nrm in pads]).reshape(len(pads), n)
+        for k in range(len(pads)):
+            if dist[k].min() < -1e-9 * max(float(np.abs(x3).max()), 1e-300):
+                i = int(np.argmin(dist[k]))
+                raise ValueError(f"{where} '{name}': particle {int(ps.gid[i])} at {ps.x[i]} "
+                                 f"lies behind symmetry_planes[{k}] (its normal must point "
+                                 "into the body)")  # fmt: skip
+        reach = CUBIC_SPLINE.support * float(ps.h[:n].max()) * (1.0 + 1e-9)
+        self._row_of = np.full((2 ** len(pads), n), -1, dtype=np.int64)
+        self._row_of[0] = np.arange(n)
+        src, qs, ts, masks = [], [], [], [np.zeros(n, np.int64)]
+        rows = n
+        for mask in range(1, 2 ** len(pads)):
+            use = [k for k in range(len(pads)) if mask >> k & 1]
+            sel = np.flatnonzero(np.all(dist[use] < reach, axis=0))
+            q = np.eye(3)
+            t = np.zeros(3)
+            for k in use:  # x -> x - 2 ((x - p) . n) n, composed
+                p0, nrm = pads[k]
+                r = np.eye(3) - 2.0 * np.outer(nrm, nrm)
+                q, t = r @ q, r @ t + 2.0 * float(p0 @ nrm) * nrm
+            self._row_of[mask, sel] = rows + np.arange(sel.size)
+            rows += sel.size
+            src.append(sel)
+            qs.append(np.broadcast_to(q, (sel.size, 3, 3)))
+            ts.append(np.broadcast_to(t, (sel.size, 3)))
+            masks.append(np.full(sel.size, mask, np.int64))
+        self._src = np.concatenate(src).astype(np.int64) if src else np.zeros(0, np.int64)
+        self._q = np.concatenate(qs) if qs else np.zeros((0, 3, 3))
+        self._t = np.concatenate(ts) if ts else np.zeros((0, 3))
+        self._mask = np.concatenate(masks)
+        if not self._src.size:
+            return ps
+        g = self._src
+        x = np.concatenate([ps.x[:n], np.einsum("gab,gb->ga", self._q, x3[g])[:, :dim]
+                            + self._t[:, :dim]])  # fmt: skip
+        v3 = np.zeros((g.size, 3))
+        v3[:, :dim] = ps.v[g]
+        v = np.concatenate([ps.v[:n], np.einsum("gab,gb->ga", self._q, v3)[:, :dim]])
+
+        def cat(a: np.ndarray) -> np.ndarray:
+            return np.concatenate([a[:n], a[g]])
+
+        gid = np.concatenate([ps.gid[:n], int(ps.gid[:n].max()) + 1 + np.arange(g.size)])
+        return ParticleSet(dim=dim, x=x, v=v, m=cat(ps.m), rho=cat(ps.rho), h=cat(ps.h),
+                           h0=cat(ps.h0), e=cat(ps.e), p=cat(ps.p), cs=cat(ps.cs),
+                           part=cat(ps.part), gid=gid, n_owned=n)  # fmt: skip
+
+    def _mirror_gradients(self) -> None:
+        """Image rows take their sources' reference pair data, mirrored: g_gl = Q g_sl*.
+
+        l* is the image of the neighbour l through the planes of the row g (the reflection is
+        an isometry, so s and l* are neighbours whenever g and l are). An image row's own
+        moment matrix is one-sided (the images stop at the kernel's reach); its source's is
+        the mirrored body's.
+        """
+        n, nrow = self._n, self.offsets.shape[0] - 1
+        if nrow == n:
+            return
+        rows = np.repeat(np.arange(nrow), np.diff(self.offsets))
+        key = rows * nrow + self.indices
+        order = np.argsort(key, kind="stable")
+        sorted_key = key[order]
+        k = np.arange(self.offsets[n], self.offsets[nrow])  # the entries of the image rows
+        gr = rows[k]
+        src = self._src[gr - n]
+        lcol = self.indices[k]
+        lsrc = np.where(lcol < n, lcol, self._src[np.maximum(lcol - n, 0)])
+        lstar = self._row_of[self._mask[lcol] ^ self._mask[gr], lsrc]
+        target = src * nrow + lstar
+        pos = np.minimum(np.searchsorted(sorted_key, target), sorted_key.size - 1)
+        found = (lstar >= 0) & (sorted_key[pos] == target)
+        if not found.all():  # the reflection is an isometry: every mirrored pair exists
+            missing = int((~found).sum())
+            raise RuntimeError(f"{self.name}: {missing} image pairs have no source pair")
+        kk = order[pos[found]]
+        kf = k[found]
+        self._g[kf] = np.einsum("kab,kb->ka", self._q[gr[found] - n], self._g[kk])
+        self._wd[kf] = self._wd[kk]
+        self._wv[kf] = self._wv[kk]
+
+    def _images_kinematics(self) -> None:
+        """The image rows' positions and velocities from their sources."""
+        n, dim, g = self._n, self.dim, self._src
+        if not g.size:
+            return
+        ps = self.ps
+        x3 = np.zeros((g.size, 3))
+        v3 = np.zeros((g.size, 3))
+        x3[:, :dim] = ps.x[g]
+        v3[:, :dim] = ps.v[g]
+        ps.x[n:] = np.einsum("gab,gb->ga", self._q, x3)[:, :dim] + self._t[:, :dim]
+        ps.v[n:] = np.einsum("gab,gb->ga", self._q, v3)[:, :dim]
+
+    def _images_state(self) -> None:
+        """The image rows' F, P, stress and scalars from their sources (tensors Q T Q)."""
+        n, g, q = self._n, self._src, self._q
+        if not g.size:
+            return
+        ps = self.ps
+        for t in (self.F, self.P, ps.s):
+            t[n:] = q @ t[g] @ q
+        for a in (ps.rho, ps.e, ps.p, ps.cs, self.hist, self._stretch):
+            a[n:] = a[g]
+
+    @property
+    def n_images(self) -> int:
+        """Number of mirror-image rows of the symmetry planes."""
+        return int(self._src.size)
 
     @property
     def formulation(self) -> int:
@@ -241,18 +401,18 @@ class TotalLagrangianSPHPart:
 
     @property
     def x(self) -> np.ndarray:
-        """(n, dim) current positions (a view)."""
-        return self.ps.x
+        """(n, dim) current positions (a view; the image rows of symmetry planes follow)."""
+        return self.ps.x[: self._n]
 
     @property
     def v(self) -> np.ndarray:
         """(n, dim) velocities (a view)."""
-        return self.ps.v
+        return self.ps.v[: self._n]
 
     @property
     def m(self) -> np.ndarray:
         """(n,) masses (a view)."""
-        return self.ps.m
+        return self.ps.m[: self._n]
 
     def constrain(self, t: float, v: np.ndarray) -> None:
         """No velocity boundary conditions of its own (walls and contacts act on ``v``)."""
@@ -264,10 +424,11 @@ class TotalLagrangianSPHPart:
         the most compressed direction, as SPH's criterion uses h.
         """
         ps = self.ps
-        c = np.sqrt(ps.cs * ps.cs + 4.0 / 3.0 * self._shear / ps.rho)
+        n = self._n
+        c = np.sqrt(ps.cs[:n] * ps.cs[:n] + 4.0 / 3.0 * self._shear[:n] / ps.rho[:n])
         visc = self.viscosity
-        sig = c + 1.2 * (visc.alpha * c + visc.beta * self._mu_max)
-        dt = self._stretch * self.h0 / sig
+        sig = c + 1.2 * (visc.alpha * c + visc.beta * self._mu_max[:n])
+        dt = self._stretch[:n] * self.h0[:n] / sig
         i = int(np.argmin(dt))
         self.dt_particle = int(ps.gid[i])
         return float(dt[i])
@@ -290,7 +451,7 @@ class TotalLagrangianSPHPart:
         heat = half * float(np.dot(ps.m[:n], self._edot[:n]))
         hg = -half * float(np.sum(self._f_hg[:n, : self.dim] * self._vlast))
         return {
-            "internal": float(np.sum(ps.m * ps.e)) + heat,
+            "internal": float(np.sum(ps.m[:n] * ps.e[:n])) + heat,
             "hourglass": self.hourglass_energy + hg,
             "viscous": self.viscous_energy + heat,
             "plastic": self.plastic_work,
@@ -318,7 +479,8 @@ class TotalLagrangianSPHPart:
             self._heat_scratch[:] = self._edot  # all of it is the viscosity's
             _dk.pair_heat(self._avisc, self._vlast, ps.v, kick, dt_prev, self._edot,
                           self._heat_scratch, n)  # fmt: skip
-        _k.kinematics(ps.x, ps.v, self.X, self.vol0, self.offsets, self.indices, self._g,
+        self._images_kinematics()
+        _k.kinematics(ps.x, ps.v, self.X, self.vol0, self._off, self.indices, self._g,
                       self.dim, self.F, self._Fdot, self._stretch)  # fmt: skip
         nbad = 0
         for pid, idx in self._idx.items():
@@ -328,14 +490,15 @@ class TotalLagrangianSPHPart:
                 idx, self.F, self._Fdot, self.rho0, self._edot, ps.rho, ps.s, ps.e, ps.p, ps.cs,
                 self.hist, self._energy_dependent[pid], self.P, self._wp,
             )  # fmt: skip
+        self._images_state()
         if dt_prev > 0.0:
-            self.plastic_work += float(np.sum(self._wp * self.vol0))
-            self.viscous_energy += dt_prev * float(np.sum(ps.m * self._edot))
+            self.plastic_work += float(np.sum(self._wp[:n] * self.vol0[:n]))
+            self.viscous_energy += dt_prev * float(np.sum(ps.m[:n] * self._edot[:n]))
         ps.eps_p[:] = self.hist[:, 0]
         visc = self.viscosity
         _k.forces(
             ps.x, ps.v, self.X, self.vol0, ps.m, ps.rho, ps.cs, self.h0, self.P, self.F,
-            self.offsets, self.indices, self._g, self._wd, self._wv, self._rev, self.dim,
+            self._off, self.indices, self._g, self._wd, self._wv, self._rev, self.dim,
             visc.alpha, visc.beta, visc.eps, self.hourglass, self._young, ps.eps_p,
             self.hourglass_plastic_strain, self.f, self._f_hg,
             self._edot, self._mu_max, self._avisc,
@@ -346,10 +509,12 @@ class TotalLagrangianSPHPart:
 
     def _check(self, t: float, nbad: int) -> None:
         ps = self.ps
-        ok = np.isfinite(self.f).all(axis=1) & np.isfinite(ps.v).all(axis=1) & (ps.rho > 0.0)
+        n = self._n
+        ok = (np.isfinite(self.f[:n]).all(axis=1) & np.isfinite(ps.v[:n]).all(axis=1)
+              & (ps.rho[:n] > 0.0))  # fmt: skip
         if nbad == 0 and ok.all():
             return
-        i = int(np.argmin(ok)) if not ok.all() else int(np.argmin(np.linalg.det(self.F)))
+        i = int(np.argmin(ok)) if not ok.all() else int(np.argmin(np.linalg.det(self.F[:n])))
         pid = int(ps.part[i])
         label = self.part_labels.get(pid)  # a deck's "part 2 'projectile'"
         where = (
@@ -383,12 +548,13 @@ class TotalLagrangianSPHPart:
         at the next force pass; the reference lists and gradients from X.
         """
         ps = self.ps
-        out: dict[str, np.ndarray] = {"ids:particles": ps.gid[: self._n]}
+        n = self._n
+        out: dict[str, np.ndarray] = {"ids:particles": ps.gid[:n]}
         for k in self._CKPT_PS:
-            out[f"particles:{k}"] = getattr(ps, k)
+            out[f"particles:{k}"] = getattr(ps, k)[:n]
         for k in self._CKPT_OWN:
-            out[f"particles:{k.lstrip('_')}"] = getattr(self, k)
-        out["particles:X"] = self.X
+            out[f"particles:{k.lstrip('_')}"] = getattr(self, k)[:n]
+        out["particles:X"] = self.X[:n]
         out["global:energies"] = np.array(
             [self.hourglass_energy, self.viscous_energy, self.plastic_work]
         )
@@ -404,17 +570,20 @@ class TotalLagrangianSPHPart:
         from fenics_sph.io.checkpoint import CheckpointError
 
         ps = self.ps
-        r = data.rows("particles", ps.gid[: self._n])
+        n = self._n
+        r = data.rows("particles", ps.gid[:n])
         scale = float(np.abs(self.X).max()) or 1.0
-        if not np.allclose(r["X"], self.X, rtol=0.0, atol=1e-12 * scale):
+        if not np.allclose(r["X"], self.X[:n], rtol=0.0, atol=1e-12 * scale):
             raise CheckpointError(
                 f"{data.name}: the reference positions of total-Lagrangian SPH part "
                 f"'{self.name}' differ from the checkpoint's (another body): refused"
             )
         for k in self._CKPT_PS:
-            getattr(ps, k)[...] = r[k]
+            getattr(ps, k)[:n] = r[k]
         for k in self._CKPT_OWN:
-            getattr(self, k)[...] = r[k.lstrip("_")]
+            getattr(self, k)[:n] = r[k.lstrip("_")]
+        self._images_kinematics()
+        self._images_state()
         self.hourglass_energy, self.viscous_energy, self.plastic_work = (
             float(v) for v in data.value("energies")
         )
@@ -426,31 +595,33 @@ class TotalLagrangianSPHPart:
     # -- diagnostics and output -------------------------------------------------------------------
     def total_mass(self) -> float:
         """Mass of the part."""
-        return float(self.ps.m.sum())
+        return float(self.ps.m[: self._n].sum())
 
     def momentum(self) -> npt.NDArray[np.float64]:
         """(dim,) linear momentum."""
-        return (self.ps.m[:, None] * self.ps.v).sum(axis=0)
+        n = self._n
+        return (self.ps.m[:n, None] * self.ps.v[:n]).sum(axis=0)
 
     def output_fields(self) -> dict[str, np.ndarray]:
         """Particle fields for ParaView and CSV output."""
         ps = self.ps
-        s = ps.s
+        n = self._n
+        s = ps.s[:n]
         voigt = np.stack(
             [s[:, 0, 0], s[:, 1, 1], s[:, 2, 2], s[:, 0, 1], s[:, 1, 2], s[:, 0, 2]], axis=1
         )
         return {
-            "velocity": ps.v,
-            "density": ps.rho,
-            "pressure": ps.p,
-            "internal_energy": ps.e,
-            "smoothing_length": self.h0 * self._stretch,
-            "plastic_strain": ps.eps_p,
+            "velocity": ps.v[:n],
+            "density": ps.rho[:n],
+            "pressure": ps.p[:n],
+            "internal_energy": ps.e[:n],
+            "smoothing_length": self.h0[:n] * self._stretch[:n],
+            "plastic_strain": ps.eps_p[:n],
             "deviatoric_stress": voigt,
-            "sound_speed": ps.cs,
-            "part": ps.part,
-            "id": ps.gid,
-            "active": self.active.astype(np.int8),
+            "sound_speed": ps.cs[:n],
+            "part": ps.part[:n],
+            "id": ps.gid[:n],
+            "active": self.active[:n].astype(np.int8),
         }
 
     def open_output(self, directory: Path, *, comm: MPI.Comm) -> PartParticleWriter:
