@@ -119,6 +119,7 @@ from fenics_sph.keyword import parse_deck
 from fenics_sph.materials.strength import Material, PlasticKinematic
 from fenics_sph.simulation import Simulation
 from fenics_sph.sph.generators import cylinder
+from fenics_sph.sph.options import ArtificialViscosity
 from fenics_sph.sph.total_lagrangian import TotalLagrangianSPHPart
 
 L0, R0, U = 32.4e-3, 3.2e-3, 227.0
@@ -137,6 +138,23 @@ parser.add_argument(
     type=float,
     default=1.2,
     help="*SECTION_SPH CSLH of the decks (LS-DYNA's default 1.2; a diagnostic)",
+)
+parser.add_argument(
+    "--symmetry-plane",
+    action="store_true",
+    help="add *BOUNDARY_SPH_SYMMETRY_PLANE at the impact face (mirror images: a diagnostic)",
+)
+parser.add_argument("--q1", type=float, default=None, help="a diagnostic: the viscosity's Q1")
+parser.add_argument("--q2", type=float, default=None, help="a diagnostic: the viscosity's Q2")
+parser.add_argument(
+    "--hourglass", type=float, default=None, help="a diagnostic: the TL hourglass coefficient"
+)
+parser.add_argument(
+    "--wall-offset",
+    type=float,
+    default=0.0,
+    help="a diagnostic: the wall plane at z = OFFSET x the layer spacing (the face centres' "
+    "height at 0.5)",
 )
 parser.add_argument(
     "--reference-state",
@@ -279,7 +297,10 @@ def taylor_deck(x: np.ndarray, m: np.ndarray, form: int = 8) -> str:
         f"*SECTION_SPH\n         1{args.cslh:10.3f}\n*PART\nrod\n         1         1         1\n"
         f"*NODE\n{nodes}*ELEMENT_SPH\n{elements}"
         f"*INITIAL_VELOCITY\n         0\n       0.0       0.0{-U:10.3f}\n"
-        "*RIGIDWALL_PLANAR\n         0\n" + "       0.0" * 5 + "       1.0\n*END\n"
+        "*RIGIDWALL_PLANAR\n         0\n" + "       0.0" * 5 + "       1.0\n"
+        + ("*BOUNDARY_SPH_SYMMETRY_PLANE\n" + "       0.0" * 5 + "       1.0\n"
+           if args.symmetry_plane else "")
+        + "*END\n"
     )  # fmt: skip
 
 
@@ -298,6 +319,17 @@ def run_sph(dx: float) -> dict[str, float]:
     (part,) = sim.parts
     assert isinstance(part, TotalLagrangianSPHPart) and int(info.formulation) == 8
     assert not info.not_simulated, info.not_simulated
+    assert part.n_images > 0 if args.symmetry_plane else part.n_images == 0
+    # the diagnostics: one setting changed on the built part
+    if args.q1 is not None or args.q2 is not None:
+        v = part.viscosity
+        part.viscosity = ArtificialViscosity(alpha=v.alpha if args.q2 is None else args.q2,
+                                             beta=v.beta if args.q1 is None else args.q1,
+                                             eps=v.eps)  # fmt: skip
+    if args.hourglass is not None:
+        part.hourglass = args.hourglass
+    if args.wall_offset:
+        sim.walls[0] = RigidWall((0.0, 0.0, args.wall_offset * dz), (0.0, 0.0, 1.0))
     face = part.X[:, 2] < part.X[:, 2].min() + 0.5 * dz
     tic = time.perf_counter()
     res = sim.run(t_end)
@@ -469,6 +501,7 @@ for kind, r in rows:
         if key in r:
             figures[f"{tag}_{key}"] = (r[key], "1")
     figures[f"{tag}_viscous_fraction"] = (r["viscous"] / r["ke0"], "1")
+    figures[f"{tag}_hourglass_fraction"] = (r["hourglass"] / r["ke0"], "1")
     figures[f"{tag}_energy_ratio"] = (r["energy_ratio"], "1")
 for finest in [r for k, r in rows if k == "TL-SPH"][-1:]:
     figures["finest_sph_length_error"] = (finest["length"] / ref["length"] - 1.0, "1")

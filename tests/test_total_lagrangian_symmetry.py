@@ -88,7 +88,7 @@ def test_plane_completes_the_face_support():
         i = int(np.argmin(np.linalg.norm(part.X[:n] - [0.03, 0.03, 0.0], axis=1)))  # face centre
         k = slice(part.offsets[i], part.offsets[i + 1])
         j = part.indices[k]
-        moment = np.einsum("k,ka,kb->ab", part.vol0[j], part.X[j] - part.X[i], part._g[k])
+        moment = np.einsum("k,ka,kb->ab", part.vol0[j], part._X[j] - part._X[i], part._g[k])
         boundary = np.einsum("k,ka->a", part.vol0[j], part._g[k]) * dx
         np.testing.assert_allclose(moment, np.eye(3), atol=1e-12)  # FORM 8 either way
         if planes:

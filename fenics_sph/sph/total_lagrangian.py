@@ -170,11 +170,11 @@ class TotalLagrangianSPHPart:
         self.dim = ps.dim
         n = ps.n  # the rows: the particles, then their images
         self._n = n_real
-        self.X = np.ascontiguousarray(ps.x, dtype=np.float64).copy()
+        self._X = np.ascontiguousarray(ps.x, dtype=np.float64).copy()  # all rows
         self.rho0 = ps.rho.copy()
         self.vol0 = ps.m / ps.rho
         self.h0 = ps.h.copy()
-        nl = build_neighbours(self.X, self.h0, support=CUBIC_SPLINE.support,
+        nl = build_neighbours(self._X, self.h0, support=CUBIC_SPLINE.support,
                               mode=NeighbourMode.SYMMETRIC)  # fmt: skip
         self.offsets, self.indices = _same_part(nl.offsets, nl.indices[: nl.n_pairs], ps.part)
         nnz = self.indices.shape[0]
@@ -183,7 +183,7 @@ class TotalLagrangianSPHPart:
         self._wv = np.zeros(nnz)
         self._rev = np.zeros(nnz, np.int64)
         self.n_singular = int(
-            _k.reference(self.X, self.vol0, self.h0, self.offsets, self.indices, self.dim,
+            _k.reference(self._X, self.vol0, self.h0, self.offsets, self.indices, self.dim,
                          self.renormalized, self._g, self._wd, self._wv, self._rev)
         )  # fmt: skip
         if nnz and int(self._rev.min()) < 0:
@@ -222,7 +222,7 @@ class TotalLagrangianSPHPart:
         self._shear[n_real:] = self._shear[self._src]
         self._young[n_real:] = self._young[self._src]
         # state (3 x 3 tensors)
-        self.F = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        self._F = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()  # all rows
         self._Fdot = np.zeros((n, 3, 3))
         self.P = np.zeros((n, 3, 3))
         self._stretch = np.ones(n)
@@ -378,7 +378,7 @@ class TotalLagrangianSPHPart:
         if not g.size:
             return
         ps = self.ps
-        for t in (self.F, self.P, ps.s):
+        for t in (self._F, self.P, ps.s):
             t[n:] = q @ t[g] @ q
         for a in (ps.rho, ps.e, ps.p, ps.cs, self.hist, self._stretch):
             a[n:] = a[g]
@@ -387,6 +387,16 @@ class TotalLagrangianSPHPart:
     def n_images(self) -> int:
         """Number of mirror-image rows of the symmetry planes."""
         return int(self._src.size)
+
+    @property
+    def X(self) -> np.ndarray:
+        """(n, dim) reference positions of the particles (a view; the image rows follow)."""
+        return self._X[: self._n]
+
+    @property
+    def F(self) -> np.ndarray:
+        """(n, 3, 3) deformation gradients of the particles (a view)."""
+        return self._F[: self._n]
 
     @property
     def formulation(self) -> int:
@@ -480,14 +490,14 @@ class TotalLagrangianSPHPart:
             _dk.pair_heat(self._avisc, self._vlast, ps.v, kick, dt_prev, self._edot,
                           self._heat_scratch, n)  # fmt: skip
         self._images_kinematics()
-        _k.kinematics(ps.x, ps.v, self.X, self.vol0, self._off, self.indices, self._g,
-                      self.dim, self.F, self._Fdot, self._stretch)  # fmt: skip
+        _k.kinematics(ps.x, ps.v, self._X, self.vol0, self._off, self.indices, self._g,
+                      self.dim, self._F, self._Fdot, self._stretch)  # fmt: skip
         nbad = 0
         for pid, idx in self._idx.items():
             upd, eos = self._faddr[pid]
             nbad += _k.advance(
                 upd, eos, self._sprops[pid], self._eprops[pid], self._pc[pid], float(dt_prev),
-                idx, self.F, self._Fdot, self.rho0, self._edot, ps.rho, ps.s, ps.e, ps.p, ps.cs,
+                idx, self._F, self._Fdot, self.rho0, self._edot, ps.rho, ps.s, ps.e, ps.p, ps.cs,
                 self.hist, self._energy_dependent[pid], self.P, self._wp,
             )  # fmt: skip
         self._images_state()
@@ -497,7 +507,7 @@ class TotalLagrangianSPHPart:
         ps.eps_p[:] = self.hist[:, 0]
         visc = self.viscosity
         _k.forces(
-            ps.x, ps.v, self.X, self.vol0, ps.m, ps.rho, ps.cs, self.h0, self.P, self.F,
+            ps.x, ps.v, self._X, self.vol0, ps.m, ps.rho, ps.cs, self.h0, self.P, self._F,
             self._off, self.indices, self._g, self._wd, self._wv, self._rev, self.dim,
             visc.alpha, visc.beta, visc.eps, self.hourglass, self._young, ps.eps_p,
             self.hourglass_plastic_strain, self.f, self._f_hg,
@@ -514,7 +524,7 @@ class TotalLagrangianSPHPart:
               & (ps.rho[:n] > 0.0))  # fmt: skip
         if nbad == 0 and ok.all():
             return
-        i = int(np.argmin(ok)) if not ok.all() else int(np.argmin(np.linalg.det(self.F[:n])))
+        i = int(np.argmin(ok)) if not ok.all() else int(np.argmin(np.linalg.det(self.F)))
         pid = int(ps.part[i])
         label = self.part_labels.get(pid)  # a deck's "part 2 'projectile'"
         where = (
@@ -554,7 +564,7 @@ class TotalLagrangianSPHPart:
             out[f"particles:{k}"] = getattr(ps, k)[:n]
         for k in self._CKPT_OWN:
             out[f"particles:{k.lstrip('_')}"] = getattr(self, k)[:n]
-        out["particles:X"] = self.X[:n]
+        out["particles:X"] = self.X
         out["global:energies"] = np.array(
             [self.hourglass_energy, self.viscous_energy, self.plastic_work]
         )
@@ -573,7 +583,7 @@ class TotalLagrangianSPHPart:
         n = self._n
         r = data.rows("particles", ps.gid[:n])
         scale = float(np.abs(self.X).max()) or 1.0
-        if not np.allclose(r["X"], self.X[:n], rtol=0.0, atol=1e-12 * scale):
+        if not np.allclose(r["X"], self.X, rtol=0.0, atol=1e-12 * scale):
             raise CheckpointError(
                 f"{data.name}: the reference positions of total-Lagrangian SPH part "
                 f"'{self.name}' differ from the checkpoint's (another body): refused"
