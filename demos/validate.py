@@ -187,6 +187,17 @@ if wanted("taylor"):
     cs = run_demo("demo_convergence_taylor.py", "taylor_cslh1", "--brick-n", "", "--sph-dx",
                   "0.8", "--cslh", "1.0", "--reference-state",
                   str(work / "taylor" / "bricks_12.npz"))  # fmt: skip
+    # diagnostics at dx 0.8 mm, one setting changed on the built deck each: what moves D
+    ref_state = ("--reference-state", str(work / "taylor" / "bricks_12.npz"))
+    diag = {name: run_demo("demo_convergence_taylor.py", f"taylor_diag_{name}", "--brick-n", "",
+                           "--sph-dx", "0.8", *opts, *ref_state)
+            for name, opts in (("deck", ()), ("q0", ("--q1", "0", "--q2", "0")),
+                               ("hg0", ("--hourglass", "0")),
+                               ("wall", ("--wall-offset", "0.5")))}  # fmt: skip
+    # the same decks with *BOUNDARY_SPH_SYMMETRY_PLANE at the impact face, three spacings (one
+    # coarser than the deck's: the finest, 0.45 mm, costs an hour on a loaded host)
+    sy = run_demo("demo_convergence_taylor.py", "taylor_symmetry", "--brick-n", "",
+                  "--sph-dx", "1.07,0.8,0.6", "--symmetry-plane", *ref_state)  # fmt: skip
     sph = sorted({k.split("_")[1] for k in tb if k.startswith("sph_") and k.endswith("_length")},
                  key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
     bricks = sorted({k.split("_")[1] for k in tb
@@ -244,6 +255,47 @@ if wanted("taylor"):
                f"(of the demo's 0.8, 0.6, 0.45 mm); the goal below is judged at "
                f"{sph[-1][:-2]} mm.\n" if absent else "")  # fmt: skip
     met_v = tb[f"sph_{sph[-1]}_viscous_fraction"] <= 0.03
+    diag_rows = [(label, diag[name]) for label, name in (
+        ("the deck (LS-DYNA's defaults)", "deck"), ("Q1 = Q2 = 0 (no viscosity)", "q0"),
+        ("hourglass coefficient 0", "hg0"),
+        ("wall at the face centres' height (z = dz/2: acting at the particle surface)", "wall"),
+    )]  # fmt: skip
+    diag_rows.append(("`*BOUNDARY_SPH_SYMMETRY_PLANE` at the face (mirror images)", sy))
+    diag_lines = [
+        f"| {label} | {100 * (f['sph_0.8mm_face_diameter'] / dr - 1):+.2f} % "
+        f"| {100 * (f['sph_0.8mm_length'] / lr - 1):+.2f} % "
+        f"| {100 * f['sph_0.8mm_viscous_fraction']:.2f} % "
+        f"| {100 * f['sph_0.8mm_hourglass_fraction']:.2f} % "
+        f"| {f['sph_0.8mm_face_radius_ratio_mean']:.3f} |"
+        for label, f in diag_rows
+        if "sph_0.8mm_hourglass_fraction" in f
+    ]
+    sy_tags = sorted({k.split("_")[1] for k in sy
+                      if k.startswith("sph_") and k.endswith("_length")},
+                     key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
+    d8, s8 = diag["deck"], sy
+    moved = (f"the face-layer ratio goes from {d8['sph_0.8mm_face_radius_ratio_mean']:.3f} to "
+             f"{s8['sph_0.8mm_face_radius_ratio_mean']:.3f} and dD from "
+             f"{100 * (d8['sph_0.8mm_face_diameter'] / dr - 1):+.2f} % to "
+             f"{100 * (s8['sph_0.8mm_face_diameter'] / dr - 1):+.2f} %"
+             if "sph_0.8mm_length" in s8 else "(not run)")  # fmt: skip
+    sy_h = [float(h[:-2]) for h in sy_tags]
+    sy_el = [sy[f"sph_{h}_length"] / lr - 1 for h in sy_tags]
+    sy_ed = [sy[f"sph_{h}_face_diameter"] / dr - 1 for h in sy_tags]
+    sy_lines = [
+        f"| {h[:-2]} | {1e3 * sy[f'sph_{h}_length']:.3f} | {100 * el_:+.2f} % "
+        f"| {1e3 * sy[f'sph_{h}_face_diameter']:.3f} | {100 * ed_:+.2f} % "
+        f"| {100 * (sy[f'sph_{h}_face_diameter'] / (2 * b_limit) - 1):+.2f} % "
+        f"| {100 * sy[f'sph_{h}_viscous_fraction']:.2f} % | {sy[f'sph_{h}_energy_ratio']:.4f} "
+        f"| {sy[f'sph_{h}_face_radius_ratio_mean']:.3f} |"
+        for h, el_, ed_ in zip(sy_tags, sy_el, sy_ed, strict=True)
+    ]
+    sy_met = (f"at {sy_tags[-1][:-2]} mm: length {100 * sy_el[-1]:+.2f} %, face diameter "
+              f"{100 * sy_ed[-1]:+.2f} % of the finest bricks ("
+              f"{'within' if abs(sy_el[-1]) <= 0.01 and abs(sy_ed[-1]) <= 0.02 else 'NOT within'}"
+              " 1 % / 2 %), viscous heat "
+              f"{100 * sy[f'sph_{sy_tags[-1]}_viscous_fraction']:.2f} % of KE0"
+              if sy_tags else "not run")  # fmt: skip
     import matplotlib
 
     matplotlib.use("Agg")
@@ -316,9 +368,37 @@ short, the computed motion of the foot is, and it converges: the face-layer rati
 {" -> ".join(f"{tb[f'sph_{h}_rim_radius_ratio_mean']:.3f}" for h in mp_tags)}. A smaller kernel
 at the same spacing does not change it (the deck with CSLH 1.0 instead of 1.2 at dx 0.8 mm:
 dD {100 * (cs["sph_0.8mm_face_diameter"] / dr - 1):+.2f} %, face-layer ratio
-{cs["sph_0.8mm_face_radius_ratio_mean"]:.3f}): it is a discretisation error of the spacing at
-the impact face (a one-sided particle layer held by the wall at its centres), largest at the
-rim corner; what in the method sets it was not found here.
+{cs["sph_0.8mm_face_radius_ratio_mean"]:.3f}).
+
+What holds the face back: at dx 0.8 mm, one setting of the deck changed at a time (diagnostics,
+not settings; `demo_convergence_taylor.py --sph-dx 0.8` with `--q1 0 --q2 0`, `--hourglass 0`,
+`--wall-offset 0.5`, `--symmetry-plane`; the wall is frictionless in every run):
+
+| change at dx 0.8 mm | dD | dL | viscous heat / KE0 | hourglass / KE0 | face-layer ratio |
+|---|---|---|---|---|---|
+{chr(10).join(diag_lines)}
+
+The pair viscosity (which also resists the foot's deviatoric flow: it acts on every
+approaching pair, where LS-DYNA's bulk viscosity of a solid acts on tr D only), the hourglass
+control and where the wall acts each move D by about 1 %. The cause is the one-sided kernel
+support of the face layer: its F is a fit to the layers above it only, and its pair forces
+carry the boundary term sum_j V_j g_ij of a truncated support. Completing the support with the
+mirror images of a symmetry plane at the face (the material at z = 0 then stays on the plane:
+a frictionless bilateral constraint, where the wall is unilateral; the bricks' rim lifts off
+the wall by well under a spacing) removes most of the error: at dx 0.8 mm {moved}.
+The same decks with the plane, three spacings (dD also against the bricks' Richardson limit
+{1e3 * 2 * b_limit:.3f} mm):
+
+| spacing [mm] | L [mm] | dL | D [mm] | dD | dD vs the bricks' limit | viscous heat / KE0 \
+| energy ratio | face-layer ratio |
+|---|---|---|---|---|---|---|---|---|
+{chr(10).join(sy_lines)}
+
+With the symmetry plane, observed order against the finest bricks: length
+{fmt_orders(order(sy_el, sy_h))}, face diameter {fmt_orders(order(sy_ed, sy_h))}; {sy_met}.
+A rigid wall is what the deck says, and LS-DYNA's stonewall acts on the particle centres: the
+deck keeps that meaning (the rows above); the symmetry plane is the deck's choice where the
+face stays in contact.
 
 TL-SPH observed order against the finest bricks: length {fmt_orders(order(el, hs))}, face
 diameter {fmt_orders(order(ed, hs))}. The bricks themselves converge: Richardson from their three
