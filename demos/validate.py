@@ -279,13 +279,18 @@ if wanted("taylor"):
              f"{100 * (d8['sph_0.8mm_face_diameter'] / dr - 1):+.2f} % to "
              f"{100 * (s8['sph_0.8mm_face_diameter'] / dr - 1):+.2f} %"
              if "sph_0.8mm_length" in s8 else "(not run)")  # fmt: skip
+    d0 = d8["sph_0.8mm_face_diameter"]
+    moves = ", ".join(f"{label} {100 * (diag[k]['sph_0.8mm_face_diameter'] - d0) / dr:+.2f} %"
+                      for label, k in (("the viscosity", "q0"), ("the hourglass control", "hg0"),
+                                       ("the wall's height", "wall")))  # fmt: skip
+    sy_rim = " -> ".join(f"{sy[f'sph_{h}_rim_radius_ratio_mean']:.3f}" for h in sy_tags)
     sy_h = [float(h[:-2]) for h in sy_tags]
     sy_el = [sy[f"sph_{h}_length"] / lr - 1 for h in sy_tags]
     sy_ed = [sy[f"sph_{h}_face_diameter"] / dr - 1 for h in sy_tags]
     sy_lines = [
         f"| {h[:-2]} | {1e3 * sy[f'sph_{h}_length']:.3f} | {100 * el_:+.2f} % "
         f"| {1e3 * sy[f'sph_{h}_face_diameter']:.3f} | {100 * ed_:+.2f} % "
-        f"| {100 * (sy[f'sph_{h}_face_diameter'] / (2 * b_limit) - 1):+.2f} % "
+        f"| {100 * (sy[f'sph_{h}_face_diameter'] / b_limit - 1):+.2f} % "
         f"| {100 * sy[f'sph_{h}_viscous_fraction']:.2f} % | {sy[f'sph_{h}_energy_ratio']:.4f} "
         f"| {sy[f'sph_{h}_face_radius_ratio_mean']:.3f} |"
         for h, el_, ed_ in zip(sy_tags, sy_el, sy_ed, strict=True)
@@ -378,16 +383,18 @@ not settings; `demo_convergence_taylor.py --sph-dx 0.8` with `--q1 0 --q2 0`, `-
 |---|---|---|---|---|---|
 {chr(10).join(diag_lines)}
 
-The pair viscosity (which also resists the foot's deviatoric flow: it acts on every
-approaching pair, where LS-DYNA's bulk viscosity of a solid acts on tr D only), the hourglass
-control and where the wall acts each move D by about 1 %. The cause is the one-sided kernel
-support of the face layer: its F is a fit to the layers above it only, and its pair forces
-carry the boundary term sum_j V_j g_ij of a truncated support. Completing the support with the
-mirror images of a symmetry plane at the face (the material at z = 0 then stays on the plane:
-a frictionless bilateral constraint, where the wall is unilateral; the bricks' rim lifts off
-the wall by well under a spacing) removes most of the error: at dx 0.8 mm {moved}.
+Switched off or moved, none of them changes dD by much more than a point ({moves}): the pair
+viscosity (it also resists the foot's deviatoric flow, acting on every approaching pair, where
+a solid's bulk viscosity acts on tr D only; IAVIS 0, the deck's default, is this pair form),
+the hourglass control and where the wall acts do not hold the face back. The cause is the
+one-sided kernel support of the face layer: its F is a fit to the layers above it only, and
+its pair forces carry the boundary term sum_j V_j g_ij of a truncated support (the layer above
+it moves as the bricks' same material does). Completing the support with the mirror images
+of a symmetry plane at the face (the material at z = 0 then stays on the plane: a
+frictionless bilateral constraint, where the wall is unilateral; the bricks' rim lifts off the
+wall by well under a spacing) removes most of the error: at dx 0.8 mm {moved}.
 The same decks with the plane, three spacings (dD also against the bricks' Richardson limit
-{1e3 * 2 * b_limit:.3f} mm):
+{1e3 * b_limit:.3f} mm):
 
 | spacing [mm] | L [mm] | dL | D [mm] | dD | dD vs the bricks' limit | viscous heat / KE0 \
 | energy ratio | face-layer ratio |
@@ -396,6 +403,11 @@ The same decks with the plane, three spacings (dD also against the bricks' Richa
 
 With the symmetry plane, observed order against the finest bricks: length
 {fmt_orders(order(sy_el, sy_h))}, face diameter {fmt_orders(order(sy_ed, sy_h))}; {sy_met}.
+The length converges; the face diameter does not converge to the bricks' (it stays 3 % short
+and drifts away slowly) while the rim particles themselves sit where the bricks put the same
+material (rim ratio {sy_rim}): what remains is at the rim corner, where the extrapolation
+x_i + F_i (X_s - X_i) uses an F fitted one-sidedly at the free lateral surface, and in the
+bilateral plane (the face layer spreads 5-6 % more than the bricks' lifting one).
 A rigid wall is what the deck says, and LS-DYNA's stonewall acts on the particle centres: the
 deck keeps that meaning (the rows above); the symmetry plane is the deck's choice where the
 face stays in contact.
