@@ -96,6 +96,21 @@
 #   gives order 2.1 and a limit of 15.16 mm for the diameter (the finest mesh 2.1 % below it),
 #   21.55 mm for the length (converged).
 #
+# * What holds the face back (dx 0.8 mm, one setting changed at a time, diagnostics, not
+#   settings): the viscosity off (``--q1 0 --q2 0``) gives dD -13.88 %, the hourglass control
+#   off (``--hourglass 0``) -13.66 %, the wall at the face centres' height (``--wall-offset
+#   0.5``) -14.70 %, against -14.76 % with the deck: none of them. The face layer alone lags
+#   (layer by layer against the bricks' same material: 0.902, 1.002, 0.999, 1.035, ...): its
+#   kernel support is one-sided at the wall, so its F is a fit to the layers above and its pair
+#   forces carry the boundary term of a truncated support. With ``--symmetry-plane`` (the deck
+#   plus ``*BOUNDARY_SPH_SYMMETRY_PLANE`` at the face: mirror images complete the support; the
+#   face material is then held on the plane, a bilateral constraint) dD is -2.72 / -2.88 /
+#   -3.40 % and dL +0.66 / +0.25 / -0.02 % at 1.07 / 0.8 / 0.6 mm (viscous heat 3.81 / 3.09 /
+#   2.46 %): the length converges, the diameter stays 3 % short (the rim particles sit where
+#   the bricks put the same material, ratio 1.008 / 1.008 / 0.991; the extrapolation to the
+#   rim corner is one-sided at the free lateral surface). The deck keeps LS-DYNA's meaning of
+#   its rigid wall (a stonewall on the particle centres).
+#
 # Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
 # minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
 # spacings of each, seconds), ``--json FILE`` for the figures.

@@ -36,9 +36,10 @@ P_s Q). The images complete the kernel support of the particles at the plane: th
 one-sided fit, and the pair forces carry no boundary term there. The image rows' reference
 gradients are the mirrors of their sources' (g_gl = Q g_sl*, l* the image of l), so the forces
 stay those of the mirrored body's energy. A plane ties the material on it to the plane (a
-bilateral, frictionless constraint); a rigid wall is a unilateral one and acts at the particle
-centres only (measured on the Taylor bar: the face layer then spreads 10 % less than the same
-material in bricks at dx 0.8 mm, with a symmetry plane at the face 2-4 % more).
+bilateral, frictionless constraint); a rigid wall is a unilateral one and acts on the particle
+centres only, whose kernel support stays one-sided (the copper Taylor bar at dx 0.8 mm: with
+the wall the face layer spreads 0.90 of the same material's radius in bricks and the face
+diameter is 14.8 % short; with a symmetry plane at the face 1.06 and 2.9 %).
 
 A part on a communicator of several ranks is not distributed: every rank advances the whole
 part (pass ``comm=MPI.COMM_SELF``; the driver counts it once), so the result does not depend
