@@ -9,10 +9,13 @@
 * a plane is a fixed end of a bar: the quarter-wave period 4 L / c of a fixed-free bar
   (PR 0, exactly 1D) converges at second order;
 * a deck's plane builds the images; a plane whose normal points out of the body, or planes
-  that are not orthogonal, are refused naming the card.
+  that are not orthogonal, are refused naming the card;
+* a checkpoint of a part with a plane continues exactly (on the run's ranks).
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 from mpi4py import MPI
 
@@ -165,3 +168,27 @@ def test_deck_symmetry_plane():
                + "       0.0\n")  # fmt: skip
     with pytest.raises(KeywordError, match=r"BOUNDARY_SPH_SYMMETRY_PLANE.*orthogonal"):
         build_simulation(parse_deck(_deck(1.0, oblique), source="bar.k"), comm=MPI.COMM_WORLD)
+
+
+def test_restart_with_a_plane(tmp_path):
+    """A checkpoint of a part with a plane continues exactly (the images follow the restored
+    particles)."""
+
+    def make():
+        half, _, planes, _ = _half_and_whole(False)
+        part = TotalLagrangianSPHPart(half, MAT, symmetry_planes=planes)
+        return part, Simulation([part], comm=MPI.COMM_WORLD, progress=False)
+
+    full_part, full = make()
+    full.run(np.inf, max_steps=30)
+    _, a = make()
+    a.run(np.inf, max_steps=15)
+    path = a.checkpoint(Path(MPI.COMM_WORLD.bcast(str(tmp_path), root=0)) / "tl.npz")
+    part_b, b = make()
+    b.restart(path)
+    b.run(np.inf, max_steps=15)
+    assert b.step_count == full.step_count == 30
+    np.testing.assert_allclose(part_b.x, full_part.x, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(part_b.v, full_part.v, rtol=1e-12, atol=1e-12)
+    for key in ("kinetic", "internal", "hourglass", "viscous", "plastic"):
+        assert b.energies()[key] == pytest.approx(full.energies()[key], rel=1e-12, abs=1e-300)
