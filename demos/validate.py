@@ -194,10 +194,10 @@ if wanted("taylor"):
             for name, opts in (("deck", ()), ("q0", ("--q1", "0", "--q2", "0")),
                                ("hg0", ("--hourglass", "0")),
                                ("wall", ("--wall-offset", "0.5")))}  # fmt: skip
-    # the same decks with *BOUNDARY_SPH_SYMMETRY_PLANE at the impact face, three spacings (one
-    # coarser than the deck's: the finest, 0.45 mm, costs an hour on a loaded host)
+    # the same decks with *BOUNDARY_SPH_SYMMETRY_PLANE at the impact face, the deck's spacings
+    # and a coarser one
     sy = run_demo("demo_convergence_taylor.py", "taylor_symmetry", "--brick-n", "",
-                  "--sph-dx", "1.07,0.8,0.6", "--symmetry-plane", *ref_state)  # fmt: skip
+                  "--sph-dx", "1.07,0.8,0.6,0.45", "--symmetry-plane", *ref_state)  # fmt: skip
     sph = sorted({k.split("_")[1] for k in tb if k.startswith("sph_") and k.endswith("_length")},
                  key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
     bricks = sorted({k.split("_")[1] for k in tb
@@ -287,6 +287,7 @@ if wanted("taylor"):
     sy_h = [float(h[:-2]) for h in sy_tags]
     sy_el = [sy[f"sph_{h}_length"] / lr - 1 for h in sy_tags]
     sy_ed = [sy[f"sph_{h}_face_diameter"] / dr - 1 for h in sy_tags]
+    sy_dd = ", ".join(f"{100 * e:+.2f} %" for e in sy_ed)
     sy_lines = [
         f"| {h[:-2]} | {1e3 * sy[f'sph_{h}_length']:.3f} | {100 * el_:+.2f} % "
         f"| {1e3 * sy[f'sph_{h}_face_diameter']:.3f} | {100 * ed_:+.2f} % "
@@ -393,7 +394,7 @@ it moves as the bricks' same material does). Completing the support with the mir
 of a symmetry plane at the face (the material at z = 0 then stays on the plane: a
 frictionless bilateral constraint, where the wall is unilateral; the bricks' rim lifts off the
 wall by well under a spacing) removes most of the error: at dx 0.8 mm {moved}.
-The same decks with the plane, three spacings (dD also against the bricks' Richardson limit
+The same decks with the plane, {len(sy_tags)} spacings (dD also against the bricks' Richardson limit
 {1e3 * b_limit:.3f} mm):
 
 | spacing [mm] | L [mm] | dL | D [mm] | dD | dD vs the bricks' limit | viscous heat / KE0 \
@@ -403,11 +404,12 @@ The same decks with the plane, three spacings (dD also against the bricks' Richa
 
 With the symmetry plane, observed order against the finest bricks: length
 {fmt_orders(order(sy_el, sy_h))}, face diameter {fmt_orders(order(sy_ed, sy_h))}; {sy_met}.
-The length converges; the face diameter does not converge to the bricks' (it stays 3 % short
-and drifts away slowly) while the rim particles themselves sit where the bricks put the same
-material (rim ratio {sy_rim}): what remains is at the rim corner, where the extrapolation
-x_i + F_i (X_s - X_i) uses an F fitted one-sidedly at the free lateral surface, and in the
-bilateral plane (the face layer spreads 5-6 % more than the bricks' lifting one).
+The length settles within 0.2 % of the bricks'. The face diameter's error is not monotone
+({sy_dd}): the rim particles themselves sit where the bricks put the same material
+(rim ratio {sy_rim}), and what varies is the extrapolation x_i + F_i (X_s - X_i) from the
+outermost ring to the rim corner (that ring's gap to R0 differs from spacing to spacing on the
+cut lattice; its F is fitted one-sidedly at the free lateral surface); the plane is bilateral
+(the face layer spreads a few % more than the bricks' lifting one).
 A rigid wall is what the deck says, and LS-DYNA's stonewall acts on the particle centres: the
 deck keeps that meaning (the rows above); the symmetry plane is the deck's choice where the
 face stays in contact.
