@@ -105,11 +105,11 @@
 #   forces carry the boundary term of a truncated support. With ``--symmetry-plane`` (the deck
 #   plus ``*BOUNDARY_SPH_SYMMETRY_PLANE`` at the face: mirror images complete the support; the
 #   face material is then held on the plane, a bilateral constraint) dD is -2.72 / -2.88 /
-#   -3.40 % and dL +0.66 / +0.25 / -0.02 % at 1.07 / 0.8 / 0.6 mm (viscous heat 3.81 / 3.09 /
-#   2.46 %): the length converges, the diameter stays 3 % short (the rim particles sit where
-#   the bricks put the same material, ratio 1.008 / 1.008 / 0.991; the extrapolation to the
-#   rim corner is one-sided at the free lateral surface). The deck keeps LS-DYNA's meaning of
-#   its rigid wall (a stonewall on the particle centres).
+#   -3.40 / -0.74 % and dL +0.66 / +0.25 / -0.02 / -0.13 % at 1.07 / 0.8 / 0.6 / 0.45 mm
+#   (viscous heat 3.81 / 3.09 / 2.46 / 1.79 %): within 1 % / 2 % at 0.45 mm, but D is not
+#   monotone (the rim particles sit where the bricks put the same material, ratio 1.008 /
+#   1.008 / 0.991 / 1.031; the extrapolation to the rim corner varies with the lattice's cut
+#   at R0). The deck keeps LS-DYNA's meaning of its rigid wall (a stonewall on the centres).
 #
 # Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
 # minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
