@@ -96,6 +96,21 @@
 #   gives order 2.1 and a limit of 15.16 mm for the diameter (the finest mesh 2.1 % below it),
 #   21.55 mm for the length (converged).
 #
+# * What holds the face back (dx 0.8 mm, one setting changed at a time, diagnostics, not
+#   settings): the viscosity off (``--q1 0 --q2 0``) gives dD -13.88 %, the hourglass control
+#   off (``--hourglass 0``) -13.66 %, the wall at the face centres' height (``--wall-offset
+#   0.5``) -14.70 %, against -14.76 % with the deck: none of them. The face layer alone lags
+#   (layer by layer against the bricks' same material: 0.902, 1.002, 0.999, 1.035, ...): its
+#   kernel support is one-sided at the wall, so its F is a fit to the layers above and its pair
+#   forces carry the boundary term of a truncated support. With ``--symmetry-plane`` (the deck
+#   plus ``*BOUNDARY_SPH_SYMMETRY_PLANE`` at the face: mirror images complete the support; the
+#   face material is then held on the plane, a bilateral constraint) dD is -2.72 / -2.88 /
+#   -3.40 / -0.74 % and dL +0.66 / +0.25 / -0.02 / -0.13 % at 1.07 / 0.8 / 0.6 / 0.45 mm
+#   (viscous heat 3.81 / 3.09 / 2.46 / 1.79 %): within 1 % / 2 % at 0.45 mm, but D is not
+#   monotone (the rim particles sit where the bricks put the same material, ratio 1.008 /
+#   1.008 / 0.991 / 1.031; the extrapolation to the rim corner varies with the lattice's cut
+#   at R0). The deck keeps LS-DYNA's meaning of its rigid wall (a stonewall on the centres).
+#
 # Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
 # minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
 # spacings of each, seconds), ``--json FILE`` for the figures.
@@ -119,6 +134,7 @@ from fenics_sph.keyword import parse_deck
 from fenics_sph.materials.strength import Material, PlasticKinematic
 from fenics_sph.simulation import Simulation
 from fenics_sph.sph.generators import cylinder
+from fenics_sph.sph.options import ArtificialViscosity
 from fenics_sph.sph.total_lagrangian import TotalLagrangianSPHPart
 
 L0, R0, U = 32.4e-3, 3.2e-3, 227.0
@@ -137,6 +153,23 @@ parser.add_argument(
     type=float,
     default=1.2,
     help="*SECTION_SPH CSLH of the decks (LS-DYNA's default 1.2; a diagnostic)",
+)
+parser.add_argument(
+    "--symmetry-plane",
+    action="store_true",
+    help="add *BOUNDARY_SPH_SYMMETRY_PLANE at the impact face (mirror images: a diagnostic)",
+)
+parser.add_argument("--q1", type=float, default=None, help="a diagnostic: the viscosity's Q1")
+parser.add_argument("--q2", type=float, default=None, help="a diagnostic: the viscosity's Q2")
+parser.add_argument(
+    "--hourglass", type=float, default=None, help="a diagnostic: the TL hourglass coefficient"
+)
+parser.add_argument(
+    "--wall-offset",
+    type=float,
+    default=0.0,
+    help="a diagnostic: the wall plane at z = OFFSET x the layer spacing (the face centres' "
+    "height at 0.5)",
 )
 parser.add_argument(
     "--reference-state",
@@ -279,7 +312,10 @@ def taylor_deck(x: np.ndarray, m: np.ndarray, form: int = 8) -> str:
         f"*SECTION_SPH\n         1{args.cslh:10.3f}\n*PART\nrod\n         1         1         1\n"
         f"*NODE\n{nodes}*ELEMENT_SPH\n{elements}"
         f"*INITIAL_VELOCITY\n         0\n       0.0       0.0{-U:10.3f}\n"
-        "*RIGIDWALL_PLANAR\n         0\n" + "       0.0" * 5 + "       1.0\n*END\n"
+        "*RIGIDWALL_PLANAR\n         0\n" + "       0.0" * 5 + "       1.0\n"
+        + ("*BOUNDARY_SPH_SYMMETRY_PLANE\n" + "       0.0" * 5 + "       1.0\n"
+           if args.symmetry_plane else "")
+        + "*END\n"
     )  # fmt: skip
 
 
@@ -298,6 +334,17 @@ def run_sph(dx: float) -> dict[str, float]:
     (part,) = sim.parts
     assert isinstance(part, TotalLagrangianSPHPart) and int(info.formulation) == 8
     assert not info.not_simulated, info.not_simulated
+    assert part.n_images > 0 if args.symmetry_plane else part.n_images == 0
+    # the diagnostics: one setting changed on the built part
+    if args.q1 is not None or args.q2 is not None:
+        v = part.viscosity
+        part.viscosity = ArtificialViscosity(alpha=v.alpha if args.q2 is None else args.q2,
+                                             beta=v.beta if args.q1 is None else args.q1,
+                                             eps=v.eps)  # fmt: skip
+    if args.hourglass is not None:
+        part.hourglass = args.hourglass
+    if args.wall_offset:
+        sim.walls[0] = RigidWall((0.0, 0.0, args.wall_offset * dz), (0.0, 0.0, 1.0))
     face = part.X[:, 2] < part.X[:, 2].min() + 0.5 * dz
     tic = time.perf_counter()
     res = sim.run(t_end)
@@ -469,6 +516,7 @@ for kind, r in rows:
         if key in r:
             figures[f"{tag}_{key}"] = (r[key], "1")
     figures[f"{tag}_viscous_fraction"] = (r["viscous"] / r["ke0"], "1")
+    figures[f"{tag}_hourglass_fraction"] = (r["hourglass"] / r["ke0"], "1")
     figures[f"{tag}_energy_ratio"] = (r["energy_ratio"], "1")
 for finest in [r for k, r in rows if k == "TL-SPH"][-1:]:
     figures["finest_sph_length_error"] = (finest["length"] / ref["length"] - 1.0, "1")
