@@ -86,6 +86,7 @@ def test_taylor_deck_builds_the_particles_materials_and_wall_of_the_deck():
     assert [str(i) for i in info.not_simulated] == [
         f"{TAYLOR}:51: *PART: FE part 1 uses *MAT_PIECEWISE_LINEAR_PLASTICITY (MID 1), which "
         "solid parts do not support (MAT_ELASTIC, MAT_PLASTIC_KINEMATIC, MAT_JOHNSON_COOK, "
+        "MAT_MODIFIED_JOHNSON_COOK, "
         "MAT_ELASTIC_PLASTIC_HYDRO, MAT_NULL): its 1 solid element(s) are left out"
     ]
     assert info.fe_parts == [] and info.contacts == []

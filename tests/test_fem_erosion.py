@@ -64,7 +64,9 @@ def test_bar_fails_at_the_failure_strain():
     assert np.all(before[gone] < eps_f) and np.all(after[gone] >= eps_f)
     eps = part.history[:, 0]
     assert np.all(eps[~gone] < eps_f)
-    np.testing.assert_allclose(part.history[:, 3], eps / eps_f, rtol=1e-12)
+    # D = eps_p / eps_f, held at 1 (MAT 15's critical damage) in the step a cell fails
+    np.testing.assert_allclose(part.history[:, 3], np.minimum(eps / eps_f, 1.0), rtol=1e-12)
+    assert np.all(part.history[gone, 3] == 1.0)
     # the eroded cells carry no stress; the energy balance closes with the eroded energy
     s, p = part.point_stress
     assert np.all(s[gone] == 0.0) and np.all(p[gone] == 0.0)

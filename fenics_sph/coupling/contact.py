@@ -422,7 +422,6 @@ class NodesToSurfaceContact:
         rows = np.arange(no, dtype=np.int32)
         self._gather_pattern(sgid, imap.local_to_global(rows).astype(np.int64), rows)
         self._area = area
-        self._fresh = np.zeros(self.facet_nodes.shape[0], dtype=np.bool_)
 
     def _replicate_segments(
         self, gids: np.ndarray, xf: np.ndarray, kseg: np.ndarray, mnode: np.ndarray
@@ -452,6 +451,8 @@ class NodesToSurfaceContact:
         sgid, inv = np.unique(gids.ravel(), return_inverse=True)
         self._sgid = sgid
         self.facet_nodes: _I4 = np.ascontiguousarray(inv.reshape(-1, nn), dtype=np.int32)
+        # no segment is newly exposed (by erosion) until a rebuild says so
+        self._fresh = np.zeros(self.facet_nodes.shape[0], dtype=np.bool_)
         self._kseg = np.ascontiguousarray(kseg)
         self._mseg = np.ascontiguousarray(mnode.mean(axis=1))
         self._mnode = np.ascontiguousarray(mnode.min(axis=1))
