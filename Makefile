@@ -22,9 +22,11 @@ WORKERS ?= 2
 DEMO_OUT ?= demo_out
 # the deck `make demo` runs (regenerate it with demos/decks/make_projectile_plate.py)
 DEMO_DECK ?= demos/decks/sph_projectile_plate.k
-# The installer of .venv: uv (from PyPI into .venv; the same packages as pip, fetched in parallel
-# and not byte-compiled: a fresh .venv in about 15 s instead of 65 s), or pip (INSTALLER=pip;
-# always with VENV_FLAGS, whose system site-packages uv would not see).
+# The installer of .venv: uv (from PyPI into .venv; the same packages as pip, fetched and
+# byte-compiled in parallel: a fresh .venv in about 20 s instead of 65 s), or pip (INSTALLER=pip;
+# always with VENV_FLAGS, whose system site-packages uv would not see). The byte-compiling is not
+# optional: with PYTHONDONTWRITEBYTECODE set (as on this host) Python never writes .pyc files, and
+# every process then compiles NumPy's, Numba's and DOLFINx's sources again (the warm demo 2x slower).
 INSTALLER ?= uv
 PIP_INSTALL = $(VPY) -m pip install --quiet --upgrade "pip>=25.1" && $(VPY) -m pip install --quiet
 # One Numba thread per rank under mpiexec (2 cores); passive OpenMP waits on shared hosts.
@@ -59,7 +61,7 @@ $(VENV)/.installed: pyproject.toml
 	fi
 	@if [ "$(INSTALLER)" = uv ] && [ -z "$(VENV_FLAGS)" ] && $(VPY) -m pip install --quiet uv; then \
 	  echo "installing with uv (INSTALLER=pip to use pip)"; \
-	  $(VPY) -m uv pip install --quiet --python $(VPY) -e ".$(EXTRAS)" --group dev \
+	  $(VPY) -m uv pip install --quiet --compile-bytecode --python $(VPY) -e ".$(EXTRAS)" --group dev \
 	    || { echo "uv failed: installing with pip"; $(PIP_INSTALL) -e ".$(EXTRAS)" --group dev; }; \
 	else \
 	  $(PIP_INSTALL) -e ".$(EXTRAS)" --group dev; \
