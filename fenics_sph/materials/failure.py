@@ -139,13 +139,14 @@ def johnson_cook_failure_strain(
     return max(ef, efmin)
 
 
-@numba.njit(**KERNEL_OPTIONS)
-def principal_stress_max(s: np.ndarray, p: float) -> float:
-    """Largest eigenvalue of ``sigma = s - p I`` for a symmetric deviator ``s`` (3, 3).
+@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+def _lode(s: np.ndarray) -> tuple[float, float]:
+    """``(2 sqrt(J2 / 3), theta)`` of a symmetric deviator ``s`` (3, 3); ``(0, 0)`` when J2 = 0.
 
     The trigonometric solution of the deviator's characteristic equation (Smith 1961): with
-    ``J2 = s:s / 2``, ``J3 = det s``, ``cos 3 theta = (3 sqrt 3 / 2) J3 / J2^(3/2)``, the largest
-    principal deviatoric stress is ``2 sqrt(J2 / 3) cos theta``.
+    ``J2 = s:s / 2``, ``J3 = det s``, ``cos 3 theta = (3 sqrt 3 / 2) J3 / J2^(3/2)``, the
+    principal deviatoric stresses are ``2 sqrt(J2 / 3) cos(theta - 2 k pi / 3)``, k = 0, 1, 2
+    (the largest for k = 0).
     """
     s00 = s[0, 0]
     s11 = s[1, 1]
@@ -155,37 +156,28 @@ def principal_stress_max(s: np.ndarray, p: float) -> float:
     s02 = 0.5 * (s[0, 2] + s[2, 0])
     j2 = 0.5 * (s00 * s00 + s11 * s11 + s22 * s22) + s01 * s01 + s12 * s12 + s02 * s02
     if j2 <= 0.0:
-        return -p
+        return 0.0, 0.0
     j3 = (s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02)
           + s02 * (s01 * s12 - s11 * s02))  # fmt: skip
     c = 1.5 * math.sqrt(3.0) * j3 / j2**1.5
     c = min(max(c, -1.0), 1.0)
-    theta = math.acos(c) / 3.0
-    return 2.0 * math.sqrt(j2 / 3.0) * math.cos(theta) - p
+    return 2.0 * math.sqrt(j2 / 3.0), math.acos(c) / 3.0
+
+
+@numba.njit(**KERNEL_OPTIONS)
+def principal_stress_max(s: np.ndarray, p: float) -> float:
+    """Largest eigenvalue of ``sigma = s - p I`` for a symmetric deviator ``s`` (3, 3)."""
+    r, theta = _lode(s)
+    return r * math.cos(theta) - p
 
 
 @numba.njit(**KERNEL_OPTIONS)
 def principal_stress_range(s: np.ndarray) -> float:
     """``sigma_1 - sigma_3`` (twice the maximum shear stress) of a symmetric deviator (3, 3).
 
-    The eigenvalues ``2 sqrt(J2 / 3) cos(theta + 2 k pi / 3)`` as in
-    :func:`principal_stress_max`; the pressure cancels.
+    The largest and smallest of the eigenvalues of :func:`_lode`; the pressure cancels.
     """
-    s00 = s[0, 0]
-    s11 = s[1, 1]
-    s22 = s[2, 2]
-    s01 = 0.5 * (s[0, 1] + s[1, 0])
-    s12 = 0.5 * (s[1, 2] + s[2, 1])
-    s02 = 0.5 * (s[0, 2] + s[2, 0])
-    j2 = 0.5 * (s00 * s00 + s11 * s11 + s22 * s22) + s01 * s01 + s12 * s12 + s02 * s02
-    if j2 <= 0.0:
-        return 0.0
-    j3 = (s00 * (s11 * s22 - s12 * s12) - s01 * (s01 * s22 - s12 * s02)
-          + s02 * (s01 * s12 - s11 * s02))  # fmt: skip
-    c = 1.5 * math.sqrt(3.0) * j3 / j2**1.5
-    c = min(max(c, -1.0), 1.0)
-    theta = math.acos(c) / 3.0
-    r = 2.0 * math.sqrt(j2 / 3.0)
+    r, theta = _lode(s)
     return r * (math.cos(theta) - math.cos(theta + 2.0 * math.pi / 3.0))
 
 
