@@ -672,8 +672,8 @@ class _SPHBuild:
         order = np.argsort(self.nid, kind="stable")
         pos = np.minimum(np.searchsorted(self.nid, gid, sorter=order), max(self.nid.size - 1, 0))
         rows = order[pos]
-        deck = self.nid[rows] == gid  # not the reserved debris of *DEFINE_ADAPTIVE_SOLID_TO_SPH
-        return _NodeGroup(self.part.name, self.x3[rows[deck]], gid[deck])
+        of_deck = self.nid[rows] == gid  # not the debris *DEFINE_ADAPTIVE_SOLID_TO_SPH reserved
+        return _NodeGroup(self.part.name, self.x3[rows[of_deck]], gid[of_deck])
 
     def count(self) -> tuple[int, float]:
         """Number and mass of the particles over the ranks of the part (collective)."""
