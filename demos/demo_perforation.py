@@ -302,7 +302,8 @@ for v in speeds:
 #
 # $a$, $p$ and $v_{bl}$ by least squares on the perforating runs (with $v_{bl}$ between the
 # highest stopped and the lowest perforating speed); with fewer than three perforating runs
-# $p = 2$ is kept (the rigid-plug value of Recht and Ipson's energy balance).
+# $p = 2$ is kept (the rigid-plug value of Recht and Ipson's energy balance). One perforating
+# run cannot give both $a$ and $v_{bl}$: the limit is then not fitted (null in the JSON).
 
 # +
 
@@ -318,7 +319,7 @@ perf = np.array([r["perforated"] for r in results], dtype=bool)
 lo = float(vi[~perf].max()) if (~perf).any() else 0.0
 hi = float(vi[perf].min()) if perf.any() else math.inf
 fit = {"a": math.nan, "p": math.nan, "v_bl": math.nan}
-if perf.any():
+if perf.sum() >= 2:
     best = (math.inf, 1.0, 2.0, 0.5 * (lo + hi))
     ps = np.linspace(1.5, 4.0, 26) if perf.sum() >= 3 else np.array([2.0])
     vbls = np.linspace(lo, hi, 201) if math.isfinite(hi) else np.array([lo])
@@ -331,11 +332,15 @@ if perf.any():
                 best = (res, a, float(p), float(vbl))
     fit = {"a": best[1], "p": best[2], "v_bl": best[3]}
 err = (fit["v_bl"] - V_BL_EXP) / V_BL_EXP
-if rank0:
+if rank0 and math.isfinite(fit["v_bl"]):
     print(
         f"Recht-Ipson: a {fit['a']:.3f}, p {fit['p']:.2f}, v_bl {fit['v_bl']:.1f} m/s "
         f"(experiment {V_BL_EXP} m/s: {100 * err:+.1f} %); bracket {lo:g}-{hi:g} m/s"
     )
+elif rank0:
+    print(f"Recht-Ipson: not fitted ({int(perf.sum())} perforating run(s), 2 needed); the "
+          f"limit lies in {lo:g}-{hi:g} m/s")  # fmt: skip
+if rank0:
     print("| v_i [m/s] | v_r [m/s] | perforated | eroded cells | steps | energy ratio |")
     print("|---|---|---|---|---|---|")
     for r in results:
@@ -356,7 +361,8 @@ if rank0:
 
     out.mkdir(parents=True, exist_ok=True)
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
-    what = f"MAT {args.material}, h = {args.h:g} mm, eroding bricks"
+    fate = "bricks converting to SPH" if args.adaptive else "eroding bricks"
+    what = f"MAT {args.material}, h = {args.h:g} mm, {fate}"
     ax.plot(vi, vr, "o", color="C0", label=f"this model ({what})")
     if math.isfinite(fit["v_bl"]):
         vv = np.linspace(min(vi.min(), fit["v_bl"]) - 10, vi.max() + 10, 300)
