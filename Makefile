@@ -2,7 +2,8 @@
 #
 #   make demo            run the shipped deck (SPH sphere onto a steel plate) with fenics-sph,
 #                        writes ParaView files and a PNG of the energies
-#   make test            ruff, then the suite in serial and under `mpiexec -n 2`
+#   make test            ruff (lint and format), then the suite in serial and under `mpiexec -n 2`
+#   make lint            ruff and mypy (the type check takes about 30 s of CPU on a clean clone)
 #   make bench           print the benchmark figures
 #   make validate        run every validation case and write docs/validation.md (about an hour
 #                        on 2 cores; VALIDATE_FLAGS=--reuse rebuilds the page from earlier runs)
@@ -43,7 +44,7 @@ $(shell \
   done)
 endef
 
-.PHONY: demo test test-serial test-mpi lint bench validate clean venv docs
+.PHONY: demo test test-serial test-mpi lint ruff bench validate clean venv docs
 
 venv: $(VENV)/.installed
 
@@ -75,9 +76,14 @@ demo: venv
 	@echo "  $(DEMO_OUT)/matsum.csv; final states: $(DEMO_OUT)/particles_final.csv,"
 	@echo "  $(DEMO_OUT)/nodes_final.csv; figures: $(DEMO_OUT)/summary.json"
 
-lint: venv
+ruff: venv
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+
+# mypy is not part of `make test`: on a clean clone it checks the package and the stubs of
+# NumPy and DOLFINx from scratch (30 s of CPU, 25 of them in the package), where a run of the
+# tests is what `make test` is for; `.ci/run` runs both.
+lint: ruff
 	$(VENV)/bin/mypy
 
 # The suite writes .pyc files (into __pycache__/, ignored by git) even where the environment sets
@@ -94,7 +100,7 @@ test-mpi: venv
 	$(SUITE_ENV) NUMBA_NUM_THREADS=1 $(VENV)/bin/mpiexec -n $(NP) $(VPY) -m mpi4py -m pytest -q \
 	  -p no:cacheprovider -m "not serial" --timeout 900 --timeout-method thread
 
-test: lint test-serial test-mpi
+test: ruff test-serial test-mpi
 
 docs: venv
 	@if $(VPY) -m uv --version >/dev/null 2>&1; then \
