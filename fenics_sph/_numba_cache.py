@@ -43,6 +43,16 @@ FASTMATH = {"nsz", "arcp", "contract", "reassoc"}  # a set: Numba takes no froze
 #: division-by-zero branches that Python's raises from.
 KERNEL_OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy", "fastmath": FASTMATH}
 
+#: The options of a helper that only other kernels call: no CPython wrapper (the code that
+#: unboxes every argument from Python objects, about 60-90 ms of first-run compile for a
+#: helper of eight arrays) and no C wrapper. A helper compiled so must never be called from
+#: Python: there is no entry point, and the call crashes the interpreter.
+HELPER_OPTIONS: dict[str, Any] = {
+    **KERNEL_OPTIONS,
+    "no_cpython_wrapper": True,
+    "no_cfunc_wrapper": True,
+}
+
 
 def pin_dispatcher_uuid(fn: Any) -> None:
     """Give a package kernel function a deterministic Numba identity, so caches can hit.

@@ -12,7 +12,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
 
 
 @numba.njit(**KERNEL_OPTIONS)
@@ -73,7 +73,7 @@ def max_displacement(xs, xs0):  # pragma: no cover - jitted
     return math.sqrt(d2)
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _segment(p0, p1, p2, a0, a1, a2, b0, b1, b2):  # pragma: no cover - jitted
     """Parameter s in [0, 1] of the point of segment ab closest to p, and the squared distance."""
     ab0 = b0 - a0
@@ -88,7 +88,7 @@ def _segment(p0, p1, p2, a0, a1, a2, b0, b1, b2):  # pragma: no cover - jitted
     return s, e0**2 + e1**2 + e2**2
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _bilinear(c0, c1, c2, c3, xi, eta):  # pragma: no cover - jitted
     """One coordinate of the bilinear quad map at (xi, eta), and its derivatives along xi, eta.
 
@@ -105,7 +105,7 @@ def _bilinear(c0, c1, c2, c3, xi, eta):  # pragma: no cover - jitted
     return x, t1, t2
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _tangent_solve(u0, u1, u2, v0, v1, v2, r0, r1, r2):  # pragma: no cover - jitted
     """(a, b) minimising |r - a u - b v|: the 2 x 2 normal equations of the tangents u, v."""
     a11 = u0 * u0 + u1 * u1 + u2 * u2
@@ -117,7 +117,7 @@ def _tangent_solve(u0, u1, u2, v0, v1, v2, r0, r1, r2):  # pragma: no cover - ji
     return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def project(p, xs, fnodes, f, w, cp, nrm):  # pragma: no cover - jitted
     """Closest point of segment ``f`` to ``p``; returns (squared distance, interior flag).
 
@@ -229,7 +229,7 @@ def project(p, xs, fnodes, f, w, cp, nrm):  # pragma: no cover - jitted
     return d2, inside
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _nearest(p, xs, fnodes, lo, hi, start, items, origin, h, dims, radius, w, cp, nrm):
     """Nearest segment within ``radius`` among the grid candidates of p (boxes lo, hi), or -1.
 

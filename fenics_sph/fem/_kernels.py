@@ -410,7 +410,14 @@ _NROWS = 238
 # copies and a minute of compiling for hex1_step alone (the LLVM share of it was 5 s).
 _PERM = _T.UniTuple(_I8, 8)  # a row of FB_PERM
 _GAMMA = _T.UniTuple(_F8, 8)  # an hourglass base vector Gamma_alpha
-_LANE_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": _FASTMATH, "forceinline": True}
+_LANE_OPTIONS = {
+    "cache": True,
+    "error_model": "numpy",
+    "fastmath": _FASTMATH,
+    "forceinline": True,
+    "no_cpython_wrapper": True,
+    "no_cfunc_wrapper": True,
+}
 
 
 @numba.njit(_T.void(_C1, _I8, _I8, _I8, _I8, _I8, _PERM), **_LANE_OPTIONS)

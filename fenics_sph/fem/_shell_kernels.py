@@ -18,7 +18,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import FASTMATH, KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import FASTMATH, HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
 from fenics_sph.fem._kernels import FE_PARALLEL_MIN
 from fenics_sph.materials.strength import update_from_address
 
@@ -64,7 +64,7 @@ def gauss_thickness(nip: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(z, dtype=np.float64), np.array(w, dtype=np.float64)
 
 
-@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _frame(xe, nn, e, lx, ly, b1, b2):
     """Corotational frame and one-point B-matrix of a flat(tened) quadrilateral or triangle.
 
@@ -160,7 +160,7 @@ def _frame(xe, nn, e, lx, ly, b1, b2):
     return 0.5 * area2
 
 
-@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _shear_weights(nn, lx, ly, b1, b2, wq):
     """Weights ``W_a`` (nn, 2, 2) of the rotations in the transverse shear strain.
 
@@ -192,7 +192,7 @@ def _shear_weights(nn, lx, ly, b1, b2, wq):
                 wq[0, r, c] += wq[i, r, c]
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _sigma_zz(update, props, bulk, s0, p0, h0, dxx, dyy, dxy, dzz, dt, rho, st, ht, d, w):
     """Trial of the 3D update with thickness rate ``dzz``; returns (sigma_zz, p, dwp)."""
     for i in range(3):
@@ -211,7 +211,7 @@ def _sigma_zz(update, props, bulk, s0, p0, h0, dxx, dyy, dxy, dzz, dt, rho, st, 
     return st[2, 2] - p, p, dwp
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def plane_stress_update(
     update, props, bulk, shear, s, p, hist, dxx, dyy, dxy, dt, rho, st, ht, d, w
 ):  # fmt: skip
@@ -334,7 +334,7 @@ def shell_step(
     return out[:, 0].sum(), out[:, 1].sum(), out[:, 2].sum(), out[:, 3].sum()
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _shell_chunk(
     update, props, bulk, shear, young, nu, kappa, x, v, om, dt, cells, thick, zeta, wz, rho0,
     s, p, hist, qs, qhg, qm, pressure, fp_old, fb, mb, ecell, err, t, nt, out,

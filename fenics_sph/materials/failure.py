@@ -58,7 +58,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
 
 __all__ = [
     "STATUS_ERODE",
@@ -139,7 +139,7 @@ def johnson_cook_failure_strain(
     return max(ef, efmin)
 
 
-@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _lode(s: np.ndarray) -> tuple[float, float]:
     """``(2 sqrt(J2 / 3), theta)`` of a symmetric deviator ``s`` (3, 3); ``(0, 0)`` when J2 = 0.
 

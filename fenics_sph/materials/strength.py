@@ -37,6 +37,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fenics_sph._numba_cache import (
+    HELPER_OPTIONS,
     KERNEL_OPTIONS,
     function_from_address,
     jit_variants,
@@ -211,7 +212,7 @@ def _scale(s: np.ndarray, factor: float) -> None:
             s[i, j] *= factor
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _return_iso(
     q: float, ep: float, g: float, law: int, props: np.ndarray, scale: float
 ) -> tuple[float, float, float]:
@@ -361,7 +362,7 @@ def _plastic_kinematic_update(
     return _plastic_kinematic_return(s, rate, props, hist)
 
 
-@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _plastic_kinematic_return(
     s: np.ndarray, rate: float, props: np.ndarray, hist: np.ndarray
 ) -> float:
@@ -525,7 +526,7 @@ class PlasticKinematic(_HistMixin):
 
 
 # --- *MAT_JOHNSON_COOK (MAT 15) -------------------------------------------------------------------
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _jc_yield(ep: float, props: np.ndarray) -> tuple[float, float]:
     a = props[2]
     b = props[3]
@@ -559,7 +560,7 @@ def _johnson_cook_update(
     return _johnson_cook_return(s, rate, rho, props, hist)
 
 
-@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _johnson_cook_return(s: np.ndarray, rate: float, rho: float, props: np.ndarray,
                          hist: np.ndarray) -> float:  # fmt: skip
     """The return of :func:`_johnson_cook_update` after its elastic predictor, and the heat."""
@@ -742,7 +743,7 @@ class JohnsonCook(_HistMixin):
 
 
 # --- *MAT_MODIFIED_JOHNSON_COOK (MAT 107) ---------------------------------------------------------
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _mjc_yield(ep: float, props: np.ndarray) -> tuple[float, float]:
     """``A + B ep^N + Q1 (1 - exp(-C1 ep)) + Q2 (1 - exp(-C2 ep))`` and its slope."""
     sy, h = _jc_yield(ep, props)
@@ -968,7 +969,7 @@ class ModifiedJohnsonCook(_HistMixin):
 
 
 # --- *MAT_ELASTIC_PLASTIC_HYDRO (MAT 10) ----------------------------------------------------------
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _hydro_yield(ep: float, props: np.ndarray) -> tuple[float, float]:
     npts = int(props[4])
     if npts == 0:
@@ -989,7 +990,7 @@ _LAW_HYDRO = 1
 _LAW_MJC = 2
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _yield(law: int, ep: float, props: np.ndarray) -> tuple[float, float]:
     """The one place that maps a hardening law to its function (keeps the kernels cacheable)."""
     if law == _LAW_JC:
@@ -1341,7 +1342,7 @@ LANE_SIGNATURE = _T.void(_A1, _T.float64, _A1, _A2, _T.Array(_T.int64, 1, "C"))
 lanes_from_address = function_from_address(LANE_SIGNATURE)
 
 
-@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _lanes_rotate_predict(m: _F8, dt: float, g: float) -> None:
     """:func:`_rotate` and :func:`_elastic_predictor` of every lane of ``m``, rate to LRATE.
 
@@ -1433,21 +1434,21 @@ def _elastic_lanes(m: _F8, dt: float, props: _F8, hist: _F8, addr: Any) -> None:
         m[LDWP * LANES + i] = 0.0
 
 
-@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _lane_to_matrix(m: _F8, r: int, i: int, a: _F8) -> None:
     """The 3 x 3 row-major rows ``r..r+8`` of lane ``i`` into ``a``."""
     for k in range(9):
         a[k // 3, k % 3] = m[(r + k) * LANES + i]
 
 
-@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _matrix_to_lane(a: _F8, m: _F8, r: int, i: int) -> None:
     """``a`` (3, 3) into the rows ``r..r+8`` of lane ``i``."""
     for k in range(9):
         m[(r + k) * LANES + i] = a[k // 3, k % 3]
 
 
-@numba.njit(forceinline=True, **KERNEL_OPTIONS)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _lane_spin(m: _F8, i: int, w: _F8) -> None:
     """The spin (3, 3) of lane ``i`` from its rows ``LW..LW+2`` (w_01, w_02, w_12) into ``w``."""
     w[0, 0] = w[1, 1] = w[2, 2] = 0.0

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import KERNEL_OPTIONS
+from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS
 
 
 @numba.njit(**KERNEL_OPTIONS)
@@ -96,7 +96,7 @@ def owners(x, axis, cut, left, right, leaf, out):  # pragma: no cover - jitted
         out[i] = leaf[k]
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _box_dist2(x, i, lo, hi, r):
     dim = x.shape[1]
     d2 = 0.0

@@ -28,7 +28,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import FASTMATH, KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
 
@@ -59,7 +59,7 @@ def _ihd(hb: float, dim: int) -> float:
     return ih * ih * ih
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def invert_transpose(b: np.ndarray, dim: int, out: np.ndarray) -> bool:
     """Write B^{-T} of the leading dim x dim block of ``b`` (3, 3) into ``out`` (3, 3).
 
@@ -934,7 +934,7 @@ def summation_density(
             omega[i] = min(max(om, 0.5), 2.0)
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _sym_eig3(a, vals, vecs):
     """Eigen-decomposition of a symmetric 3 x 3 matrix by cyclic Jacobi rotations."""
     m = a.copy()
@@ -1100,7 +1100,7 @@ _ADVANCE_SIGNATURE = _T.float64(
 )  # fmt: skip
 
 
-@numba.njit(cache=True, fastmath=FASTMATH, forceinline=True)
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
 def _advance_block(
     blk, scratch, hscratch, update_addr, eos_addr, sprops, eprops, pc, mask, dim, dt, lgrad, edot,
     rho_prev, rho, h, h0, hmin, hmax, evolve_h, continuity, s, e, p, cs, hist, m, energy_dependent,

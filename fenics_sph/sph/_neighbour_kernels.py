@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
 
 # Relative band around r^2 inside which the exact test sqrt(d2) < r decides (the oracle's test).
 _BAND = 1e-10
@@ -125,7 +125,7 @@ def gather_sorted(
         hs[k] = h[i]
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def sqrt_threshold(r: float) -> float:
     """Smallest float t with fl(sqrt(t)) >= r, so that ``d2 < t`` is exactly ``sqrt(d2) < r``.
 
@@ -142,7 +142,7 @@ def sqrt_threshold(r: float) -> float:
     return t
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _row(
     k: int,
     xs: np.ndarray,

@@ -34,7 +34,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import HELPER_OPTIONS, jit_variants
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address
 from fenics_sph.sph._dynamics_kernels import invert_transpose
@@ -48,7 +48,7 @@ _SUPPORT = CUBIC_SPLINE.support
 _N_BLOCKS = 64
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def _inv3(a, out):  # pragma: no cover - jitted
     """Invert a (3, 3) by cofactors into ``out``; returns det(a) (``out`` untouched at det 0)."""
     c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]

@@ -19,7 +19,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import KERNEL_OPTIONS
+from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS
 
 __all__ = ["MirrorGhosts", "SymmetryPlane", "make_mirror_ghosts"]
 
@@ -228,7 +228,7 @@ def refresh_state(src, q, n_owned, rho, h, p, cs, e, active, s, cmat, with_c):
         refresh_tensor(src, q, n_owned, cmat)
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@numba.njit(**HELPER_OPTIONS)
 def refresh_tensor(src, q, n_owned, a):
     """Mirror-ghost rows (from ``n_owned`` on) of a (n, 3, 3) tensor field: Q A_src Q^T."""
     for g in numba.prange(src.shape[0]):
