@@ -173,6 +173,9 @@ def test_a_rerun_into_a_used_folder_leaves_only_its_own_files(tmp_path):
     sim.run(info.end_time, max_steps=6)
     first = set(ckpt.read_manifest(d)["files"])
     assert {"glstat.csv", "simulation.pvd", "checkpoint_000000006.npz"} <= first
+    # every rank has read the manifest before rank 0 rewrites it (else a rank reading late
+    # saw a half-written file, failed here alone and left the other waiting at the barrier)
+    comm.Barrier()
     if comm.rank == 0:
         (d / "notes.txt").write_text("mine\n")
         (d / "last_good_sph.csv").write_text("stale\n")  # an earlier run's debris, listed
