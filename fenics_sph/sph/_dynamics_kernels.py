@@ -1025,8 +1025,9 @@ def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim)
     longitudinal wave speed sqrt(c_eos^2 + 4/3 G / rho) (shear: (n,) elastic shear moduli).
     Returns (dt, the first particle attaining it) or (inf, -1).
     """
-    bdt = np.full(_N_BLOCKS, np.inf)
-    bidx = np.full(_N_BLOCKS, -1, np.int64)
+    # every block writes its entry (np.full would compile its own overloads in a first run)
+    bdt = np.empty(_N_BLOCKS)
+    bidx = np.empty(_N_BLOCKS, np.int64)
     for b in numba.prange(_N_BLOCKS):
         lo, hi = _block(b, n_owned)
         best = np.inf
@@ -1252,10 +1253,11 @@ def advance_state(
     """
     nh = hist.shape[1]
     # the update works on a block's own 3 x 3 scratch (s, D, W) and history row: no D and W
-    # arrays through memory, and no array view (a reference count) a particle
-    scratch = np.zeros((_N_BLOCKS, 3, 3, 3))
-    hscratch = np.zeros((_N_BLOCKS, nh))
-    bwork = np.zeros(_N_BLOCKS)
+    # arrays through memory, and no array view (a reference count) a particle; each is written
+    # before it is read (np.zeros would compile its own overloads in a first run)
+    scratch = np.empty((_N_BLOCKS, 3, 3, 3))
+    hscratch = np.empty((_N_BLOCKS, nh))
+    bwork = np.empty(_N_BLOCKS)
     for blk in numba.prange(_N_BLOCKS):
         # blk as int64: the prange index is uint64 in the parallel lowering (two compiles)
         bwork[blk] = _advance_block(

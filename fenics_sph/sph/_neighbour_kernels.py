@@ -30,11 +30,12 @@ def scan_bounds(x: np.ndarray, h: np.ndarray) -> tuple:
     with h <= 0 or non-finite h or -1, max h).
     """
     n, dim = x.shape
-    lo = np.zeros(3)
-    hi = np.zeros(3)
-    for d in range(dim):
-        lo[d] = np.inf
-        hi[d] = -np.inf
+    # np.empty and loops: np.zeros would compile its own overloads in a first run
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for d in range(3):
+        lo[d] = np.inf if d < dim else 0.0
+        hi[d] = -np.inf if d < dim else 0.0
     bad_x = -1
     bad_h = -1
     hmax = 0.0
@@ -98,7 +99,9 @@ def counting_sort(cell: np.ndarray, ncell: int) -> tuple:
     ``order[cell_start[c]:cell_start[c + 1]]``, in increasing index within a cell.
     """
     n = cell.shape[0]
-    start = np.zeros(ncell + 1, dtype=np.int64)
+    start = np.empty(ncell + 1, dtype=np.int64)
+    for c in range(ncell + 1):
+        start[c] = 0
     for i in range(n):
         start[cell[i] + 1] += 1
     for c in range(ncell):
@@ -359,7 +362,7 @@ def fill_chunks(
     is incomplete).
     """
     nchunk = chunk_q.shape[0] - 1
-    over = np.zeros(nchunk, dtype=np.bool_)
+    over = np.empty(nchunk, dtype=np.bool_)  # every chunk sets its flag
     for c in numba.prange(nchunk):
         rows = np.empty((_MAX_ROWS, 2), dtype=np.int64)
         pos = region[c]
