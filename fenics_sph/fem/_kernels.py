@@ -401,7 +401,11 @@ _RH = 169  # Gamma_alpha . x_j (12, row 3 alpha + j)
 _RGAM = 181  # gamma (32, row 8 alpha + a)
 _RFE = 213  # element nodal forces (24)
 _REHG = 237  # hourglass work
-_NROWS = 238
+_RV0 = 238  # reference volume
+_RRHO = 239  # density rho0 V0 / V
+_RLEN = 240  # characteristic length V / A_max (0 for a bad cell)
+_RTRD, _RCS, _RDTE = 241, 242, 243  # tr d, sound speed, element time step
+_NROWS = 244
 
 # The lane helpers compile once each for these fixed signatures (at import; from the cache
 # when warm) and LLVM inlines them at every call (``forceinline``: alwaysinline), where the
@@ -766,9 +770,11 @@ def hex1_step(
         for cb in range(c0, c1, _W):
             nk = min(_W, c1 - cb)
             # --- gather (the lanes past the range repeat its last cell) ---------------------
-            for a in range(8):
-                for k in range(_W):
-                    na = cells[min(cb + k, c1 - 1), a]
+            for k in range(_W):
+                cc = min(cb + k, c1 - 1)
+                sc[_RV0 * _W + k] = vol0[cc]
+                for a in range(8):
+                    na = numba.uint64(cells[cc, a])  # (unsigned: no negative-index wraparound)
                     sc[(_RX + a) * _W + k] = x[na, 0]
                     sc[(_RY + a) * _W + k] = x[na, 1]
                     sc[(_RZ + a) * _W + k] = x[na, 2]
@@ -807,6 +813,17 @@ def hex1_step(
                         max(_lane_area4(sc, k, 2, 3, 7, 6), _lane_area4(sc, k, 3, 0, 4, 7)),
                     )
                 )
+            # the divisions of the cell loop below as lanes: grad v / V_m, density, length
+            for k in range(_W):
+                r = 1.0 / sc[_RVOLM * _W + k]
+                for j in range(9):
+                    sc[(_RL + j) * _W + k] *= r
+                vol = sc[_RVOL * _W + k]
+                sc[_RRHO * _W + k] = rho0 * sc[_RV0 * _W + k] / vol
+                sc[_RLEN * _W + k] = vol / sc[_RAMAX * _W + k] if sc[_RBAD * _W + k] == 0.0 else 0.0
+                if hg_kind == HG_STIFFNESS:
+                    sc[_RHGC * _W + k] = qm * (8.0 / 9.0) * young * sc[_RBB * _W + k] * (
+                        sc[_RRV * _W + k] * dt)  # fmt: skip
             if hg_kind != HG_NONE:
                 # hourglass shape vectors gamma and rates q' (with the current B and V)
                 for r in range(_RQD, _RGAM):
@@ -823,13 +840,12 @@ def hex1_step(
                     err[0] = c
                 vol = sc[_RVOL * _W + k]
                 volm = sc[_RVOLM * _W + k]
-                r = 1.0 / volm
                 lr = _RL * _W + k
-                _sym_skew(sc[lr] * r, sc[lr + _W] * r, sc[lr + 2 * _W] * r, sc[lr + 3 * _W] * r,
-                          sc[lr + 4 * _W] * r, sc[lr + 5 * _W] * r, sc[lr + 6 * _W] * r,
-                          sc[lr + 7 * _W] * r, sc[lr + 8 * _W] * r, dk, wk)  # fmt: skip
+                _sym_skew(sc[lr], sc[lr + _W], sc[lr + 2 * _W], sc[lr + 3 * _W], sc[lr + 4 * _W],
+                          sc[lr + 5 * _W], sc[lr + 6 * _W], sc[lr + 7 * _W], sc[lr + 8 * _W], dk,
+                          wk)  # fmt: skip
                 trd = dk[0, 0] + dk[1, 1] + dk[2, 2]
-                rk = rho0 * vol0[c] / vol
+                rk = sc[_RRHO * _W + k]
                 sk = s[c]
                 if dt > 0.0:
                     dw, dwp = _material_point(update, props, use_eos, eos, eprops, pc, bulk,
@@ -855,18 +871,21 @@ def hex1_step(
                 sc[(_RSIG + 8) * _W + k] = sk[2, 2] - pq
                 if hg_kind == HG_VISCOUS:
                     sc[_RHGC * _W + k] = qm * rk * cs * vol ** (2.0 / 3.0) / 4.0
-                elif hg_kind == HG_STIFFNESS:
-                    sc[_RHGC * _W + k] = qm * (8.0 / 9.0) * young * sc[_RBB * _W + k] * (
-                        sc[_RRV * _W + k] * dt)  # fmt: skip
                 if hg_kind != HG_NONE:
                     for i in range(3):
                         for al in range(4):
                             sc[(_RQ + 4 * i + al) * _W + k] = qhg[c, i, al]
-                length = vol / sc[_RAMAX * _W + k] if sc[_RBAD * _W + k] == 0.0 else 0.0
-                dte = _element_dt(length, cs, trd, q1, q2)
+                sc[_RTRD * _W + k] = trd
+                sc[_RCS * _W + k] = cs
+            # --- lanes: element time steps (the lanes past the range are not read) ----------
+            for k in range(_W):
+                sc[_RDTE * _W + k] = _element_dt(sc[_RLEN * _W + k], sc[_RCS * _W + k],
+                                                 sc[_RTRD * _W + k], q1, q2)  # fmt: skip
+            for k in range(nk):
+                dte = sc[_RDTE * _W + k]
                 if dte < dtm:
                     dtm = dte
-                    dtc = c
+                    dtc = cb + k
             # --- lanes: hourglass forces, nodal forces --------------------------------------
             for k in range(_W):
                 sc[_REHG * _W + k] = 0.0
@@ -893,7 +912,7 @@ def hex1_step(
             for k in range(nk):
                 c = cb + k
                 for a in range(8):
-                    na = cells[c, a]
+                    na = numba.uint64(cells[c, a])
                     fb[na, 0] += sc[(_RFE + 3 * a) * _W + k]
                     fb[na, 1] += sc[(_RFE + 3 * a + 1) * _W + k]
                     fb[na, 2] += sc[(_RFE + 3 * a + 2) * _W + k]
