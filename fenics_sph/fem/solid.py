@@ -23,12 +23,13 @@ current configuration. A :class:`fenics_sph.fem.NeoHookean` material is total-La
 (``FULL``/``SELECTIVE_REDUCED`` hexahedra integrate it at 2 x 2 x 2 points, tetrahedra at one).
 
 MPI: any DOLFINx distribution works; ghost cells are not needed. Each rank integrates its owned
-cells; ghost node contributions are reduced to the owners (``scatter_reverse(add)``) and sent
-back (``scatter_forward``), so owned and ghost entries of ``f`` and ``m`` are complete. The
+cells; ghost node contributions are reduced to the owners (``scatter_reverse(add)``). The
 driver may advance all rows, or the owned rows only (as :class:`fenics_sph.simulation.Simulation`
-does, passing ``part.v[:n_owned]`` to :meth:`SolidPart.constrain`): then the positions and
-velocities of ghost nodes are refreshed from their owners at the start of every
-``compute_forces``. A mesh created with ghost cells
+does, passing ``part.v[:n_owned]`` to :meth:`SolidPart.constrain`). For the first, the forces
+are sent back (``scatter_forward``), so owned and ghost entries of ``f`` and ``m`` are complete.
+For the second, the positions and velocities of ghost nodes are refreshed from their owners at
+the start of every ``compute_forces``, and the ghost rows of ``f`` keep this rank's partial sums
+(nothing of such a driver reads them; ``m`` stays complete). A mesh created with ghost cells
 (``create_cell_partitioner(GhostMode.shared_facet, 2)``, which contacts may want) works too:
 ghost cells are skipped.
 """
@@ -494,9 +495,12 @@ class SolidPart(_NodalPart):
             if fp is not None:
                 self._f += fp  # partial on ghost rows, like the element forces
             self.force.x.scatter_reverse(dolfinx.la.InsertMode.add)
-            self.force.x.scatter_forward()
+            if not self._sync_ghosts:
+                # a driver of the owned rows reads no ghost force (kicks, energies, contacts,
+                # ties and checkpoints use the owned rows): the ghosts keep their partial sums
+                self.force.x.scatter_forward()
             if fn is not None:
-                self._f += fn  # complete on every copy
+                self._f += fn  # the owned rows complete
         if self.failure is None:
             self._check_end(t, check)
             self._add_energies(incr)
