@@ -113,3 +113,44 @@ def test_same_answer_on_one_and_n_ranks(ghosts):
     assert scale > 1e-6
     err = world.allreduce(np.abs(u_dist - u_ref).max(), op=MPI.MAX)
     assert err < 1e-10 * scale
+
+
+def test_a_driver_of_the_owned_rows_gives_the_all_rows_answer():
+    """Simulation's driver (it advances the owned rows, passes ``part.v[:n_owned]`` to
+    ``constrain``; the ghosts are refreshed by ``compute_forces`` and their forces are not sent
+    back) against a driver of all rows: 150 steps of a clamped, pressure- and gravity-loaded
+    block give the same positions and owned forces to 1e-12; on 2 ranks the ghost rows of
+    ``f`` keep this rank's partial sums."""
+    comm = MPI.COMM_WORLD
+
+    def make():
+        part = SolidPart(box(comm, (6, 3, 3), lengths=(3.0, 1.0, 1.0)), ALU)
+        part.add_bc(FixedNodes(part.locate_nodes(lambda x: np.isclose(x[0], 0.0))))
+        part.add_load(FacetPressure(part.locate_boundary_facets(lambda x: np.isclose(x[2], 1.0)),
+                                    lambda t: 1.0e8 * min(t / 2e-5, 1.0)))  # fmt: skip
+        part.add_load(Gravity([0.0, 0.0, -1.0e4]))
+        return part
+
+    dt, nsteps = 2.0e-7, 150
+    full = make()
+    run(full, dt, nsteps)
+    part = make()
+    no = part.n_owned
+    t = 0.0
+    for n in range(nsteps):
+        part.compute_forces(t, dt if n else 0.0)
+        part.v[:no] += dt * part.f[:no] / part.m[:no, None]
+        part.constrain(t, part.v[:no])
+        part.x[:no] += dt * part.v[:no]
+        t += dt
+    full.compute_forces(t, dt)  # the forces at the last positions, on both
+    part.compute_forces(t, dt)
+    scale = comm.allreduce(np.abs(full.x - full.x0).max(), op=MPI.MAX)
+    assert scale > 1e-6
+    assert comm.allreduce(np.abs(part.x[:no] - full.x[:no]).max(), op=MPI.MAX) < 1e-12 * scale
+    fscale = comm.allreduce(np.abs(full.f[:no]).max(), op=MPI.MAX)
+    ferr = comm.allreduce(np.abs(part.f[:no] - full.f[:no]).max(), op=MPI.MAX)
+    assert ferr < 1e-12 * fscale
+    if comm.size > 1:  # the ghosts' partial sums (the all-rows driver's are complete)
+        partial = np.abs(part.f[no:] - full.f[no:]).max(initial=0.0) > 1e-6 * fscale
+        assert comm.allreduce(partial, op=MPI.LOR)
