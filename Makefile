@@ -96,9 +96,11 @@ SUITE_ENV = PYTHONDONTWRITEBYTECODE=
 test-serial: venv
 	$(SUITE_ENV) $(VPY) -m pytest -q -p no:cacheprovider -n $(WORKERS)
 
+# --timeout: a test that fails on one rank only leaves the other waiting in a collective; the
+# longest test takes about 60 s at load 6, so a hang ends the pass after 5 minutes, not 15
 test-mpi: venv
 	$(SUITE_ENV) NUMBA_NUM_THREADS=1 $(VENV)/bin/mpiexec -n $(NP) $(VPY) -m mpi4py -m pytest -q \
-	  -p no:cacheprovider -m "not serial" --timeout 900 --timeout-method thread
+	  -p no:cacheprovider -m "not serial" --timeout 300 --timeout-method thread
 
 test: ruff test-serial test-mpi
 
