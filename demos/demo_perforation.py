@@ -283,7 +283,8 @@ STOPPED_EXP = ((181.5, 0.0), (184.8, 0.0))  # tests B8 and B16: no perforation
 parser = argparse.ArgumentParser(description="blunt projectile perforating a Weldox 460 E plate")
 parser.add_argument("--speeds", default="300,350,400,500", help="impact speeds [m/s]")
 parser.add_argument("--h", type=float, default=0.75, help="plate cell size in the plug zone [mm]")
-parser.add_argument("--dx-sph", type=float, default=1.25, help="projectile particle spacing [mm]")
+parser.add_argument("--dx-sph", type=float, default=0.0,
+                    help=f"projectile particle spacing [mm] (0: {mp.DX_PER_H:g} h)")  # fmt: skip
 parser.add_argument("--end-time", type=float, default=None,
                     help="end time [ms] (default: 0.25 ms)")  # fmt: skip
 parser.add_argument("--reuse", action="store_true", help="reuse the runs found in --out")
@@ -489,7 +490,7 @@ figures: dict[str, tuple[float, str]] = {
     "recht_ipson_a": (fit["a"], "1"),
     "recht_ipson_p": (fit["p"], "1"),
     "plate_cell_size": (args.h, "mm"),
-    "projectile_spacing": (args.dx_sph, "mm"),
+    "projectile_spacing": (mp.PerforationSetup(h=args.h, dx_sph=args.dx_sph).dx_sph, "mm"),
 }
 for r in results:
     tag = f"{r['v_i']:g}"

@@ -224,3 +224,73 @@ def test_contact_skips_the_reserve_exactly(tmp_path, monkeypatch, icpl):
     assert comm.allreduce(prefix[5]) > 0  # debris particles became active
     for a, b in zip(prefix[:4], every[:4], strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def _surface_under_particles(dx: float, h: float = 0.5, v0: float = 250.0) -> tuple[float, float]:
+    """A slab of particles (spacing dx) at v0 on a fully integrated plate of cells h.
+
+    The demo's materials and contact (MAT 3 plate with Weldox's yield stress, SOFT 1, SOFSCL
+    0.3, VDC 10 %) in mm, ms, g; plate 7 x 7 x 2 mm on a fixed base, the slab 5 x 5 x 5 mm over
+    its middle, run for 3 us (the ELFORM 2 stop of the demo at h 0.5 came after 3.2 us).
+    Returns the highest rise of the plate's top nodes under the slab above their plane and
+    their largest |v_z| (over the run and the ranks).
+    """
+    import dolfinx
+
+    from fenics_sph.coupling.contact import NodesToSurfaceContact
+    from fenics_sph.fem import SolidPart
+    from fenics_sph.fem.bcs import FixedNodes
+    from fenics_sph.fem.solid import ElementFormulation
+    from fenics_sph.materials.strength import Material, PlasticKinematic
+    from fenics_sph.simulation import Simulation
+    from fenics_sph.sph.approximation import Formulation
+    from fenics_sph.sph.generators import box
+    from fenics_sph.sph.part import SPHPart
+
+    comm = MPI.COMM_WORLD
+    half, thick, bhalf = 3.5, 2.0, 2.5
+    n = [round(2 * half / h), round(2 * half / h), round(thick / h)]
+    msh = dolfinx.mesh.create_box(comm, [[-half, -half, -thick], [half, half, 0.0]], n,
+                                  dolfinx.mesh.CellType.hexahedron)  # fmt: skip
+    plate = SolidPart(msh, PlasticKinematic(MP.RHO, e=MP.E, pr=MP.NU, sigy=MP.JC_A, etan=800.0),
+                      element=ElementFormulation.SELECTIVE_REDUCED, name="plate")  # fmt: skip
+    no = plate.n_owned
+    plate.add_bc(
+        FixedNodes(np.flatnonzero(np.abs(plate.x[:no, 2] + thick) < 1e-9).astype(np.int32))
+    )
+    ps = box([-bhalf, -bhalf, 0.0], [bhalf, bhalf, 5.0], dx=dx, density=MP.PROJ_RHO,
+             velocity=[0.0, 0.0, -v0])  # fmt: skip
+    ps.x[:, 2] += 0.5 * dx + 0.01 - ps.x[:, 2].min()
+    proj = SPHPart(ps, Material(PlasticKinematic(MP.PROJ_RHO, e=MP.PROJ_E, pr=MP.PROJ_NU,
+                                                 sigy=MP.PROJ_SIGY, etan=MP.PROJ_ETAN)),
+                   formulation=Formulation.AVERAGED, comm=MPI.COMM_SELF)  # fmt: skip
+    contact = NodesToSurfaceContact(proj, plate, soft=1, penalty_scale=0.3, vdc=0.1)
+    sim = Simulation([proj, plate], comm=comm, contacts=[contact], progress=False)
+    x0 = plate.x[:no].copy()
+    top = np.flatnonzero((np.abs(x0[:, 2]) < 1e-9) & (np.abs(x0[:, 0]) < bhalf)
+                         & (np.abs(x0[:, 1]) < bhalf))  # fmt: skip
+    rise, speed = [0.0], [0.0]
+
+    def probe(s: Simulation) -> None:
+        rise.append(float(plate.x[top, 2].max(initial=-np.inf)))
+        speed.append(float(np.abs(plate.v[top, 2]).max(initial=0.0)))
+
+    sim.add_callback(probe)
+    sim.run(3.0e-3)
+    return comm.allreduce(max(rise), op=MPI.MAX), comm.allreduce(max(speed), op=MPI.MAX)
+
+
+def test_coarse_particles_let_the_plate_surface_extrude():
+    """The demo's h 0.5 ELFORM 2 stop, small: the contact holds the surface at the particles only.
+
+    Particles 2.5 h apart (the demo's old 1.25 mm on 0.5 mm cells) squeeze the plate's surface
+    nodes between them up past their plane by more than 0.4 h, at up to twice the impact
+    speed (the demo's "ringing" at +-500 m/s); at the spacing the deck now gives,
+    ``DX_PER_H`` h, the surface stays below its plane and moves at about the impact speed.
+    """
+    h, v0 = 0.5, 250.0
+    rise, speed = _surface_under_particles(2.5 * h, h, v0)
+    assert rise > 0.4 * h and speed > 1.6 * v0
+    assert MP.PerforationSetup(h=h).dx_sph == MP.DX_PER_H * h
+    rise, speed = _surface_under_particles(MP.DX_PER_H * h, h, v0)
+    assert rise < 0.02 * h and speed < 1.2 * v0

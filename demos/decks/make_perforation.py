@@ -5,7 +5,8 @@ a flat-nosed hardened steel projectile of 20 mm diameter and 197 g against a 12 
 Weldox 460 E, which fails by shear plugging. As a quarter model (the planes x = 0 and y = 0
 are planes of symmetry), in the units mm, ms, g (so N, MPa, mm/ms = m/s, g/mm^3, mJ):
 
-* part 1, the projectile: SPH particles in rings of spacing ``dx_sph`` (``lattice="polar"``, the
+* part 1, the projectile: SPH particles in rings of spacing ``dx_sph`` (by default
+  ``DX_PER_H`` = 1.25 times the plate's ``h``, see below; ``lattice="polar"``, the
   default: the outermost ring at R - dx/2, so that with the contact thickness dx/2 the nose's
   edge is the circle R; ``"cubic"`` a simple cubic lattice cut at R, whose corner particles
   stick out to 9.88 mm at dx 1.25) filling a quarter cylinder of radius 10 mm, whose length
@@ -25,6 +26,16 @@ are planes of symmetry), in the units mm, ms, g (so N, MPa, mm/ms = m/s, g/mm^3,
   follow the erosion), SOFT 1;
 * optionally ``*DEFINE_ADAPTIVE_SOLID_TO_SPH`` (ICPL 0): a failed hexahedron becomes NQ^3
   particles of part 3 instead of vanishing.
+
+The particles are the contact's slave nodes: a nodes-to-surface contact holds the plate's
+surface at the particles only, and between them the surface is free. With particles much
+coarser than the plate's cells (1.25 mm on 0.5 mm cells, 2.5 h) the surface nodes between the
+particles are squeezed up past the particles' centres at the first impact (+-500 m/s, twice
+the impact speed; cells then erode at the surface and the contact check stops the run); with
+2 h it happens too, with 1.25 h (0.625 mm) it does not, see
+``tests/test_perforation_deck.py::test_coarse_particles_let_the_plate_surface_extrude``.
+So the spacing follows the plate (the slave no coarser than about a master cell, the usual
+rule of a one-way nodes-to-surface contact).
 
 ``python make_perforation.py --velocity 200 --out perforation.k`` writes one deck; the demo
 ``demos/demo_perforation.py`` writes and runs one per impact speed.
@@ -54,6 +65,8 @@ TM, TR, CP = 1800.0, 293.0, 452.0  # K, K, mJ/(g K) = J/(kg K)
 EPSO = 5.0e-4 * 1.0e-3  # 5e-4 /s in 1/ms
 D1, D2, D3, D4, D5 = 0.0705, 1.732, -0.54, -0.015, 0.0
 DC, PD = 0.3, 0.0  # critical damage and damage threshold (Borvik et al. 2001, MAT 107)
+#: the projectile's particle spacing over the plate's cell size h when ``dx_sph`` is not given
+DX_PER_H = 1.25
 
 
 @dataclass(frozen=True)
@@ -63,7 +76,7 @@ class PerforationSetup:
     Attributes:
         velocity: impact speed.
         h: plate cell size in the plug zone (and through the thickness).
-        dx_sph: projectile particle spacing.
+        dx_sph: projectile particle spacing (0: ``DX_PER_H`` h, 1.25 mm at h = 1 mm).
         r_fine: half-width of the fine (plug) zone.
         r_out: half-width of the quarter plate (clamped there).
         growth: ratio of successive cell widths outside the fine zone.
@@ -99,7 +112,7 @@ class PerforationSetup:
 
     velocity: float = 200.0
     h: float = 1.0
-    dx_sph: float = 1.25
+    dx_sph: float = 0.0
     r_fine: float = 14.0
     r_out: float = 50.0
     growth: float = 1.25
@@ -121,6 +134,12 @@ class PerforationSetup:
     n_core: int = 0
     aspect: float = 3.0
     lattice: str = "polar"
+
+    def __post_init__(self) -> None:
+        if self.dx_sph == 0.0:  # the spacing follows the plate's cells
+            object.__setattr__(self, "dx_sph", DX_PER_H * self.h)
+        if not self.dx_sph > 0.0:
+            raise ValueError(f"PerforationSetup: dx_sph must be > 0 (or 0), got {self.dx_sph}")
 
 
 def graded(h: float, r_fine: float, r_out: float, growth: float) -> np.ndarray:
@@ -468,7 +487,8 @@ def main() -> None:
     d = PerforationSetup()
     parser.add_argument("--velocity", type=float, default=d.velocity, help="impact speed (m/s)")
     parser.add_argument("--h", type=float, default=d.h, help="plate cell size (mm)")
-    parser.add_argument("--dx-sph", type=float, default=d.dx_sph, help="particle spacing (mm)")
+    parser.add_argument("--dx-sph", type=float, default=0.0,
+                        help=f"particle spacing (mm; 0: {DX_PER_H:g} h)")  # fmt: skip
     parser.add_argument("--r-fine", type=float, default=d.r_fine, help="fine zone (mm)")
     parser.add_argument("--r-out", type=float, default=d.r_out, help="clamped edge (mm)")
     parser.add_argument("--end-time", type=float, default=d.end_time, help="ENDTIM (ms)")
