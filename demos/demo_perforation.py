@@ -82,7 +82,8 @@
 #   rate). ``--material 15``: ``*MAT_JOHNSON_COOK`` and a linear EOS, damage without softening,
 #   erosion at D = 1 (the earlier model). An eroded cell's nodes stay as free masses, its energy
 #   is booked as eroded internal energy.
-# * The projectile: SPH particles (``--dx-sph``) in rings (``--lattice polar``, the default:
+# * The projectile: SPH particles (``--dx-sph``, by default 1.25 h: 1.25 / 0.9375 / 0.625 mm
+#   at h = 1 / 0.75 / 0.5 mm, see point 5 below) in rings (``--lattice polar``, the default:
 #   the outermost ring at R - dx/2, so that with the contact thickness dx/2 the nose's edge is
 #   the circle R = 10 mm; ``--lattice cubic``, the earlier default, cuts a cubic lattice at R
 #   and leaves corner particles out to 9.88 mm, a jagged edge up to 10.5 mm with the contact
@@ -240,6 +241,23 @@
 # 4. With the default deck (ELFORM 1, polar) the limit lies in 250-300 m/s at h = 0.5 mm
 #    (+36 to +63 %), above 300 at h = 1. **The 10 % goal is still missed**; the nearest is
 #    ELFORM 2 at h = 0.75 mm, +12 %.
+# 5. **The ELFORM 2 stop at h = 0.5 mm was the projectile's spacing against the plate's
+#    cells, not the element.** The contact (nodes to surface) holds the plate's surface at
+#    the particles only. With 1.25 mm particles on 0.5 mm cells (2.5 h) the top nodes between
+#    them were squeezed up past the particles' plane: at 3.1 us the top nodes under the nose
+#    reached z = +1.0 mm (the lowest particles' centres at +0.05 mm) at up to 570 m/s (the
+#    "ringing": twice the impact speed, up and down), 18 surface cells had eroded, and the
+#    contact check fired at 3.2 us (3.7 % of the energy in one step). It is not the time step:
+#    the contact's stable step (6.0e-5 ms) stayed above the elements' (2.4e-5 ms at the stop),
+#    and the element step is LS-DYNA's V / A_max of ELFORM 1 (TSSFAC 0.5 stopped at the same
+#    time). With 1.0 mm particles (2 h) the same happened (3.8 us; a surface node freed by
+#    erosion flew up at 2,400 m/s); with 0.625 mm (1.25 h) the top face stayed below its
+#    plane (-0.36 mm at 9 us, |v| <= 192 m/s). The one-point plate hides it: its hourglass
+#    stiffness pushes the surface's short waves back (rise 0.33 mm at 2 us, then down). The
+#    small case of ``tests/test_perforation_deck.py`` shows it in 3 s. So the spacing now
+#    follows the plate, ``--dx-sph`` 1.25 h by default. The h = 1 mm runs above had that
+#    spacing already; the h = 0.75 mm ones had 1.25 mm = 1.67 h, which in the small case lets
+#    the surface rise by 0.5 h: they may be affected and were not rerun at 0.9375 mm.
 #
 # The plot (``residual_velocity.png``; the 0.75 mm sweep, the finest with a stopped run, is
 # ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
