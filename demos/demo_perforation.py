@@ -196,11 +196,14 @@
 # | lattice | ELFORM 1, polar | 0.5 | 250 | stopped (22.9) | 108 | 11064 | 1651 s | 1.0036 |
 # | lattice | ELFORM 1, polar | 0.5 | 300 | 158.5 | 332 | 12822 | 1795 s | 1.0014 |
 # | element | ELFORM 2, cubic; polar | 0.5 | 250 | contact check, 4, 3 us | - | 120; 90 | - | - |
+# | spacing | ELFORM 2, polar, dx 0.9375 | 0.75 | 200 | stopped (23) | 32 | 3636 | 135 s | 1.0001 |
+# | spacing | ELFORM 2, polar, dx 0.9375 | 0.75 | 250 | 119.8 | 136 | 2395 | 155 s | 1.0000 |
+# | spacing | ELFORM 2, polar, dx 0.9375 | 0.75 | 300 | 177.9 | 144 | 3149 | 148 s | 1.0001 |
 # | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 200 | stopped (16) | 108 | 5859 | 1209 s | 1.0001 |
 # | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 250 | 121.6 | 324 | 5962 | 1616 s | 1.0001 |
 # | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 300 | 190.8 | 359 | 5061 | 1139 s | 1.0000 |
 #
-# The dx 0.625 runs (06:00-07:05 UTC, load 3-7, ``--end-time 0.1``, 0.15 at 200 m/s: the
+# The dx 0.9375 and 0.625 runs (06:00-07:20 UTC, load 3-7, ``--end-time 0.1``, 0.15 at 200 m/s: the
 # projectile flies freely from 0.075 ms at 250 m/s) are the default spacing's; every run
 # above them had ``--dx-sph 1.25`` (the default of the time), which the commands below now
 # need for the h = 0.75 and 0.5 mm rows.
@@ -215,10 +218,12 @@
 # **v_bl 206.8 m/s** (+12.1 %); both bracketed by 200-250 m/s; h = 0.5 mm (dx 0.625 mm;
 # ``--speeds V --h 0.5 --elform 2 --end-time 0.1``, 0.15 at 200 m/s, then ``--reuse``):
 # a 0.887, p 2, **v_bl 209.0 m/s** (+13.3 %), bracketed by 200-250 m/s. So with ELFORM 2
-# the limit is 237.5 / 206.8 / 209.0 m/s at h = 1 / 0.75 / 0.5 mm: it stopped falling
-# between 0.75 and 0.5 mm, about 13 % above the experiment, and the
-# 0.75 mm figure had the coarse particles (1.67 h) that let the surface extrude (point 5).
-# **Still not within 10 %**, so ELFORM 1 stays the deck's default. ELFORM 1 (the default),
+# and the spacing rule (1.25 h) the limit is 237.5 / 200.0 / 209.0 m/s at h = 1 / 0.75 /
+# 0.5 mm (+28.7 / +8.4 / +13.3 %). The 0.75 mm fit (dx 0.9375 mm, a 0.80, p 2) sits on its
+# bracket's lower end: the two perforating runs alone give 199 m/s. The limit did not fall
+# between 0.75 and 0.5 mm. With the old 1.25 mm particles (1.67 h), which let the surface
+# extrude (point 5), h = 0.75 mm gave 206.8 m/s. **Not within 10 % at the finest h**, so
+# ELFORM 1 stays the deck's default. ELFORM 1 (the default),
 # polar: h = 1 mm stopped at 300; h = 0.75 mm 90.4 m/s at 300; h = 0.5 mm between 250 and
 # 300 m/s (not fitted: one perforating run).
 #
@@ -274,7 +279,8 @@
 #    the surface rise by 0.5 h: they may be affected and were not rerun at 0.9375 mm.
 #    With the spacing rule, ELFORM 2 at h = 0.5 mm runs through: 250 -> 121.6 m/s and
 #    300 -> 190.8 m/s (at h = 0.75 mm, coarse particles: 130.1 and 201.1), 200 m/s is stopped
-#    (rebound 16.4 m/s), v_bl 209.0 m/s.
+#    (rebound 16.4 m/s), v_bl 209.0 m/s; at h = 0.75 mm with 0.9375 mm particles 250 ->
+#    119.8 and 300 -> 177.9 m/s (130.1 and 201.1 with 1.25 mm), v_bl 200.0 m/s.
 #
 # The plot (``residual_velocity.png``; the 0.75 mm sweep, the finest with a stopped run, is
 # ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
