@@ -259,7 +259,7 @@
 #    nose goes through at 300 m/s (90.4) where the cubic one was stopped.
 # 4. With the default deck (ELFORM 1, polar) the limit lies in 250-300 m/s at h = 0.5 mm
 #    (+36 to +63 %), above 300 at h = 1. **The 10 % goal is still missed**; the nearest is
-#    ELFORM 2 at h = 0.75 mm, +12 %, then at 0.5 mm with the finer particles, +13 %.
+#    ELFORM 2 with the spacing rule of point 5: +8.4 % at h = 0.75 mm, +13.3 % at 0.5 mm.
 # 5. **The ELFORM 2 stop at h = 0.5 mm was the projectile's spacing against the plate's
 #    cells, not the element.** The contact (nodes to surface) holds the plate's surface at
 #    the particles only. With 1.25 mm particles on 0.5 mm cells (2.5 h) the top nodes between
@@ -276,7 +276,7 @@
 #    small case of ``tests/test_perforation_deck.py`` shows it in 3 s. So the spacing now
 #    follows the plate, ``--dx-sph`` 1.25 h by default. The h = 1 mm runs above had that
 #    spacing already; the h = 0.75 mm ones had 1.25 mm = 1.67 h, which in the small case lets
-#    the surface rise by 0.5 h: they may be affected and were not rerun at 0.9375 mm.
+#    the surface rise by 0.5 h; rerun at 0.9375 mm they give 200.0 instead of 206.8 m/s.
 #    With the spacing rule, ELFORM 2 at h = 0.5 mm runs through: 250 -> 121.6 m/s and
 #    300 -> 190.8 m/s (at h = 0.75 mm, coarse particles: 130.1 and 201.1), 200 m/s is stopped
 #    (rebound 16.4 m/s), v_bl 209.0 m/s; at h = 0.75 mm with 0.9375 mm particles 250 ->
