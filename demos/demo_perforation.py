@@ -245,10 +245,10 @@
 #    the surface faces so distorted that the contact check stops the run. ELFORM 2 (2 x 2 x 2
 #    points, no hourglass modes; a cell erodes when its first point fails, NUMFIP 1) lowers
 #    the limit from 327 to 237.5 m/s at h = 1 mm and to 206.8 m/s at h = 0.75 mm (+12 %),
-#    falling towards the experiment with h. **Not the default yet**: at h = 0.5 mm the
-#    ELFORM 2 plate is stopped by the contact check at the first impact (its surface nodes
-#    ring at +-500 m/s within 0.004 ms; TSSFAC 0.5 stops it at the same time, so it is not
-#    the element's time step), so it has only two resolutions here.
+#    falling towards the experiment with h (1.25 mm particles). At h = 0.5 mm the ELFORM 2
+#    plate with those particles was stopped by the contact check at the first impact; point
+#    5 gives the cause (the particles' spacing) and the runs with the spacing rule. **Not the
+#    default**: with the rule it gives +8.4 % at h = 0.75 mm but +13.3 % at 0.5 mm.
 # 3. **The projectile's lattice** was what stopped every h = 0.5 mm run below 350 m/s: the
 #    cubic lattice's corner particle (id 1000038, at r 9.88 mm, past R - dx/2) was at
 #    0.058 ms 10 mm down inside the shear band (r 10.73 mm, among nodes that started at
