@@ -82,7 +82,8 @@
 #   rate). ``--material 15``: ``*MAT_JOHNSON_COOK`` and a linear EOS, damage without softening,
 #   erosion at D = 1 (the earlier model). An eroded cell's nodes stay as free masses, its energy
 #   is booked as eroded internal energy.
-# * The projectile: SPH particles (``--dx-sph``) in rings (``--lattice polar``, the default:
+# * The projectile: SPH particles (``--dx-sph``, by default 1.25 h: 1.25 / 0.9375 / 0.625 mm
+#   at h = 1 / 0.75 / 0.5 mm, see point 5 below) in rings (``--lattice polar``, the default:
 #   the outermost ring at R - dx/2, so that with the contact thickness dx/2 the nose's edge is
 #   the circle R = 10 mm; ``--lattice cubic``, the earlier default, cuts a cubic lattice at R
 #   and leaves corner particles out to 9.88 mm, a jagged edge up to 10.5 mm with the contact
@@ -195,6 +196,17 @@
 # | lattice | ELFORM 1, polar | 0.5 | 250 | stopped (22.9) | 108 | 11064 | 1651 s | 1.0036 |
 # | lattice | ELFORM 1, polar | 0.5 | 300 | 158.5 | 332 | 12822 | 1795 s | 1.0014 |
 # | element | ELFORM 2, cubic; polar | 0.5 | 250 | contact check, 4, 3 us | - | 120; 90 | - | - |
+# | spacing | ELFORM 2, polar, dx 0.9375 | 0.75 | 200 | stopped (23) | 32 | 3636 | 135 s | 1.0001 |
+# | spacing | ELFORM 2, polar, dx 0.9375 | 0.75 | 250 | 119.8 | 136 | 2395 | 155 s | 1.0000 |
+# | spacing | ELFORM 2, polar, dx 0.9375 | 0.75 | 300 | 177.9 | 144 | 3149 | 148 s | 1.0001 |
+# | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 200 | stopped (16) | 108 | 5859 | 1209 s | 1.0001 |
+# | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 250 | 121.6 | 324 | 5962 | 1616 s | 1.0001 |
+# | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 300 | 190.8 | 359 | 5061 | 1139 s | 1.0000 |
+#
+# The dx 0.9375 and 0.625 runs (06:00-07:20 UTC, load 3-7, ``--end-time 0.1``, 0.15 at 200 m/s: the
+# projectile flies freely from 0.075 ms at 250 m/s) are the default spacing's; every run
+# above them had ``--dx-sph 1.25`` (the default of the time), which the commands below now
+# need for the h = 0.75 and 0.5 mm rows.
 #
 # ``--end-time 0.15`` for the 250 and 300 m/s ELFORM 2 polar runs and the QM 0.01 run (the
 # projectile flies freely from 0.11 ms), 0.2 for h = 0.75 mm at 200 m/s and h = 0.5 mm at
@@ -203,7 +215,15 @@
 # [--elform 2] [--lattice cubic] [--end-time T] --out D``, then the sweeps by
 # ``--speeds 200,250,300 --h H --elform 2 --reuse``. Recht-Ipson, ELFORM 2, polar:
 # h = 1 mm a 0.98, p 2, **v_bl 237.5 m/s** (+28.7 %); h = 0.75 mm a 0.93, p 2,
-# **v_bl 206.8 m/s** (+12.1 %); both bracketed by 200-250 m/s. ELFORM 1 (the default),
+# **v_bl 206.8 m/s** (+12.1 %); both bracketed by 200-250 m/s; h = 0.5 mm (dx 0.625 mm;
+# ``--speeds V --h 0.5 --elform 2 --end-time 0.1``, 0.15 at 200 m/s, then ``--reuse``):
+# a 0.887, p 2, **v_bl 209.0 m/s** (+13.3 %), bracketed by 200-250 m/s. So with ELFORM 2
+# and the spacing rule (1.25 h) the limit is 237.5 / 200.0 / 209.0 m/s at h = 1 / 0.75 /
+# 0.5 mm (+28.7 / +8.4 / +13.3 %). The 0.75 mm fit (dx 0.9375 mm, a 0.80, p 2) sits on its
+# bracket's lower end: the two perforating runs alone give 199 m/s. The limit did not fall
+# between 0.75 and 0.5 mm. With the old 1.25 mm particles (1.67 h), which let the surface
+# extrude (point 5), h = 0.75 mm gave 206.8 m/s. **Not within 10 % at the finest h**, so
+# ELFORM 1 stays the deck's default. ELFORM 1 (the default),
 # polar: h = 1 mm stopped at 300; h = 0.75 mm 90.4 m/s at 300; h = 0.5 mm between 250 and
 # 300 m/s (not fitted: one perforating run).
 #
@@ -225,10 +245,10 @@
 #    the surface faces so distorted that the contact check stops the run. ELFORM 2 (2 x 2 x 2
 #    points, no hourglass modes; a cell erodes when its first point fails, NUMFIP 1) lowers
 #    the limit from 327 to 237.5 m/s at h = 1 mm and to 206.8 m/s at h = 0.75 mm (+12 %),
-#    falling towards the experiment with h. **Not the default yet**: at h = 0.5 mm the
-#    ELFORM 2 plate is stopped by the contact check at the first impact (its surface nodes
-#    ring at +-500 m/s within 0.004 ms; TSSFAC 0.5 stops it at the same time, so it is not
-#    the element's time step), so it has only two resolutions here.
+#    falling towards the experiment with h (1.25 mm particles). At h = 0.5 mm the ELFORM 2
+#    plate with those particles was stopped by the contact check at the first impact; point
+#    5 gives the cause (the particles' spacing) and the runs with the spacing rule. **Not the
+#    default**: with the rule it gives +8.4 % at h = 0.75 mm but +13.3 % at 0.5 mm.
 # 3. **The projectile's lattice** was what stopped every h = 0.5 mm run below 350 m/s: the
 #    cubic lattice's corner particle (id 1000038, at r 9.88 mm, past R - dx/2) was at
 #    0.058 ms 10 mm down inside the shear band (r 10.73 mm, among nodes that started at
@@ -239,7 +259,28 @@
 #    nose goes through at 300 m/s (90.4) where the cubic one was stopped.
 # 4. With the default deck (ELFORM 1, polar) the limit lies in 250-300 m/s at h = 0.5 mm
 #    (+36 to +63 %), above 300 at h = 1. **The 10 % goal is still missed**; the nearest is
-#    ELFORM 2 at h = 0.75 mm, +12 %.
+#    ELFORM 2 with the spacing rule of point 5: +8.4 % at h = 0.75 mm, +13.3 % at 0.5 mm.
+# 5. **The ELFORM 2 stop at h = 0.5 mm was the projectile's spacing against the plate's
+#    cells, not the element.** The contact (nodes to surface) holds the plate's surface at
+#    the particles only. With 1.25 mm particles on 0.5 mm cells (2.5 h) the top nodes between
+#    them were squeezed up past the particles' plane: at 3.1 us the top nodes under the nose
+#    reached z = +1.0 mm (the lowest particles' centres at +0.05 mm) at up to 570 m/s (the
+#    "ringing": twice the impact speed, up and down), 18 surface cells had eroded, and the
+#    contact check fired at 3.2 us (3.7 % of the energy in one step). It is not the time step:
+#    the contact's stable step (6.0e-5 ms) stayed above the elements' (2.4e-5 ms at the stop),
+#    and the element step is LS-DYNA's V / A_max of ELFORM 1 (TSSFAC 0.5 stopped at the same
+#    time). With 1.0 mm particles (2 h) the same happened (3.8 us; a surface node freed by
+#    erosion flew up at 2,400 m/s); with 0.625 mm (1.25 h) the top face stayed below its
+#    plane (-0.36 mm at 9 us, |v| <= 192 m/s). The one-point plate hides it: its hourglass
+#    stiffness pushes the surface's short waves back (rise 0.33 mm at 2 us, then down). The
+#    small case of ``tests/test_perforation_deck.py`` shows it in 3 s. So the spacing now
+#    follows the plate, ``--dx-sph`` 1.25 h by default. The h = 1 mm runs above had that
+#    spacing already; the h = 0.75 mm ones had 1.25 mm = 1.67 h, which in the small case lets
+#    the surface rise by 0.5 h; rerun at 0.9375 mm they give 200.0 instead of 206.8 m/s.
+#    With the spacing rule, ELFORM 2 at h = 0.5 mm runs through: 250 -> 121.6 m/s and
+#    300 -> 190.8 m/s (at h = 0.75 mm, coarse particles: 130.1 and 201.1), 200 m/s is stopped
+#    (rebound 16.4 m/s), v_bl 209.0 m/s; at h = 0.75 mm with 0.9375 mm particles 250 ->
+#    119.8 and 300 -> 177.9 m/s (130.1 and 201.1 with 1.25 mm), v_bl 200.0 m/s.
 #
 # The plot (``residual_velocity.png``; the 0.75 mm sweep, the finest with a stopped run, is
 # ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
@@ -283,7 +324,8 @@ STOPPED_EXP = ((181.5, 0.0), (184.8, 0.0))  # tests B8 and B16: no perforation
 parser = argparse.ArgumentParser(description="blunt projectile perforating a Weldox 460 E plate")
 parser.add_argument("--speeds", default="300,350,400,500", help="impact speeds [m/s]")
 parser.add_argument("--h", type=float, default=0.75, help="plate cell size in the plug zone [mm]")
-parser.add_argument("--dx-sph", type=float, default=1.25, help="projectile particle spacing [mm]")
+parser.add_argument("--dx-sph", type=float, default=0.0,
+                    help=f"projectile particle spacing [mm] (0: {mp.DX_PER_H:g} h)")  # fmt: skip
 parser.add_argument("--end-time", type=float, default=None,
                     help="end time [ms] (default: 0.25 ms)")  # fmt: skip
 parser.add_argument("--reuse", action="store_true", help="reuse the runs found in --out")
@@ -489,7 +531,7 @@ figures: dict[str, tuple[float, str]] = {
     "recht_ipson_a": (fit["a"], "1"),
     "recht_ipson_p": (fit["p"], "1"),
     "plate_cell_size": (args.h, "mm"),
-    "projectile_spacing": (args.dx_sph, "mm"),
+    "projectile_spacing": (mp.PerforationSetup(h=args.h, dx_sph=args.dx_sph).dx_sph, "mm"),
 }
 for r in results:
     tag = f"{r['v_i']:g}"
