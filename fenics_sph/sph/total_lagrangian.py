@@ -126,6 +126,118 @@ def _same_part(offsets: np.ndarray, indices: np.ndarray, part: np.ndarray
     return new, np.ascontiguousarray(indices[keep], dtype=np.int64)
 
 
+#: the scaled condition number (2-norm) of a row's quadratic moment matrix above which the
+#: row keeps the linear correction (one-sided corners of a coarse lattice)
+QUADRATIC_COND_MAX = 1.0e8
+
+
+def quadratic_gradients(X: np.ndarray, vol: np.ndarray, h0: np.ndarray, offsets: np.ndarray,
+                        indices: np.ndarray, dim: int, W: np.ndarray, g_linear: np.ndarray, *,
+                        cond_max: float = QUADRATIC_COND_MAX,
+                        chunk: int = 1024) -> tuple[np.ndarray, int]:  # fmt: skip
+    """Reference gradients exact for quadratic fields: moving least squares of second order.
+
+    Per row i, with d_j = X_j - X_i scaled by h_i = h0_i (s_j = d_j / h_i) and the polynomial
+    basis p(s) = (s^a, s^a s^b (a <= b)) (dim + dim (dim + 1) / 2 terms: 9 in 3D, 5 in 2D),
+    the weights are g_ij = W_ij C_i^T p(s_j) (W_ij the kernel: the MLS derivative at X_i),
+    where C_i solves the moment conditions
+
+        sum_j V0_j p(s_j) (x) g_ij = (I; 0) / h_i,
+
+    that is sum_j V0_j (X_j - X_i) (x) g_ij = I (the linear patch test, as FORM 8's M_i^{-T})
+    and sum_j V0_j (X_j - X_i)^a (X_j - X_i)^b g_ij = 0: the gradient of any quadratic field
+    at X_i, sum_j V0_j (u_j - u_i) g_ij, is exact. These are the smallest weights (in the norm
+    sum_j V0_j |g_ij|^2 / W_ij) that are; a one-sided support (a free surface, a wall) still
+    needs about twice the linear correction's (extrapolation), which
+    :func:`gradient_stiffness` turns into a smaller stable step. (The basis (h_i grad W_ij,
+    W_ij s^a s^b), which reduces to FORM 8's weights in the interior, needs 4-8 times the
+    linear weights at the edges of a cut lattice.)
+
+    A row whose scaled moment matrix has a 2-norm condition number above ``cond_max`` (or is
+    singular: all neighbours in two planes) keeps ``g_linear``'s entries.
+
+    Args:
+        X: (n, dim) reference positions.
+        vol: (n,) reference volumes V0.
+        h0: (n,) reference smoothing lengths (the rows' scales).
+        offsets: (n + 1,) the reference lists' CSR offsets.
+        indices: (nnz,) their neighbour indices.
+        dim: 1, 2 or 3.
+        W: (nnz,) the kernel values W_ij.
+        g_linear: (nnz, 3) the linear correction (the fallback).
+        cond_max: the conditioning bound.
+        chunk: rows per batched solve (memory: chunk x neighbours x m^2 floats).
+
+    Returns:
+        The (nnz, 3) gradients and the number of rows that kept the linear correction.
+    """
+    nrow = offsets.shape[0] - 1
+    g = np.array(g_linear, dtype=np.float64, copy=True)
+    pairs = [(a, b) for a in range(dim) for b in range(a, dim)]
+    m = dim + len(pairs)
+    rhs = np.zeros((m, dim))
+    rhs[:dim, :dim] = np.eye(dim)
+    n_linear = 0
+    for r0 in range(0, nrow, chunk):
+        r1 = min(r0 + chunk, nrow)
+        k0, k1 = int(offsets[r0]), int(offsets[r1])
+        if k1 == k0:
+            n_linear += r1 - r0
+            continue
+        rows = np.repeat(np.arange(r0, r1), np.diff(offsets[r0 : r1 + 1]))
+        cols = indices[k0:k1]
+        hi = h0[rows]
+        s = (X[cols, :dim] - X[rows, :dim]) / hi[:, None]
+        p = np.empty((k1 - k0, m))
+        phi = np.empty((k1 - k0, m))
+        p[:, :dim] = s
+        phi[:, :dim] = W[k0:k1, None] * s
+        for c, (a, b) in enumerate(pairs):
+            p[:, dim + c] = s[:, a] * s[:, b]
+            phi[:, dim + c] = W[k0:k1] * s[:, a] * s[:, b]
+        # the moment matrices, one per row: M_i = sum_j V0_j p_j (x) phi_j (rows are contiguous)
+        vp = (vol[cols][:, None, None] * p[:, :, None]) * phi[:, None, :]
+        counts = np.diff(offsets[r0 : r1 + 1])
+        full = counts > 0
+        mm = np.zeros((r1 - r0, m, m))
+        mm[full] = np.add.reduceat(vp, (offsets[r0:r1] - k0)[full], axis=0)
+        with np.errstate(all="ignore"):
+            cond = np.linalg.cond(mm)  # 2-norm, from the singular values: inf when singular
+        ok = full & np.isfinite(cond) & (cond <= cond_max)
+        n_linear += int((~ok).sum())
+        if not ok.any():
+            continue
+        c_mat = np.zeros((r1 - r0, m, dim))
+        c_mat[ok] = np.linalg.solve(mm[ok], np.broadcast_to(rhs, (int(ok.sum()), m, dim)))
+        sel = ok[rows - r0]
+        kk = np.flatnonzero(sel)
+        gk = np.einsum("kl,klc->kc", phi[kk], c_mat[rows[kk] - r0]) / hi[kk, None]
+        g[k0 + kk, :dim] = gk
+    return g, n_linear
+
+
+def gradient_stiffness(vol: np.ndarray, offsets: np.ndarray, indices: np.ndarray,
+                       g: np.ndarray) -> np.ndarray:  # fmt: skip
+    """(nrow,) Gershgorin bound of each row of the stiffness of F_i = sum_j V0_j x_ij (x) g_ij.
+
+    With B_kl = dF_k / dx_l (V0_l g_kl for l != k, -sum_j V0_j g_kj for l = k), the linear
+    stiffness sum_k V0_k B_k^T C B_k of a modulus C has row sums bounded by C times
+    G_i = sum_k (V0_k / V0_i) |B_ki| sum_l |B_kl|; the largest eigenfrequency squared by its
+    maximum over i (times C / rho0). The ratio of two gradient sets' G_i scales their stable
+    steps (see :attr:`TotalLagrangianSPHPart.dt_scale`).
+    """
+    nrow = offsets.shape[0] - 1
+    rows = np.repeat(np.arange(nrow), np.diff(offsets))
+    vg = vol[indices][:, None] * g
+    own = np.zeros((nrow, 3))
+    np.add.at(own, rows, vg)
+    nb = np.linalg.norm(vg, axis=1)
+    ns = np.linalg.norm(own, axis=1)
+    row_sum = np.bincount(rows, nb, minlength=nrow) + ns
+    return ns * row_sum + np.bincount(indices, vol[rows] / vol[indices] * nb * row_sum[rows],
+                                      minlength=nrow)  # fmt: skip
+
+
 class PlaneWall(Protocol):
     """What the wall images read of a rigid plane.
 
@@ -159,6 +271,10 @@ class TotalLagrangianSPHPart:
         renormalized: correct the reference gradients (FORM 8), else use the plain kernel
             gradient (FORM 7: F is then not the identity in the reference configuration near a
             free surface, so that body starts stressed).
+        quadratic: with ``renormalized``, make the reference gradients exact for quadratic
+            fields instead of linear ones (:func:`quadratic_gradients`): the same weights in
+            the interior of a lattice; at a free surface or a wall F is not a one-sided linear
+            fit to the layers within the support.
         hourglass: Ganzenmueller's coefficient gamma (0 switches the control off).
         symmetry_planes: mirror planes of the reference configuration (mutually orthogonal;
             every particle on the side the normal points to).
@@ -185,6 +301,7 @@ class TotalLagrangianSPHPart:
         *,
         viscosity: ArtificialViscosity | None = None,
         renormalized: bool = True,
+        quadratic: bool = False,
         hourglass: float = 0.1,
         symmetry_planes: Sequence[SymmetryPlane] = (),
         walls: Sequence[PlaneWall | tuple[PlaneWall, npt.ArrayLike | None]] = (),
@@ -194,7 +311,7 @@ class TotalLagrangianSPHPart:
         where = "TotalLagrangianSPHPart"
         self._args: dict[str, Any] = {
             "particles": particles, "materials": materials, "viscosity": viscosity,
-            "renormalized": renormalized, "hourglass": hourglass,
+            "renormalized": renormalized, "quadratic": quadratic, "hourglass": hourglass,
             "symmetry_planes": tuple(symmetry_planes), "name": name, "comm": comm,
         }  # fmt: skip
         if not isinstance(particles, ParticleSet):
@@ -236,6 +353,10 @@ class TotalLagrangianSPHPart:
         self.materials = mats
         self.viscosity = viscosity if viscosity is not None else ArtificialViscosity.from_lsdyna()
         self.renormalized = bool(renormalized)
+        #: the reference gradients are exact for quadratic fields (see :func:`quadratic_gradients`)
+        self.quadratic = bool(quadratic) and self.renormalized
+        #: the rows whose quadratic moment matrix is ill-conditioned (they keep the linear one)
+        self.n_linear_rows = 0
         self.hourglass = float(hourglass)
         #: effective plastic strain above which a pair's hourglass control is viscous
         #: (LAMMPS-SMD ``smd/tlsph``'s threshold 1e-3; ``inf`` keeps the elastic spring always)
@@ -264,13 +385,28 @@ class TotalLagrangianSPHPart:
         self._wd = np.zeros(nnz)
         self._wv = np.zeros(nnz)
         self._rev = np.zeros(nnz, np.int64)
-        self.n_singular = int(
-            _k.reference(self._X, self.vol0, self.h0, self.offsets, self.indices, self.dim,
-                         self.renormalized, self._g, self._wd, self._wv, self._rev)
-        )  # fmt: skip
+        self.n_singular, g_lin = self._reference(self.offsets, self.indices, self._g, self._wd,
+                                                 self._wv, self._rev)  # fmt: skip
         if nnz and int(self._rev.min()) < 0:
             raise RuntimeError(f"{where} '{name}': the reference neighbour lists are not symmetric")
         self._mirror_gradients(self._g)
+        #: (n,) the factor of each particle's stable step (1 with the linear correction): with
+        #: the quadratic gradients, sqrt(max_j G_j^lin h0_j^2 / (G_i h0_i^2)) where that is
+        #: below 1, G the Gershgorin bound of the stiffness (:func:`gradient_stiffness`) with
+        #: the linear (over the part) and the quadratic gradients: a particle may be as stiff
+        #: as the stiffest of the linear correction at the same step. The one-sided quadratic
+        #: weights of the surface are larger (about 0.5 at a lattice's edges and corners)
+        self.dt_scale = np.ones(n_real)
+        if self.quadratic:
+            self._mirror_gradients(g_lin)
+            h2 = self.h0 * self.h0
+            g_lin_b = h2 * gradient_stiffness(self.vol0, self.offsets, self.indices, g_lin)
+            g_new_b = (h2 * gradient_stiffness(self.vol0, self.offsets, self.indices, self._g)
+                       )[:n_real]  # fmt: skip
+            top = float(g_lin_b[:n_real].max())
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(g_new_b > top, top / g_new_b, 1.0)
+            self.dt_scale = np.sqrt(ratio)
         self._wall_pair_data()
         #: the CSR offsets of the particles' rows (the pair loops run over them only)
         self._off = self.offsets[: n_real + 1]
@@ -345,6 +481,27 @@ class TotalLagrangianSPHPart:
         self._images_state()
         if self._wall is not None:
             self._contact_init()
+
+    def _reference(self, offsets: np.ndarray, indices: np.ndarray, g: np.ndarray, wd: np.ndarray,
+                   wv: np.ndarray, rev: np.ndarray) -> tuple[int, np.ndarray]:  # fmt: skip
+        """The reference pair data of the lists (see ``_k.reference``).
+
+        Returns the number of singular rows and the linear correction's gradients (``g``
+        itself without :attr:`quadratic`).
+
+        With :attr:`quadratic` the gradients are then made exact for quadratic fields
+        (:func:`quadratic_gradients`; :attr:`n_linear_rows` counts the rows that keep the
+        linear correction, accumulated over the calls).
+        """
+        bad = int(_k.reference(self._X, self.vol0, self.h0, offsets, indices, self.dim,
+                               self.renormalized, g, wd, wv, rev))  # fmt: skip
+        g_linear = g
+        if self.quadratic and indices.shape[0]:
+            g_linear = g.copy()
+            g[:], n_lin = quadratic_gradients(self._X, self.vol0, self.h0, offsets, indices,
+                                              self.dim, wv, g)  # fmt: skip
+            self.n_linear_rows += n_lin
+        return bad, g_linear
 
     # -- symmetry planes: the image rows ---------------------------------------------------------
     def _with_images(self, where: str, name: str, ps: ParticleSet,
@@ -559,8 +716,7 @@ class TotalLagrangianSPHPart:
         nnz0 = idx0.shape[0]
         g0, wd0, wv0 = np.zeros((nnz0, 3)), np.zeros(nnz0), np.zeros(nnz0)
         rev0 = np.zeros(nnz0, np.int64)
-        _k.reference(self._X, self.vol0, self.h0, off0, idx0, self.dim, self.renormalized, g0,
-                     wd0, wv0, rev0)  # fmt: skip
+        self._reference(off0, idx0, g0, wd0, wv0, rev0)
         g_without = np.zeros_like(self._g)
         g_without[~cross] = g0
         self._mirror_gradients(g_without)
@@ -751,17 +907,17 @@ class TotalLagrangianSPHPart:
         """No velocity boundary conditions of its own (walls and contacts act on ``v``)."""
 
     def stable_dt(self) -> float:
-        """min_i s_i h0_i / (c_i + 1.2 (alpha c_i + beta mu_i)), c the P-wave speed.
+        """min_i k_i s_i h0_i / (c_i + 1.2 (alpha c_i + beta mu_i)), c the P-wave speed.
 
         s_i is the smallest stretch r_ij / R_ij of the particle's pairs: the current spacing in
-        the most compressed direction, as SPH's criterion uses h.
+        the most compressed direction, as SPH's criterion uses h; k_i is :attr:`dt_scale`.
         """
         ps = self.ps
         n = self._n
         c = np.sqrt(ps.cs[:n] * ps.cs[:n] + 4.0 / 3.0 * self._shear[:n] / ps.rho[:n])
         visc = self.viscosity
         sig = c + 1.2 * (visc.alpha * c + visc.beta * self._mu_max[:n])
-        dt = self._stretch[:n] * self.h0[:n] / sig
+        dt = self.dt_scale * self._stretch[:n] * self.h0[:n] / sig
         i = int(np.argmin(dt))
         self.dt_particle = int(ps.gid[i])
         return float(dt[i])
