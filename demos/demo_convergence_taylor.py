@@ -180,6 +180,12 @@ parser.add_argument(
     "True)); without it, LS-DYNA's stonewall on the particle centres only",
 )
 parser.add_argument(
+    "--quadratic",
+    action="store_true",
+    help="FORM 8 with reference gradients exact for quadratic fields (opt-in: "
+    "build_simulation(quadratic_gradients=True)); without it, LS-DYNA's linear renormalization",
+)
+parser.add_argument(
     "--reference-state",
     default=None,
     help="the finest bricks' final state (bricks_<n>.npz of an earlier run) "
@@ -342,6 +348,7 @@ def run_sph(dx: float) -> dict[str, float]:
         parse_deck(text, source=str(path)),
         comm=comm,
         wall_images=args.wall_images and not args.wall_offset,
+        quadratic_gradients=args.quadratic,
     )
     (part,) = sim.parts
     assert isinstance(part, TotalLagrangianSPHPart) and int(info.formulation) == 8

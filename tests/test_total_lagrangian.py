@@ -109,13 +109,14 @@ def test_bodies_do_not_interact():
         TotalLagrangianSPHPart(ps, {1: mat})
 
 
-def _bar(nx: int, *, viscosity=None, tssfac: float = 0.9):
+def _bar(nx: int, *, viscosity=None, tssfac: float = 0.9, quadratic: bool = False):
     """A free-free bar (PR 0) in its fundamental mode; returns (period / exact - 1, sim)."""
     dx = L / nx
     ps = box([0.0, 0.0, 0.0], [L, 3 * dx, 3 * dx], dx=dx, density=RHO)
     mode = np.cos(np.pi * ps.x[:, 0] / L)
     ps.v[:, 0] = mode
-    part = TotalLagrangianSPHPart(ps, Material(Elastic(RHO, e=E, pr=0.0)), viscosity=viscosity)
+    part = TotalLagrangianSPHPart(ps, Material(Elastic(RHO, e=E, pr=0.0)), viscosity=viscosity,
+                                  quadratic=quadratic)  # fmt: skip
     sim = Simulation([part], comm=MPI.COMM_SELF, progress=False, tssfac=tssfac)
     weight = part.m * mode
     norm = float(np.sum(weight * mode))

@@ -159,3 +159,46 @@ def test_energy_balance_with_quadratic_gradients():
     assert e["viscous"] > 0.3 * e0
     assert e["hourglass"] > 0.03 * e0
     assert np.abs(np.array(sim.history["energy_ratio"]) - 1.0).max() < 5e-5
+
+
+def test_deck_opt_in_builds_quadratic_gradients_with_the_bar_period():
+    """build_simulation(quadratic_gradients=True) on a FORM 8 deck: the part has them, info
+    says how they differ from LS-DYNA's FORM 8, and the bar's period is still right."""
+    from test_total_lagrangian import _bar_deck
+
+    from fenics_sph.deck.build import build_simulation
+    from fenics_sph.keyword import parse_deck
+
+    sim, info = build_simulation(parse_deck(_bar_deck(20, 8), source="bar.k"),
+                                 comm=MPI.COMM_WORLD, quadratic_gradients=True)  # fmt: skip
+    (part,) = sim.parts
+    assert isinstance(part, TotalLagrangianSPHPart) and part.quadratic
+    assert "exact for quadratic fields" in info.report()
+    plain, info0 = build_simulation(parse_deck(_bar_deck(20, 8), source="bar.k"),
+                                    comm=MPI.COMM_WORLD)  # fmt: skip
+    assert not plain.parts[0].quadratic
+    assert "exact for quadratic fields" not in info0.report()
+    c = np.sqrt(2.0e5 / 7.8e-3)  # mm / ms
+    exact = 2.0 * 100.0 / c
+    w = part.m * np.cos(np.pi * part.X[:, 0] / 100.0)
+    ts, qs = [], []
+    sim.add_callback(lambda s: (ts.append(s.t - 0.5 * s.dt), qs.append(float(w @ part.v[:, 0]))))
+    sim.run(1.5 * exact)
+    t, q = np.array(ts), np.array(qs)
+    k = np.flatnonzero(np.sign(q[1:]) != np.sign(q[:-1]))
+    zeros = t[k] - q[k] * (t[k + 1] - t[k]) / (q[k + 1] - q[k])
+    # the Python bar of the same lattice measured 5.8e-3 (linear: 3.0e-3), falling at second
+    # order (test_bar_period_converges_at_second_order)
+    assert abs(2.0 * (zeros[1] - zeros[0]) / exact - 1.0) < 1e-2
+
+
+def test_bar_period_converges_at_second_order():
+    """The free-free bar of tests/test_total_lagrangian.py (PR 0, 3 particles across: every
+    particle is on the surface) with the quadratic gradients: period errors 5.8e-3, 1.3e-3,
+    3.2e-4 at 20, 40, 80 particles along it (linear: 2.9e-3, 8.4e-4, 2.3e-4)."""
+    from test_total_lagrangian import _bar
+
+    errs = [abs(_bar(nx, viscosity=ArtificialViscosity.none(), quadratic=True)[0])
+            for nx in (20, 40)]  # fmt: skip
+    assert errs[0] < 1e-2
+    assert np.log2(errs[0] / errs[1]) > 1.8, errs

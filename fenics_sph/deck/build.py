@@ -1065,6 +1065,7 @@ def build_simulation(
     strict: bool = False,
     progress: bool = False,
     wall_images: bool = False,
+    quadratic_gradients: bool = False,
 ) -> tuple[Simulation, BuildInfo]:
     """Build the simulation of a deck: its SPH parts, solid parts, contacts, walls and loads.
 
@@ -1092,6 +1093,11 @@ def build_simulation(
             column left at -0.11 / 0.23 / 0.54 of its impact speed at dx 10 / 5 / 2.5 mm,
             instead of about 0.94), where the stonewall alone makes the Taylor bar's face
             15 % short at dx 0.8 mm (``demos/demo_convergence_taylor.py --wall-images``).
+        quadratic_gradients: Opt-in: a FORM 8 part's reference gradients are exact for
+            quadratic fields (second-order moving least squares,
+            :func:`~fenics_sph.sph.total_lagrangian.quadratic_gradients`) instead of LS-DYNA's
+            linear renormalization (``info`` notes it); the larger one-sided weights of the
+            surface particles halve the stable step on a cut lattice.
 
     Returns:
         The simulation (call ``sim.run(info.end_time, max_steps=info.max_steps)``) and what
@@ -1151,6 +1157,16 @@ def build_simulation(
         )
     groups = [built.owned_group()] if built is not None else []
     groups += [_NodeGroup(p.name, p.x0[: p.n_owned], p.node_ids[: p.n_owned]) for p in fe_parts]
+    if (isinstance(sph_part, TotalLagrangianSPHPart) and quadratic_gradients
+            and sph_part.renormalized):  # fmt: skip
+        sph_part = sph_part.with_quadratic_gradients()
+        assert built is not None
+        built.part = sph_part
+        parts[0] = sph_part
+        log.note(deck.control_sph, "CONTROL_SPH", "FORM 8: the reference gradients are exact "
+                 "for quadratic fields (second-order MLS), where LS-DYNA's renormalization is "
+                 f"exact for linear ones ({sph_part.n_linear_rows} rows keep the linear one; "
+                 f"smallest stable-step factor {float(sph_part.dt_scale.min()):.2f})")  # fmt: skip
     walls = _walls(deck, groups, dim, t_end, log, comm)
     if isinstance(sph_part, TotalLagrangianSPHPart) and walls and wall_images:
         sph_part = _tl_walls(deck, sph_part, walls, log)

@@ -867,6 +867,12 @@ class TotalLagrangianSPHPart:
         part.part_labels = self.part_labels
         return part
 
+    def with_quadratic_gradients(self) -> TotalLagrangianSPHPart:
+        """The same part, built afresh from its arguments, with ``quadratic=True``."""
+        part = TotalLagrangianSPHPart(**{**self._args, "quadratic": True})
+        part.part_labels = self.part_labels
+        return part
+
     @property
     def X(self) -> np.ndarray:
         """(n, dim) reference positions of the particles (a view; the image rows follow)."""
