@@ -12,6 +12,11 @@ Reveles and Campbell 2006, "SPH in a total Lagrangian formalism", CMES 14; Ganze
 * neighbours j of i: |X_i - X_j| < 2 h0 (h0 = CSLH dx), found once and never rebuilt;
 * corrected reference gradients g_ij = M_i^{-T} grad W_ij, M_i = sum_j V0_j (X_j - X_i) (x)
   grad W_ij (FORM 8, renormalized; FORM 7 uses grad W_ij as it is), computed once;
+* opt-in (``quadratic=True``): g_ij exact for quadratic fields, the second-order moving
+  least-squares derivative (:func:`quadratic_gradients`), so that F of a particle whose support
+  is truncated (a free surface, a wall) is not a one-sided linear fit to the layers within its
+  support; any fixed g_ij keep the forces variational (momentum and energy as below), and
+  the larger one-sided weights shrink the stable step (:attr:`TotalLagrangianSPHPart.dt_scale`);
 * F_i = sum_j V0_j (x_j - x_i) (x) g_ij; L = dF/dt F^-1 drives the same pointwise strength
   models and EOS as the SPH particles and the FE points (Jaumann rate, radial return);
 * P_i = J_i sigma_i F_i^-T and m_i dv_i/dt = sum_j V0_i V0_j (P_i g_ij - P_j g_ji): the pair
