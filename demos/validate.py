@@ -192,6 +192,9 @@ if wanted("taylor"):
     ref_state = ("--reference-state", str(work / "taylor" / "bricks_12.npz"))
     sw = run_demo("demo_convergence_taylor.py", "taylor_stonewall", "--brick-n", "",
                   "--sph-dx", "0.8,0.6,0.45", *ref_state)  # fmt: skip
+    # the same decks with the opt-in quadratic reference gradients (stonewall on the centres)
+    qd = run_demo("demo_convergence_taylor.py", "taylor_quadratic", "--quadratic", "--brick-n",
+                  "", "--sph-dx", "0.8,0.6,0.45", *ref_state)  # fmt: skip
     diag = {name: run_demo("demo_convergence_taylor.py", f"taylor_diag_{name}", "--brick-n", "",
                            "--sph-dx", "0.8", *opts, *ref_state)
             for name, opts in (("deck", ()), ("q0", ("--q1", "0", "--q2", "0")),
@@ -211,9 +214,14 @@ if wanted("taylor"):
     lines = []
     sw_sph = sorted({k.split("_")[1] for k in sw if k.startswith("sph_") and k.endswith("_length")},
                     key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
-    for kind, tags, fig in (("bricks", bricks, tb), ("sph", sph, tb), ("stonewall", sw_sph, sw)):
+    qd_sph = sorted({k.split("_")[1] for k in qd if k.startswith("sph_") and k.endswith("_length")},
+                    key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
+    for kind, tags, fig in (("bricks", bricks, tb), ("sph", sph, tb), ("stonewall", sw_sph, sw),
+                            ("quadratic", qd_sph, qd)):  # fmt: skip
         label = {"bricks": "one-point hexahedra", "sph": "TL-SPH, `--wall-images` (opt-in)",
-                 "stonewall": "TL-SPH (deck, FORM 8: stonewall on the centres)"}[kind]  # fmt: skip
+                 "stonewall": "TL-SPH (deck, FORM 8: stonewall on the centres)",
+                 "quadratic": "TL-SPH, `--quadratic` (opt-in; stonewall on the centres)",
+                 }[kind]  # fmt: skip
         for h in tags:
             t = f"{'bricks' if kind == 'bricks' else 'sph'}_{h}"
             lines.append(
@@ -317,6 +325,33 @@ if wanted("taylor"):
               " 1 % / 2 %), viscous heat "
               f"{100 * sy[f'sph_{sy_tags[-1]}_viscous_fraction']:.2f} % of KE0"
               if sy_tags else "not run")  # fmt: skip
+    qd_ratio = " -> ".join(f"{qd[f'sph_{h}_face_radius_ratio_mean']:.3f}" for h in qd_sph
+                           if f"sph_{h}_face_radius_ratio_mean" in qd)  # fmt: skip
+    qd_rim = " -> ".join(f"{qd[f'sph_{h}_rim_radius_ratio_mean']:.3f}" for h in qd_sph
+                         if f"sph_{h}_rim_radius_ratio_mean" in qd)  # fmt: skip
+    qd_dt = ", ".join(f"{qd[f'sph_{h}_dt_scale_min']:.2f} at {h[:-2]} mm" for h in qd_sph
+                      if f"sph_{h}_dt_scale_min" in qd)  # fmt: skip
+    qd_hg = ", ".join(f"{100 * qd[f'sph_{h}_hourglass_fraction']:.2f} %" for h in qd_sph)
+    sw_hg = ", ".join(f"{100 * sw[f'sph_{h}_hourglass_fraction']:.2f} %" for h in qd_sph
+                      if f"sph_{h}_hourglass_fraction" in sw)  # fmt: skip
+    qd_absent = [h for h in ("0.8mm", "0.6mm", "0.45mm") if h not in qd_sph]
+    quad_text = (
+        "Opt-in (`--quadratic`, `build_simulation(quadratic_gradients=True)`; the deck's "
+        "stonewall on the centres): the reference gradients g_ij exact for quadratic fields "
+        "(second-order moving least squares with the kernel as weight, "
+        "`fenics_sph.sph.total_lagrangian.quadratic_gradients`), so the face layer's F is no "
+        "longer a one-sided linear fit to the layers above it; the forces stay the variational "
+        "sum_j V_i V_j (P_i g_ij - P_j g_ji). Face-layer ratio (as below) "
+        f"{qd_ratio} (the deck's linear FORM 8: {sw_ratio}), rim ratio {qd_rim}; hourglass "
+        f"energy {qd_hg} of KE0 (linear: {sw_hg}). The one-sided quadratic weights of the "
+        "surface particles are about twice the linear ones, so their stable step is smaller "
+        f"by the Gershgorin bound of their stiffness (smallest step factor {qd_dt}): about "
+        "twice the steps. "
+        + (f"Not run at {', '.join(h[:-2] for h in qd_absent)} mm. " if qd_absent else "")
+        + "Not the default: it moves D towards the bricks but the goal is not shown at the "
+        "finest spacing, the length's error grows, and a deck's FORM 8 means LS-DYNA's linear "
+        "renormalization."
+    )
     import matplotlib
 
     matplotlib.use("Agg")
@@ -326,7 +361,9 @@ if wanted("taylor"):
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
     for kind, tags, marker, src in (("bricks", bricks, "s-", tb),
                                     ("TL-SPH, the deck (stonewall)", sw_sph, "^-", sw),
-                                    ("TL-SPH, --wall-images (opt-in)", sph, "o-", tb)):  # fmt: skip
+                                    ("TL-SPH, --wall-images (opt-in)", sph, "o-", tb),
+                                    ("TL-SPH, --quadratic (opt-in)", qd_sph, "v-", qd),
+                                    ):  # fmt: skip
         key = "bricks" if kind == "bricks" else "sph"
         h = [float(t[:-2]) for t in tags]
         ax1.plot(h, [1e3 * src[f"{key}_{t}_length"] for t in tags], marker, label=kind)
@@ -381,6 +418,8 @@ the cut lattice it reaches beyond R0 where a particle's cube does.
 | energy ratio |
 |---|---|---|---|---|---|---|---|---|
 {chr(10).join(lines)}
+
+{quad_text}
 
 Without any surface reconstruction: the TL-SPH particle centres against the same material
 points (their reference positions) in the finest bricks, located by the bricks' trilinear
