@@ -332,8 +332,7 @@ if wanted("taylor"):
     qd_dt = ", ".join(f"{qd[f'sph_{h}_dt_scale_min']:.2f} at {h[:-2]} mm" for h in qd_sph
                       if f"sph_{h}_dt_scale_min" in qd)  # fmt: skip
     qd_hg = ", ".join(f"{100 * qd[f'sph_{h}_hourglass_fraction']:.2f} %" for h in qd_sph)
-    sw_hg = ", ".join(f"{100 * sw[f'sph_{h}_hourglass_fraction']:.2f} %" for h in qd_sph
-                      if f"sph_{h}_hourglass_fraction" in sw)  # fmt: skip
+    sw_hg = f"{100 * diag['deck']['sph_0.8mm_hourglass_fraction']:.2f} % at 0.8 mm"
     qd_absent = [h for h in ("0.8mm", "0.6mm", "0.45mm") if h not in qd_sph]
     quad_text = (
         "Opt-in (`--quadratic`, `build_simulation(quadratic_gradients=True)`; the deck's "
@@ -343,7 +342,7 @@ if wanted("taylor"):
         "longer a one-sided linear fit to the layers above it; the forces stay the variational "
         "sum_j V_i V_j (P_i g_ij - P_j g_ji). Face-layer ratio (as below) "
         f"{qd_ratio} (the deck's linear FORM 8: {sw_ratio}), rim ratio {qd_rim}; hourglass "
-        f"energy {qd_hg} of KE0 (linear: {sw_hg}). The one-sided quadratic weights of the "
+        f"energy {qd_hg} of KE0 (the deck's: {sw_hg}). The one-sided quadratic weights of the "
         "surface particles are about twice the linear ones, so their stable step is smaller "
         f"by the Gershgorin bound of their stiffness (smallest step factor {qd_dt}): about "
         "twice the steps. "

@@ -58,13 +58,17 @@ def _half_and_whole(corner: bool):
     return half, ParticleSet.concatenate(pieces), planes, len(maps)
 
 
-@pytest.mark.parametrize("corner", [False, True])
-def test_half_body_is_the_mirrored_whole(corner):
+@pytest.mark.parametrize(("corner", "quadratic"), [(False, False), (True, False), (True, True)])
+def test_half_body_is_the_mirrored_whole(corner, quadratic):
+    """With ``quadratic`` the image rows' mirrored weights and the stable step's factor (whose
+    bound reads an image row's sums as its source's) are the whole body's too."""
     half, whole, planes, copies = _half_and_whole(corner)
     visc = ArtificialViscosity(alpha=1.0, beta=2.0)
     part_h = TotalLagrangianSPHPart(half, MAT, viscosity=visc, hourglass=0.1,
-                                    symmetry_planes=planes)  # fmt: skip
-    part_w = TotalLagrangianSPHPart(whole, MAT, viscosity=visc, hourglass=0.1)
+                                    symmetry_planes=planes, quadratic=quadratic)  # fmt: skip
+    part_w = TotalLagrangianSPHPart(whole, MAT, viscosity=visc, hourglass=0.1,
+                                    quadratic=quadratic)  # fmt: skip
+    assert part_h.stable_dt() == pytest.approx(part_w.stable_dt(), rel=1e-12)
     assert part_h.n_owned == half.n and part_h.n_images > 0
     sims = [Simulation([p], comm=MPI.COMM_SELF, progress=False) for p in (part_h, part_w)]
     for sim in sims:

@@ -222,14 +222,16 @@ def quadratic_gradients(X: np.ndarray, vol: np.ndarray, h0: np.ndarray, offsets:
 
 
 def gradient_stiffness(vol: np.ndarray, offsets: np.ndarray, indices: np.ndarray,
-                       g: np.ndarray) -> np.ndarray:  # fmt: skip
+                       g: np.ndarray, source: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """(nrow,) Gershgorin bound of each row of the stiffness of F_i = sum_j V0_j x_ij (x) g_ij.
 
     With B_kl = dF_k / dx_l (V0_l g_kl for l != k, -sum_j V0_j g_kj for l = k), the linear
     stiffness sum_k V0_k B_k^T C B_k of a modulus C has row sums bounded by C times
     G_i = sum_k (V0_k / V0_i) |B_ki| sum_l |B_kl|; the largest eigenfrequency squared by its
     maximum over i (times C / rho0). The ratio of two gradient sets' G_i scales their stable
-    steps (see :attr:`TotalLagrangianSPHPart.dt_scale`).
+    steps (see :attr:`TotalLagrangianSPHPart.dt_scale`). ``source`` (nrow,): the row whose
+    sum_l |B_kl| a row k stands for (a mirror image's row is its source's, whose list the
+    image row holds only up to the kernel's reach of the plane); None: every row its own.
     """
     nrow = offsets.shape[0] - 1
     rows = np.repeat(np.arange(nrow), np.diff(offsets))
@@ -239,6 +241,8 @@ def gradient_stiffness(vol: np.ndarray, offsets: np.ndarray, indices: np.ndarray
     nb = np.linalg.norm(vg, axis=1)
     ns = np.linalg.norm(own, axis=1)
     row_sum = np.bincount(rows, nb, minlength=nrow) + ns
+    if source is not None:
+        row_sum = row_sum[source]
     return ns * row_sum + np.bincount(indices, vol[rows] / vol[indices] * nb * row_sum[rows],
                                       minlength=nrow)  # fmt: skip
 
@@ -405,9 +409,10 @@ class TotalLagrangianSPHPart:
         if self.quadratic:
             self._mirror_gradients(g_lin)
             h2 = self.h0 * self.h0
-            g_lin_b = h2 * gradient_stiffness(self.vol0, self.offsets, self.indices, g_lin)
-            g_new_b = (h2 * gradient_stiffness(self.vol0, self.offsets, self.indices, self._g)
-                       )[:n_real]  # fmt: skip
+            src = np.concatenate([np.arange(n_real), self._src]).astype(np.int64)
+            g_lin_b = h2 * gradient_stiffness(self.vol0, self.offsets, self.indices, g_lin, src)
+            g_new_b = (h2 * gradient_stiffness(self.vol0, self.offsets, self.indices, self._g,
+                                               src))[:n_real]  # fmt: skip
             top = float(g_lin_b[:n_real].max())
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(g_new_b > top, top / g_new_b, 1.0)
