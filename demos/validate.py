@@ -37,6 +37,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -334,22 +335,42 @@ if wanted("taylor"):
     qd_hg = ", ".join(f"{100 * qd[f'sph_{h}_hourglass_fraction']:.2f} %" for h in qd_sph)
     sw_hg = f"{100 * diag['deck']['sph_0.8mm_hourglass_fraction']:.2f} % at 0.8 mm"
     qd_absent = [h for h in ("0.8mm", "0.6mm", "0.45mm") if h not in qd_sph]
+    qd_ed = [qd[f"sph_{h}_face_diameter"] / dr - 1 for h in qd_sph]
+    qd_el = [qd[f"sph_{h}_length"] / lr - 1 for h in qd_sph]
+    sw_by = {h: sw[f"sph_{h}_face_diameter"] / dr - 1 for h in sw_sph}
+    qd_falls = all(abs(b) < abs(a) for a, b in itertools.pairwise(qd_ed))
+    qd_met = bool(qd_ed) and abs(qd_ed[-1]) <= 0.02 and abs(qd_el[-1]) <= 0.01
     quad_text = (
         "Opt-in (`--quadratic`, `build_simulation(quadratic_gradients=True)`; the deck's "
         "stonewall on the centres): the reference gradients g_ij exact for quadratic fields "
         "(second-order moving least squares with the kernel as weight, "
         "`fenics_sph.sph.total_lagrangian.quadratic_gradients`), so the face layer's F is no "
         "longer a one-sided linear fit to the layers above it; the forces stay the variational "
-        "sum_j V_i V_j (P_i g_ij - P_j g_ji). Face-layer ratio (as below) "
-        f"{qd_ratio} (the deck's linear FORM 8: {sw_ratio}), rim ratio {qd_rim}; hourglass "
-        f"energy {qd_hg} of KE0 (the deck's: {sw_hg}). The one-sided quadratic weights of the "
-        "surface particles are about twice the linear ones, so their stable step is smaller "
-        f"by the Gershgorin bound of their stiffness (smallest step factor {qd_dt}): about "
-        "twice the steps. "
+        "sum_j V_i V_j (P_i g_ij - P_j g_ji). dD "
+        + " / ".join(f"{100 * e:+.2f} %" for e in qd_ed)
+        + " at "
+        + " / ".join(h[:-2] for h in qd_sph)
+        + " mm against the deck's linear FORM 8's "
+        + " / ".join(f"{100 * sw_by[h]:+.2f} %" for h in qd_sph if h in sw_by)
+        + "; dL "
+        + " / ".join(f"{100 * e:+.2f} %" for e in qd_el)
+        + f". Face-layer ratio (as below) {qd_ratio} (the deck's: {sw_ratio}), rim ratio "
+        f"{qd_rim}: the face layer spreads about as the bricks' same material, its outermost "
+        f"ring (the rim, a corner of the support) less. Hourglass energy {qd_hg} of KE0 (the "
+        f"deck's: {sw_hg}). The one-sided quadratic weights of the surface particles are about "
+        "twice the linear ones, so their stable step is smaller by the Gershgorin bound of "
+        "their stiffness"
+        + (f" (smallest step factor {qd_dt})" if qd_dt else "")
+        + ". "
         + (f"Not run at {', '.join(h[:-2] for h in qd_absent)} mm. " if qd_absent else "")
-        + "Not the default: it moves D towards the bricks but the goal is not shown at the "
-        "finest spacing, the length's error grows, and a deck's FORM 8 means LS-DYNA's linear "
-        "renormalization."
+        + (
+            "The goal is met at the finest spacing. "
+            if qd_met
+            else "The goal is NOT met at the finest spacing run. "
+        )
+        + ("" if qd_falls else "The face diameter's error does not fall with refinement. ")
+        + "Not the default: a deck's FORM 8 means LS-DYNA's linear renormalization"
+        + ("." if qd_met else ", and it does not meet the goal either.")
     )
     import matplotlib
 
