@@ -180,6 +180,12 @@ parser.add_argument(
     "True)); without it, LS-DYNA's stonewall on the particle centres only",
 )
 parser.add_argument(
+    "--quadratic",
+    action="store_true",
+    help="FORM 8 with reference gradients exact for quadratic fields (opt-in: "
+    "build_simulation(quadratic_gradients=True)); without it, LS-DYNA's linear renormalization",
+)
+parser.add_argument(
     "--reference-state",
     default=None,
     help="the finest bricks' final state (bricks_<n>.npz of an earlier run) "
@@ -342,6 +348,7 @@ def run_sph(dx: float) -> dict[str, float]:
         parse_deck(text, source=str(path)),
         comm=comm,
         wall_images=args.wall_images and not args.wall_offset,
+        quadratic_gradients=args.quadratic,
     )
     (part,) = sim.parts
     assert isinstance(part, TotalLagrangianSPHPart) and int(info.formulation) == 8
@@ -408,6 +415,7 @@ def run_sph(dx: float) -> dict[str, float]:
         "max_plastic_strain": float(part.ps.eps_p.max()), "steps": res.steps,
         "wall_images": part.n_wall_images, "wall_switches": getattr(part, "contact_switches", 0),
         "wall_held_final": int(part.wall_contact.sum()),
+        "dt_scale_min": float(part.dt_scale.min()),
         "seconds": time.perf_counter() - tic,
     }  # fmt: skip
 
@@ -530,7 +538,7 @@ for kind, r in rows:
                 "face_axis_fzz_bricks", "face_axis_frr_sph", "face_axis_frr_bricks"):  # fmt: skip
         if key in r:
             figures[f"{tag}_{key}"] = (r[key], "1")
-    for key in ("wall_images", "wall_switches", "wall_held_final"):
+    for key in ("wall_images", "wall_switches", "wall_held_final", "dt_scale_min", "steps"):
         if key in r:
             figures[f"{tag}_{key}"] = (float(r[key]), "1")
     figures[f"{tag}_viscous_fraction"] = (r["viscous"] / r["ke0"], "1")
