@@ -164,16 +164,18 @@ def test_energy_balance():
     assert devs[1] < devs[0] / 3.0
 
 
-def test_dissipative_work_is_the_leapfrogs():
+@pytest.mark.parametrize("quadratic", [False, True], ids=["linear", "quadratic"])
+def test_dissipative_work_is_the_leapfrogs(quadratic):
     """A soft block with random velocities gives a third of its energy to the viscosity (and
     some to the hourglass control) in 200 steps; kinetic + internal + hourglass energy stays its
     initial value to 5e-5: the heat and the hourglass energy are the leapfrog work of their
     forces. Booking dt^{n+1/2} times the heating rate of v^{n-1/2} missed kick^2 a_visc . a / 2
-    a particle and step: 0.4 % here."""
+    a particle and step: 0.4 % here. The same with the opt-in quadratic reference gradients."""
     dx = 0.1 / 6
     ps = box([0.0, 0.0, 0.0], [0.1, 0.1, 0.1], dx=dx, density=RHO)
     ps.v[:] = 20.0 * np.random.default_rng(3).uniform(-1.0, 1.0, ps.v.shape)
     part = TotalLagrangianSPHPart(ps, Material(Elastic(RHO, e=E * 1e-4, pr=0.3)),
+                                  quadratic=quadratic,
                                   viscosity=ArtificialViscosity(alpha=1.0, beta=2.0),
                                   hourglass=0.5)  # fmt: skip
     sim = Simulation([part], comm=MPI.COMM_SELF, progress=False, dt_max=2e-6)
@@ -248,18 +250,23 @@ def test_deck_form8_builds_a_total_lagrangian_part_with_the_bar_period():
     assert "FORM 8 (total Lagrangian, renormalized)" in info.report()
     # LS-DYNA's default bulk viscosity, as the Python default
     assert (part.viscosity.alpha, part.viscosity.beta) == (0.06, 1.5)
+    # the Python bar of the same lattice measured 3.0e-3 (test_bar_period_converges)
+    assert _deck_bar_period_error(sim, part) < 5e-3
+
+
+def _deck_bar_period_error(sim, part) -> float:
+    """|T / T_exact - 1| of the first mode of :func:`_bar_deck`'s bar (E 2e5, rho 7.8e-3, L 100
+    mm), from two zero crossings of its modal velocity over 1.5 periods."""
     c = np.sqrt(2.0e5 / 7.8e-3)  # mm / ms
     exact = 2.0 * 100.0 / c
-    mode = np.cos(np.pi * part.X[:, 0] / 100.0)
-    w = part.m * mode
+    w = part.m * np.cos(np.pi * part.X[:, 0] / 100.0)
     ts, qs = [], []
     sim.add_callback(lambda s: (ts.append(s.t - 0.5 * s.dt), qs.append(float(w @ part.v[:, 0]))))
     sim.run(1.5 * exact)
     t, q = np.array(ts), np.array(qs)
     k = np.flatnonzero(np.sign(q[1:]) != np.sign(q[:-1]))
     zeros = t[k] - q[k] * (t[k + 1] - t[k]) / (q[k + 1] - q[k])
-    # the Python bar of the same lattice measured 3.0e-3 (test_bar_period_converges)
-    assert abs(2.0 * (zeros[1] - zeros[0]) / exact - 1.0) < 5e-3
+    return abs(2.0 * (zeros[1] - zeros[0]) / exact - 1.0)
 
 
 @pytest.mark.parametrize("form", [0, 7])

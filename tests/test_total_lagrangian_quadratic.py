@@ -142,29 +142,10 @@ def test_momentum_and_ranks_with_quadratic_gradients():
         np.testing.assert_array_equal(s, states[0])
 
 
-def test_energy_balance_with_quadratic_gradients():
-    """As tests/test_total_lagrangian.py's dissipative-work test: a soft block with random
-    velocities; kinetic + internal + hourglass energy with the heat stays its initial value to
-    5e-5 (the leapfrog work of the forces), the viscosity taking a third of it."""
-    dx = 0.1 / 6
-    ps = box([0.0, 0.0, 0.0], [0.1, 0.1, 0.1], dx=dx, density=RHO)
-    ps.v[:] = 20.0 * np.random.default_rng(3).uniform(-1.0, 1.0, ps.v.shape)
-    part = TotalLagrangianSPHPart(ps, Material(Elastic(RHO, e=E * 1e-4, pr=0.3)), quadratic=True,
-                                  viscosity=ArtificialViscosity(alpha=1.0, beta=2.0),
-                                  hourglass=0.5)  # fmt: skip
-    sim = Simulation([part], comm=MPI.COMM_SELF, progress=False, dt_max=2e-6)
-    sim.run(np.inf, max_steps=200)
-    e = sim.energies()
-    e0 = sim.history["total"][0]
-    assert e["viscous"] > 0.3 * e0
-    assert e["hourglass"] > 0.03 * e0
-    assert np.abs(np.array(sim.history["energy_ratio"]) - 1.0).max() < 5e-5
-
-
 def test_deck_opt_in_builds_quadratic_gradients_with_the_bar_period():
     """build_simulation(quadratic_gradients=True) on a FORM 8 deck: the part has them, info
     says how they differ from LS-DYNA's FORM 8, and the bar's period is still right."""
-    from test_total_lagrangian import _bar_deck
+    from test_total_lagrangian import _bar_deck, _deck_bar_period_error
 
     from fenics_sph.deck.build import build_simulation
     from fenics_sph.keyword import parse_deck
@@ -178,18 +159,9 @@ def test_deck_opt_in_builds_quadratic_gradients_with_the_bar_period():
                                     comm=MPI.COMM_WORLD)  # fmt: skip
     assert not plain.parts[0].quadratic
     assert "exact for quadratic fields" not in info0.report()
-    c = np.sqrt(2.0e5 / 7.8e-3)  # mm / ms
-    exact = 2.0 * 100.0 / c
-    w = part.m * np.cos(np.pi * part.X[:, 0] / 100.0)
-    ts, qs = [], []
-    sim.add_callback(lambda s: (ts.append(s.t - 0.5 * s.dt), qs.append(float(w @ part.v[:, 0]))))
-    sim.run(1.5 * exact)
-    t, q = np.array(ts), np.array(qs)
-    k = np.flatnonzero(np.sign(q[1:]) != np.sign(q[:-1]))
-    zeros = t[k] - q[k] * (t[k + 1] - t[k]) / (q[k + 1] - q[k])
     # the Python bar of the same lattice measured 5.8e-3 (linear: 3.0e-3), falling at second
     # order (test_bar_period_converges_at_second_order)
-    assert abs(2.0 * (zeros[1] - zeros[0]) / exact - 1.0) < 1e-2
+    assert _deck_bar_period_error(sim, part) < 1e-2
 
 
 def test_bar_period_converges_at_second_order():
