@@ -1249,6 +1249,47 @@ update_from_address = function_from_address(UPDATE_SIGNATURE)
 _FN = _T.FunctionType(UPDATE_SIGNATURE)
 
 
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
+def update_point(
+    update: Any,
+    s: np.ndarray,
+    hist: np.ndarray,
+    i: int,
+    ss: np.ndarray,
+    dd: np.ndarray,
+    ww: np.ndarray,
+    hh: np.ndarray,
+    dt: float,
+    rho: float,
+    e: float,
+    props: np.ndarray,
+) -> tuple[float, float]:
+    """The strength update of point ``i`` through a block's scratch, in place.
+
+    Copies ``s[i]`` and ``hist[i]`` into the scratch ``ss`` and ``hh``, calls ``update`` with
+    the rate of deformation ``dd`` and spin ``ww``, and writes the new state back.
+
+    Returns:
+        (the update's plastic work per unit volume, ``s_mid : D`` with s_mid the mean of the old
+        and new deviator).
+    """
+    nh = hist.shape[1]
+    for a in range(3):
+        for b in range(3):
+            ss[a, b] = s[i, a, b]
+    for c in range(nh):
+        hh[c] = hist[i, c]
+    dwp = update(ss, dd, ww, dt, rho, e, props, hh)
+    sd = 0.0
+    for a in range(3):
+        for b in range(3):
+            sd += 0.5 * (s[i, a, b] + ss[a, b]) * dd[a, b]
+            s[i, a, b] = ss[a, b]
+    for c in range(nh):
+        hist[i, c] = hh[c]
+    return dwp, sd
+
+
 @jit_variants(
     _T.float64(_FN, _A3, _A3, _A3, _T.float64, _A1, _A1, _A1, _A2, _AB, _A1),
     cache=True,

@@ -30,7 +30,7 @@ import numpy as np
 
 from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
 from fenics_sph.materials.eos import pressure_from_address
-from fenics_sph.materials.strength import update_from_address
+from fenics_sph.materials.strength import update_from_address, update_point
 
 AVERAGED = 1
 RENORMALIZED = 2
@@ -1112,7 +1112,6 @@ def _advance_block(
     eos_fn = pressure_from_address(eos_addr[0], eos_addr[1])
     n = mask.shape[0]
     inv_d = 1.0 / dim
-    nh = hist.shape[1]
     ss = scratch[blk, 0]
     dd = scratch[blk, 1]
     ww = scratch[blk, 2]
@@ -1159,20 +1158,8 @@ def _advance_block(
                     sd += 0.5 * s[i, a, b] * (0.5 * (lgrad[i, a, b] + lgrad[i, b, a]))
                     s[i, a, b] = 0.0
         else:
-            for a in range(3):
-                for b in range(3):
-                    ss[a, b] = s[i, a, b]
-            for c in range(nh):
-                hh[c] = hist[i, c]
-            dwp = update_fn(ss, dd, ww, dt, rmid, e[i], sprops, hh)
+            dwp, sd = update_point(update_fn, s, hist, i, ss, dd, ww, hh, dt, rmid, e[i], sprops)
             wb += dwp * m[i] / rmid
-            # s_mid : D (D symmetric), then s^{n+1} back in place
-            for a in range(3):
-                for b in range(3):
-                    sd += 0.5 * (s[i, a, b] + ss[a, b]) * dd[a, b]
-                    s[i, a, b] = ss[a, b]
-            for c in range(nh):
-                hist[i, c] = hh[c]
         p_old = p[i]
         e_old = e[i]
         if energy_dependent:

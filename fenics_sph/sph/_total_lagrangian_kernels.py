@@ -36,7 +36,7 @@ import numpy as np
 
 from fenics_sph._numba_cache import HELPER_OPTIONS, jit_variants
 from fenics_sph.materials.eos import pressure_from_address
-from fenics_sph.materials.strength import update_from_address
+from fenics_sph.materials.strength import update_from_address, update_point
 from fenics_sph.sph._dynamics_kernels import invert_transpose
 from fenics_sph.sph.kernels import CUBIC_SPLINE
 
@@ -272,20 +272,9 @@ def advance(
                         ww[a, b] = 0.5 * (fm[a, b] - fm[b, a])
                 old = rho[i]
                 rmid = 0.5 * (old + new)
-                for a in range(3):
-                    for b in range(3):
-                        ss[a, b] = s[i, a, b]
-                for c in range(nh):
-                    hh[c] = hist[i, c]
-                dwp = update_fn(ss, dd, ww, dt, rmid, e[i], sprops, hh)
+                dwp, sd = update_point(update_fn, s, hist, i, ss, dd, ww, hh, dt, rmid, e[i],
+                                       sprops)  # fmt: skip
                 wp[i] = dwp * rho0[i] / rmid
-                sd = 0.0
-                for a in range(3):
-                    for b in range(3):
-                        sd += 0.5 * (s[i, a, b] + ss[a, b]) * dd[a, b]
-                        s[i, a, b] = ss[a, b]
-                for c in range(nh):
-                    hist[i, c] = hh[c]
                 p_old = p[i]
                 e_old = e[i]
                 if energy_dependent:
