@@ -64,8 +64,11 @@ def _drive(mat, triax, *, dt=5.0e-3, steps=40000):
     return tuple(np.array(c) for c in zip(*out, strict=True))
 
 
-@pytest.mark.parametrize("triax", [0.0, 1.0 / 3.0])
+@pytest.mark.parametrize("triax", [-1.0 / 3.0, 0.0, 1.0 / 3.0])
 def test_coupled_damage_on_constant_triaxiality(triax):
+    """Compression (-1/3, the shear band under a blunt nose), shear and tension: with D3 < 0
+    and sigma* = -p / q~ the fracture strain grows with the pressure; a flipped sign swaps the
+    -1/3 and 1/3 cases (eps_f 1.79 against 1.26 at this rate) and fails both."""
     mat = _mjc()
     eps, dmg, q, st = _drive(mat, triax)
     rate_star = RATE / mat.e0dot
