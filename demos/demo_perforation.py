@@ -202,11 +202,24 @@
 # | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 200 | stopped (16) | 108 | 5859 | 1209 s | 1.0001 |
 # | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 250 | 121.6 | 324 | 5962 | 1616 s | 1.0001 |
 # | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 300 | 190.8 | 359 | 5061 | 1139 s | 1.0000 |
+# | bracket | ELFORM 2, polar, dx 1.25 | 1 | 235 | stopped (6.3) | 36 | 2648 | 120 s | 1.0001 |
+# | bracket | ELFORM 2, polar, dx 0.9375 | 0.75 | 225 | not free (17.7, slowing) | 112 | 3629 | 483 s | 1.0000 |
+# | bracket | ELFORM 2, polar, dx 0.9375 | 0.75 | 237 | 82.7 | 136 | 3642 | 410 s | 1.0000 |
+# | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 206 | stopped (5.3) | 240 | 7070 | 1274 s | 1.0000 |
+# | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 215 | 60.1 | 324 | 5851 | 1555 s | 1.0000 |
+# | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 225 | 97.7 | 324 | 6032 | 952 s | 1.0000 |
 #
 # The dx 0.9375 and 0.625 runs (06:00-07:20 UTC, load 3-7, ``--end-time 0.1``, 0.15 at 200 m/s: the
 # projectile flies freely from 0.075 ms at 250 m/s) are the default spacing's; every run
 # above them had ``--dx-sph 1.25`` (the default of the time), which the commands below now
 # need for the h = 0.75 and 0.5 mm rows.
+#
+# The "bracket" runs (08:17-09:50 UTC, load 2-6, one or two of them at once, ``--end-time
+# 0.15``, 0.18 at 206 m/s; every one at the default spacing 1.25 h) narrow the brackets,
+# point 6. Commands: ``python demos/demo_perforation.py --speeds V --h H --elform 2
+# --end-time T --out D`` (D holding the earlier runs of that h), then ``--speeds
+# 200,206,215,225,250,300 --h 0.5 --elform 2 --reuse --out D`` (h 0.75: 200,225,237,250,300;
+# h 1: 200,235,250,300).
 #
 # ``--end-time 0.15`` for the 250 and 300 m/s ELFORM 2 polar runs and the QM 0.01 run (the
 # projectile flies freely from 0.11 ms), 0.2 for h = 0.75 mm at 200 m/s and h = 0.5 mm at
@@ -220,8 +233,8 @@
 # a 0.887, p 2, **v_bl 209.0 m/s** (+13.3 %), bracketed by 200-250 m/s. So with ELFORM 2
 # and the spacing rule (1.25 h) the limit is 237.5 / 200.0 / 209.0 m/s at h = 1 / 0.75 /
 # 0.5 mm (+28.7 / +8.4 / +13.3 %). The 0.75 mm fit (dx 0.9375 mm, a 0.80, p 2) sits on its
-# bracket's lower end: the two perforating runs alone give 199 m/s. The limit did not fall
-# between 0.75 and 0.5 mm. With the old 1.25 mm particles (1.67 h), which let the surface
+# bracket's lower end: the two perforating runs alone give 199 m/s. By these fits the limit did
+# not fall between 0.75 and 0.5 mm; the brackets of point 6 show that it does. With the old 1.25 mm particles (1.67 h), which let the surface
 # extrude (point 5), h = 0.75 mm gave 206.8 m/s. **Not within 10 % at the finest h**, so
 # ELFORM 1 stays the deck's default. ELFORM 1 (the default),
 # polar: h = 1 mm stopped at 300; h = 0.75 mm 90.4 m/s at 300; h = 0.5 mm between 250 and
@@ -248,7 +261,8 @@
 #    falling towards the experiment with h (1.25 mm particles). At h = 0.5 mm the ELFORM 2
 #    plate with those particles was stopped by the contact check at the first impact; point
 #    5 gives the cause (the particles' spacing) and the runs with the spacing rule. **Not the
-#    default**: with the rule it gives +8.4 % at h = 0.75 mm but +13.3 % at 0.5 mm.
+#    default**: its brackets with the rule are +22 to +28 % at h = 0.75 mm and +12 to +17 %
+#    at 0.5 mm (point 6; the earlier fits said +8.4 and +13.3 %).
 # 3. **The projectile's lattice** was what stopped every h = 0.5 mm run below 350 m/s: the
 #    cubic lattice's corner particle (id 1000038, at r 9.88 mm, past R - dx/2) was at
 #    0.058 ms 10 mm down inside the shear band (r 10.73 mm, among nodes that started at
@@ -259,7 +273,7 @@
 #    nose goes through at 300 m/s (90.4) where the cubic one was stopped.
 # 4. With the default deck (ELFORM 1, polar) the limit lies in 250-300 m/s at h = 0.5 mm
 #    (+36 to +63 %), above 300 at h = 1. **The 10 % goal is still missed**; the nearest is
-#    ELFORM 2 with the spacing rule of point 5: +8.4 % at h = 0.75 mm, +13.3 % at 0.5 mm.
+#    ELFORM 2 with the spacing rule of point 5: 206-215 m/s at h = 0.5 mm (point 6).
 # 5. **The ELFORM 2 stop at h = 0.5 mm was the projectile's spacing against the plate's
 #    cells, not the element.** The contact (nodes to surface) holds the plate's surface at
 #    the particles only. With 1.25 mm particles on 0.5 mm cells (2.5 h) the top nodes between
@@ -281,6 +295,30 @@
 #    300 -> 190.8 m/s (at h = 0.75 mm, coarse particles: 130.1 and 201.1), 200 m/s is stopped
 #    (rebound 16.4 m/s), v_bl 209.0 m/s; at h = 0.75 mm with 0.9375 mm particles 250 ->
 #    119.8 and 300 -> 177.9 m/s (130.1 and 201.1 with 1.25 mm), v_bl 200.0 m/s.
+# 6. **The brackets (the experiment's definition: the highest stopped and the lowest
+#    perforating shot) supersede the two- and three-point fits above**, which sat on their
+#    brackets' lower ends. ELFORM 2, 1.25 h particles: h = 1 mm **235-250 m/s** (mean 242.5,
+#    +31 %), h = 0.75 mm **225-237 m/s** (231, +25 %; at 225 the projectile was still
+#    slowing, 17.7 m/s at 0.15 ms, and counts as stopped), h = 0.5 mm **206-215 m/s**
+#    (210.5, +14 %). So the limit *does* fall steadily with h (by 11.5 and 20.5 m/s a
+#    0.25 mm step; the earlier "200.0 at 0.75 below 209.0 at 0.5" was the fits'), and it is
+#    not converged at 0.5 mm. **The 10 % goal (<= 203 m/s) is missed at the finest h**: 206
+#    m/s is stopped there (rebound 5.3 m/s; 240 cells eroded, 324 in the runs at 215-250).
+#    The fits on all runs of each h: h = 1 mm a 0.98, p 2, v_bl 237.4; h = 0.75 mm a 0.67,
+#    p 4.0 (the end of the fit's p range), v_bl 232.3; h = 0.5 mm a 0.76, p 2.6, **v_bl
+#    207.8 m/s (+12.6 %)**. Near the limit the residual velocity jumps (0 at 206, 60.1 at 215,
+#    97.7 at 225 m/s at 0.5 mm; 0 at 225, 82.7 at 237 at 0.75 mm): the plug of a shot
+#    just below the limit is nearly cut through, and the Recht-Ipson curve with its vertical tangent at
+#    v_bl fits such points only with a large p. The model was checked for a wrong term first
+#    (this round, none found): sigma* = -p / q~ with D3 < 0 (more ductile under pressure;
+#    ``tests/test_modified_johnson_cook.py`` now has the compressive path -1/3 too), the rate
+#    terms (1 + eps_dot / 5e-4 s^-1)^C and ^D4 (the plastic rate in the fracture strain), the
+#    heating XSI (1 - D) sigma~ dp / (rho CP) entering T* at the next step, D_dot = D_C /
+#    (p_f - p_d) dp and erosion of the cell at D = D_C at its first point (NUMFIP 1: the
+#    cell's internal energy to the eroded energy, its nodes kept as masses), the quarter's
+#    projectile mass 49.32 g (197.3 g), no friction (FS = FD = 0), the edge clamped in x, y
+#    and z. The one difference from Borvik's model left: the damage softens the deviator only,
+#    not the pressure.
 #
 # The plot (``residual_velocity.png``; the 0.75 mm sweep, the finest with a stopped run, is
 # ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
