@@ -203,7 +203,7 @@
 # | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 250 | 121.6 | 324 | 5962 | 1616 s | 1.0001 |
 # | spacing | ELFORM 2, polar, dx 0.625 | 0.5 | 300 | 190.8 | 359 | 5061 | 1139 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 1.25 | 1 | 235 | stopped (6.3) | 36 | 2648 | 120 s | 1.0001 |
-# | bracket | ELFORM 2, polar, dx 0.9375 | 0.75 | 225 | not free (17.7, slowing) | 112 | 3629 | 483 s | 1.0000 |
+# | bracket | ELFORM 2, polar, dx 0.9375 | 0.75 | 225 | slow (17.7) | 112 | 3629 | 483 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 0.9375 | 0.75 | 237 | 82.7 | 136 | 3642 | 410 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 206 | stopped (5.3) | 240 | 7070 | 1274 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 215 | 60.1 | 324 | 5851 | 1555 s | 1.0000 |
@@ -234,7 +234,8 @@
 # and the spacing rule (1.25 h) the limit is 237.5 / 200.0 / 209.0 m/s at h = 1 / 0.75 /
 # 0.5 mm (+28.7 / +8.4 / +13.3 %). The 0.75 mm fit (dx 0.9375 mm, a 0.80, p 2) sits on its
 # bracket's lower end: the two perforating runs alone give 199 m/s. By these fits the limit did
-# not fall between 0.75 and 0.5 mm; the brackets of point 6 show that it does. With the old 1.25 mm particles (1.67 h), which let the surface
+# not fall between 0.75 and 0.5 mm; the brackets of point 6 show that it does. With the old
+# 1.25 mm particles (1.67 h), which let the surface
 # extrude (point 5), h = 0.75 mm gave 206.8 m/s. **Not within 10 % at the finest h**, so
 # ELFORM 1 stays the deck's default. ELFORM 1 (the default),
 # polar: h = 1 mm stopped at 300; h = 0.75 mm 90.4 m/s at 300; h = 0.5 mm between 250 and
@@ -295,30 +296,28 @@
 #    300 -> 190.8 m/s (at h = 0.75 mm, coarse particles: 130.1 and 201.1), 200 m/s is stopped
 #    (rebound 16.4 m/s), v_bl 209.0 m/s; at h = 0.75 mm with 0.9375 mm particles 250 ->
 #    119.8 and 300 -> 177.9 m/s (130.1 and 201.1 with 1.25 mm), v_bl 200.0 m/s.
-# 6. **The brackets (the experiment's definition: the highest stopped and the lowest
-#    perforating shot) supersede the two- and three-point fits above**, which sat on their
-#    brackets' lower ends. ELFORM 2, 1.25 h particles: h = 1 mm **235-250 m/s** (mean 242.5,
-#    +31 %), h = 0.75 mm **225-237 m/s** (231, +25 %; at 225 the projectile was still
-#    slowing, 17.7 m/s at 0.15 ms, and counts as stopped), h = 0.5 mm **206-215 m/s**
-#    (210.5, +14 %). So the limit *does* fall steadily with h (by 11.5 and 20.5 m/s a
-#    0.25 mm step; the earlier "200.0 at 0.75 below 209.0 at 0.5" was the fits'), and it is
-#    not converged at 0.5 mm. **The 10 % goal (<= 203 m/s) is missed at the finest h**: 206
-#    m/s is stopped there (rebound 5.3 m/s; 240 cells eroded, 324 in the runs at 215-250).
-#    The fits on all runs of each h: h = 1 mm a 0.98, p 2, v_bl 237.4; h = 0.75 mm a 0.67,
-#    p 4.0 (the end of the fit's p range), v_bl 232.3; h = 0.5 mm a 0.76, p 2.6, **v_bl
-#    207.8 m/s (+12.6 %)**. Near the limit the residual velocity jumps (0 at 206, 60.1 at 215,
-#    97.7 at 225 m/s at 0.5 mm; 0 at 225, 82.7 at 237 at 0.75 mm): the plug of a shot
-#    just below the limit is nearly cut through, and the Recht-Ipson curve with its vertical tangent at
-#    v_bl fits such points only with a large p. The model was checked for a wrong term first
-#    (this round, none found): sigma* = -p / q~ with D3 < 0 (more ductile under pressure;
-#    ``tests/test_modified_johnson_cook.py`` now has the compressive path -1/3 too), the rate
-#    terms (1 + eps_dot / 5e-4 s^-1)^C and ^D4 (the plastic rate in the fracture strain), the
-#    heating XSI (1 - D) sigma~ dp / (rho CP) entering T* at the next step, D_dot = D_C /
-#    (p_f - p_d) dp and erosion of the cell at D = D_C at its first point (NUMFIP 1: the
-#    cell's internal energy to the eroded energy, its nodes kept as masses), the quarter's
-#    projectile mass 49.32 g (197.3 g), no friction (FS = FD = 0), the edge clamped in x, y
-#    and z. The one difference from Borvik's model left: the damage softens the deviator only,
-#    not the pressure.
+# 6. **The brackets (the experiment's definition: the highest stopped and the lowest perforating
+#    shot) supersede the two- and three-point fits above**, which sat on their brackets' lower ends.
+#    ELFORM 2, 1.25 h particles: h = 1 mm **235-250 m/s** (mean 242.5, +31 %), h = 0.75 mm **225-237
+#    m/s** (231, +25 %; at 225 the projectile was still slowing, 17.7 m/s at 0.15 ms, and counts as
+#    stopped), h = 0.5 mm **206-215 m/s** (210.5, +14 %). So the limit *does* fall steadily with h
+#    (by 11.5 and 20.5 m/s a 0.25 mm step; the earlier "200.0 at 0.75 below 209.0 at 0.5" was the
+#    fits'), and it is not converged at 0.5 mm. **The 10 % goal (<= 203 m/s) is missed at the finest
+#    h**: 206 m/s is stopped there (rebound 5.3 m/s; 240 cells eroded, 324 in the runs at 215-250).
+#    The fits on all runs of each h: h = 1 mm a 0.98, p 2, v_bl 237.4; h = 0.75 mm a 0.67, p 4.0
+#    (the end of the fit's p range), v_bl 232.3; h = 0.5 mm a 0.76, p 2.6, **v_bl 207.8 m/s (+12.6
+#    %)**. Near the limit the residual velocity jumps (0 at 206, 60.1 at 215, 97.7 at 225 m/s at 0.5
+#    mm; 0 at 225, 82.7 at 237 at 0.75 mm): the plug of a shot just below the limit is nearly cut
+#    through, and the Recht-Ipson curve with its vertical tangent at v_bl fits such points only with
+#    a large p. The model was checked for a wrong term first (this round, none found): sigma* = -p /
+#    q~ with D3 < 0 (more ductile under pressure; ``tests/test_modified_johnson_cook.py`` now has
+#    the compressive path -1/3 too), the rate terms (1 + eps_dot / 5e-4 s^-1)^C and ^D4 (the plastic
+#    rate in the fracture strain), the heating XSI (1 - D) sigma~ dp / (rho CP) entering T* at the
+#    next step, D_dot = D_C / (p_f - p_d) dp and erosion of the cell at D = D_C at its first point
+#    (NUMFIP 1: the cell's internal energy to the eroded energy, its nodes kept as masses), the
+#    quarter's projectile mass 49.32 g (197.3 g), no friction (FS = FD = 0), the edge clamped in x,
+#    y and z. The one difference from Borvik's model left: the damage softens the deviator only, not
+#    the pressure.
 #
 # The plot (``residual_velocity.png``; the 0.75 mm sweep, the finest with a stopped run, is
 # ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
