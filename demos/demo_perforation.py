@@ -206,6 +206,7 @@
 # | bracket | ELFORM 2, polar, dx 0.9375 | 0.75 | 225 | slow (17.7) | 112 | 3629 | 483 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 0.9375 | 0.75 | 237 | 82.7 | 136 | 3642 | 410 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 206 | stopped (5.3) | 240 | 7070 | 1274 s | 1.0000 |
+# | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 210 | 43.8 | 312 | 6991 | 1682 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 215 | 60.1 | 324 | 5851 | 1555 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 225 | 97.7 | 324 | 6032 | 952 s | 1.0000 |
 #
@@ -215,10 +216,10 @@
 # need for the h = 0.75 and 0.5 mm rows.
 #
 # The "bracket" runs (08:17-09:50 UTC, load 2-6, one or two of them at once, ``--end-time
-# 0.15``, 0.18 at 206 m/s; every one at the default spacing 1.25 h) narrow the brackets,
+# 0.15``, 0.18 at 206 and 210 m/s; every one at the default spacing 1.25 h) narrow the brackets,
 # point 6. Commands: ``python demos/demo_perforation.py --speeds V --h H --elform 2
 # --end-time T --out D`` (D holding the earlier runs of that h), then ``--speeds
-# 200,206,215,225,250,300 --h 0.5 --elform 2 --reuse --out D`` (h 0.75: 200,225,237,250,300;
+# 200,206,210,215,225,250,300 --h 0.5 --elform 2 --reuse --out D`` (h 0.75: 200,225,237,250,300;
 # h 1: 200,235,250,300).
 #
 # ``--end-time 0.15`` for the 250 and 300 m/s ELFORM 2 polar runs and the QM 0.01 run (the
@@ -262,7 +263,7 @@
 #    falling towards the experiment with h (1.25 mm particles). At h = 0.5 mm the ELFORM 2
 #    plate with those particles was stopped by the contact check at the first impact; point
 #    5 gives the cause (the particles' spacing) and the runs with the spacing rule. **Not the
-#    default**: its brackets with the rule are +22 to +28 % at h = 0.75 mm and +12 to +17 %
+#    default**: its brackets with the rule are +22 to +28 % at h = 0.75 mm and +12 to +14 %
 #    at 0.5 mm (point 6; the earlier fits said +8.4 and +13.3 %).
 # 3. **The projectile's lattice** was what stopped every h = 0.5 mm run below 350 m/s: the
 #    cubic lattice's corner particle (id 1000038, at r 9.88 mm, past R - dx/2) was at
@@ -274,7 +275,7 @@
 #    nose goes through at 300 m/s (90.4) where the cubic one was stopped.
 # 4. With the default deck (ELFORM 1, polar) the limit lies in 250-300 m/s at h = 0.5 mm
 #    (+36 to +63 %), above 300 at h = 1. **The 10 % goal is still missed**; the nearest is
-#    ELFORM 2 with the spacing rule of point 5: 206-215 m/s at h = 0.5 mm (point 6).
+#    ELFORM 2 with the spacing rule of point 5: 206-210 m/s at h = 0.5 mm (point 6).
 # 5. **The ELFORM 2 stop at h = 0.5 mm was the projectile's spacing against the plate's
 #    cells, not the element.** The contact (nodes to surface) holds the plate's surface at
 #    the particles only. With 1.25 mm particles on 0.5 mm cells (2.5 h) the top nodes between
@@ -300,24 +301,24 @@
 #    shot) supersede the two- and three-point fits above**, which sat on their brackets' lower ends.
 #    ELFORM 2, 1.25 h particles: h = 1 mm **235-250 m/s** (mean 242.5, +31 %), h = 0.75 mm **225-237
 #    m/s** (231, +25 %; at 225 the projectile was still slowing, 17.7 m/s at 0.15 ms, and counts as
-#    stopped), h = 0.5 mm **206-215 m/s** (210.5, +14 %). So the limit *does* fall steadily with h
-#    (by 11.5 and 20.5 m/s a 0.25 mm step; the earlier "200.0 at 0.75 below 209.0 at 0.5" was the
+#    stopped), h = 0.5 mm **206-210 m/s** (208, +12.7 %). So the limit *does* fall steadily with h
+#    (by 11.5 and 23 m/s a 0.25 mm step; the earlier "200.0 at 0.75 below 209.0 at 0.5" was the
 #    fits'), and it is not converged at 0.5 mm. **The 10 % goal (<= 203 m/s) is missed at the finest
-#    h**: 206 m/s is stopped there (rebound 5.3 m/s; 240 cells eroded, 324 in the runs at 215-250).
-#    The fits on all runs of each h: h = 1 mm a 0.98, p 2, v_bl 237.4; h = 0.75 mm a 0.67, p 4.0
-#    (the end of the fit's p range), v_bl 232.3; h = 0.5 mm a 0.76, p 2.6, **v_bl 207.8 m/s (+12.6
-#    %)**. Near the limit the residual velocity jumps (0 at 206, 60.1 at 215, 97.7 at 225 m/s at 0.5
-#    mm; 0 at 225, 82.7 at 237 at 0.75 mm): the plug of a shot just below the limit is nearly cut
-#    through, and the Recht-Ipson curve with its vertical tangent at v_bl fits such points only with
-#    a large p. The model was checked for a wrong term first (this round, none found): sigma* = -p /
-#    q~ with D3 < 0 (more ductile under pressure; ``tests/test_modified_johnson_cook.py`` now has
-#    the compressive path -1/3 too), the rate terms (1 + eps_dot / 5e-4 s^-1)^C and ^D4 (the plastic
-#    rate in the fracture strain), the heating XSI (1 - D) sigma~ dp / (rho CP) entering T* at the
-#    next step, D_dot = D_C / (p_f - p_d) dp and erosion of the cell at D = D_C at its first point
-#    (NUMFIP 1: the cell's internal energy to the eroded energy, its nodes kept as masses), the
-#    quarter's projectile mass 49.32 g (197.3 g), no friction (FS = FD = 0), the edge clamped in x,
-#    y and z. The one difference from Borvik's model left: the damage softens the deviator only, not
-#    the pressure.
+#    h**: 206 m/s is stopped there (rebound 5.3 m/s; 240 cells eroded, 312-324 in the runs at
+#    210-250). The fits on all runs of each h: h = 1 mm a 0.98, p 2, v_bl 237.4; h = 0.75 mm a 0.67,
+#    p 4.0 (the end of the fit's p range), v_bl 232.3; h = 0.5 mm (seven runs) a 0.77, p 2.5, **v_bl
+#    206.8 m/s (+12.1 %)**. Near the limit the residual velocity jumps (0 at 206, 43.8 at 210, 60.1
+#    at 215, 97.7 at 225 m/s at 0.5 mm; 0 at 225, 82.7 at 237 at 0.75 mm): the plug of a shot just
+#    below the limit is nearly cut through, and the Recht-Ipson curve with its vertical tangent at
+#    v_bl fits such points only with a large p. The model was checked for a wrong term first (this
+#    round, none found): sigma* = -p / q~ with D3 < 0 (more ductile under pressure;
+#    ``tests/test_modified_johnson_cook.py`` now has the compressive path -1/3 too), the rate terms
+#    (1 + eps_dot / 5e-4 s^-1)^C and ^D4 (the plastic rate in the fracture strain), the heating XSI
+#    (1 - D) sigma~ dp / (rho CP) entering T* at the next step, D_dot = D_C / (p_f - p_d) dp and
+#    erosion of the cell at D = D_C at its first point (NUMFIP 1: the cell's internal energy to the
+#    eroded energy, its nodes kept as masses), the quarter's projectile mass 49.32 g (197.3 g), no
+#    friction (FS = FD = 0), the edge clamped in x, y and z. The one difference from Borvik's model
+#    left: the damage softens the deviator only, not the pressure.
 #
 # The plot (``residual_velocity.png``; the 0.75 mm sweep, the finest with a stopped run, is
 # ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
