@@ -209,6 +209,8 @@
 # | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 210 | 43.8 | 312 | 6991 | 1682 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 215 | 60.1 | 324 | 5851 | 1555 s | 1.0000 |
 # | bracket | ELFORM 2, polar, dx 0.625 | 0.5 | 225 | 97.7 | 324 | 6032 | 952 s | 1.0000 |
+# | spacing | ELFORM 1, polar, dx 0.9375 | 0.75 | 250 | stopped (29.1) | 8 | 5177 | 153 s | 1.0003 |
+# | spacing | ELFORM 1, polar, dx 0.9375 | 0.75 | 300 | 97.3 | 136 | 5766 | 303 s | 1.0003 |
 #
 # The dx 0.9375 and 0.625 runs (06:00-07:20 UTC, load 3-7, ``--end-time 0.1``, 0.15 at 200 m/s: the
 # projectile flies freely from 0.075 ms at 250 m/s) are the default spacing's; every run
@@ -220,7 +222,9 @@
 # point 6. Commands: ``python demos/demo_perforation.py --speeds V --h H --elform 2
 # --end-time T --out D`` (D holding the earlier runs of that h), then ``--speeds
 # 200,206,210,215,225,250,300 --h 0.5 --elform 2 --reuse --out D`` (h 0.75: 200,225,237,250,300;
-# h 1: 200,235,250,300).
+# h 1: 200,235,250,300). The two ELFORM 1 rows (the deck's default, 09:50-10:00, ``--speeds V
+# --h 0.75 --end-time 0.2``): at the spacing rule the default deck's limit at h = 0.75 mm lies in
+# 250-300 m/s (with 1.25 mm particles 300 gave 90.4); not rerun at 0.5 mm.
 #
 # ``--end-time 0.15`` for the 250 and 300 m/s ELFORM 2 polar runs and the QM 0.01 run (the
 # projectile flies freely from 0.11 ms), 0.2 for h = 0.75 mm at 200 m/s and h = 0.5 mm at
