@@ -2,6 +2,9 @@
 
 - The modules of the longest tests are collected first (see ``LONG_MODULES``).
 - Serial-only tests are skipped when run on more than one rank.
+- Tests marked ``comm_free`` (modules that create no communicator, part or mesh: kernels,
+  material points, the keyword reader) run once under ``mpiexec``, on one rank each in turn,
+  instead of the same computation on every rank (see ``_share_comm_free``).
 - Every test runs with the current folder in pytest's temporary tree (one folder, the same on
   every rank), so nothing a test or the library writes relative to the current folder (a
   ``Simulation`` without ``Output`` that goes unstable writes ``fenics_sph_out/``) lands in the
@@ -85,6 +88,22 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "serial" in item.keywords:
             item.add_marker(skip)
+    _share_comm_free(items, MPI.COMM_WORLD)
+
+
+def _share_comm_free(items: list[pytest.Item], comm: MPI.Comm) -> None:
+    """Under mpiexec, give the k-th ``comm_free`` test to rank k mod size; the others skip it.
+
+    Such a test computes the same on every rank: run on all of them, the MPI pass paid its
+    time once per rank (the keyword fuzzing alone 12 s a rank). The collection order is the
+    same on every rank, so each test runs exactly once. A test marked so by mistake that calls
+    a collective hangs on its rank until the pass's timeout: the mark is checked by the run.
+    """
+    shared = [it for it in items if "comm_free" in it.keywords and "serial" not in it.keywords]
+    for k, item in enumerate(shared):
+        owner = k % comm.size
+        if owner != comm.rank:
+            item.add_marker(pytest.mark.skip(reason=f"comm-free test: rank {owner} runs it"))
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -25,6 +25,9 @@ from fenics_sph.analytic import (
     taylor_dynamic_yield_stress,
 )
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 GAMMA = 1.4
 
 # Toro (2009) Table 4.1 (data) and Table 4.2 (exact p*, u*), quoted to the digits he prints.

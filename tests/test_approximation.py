@@ -23,6 +23,9 @@ from fenics_sph.sph.kernels import CUBIC_SPLINE, QUINTIC_SPLINE, WENDLAND_C2, Ke
 from fenics_sph.sph.neighbours import NeighbourList, NeighbourMode, build_neighbours
 from fenics_sph.sph.particles import ParticleSet
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 EPS = np.finfo(float).eps
 DIMS = [1, 2, 3]
 PLAIN = [Formulation.GATHER, Formulation.AVERAGED]

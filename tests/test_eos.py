@@ -16,6 +16,9 @@ from fenics_sph.materials import (
     pressure_all,
 )
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 RTOL = 1.0e3 * np.finfo(float).eps  # a few hundred round-offs through the polynomials
 
 # copper (Steinberg): RO, C, S1, GAMMA0, A in SI units

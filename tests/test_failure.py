@@ -23,6 +23,9 @@ from fenics_sph.materials.failure import (
     principal_stress_max,
 )
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 RHO0 = 7850.0
 G = 80.0e9
 A = 490.0e6

@@ -17,6 +17,9 @@ from fenics_sph.sph.kernels import (
     get_kernel,
 )
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 KERNELS = [CUBIC_SPLINE, QUINTIC_SPLINE, WENDLAND_C2]
 DIMS = [1, 2, 3]
 EPS = np.finfo(float).eps

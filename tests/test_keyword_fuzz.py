@@ -19,6 +19,9 @@ from hypothesis import strategies as st
 
 from fenics_sph.keyword import Deck, KeywordError, parse_deck
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 DECKS = Path(__file__).parent / "data" / "decks"
 LOCAL = Path(__file__).parent / "data" / "decks"
 

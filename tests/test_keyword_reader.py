@@ -27,6 +27,9 @@ from fenics_sph.keyword.cards import KEYWORDS
 from fenics_sph.keyword.errors import UnresolvedReferenceWarning
 from fenics_sph.keyword.lexer import format_float, parse_float, split_card
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 DECKS = Path(__file__).parent / "data" / "decks"
 LOCAL = Path(__file__).parent / "data" / "decks"
 EPS = np.finfo(float).eps

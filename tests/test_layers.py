@@ -13,6 +13,9 @@ from pathlib import Path
 
 import pytest
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 PACKAGE = Path(__file__).resolve().parents[1] / "fenics_sph"
 
 #: layer of each top-level part of the package: a module imports only lower layers and its own

@@ -18,6 +18,9 @@ from fenics_sph.sph.neighbours import (
     spatial_order,
 )
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 MODES = [NeighbourMode.GATHER, NeighbourMode.SYMMETRIC]
 
 

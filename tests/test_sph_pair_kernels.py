@@ -10,6 +10,9 @@ from fenics_sph.sph import _dynamics_kernels as K
 from fenics_sph.sph.kernels import CUBIC_SPLINE
 from fenics_sph.sph.neighbours import NeighbourMode, build_neighbours
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 
 def cloud(dim: int, seed: int = 3):
     """A jittered lattice with varying h, random velocities, some ghosts and inactive particles."""

@@ -23,6 +23,9 @@ from fenics_sph.materials import (
     update_stress_all_work,
 )
 
+#: no communicator, part or mesh here: under mpiexec one rank runs each test (conftest)
+pytestmark = pytest.mark.comm_free
+
 RHO0 = 7850.0
 E, PR, SIGY, ETAN = 210.0e9, 0.3, 250.0e6, 2.0e9
 G = E / (2.0 * (1.0 + PR))
