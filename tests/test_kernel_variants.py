@@ -89,3 +89,38 @@ def test_the_serial_variant_loads_from_the_cache_in_a_new_process(tmp_path):
 
     assert run() == ["0", "1", "True"]  # compiled, only the serial variant
     assert run() == ["1", "0", "True"]  # loaded from the cache
+
+
+@pytest.mark.parametrize("element", ["SELECTIVE_REDUCED", "FULL"])
+def test_fully_integrated_bricks_count_their_work_in_cells_and_nodes(element, monkeypatch):
+    """ELFORM 2 / -2: the kernel's variant follows the part's cells and nodes, as for ELFORM 1.
+
+    Their point arrays have 8 rows a hexahedron; measured by them, a part of 512 cells ran,
+    and on its first run compiled, the parallel variant (20 s of compile on a loaded host, and
+    no faster on the one thread a part below ``FE_PARALLEL_MIN`` cells gets).
+    """
+    from mpi4py import MPI
+
+    import dolfinx
+    from fem_helpers import distort
+
+    from fenics_sph.fem import SolidPart, _kernels
+    from fenics_sph.fem.solid import ElementFormulation
+    from fenics_sph.materials import Elastic
+
+    msh = dolfinx.mesh.create_box(MPI.COMM_SELF, [[0, 0, 0], [1, 1, 1]], [8, 8, 8],
+                                  dolfinx.mesh.CellType.hexahedron)  # fmt: skip
+    distort(msh, 0.05)
+    part = SolidPart(msh, Elastic(7800.0, e=2.0e11, pr=0.3), element=ElementFormulation[element])
+    kernel = _kernels.hex8_step
+    nodes, cells = part.x.shape[0], part._kcells.shape[0]
+    points = part.point_stress[0].shape[0]
+    assert max(nodes, cells) < _kernels.FE_PARALLEL_MIN <= points  # the case of the bug
+    sizes: list[int] = []
+    variant = kernel.variant
+    monkeypatch.setattr(kernel, "variant", lambda n: sizes.append(n) or variant(n))
+    part.v[:] = np.random.default_rng(5).standard_normal(part.v.shape)
+    part.compute_forces(1.0e-7, 1.0e-7)
+    assert sizes == [max(nodes, cells)]
+    assert variant(sizes[0]) is kernel.serial
+    assert np.isfinite(part.f).all() and np.abs(part.f).max() > 0.0

@@ -605,8 +605,12 @@ class SolidPart(_NodalPart):
             selective, s, p, e, hist, c, rate, self._q1, self._q2, fbuf, self._err, self._faces,
             self._dtmin, self._dtcell,
         )  # fmt: skip
+        # the work size in cells or nodes, as FE_PARALLEL_MIN counts it (the largest leading
+        # dimension of the arguments would be the points, 8 a hexahedron: a part of 512 cells
+        # ran, and on a first run compiled, the parallel variant, no faster on its one thread)
+        work = max(self._x.shape[0], kcells.shape[0])
         if not self._is_hex:
-            return _kernels.full_step(*args)  # type: ignore[no-any-return]
+            return _kernels.full_step.variant(work)(*args)  # type: ignore[no-any-return]
         nt = fbuf.shape[0]
         if self._work8.shape[0] != nt:  # the kernel's scratch, allocated here (not in it)
             self._work8 = np.zeros((nt, _kernels.HEX8_WORK))
@@ -617,7 +621,7 @@ class SolidPart(_NodalPart):
             strength = getattr(self.material, "strength", self.material)
             self._lanes = getattr(strength, "update_lanes", point_lanes)
             self._lanes_addr = function_address(self._lanes, LANE_SIGNATURE)
-        return _kernels.hex8_step(  # type: ignore[no-any-return]
+        return _kernels.hex8_step.variant(work)(  # type: ignore[no-any-return]
             *args, self._work8, self._lanes8, self._hlanes8, self._lanes_addr
         )
 
