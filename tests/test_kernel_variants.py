@@ -124,3 +124,82 @@ def test_fully_integrated_bricks_count_their_work_in_cells_and_nodes(element, mo
     assert sizes == [max(nodes, cells)]
     assert variant(sizes[0]) is kernel.serial
     assert np.isfinite(part.f).all() and np.abs(part.f).max() > 0.0
+
+
+def _only(monkeypatch: pytest.MonkeyPatch, kernels, parallel: bool) -> None:
+    """These kernels run one variant whatever the work size; the others as set."""
+    for kernel in kernels:
+        monkeypatch.setattr(
+            kernel, "variant", lambda n, k=kernel: k.parallel if parallel else k.serial
+        )
+
+
+def test_one_point_bricks_on_two_threads_give_the_serial_forces(all_threads, monkeypatch):
+    """hex1_step's parallel variant on every thread: each thread's force buffer, the reduction
+    and the energy sums give the serial variant's forces and energies to round-off (a race or a
+    buffer a thread shares would not). The suite otherwise runs it on one thread only."""
+    from mpi4py import MPI
+
+    import dolfinx
+    from fem_helpers import distort
+
+    from fenics_sph.fem import SolidPart, _kernels
+    from fenics_sph.materials.strength import PlasticKinematic
+
+    assert all_threads >= 2, "needs NUMBA_NUM_THREADS >= 2"
+    # 16^3 cells: a part below fem._nodal.SERIAL_CELLS runs its kernels on one thread
+    msh = dolfinx.mesh.create_box(MPI.COMM_SELF, [[0, 0, 0], [1, 1, 1]], [16, 16, 16],
+                                  dolfinx.mesh.CellType.hexahedron)  # fmt: skip
+    distort(msh, 0.02)
+    v = np.random.default_rng(9).standard_normal((msh.geometry.x.shape[0], 3))
+
+    def forces() -> tuple[np.ndarray, dict[str, float]]:
+        part = SolidPart(msh, PlasticKinematic(7800.0, e=2.0e11, pr=0.3, sigy=2.0e8, etan=1e9))
+        part.v[:] = v[: part.v.shape[0]]
+        for _ in range(3):  # the stress and hourglass state advance, then the forces
+            part.compute_forces(0.0, 1.0e-6)
+        return part.f.copy(), dict(part._energy)
+
+    _only(monkeypatch, [_kernels.hex1_step], parallel=False)
+    f_serial, e_serial = forces()
+    _only(monkeypatch, [_kernels.hex1_step], parallel=True)
+    f_par, e_par = forces()
+    scale = np.abs(f_serial).max()
+    assert scale > 0.0
+    np.testing.assert_allclose(f_par, f_serial, rtol=0.0, atol=1e-12 * scale)
+    for key, value in e_serial.items():
+        assert e_par[key] == pytest.approx(value, rel=1e-12, abs=1e-300), key
+
+
+def test_sph_force_and_gradient_passes_on_two_threads_give_the_serial_state(
+    all_threads, monkeypatch
+):
+    """The SPH velocity-gradient and force passes in their parallel variants on every thread:
+    each thread's slice of the scratch and the reduction give the serial state to round-off
+    after a few steps of a compressed elastic block (the suite runs them on one thread only)."""
+    from mpi4py import MPI
+
+    from fenics_sph.materials.strength import Elastic, Material
+    from fenics_sph.simulation import Simulation
+    from fenics_sph.sph import _dynamics_kernels as dk
+    from fenics_sph.sph.generators import box
+    from fenics_sph.sph.part import SPHPart
+
+    assert all_threads >= 2, "needs NUMBA_NUM_THREADS >= 2"
+
+    def state() -> tuple[np.ndarray, np.ndarray]:
+        ps = box((0.0, 0.0, 0.0), (0.1, 0.1, 0.1), dx=0.01, density=1000.0)
+        ps.v[:] = -0.05 * (ps.x - 0.05)  # a uniform compression
+        part = SPHPart(ps, Material(Elastic(1000.0, e=1.0e6, pr=0.3)))
+        Simulation([part], comm=MPI.COMM_SELF, progress=False).run(1e9, max_steps=5)
+        n = part.n_owned
+        return part.ps.x[:n].copy(), part.ps.s[:n].copy()
+
+    passes = [*dk._FORCES.values(), *dk._VELOCITY_GRADIENT.values()]
+    _only(monkeypatch, passes, parallel=False)
+    x_serial, s_serial = state()
+    _only(monkeypatch, passes, parallel=True)
+    x_par, s_par = state()
+    assert np.abs(s_serial).max() > 0.0
+    np.testing.assert_allclose(x_par, x_serial, rtol=0.0, atol=1e-13)
+    np.testing.assert_allclose(s_par, s_serial, rtol=0.0, atol=1e-10 * np.abs(s_serial).max())
