@@ -146,7 +146,8 @@ def test_one_point_bricks_on_two_threads_give_the_serial_forces(all_threads, mon
     from fenics_sph.fem import SolidPart, _kernels
     from fenics_sph.materials.strength import PlasticKinematic
 
-    assert all_threads >= 2, "needs NUMBA_NUM_THREADS >= 2"
+    if all_threads < 2:
+        pytest.skip("needs two Numba threads (NUMBA_NUM_THREADS >= 2)")
     # 16^3 cells: a part below fem._nodal.SERIAL_CELLS runs its kernels on one thread
     msh = dolfinx.mesh.create_box(MPI.COMM_SELF, [[0, 0, 0], [1, 1, 1]], [16, 16, 16],
                                   dolfinx.mesh.CellType.hexahedron)  # fmt: skip
@@ -185,7 +186,8 @@ def test_sph_force_and_gradient_passes_on_two_threads_give_the_serial_state(
     from fenics_sph.sph.generators import box
     from fenics_sph.sph.part import SPHPart
 
-    assert all_threads >= 2, "needs NUMBA_NUM_THREADS >= 2"
+    if all_threads < 2:
+        pytest.skip("needs two Numba threads (NUMBA_NUM_THREADS >= 2)")
 
     def state() -> tuple[np.ndarray, np.ndarray]:
         ps = box((0.0, 0.0, 0.0), (0.1, 0.1, 0.1), dx=0.01, density=1000.0)
