@@ -4,8 +4,11 @@
   pressed on it moves as the same block with ``*BOUNDARY_SPH_SYMMETRY_PLANE``, particle for
   particle, to round-off;
 * it is unilateral: an elastic column (PR 0, exactly 1D) that arrives at the wall leaves it
-  after the time 2 L / c the wave takes to the free end and back, at its arrival speed, with
-  the energy ratio near 1; the reference plane of a body that arrives later is its face;
+  after the time 2 L / c the wave takes to the free end and back, at about its arrival speed,
+  with the energy ratio within 1e-3, at two spacings, the same on every number of ranks; the
+  reference plane of a body that arrives later is its face;
+* it never pulls and never lets go under compression: a column standing on it under gravity
+  stays, and the wall's reactions carry its weight;
 * a deck's ``*RIGIDWALL_PLANAR`` gets the images with a FORM 8 part and ``info`` says that this
   differs from LS-DYNA's stonewall; a wall with friction stays a stonewall (info says why);
 * a checkpoint of a part on the wall continues exactly.
@@ -62,32 +65,103 @@ def test_pressed_block_is_the_symmetry_plane():
     assert ew["wall"] == 0.0  # the stonewall on the centres never acted
 
 
-def test_column_arrives_and_leaves():
-    """A 1D elastic column arrives 3 mm from the wall, is held 2 L / c and leaves at v0."""
-    dx, length, v0, gap0 = 0.01, 0.08, 10.0, 0.003
-    ps = box([0.0, 0.0, gap0], [0.04, 0.04, gap0 + length], dx=dx, density=RHO)
+def _column(dx: float, v0: float, gap0: float, e: float = E, rho: float = RHO):
+    """An elastic column (PR 0: exactly 1D) of length 80 mm and 4 x 4 particles across."""
+    length = 0.08
+    ps = box([0.0, 0.0, gap0], [4 * dx, 4 * dx, gap0 + length], dx=dx, density=rho)
     ps.v[:, 2] = -v0
-    part = TotalLagrangianSPHPart(ps, Material(Elastic(RHO, e=E, pr=0.0)),
+    part = TotalLagrangianSPHPart(ps, Material(Elastic(rho, e=e, pr=0.0)),
                                   viscosity=ArtificialViscosity.none(), walls=[WALL])  # fmt: skip
-    part.wall_filter = 0.0  # the traction as it is (no ringing to filter in 1D)
+    return part, length
+
+
+def _run_whole_steps(sim: Simulation, t_end: float) -> None:
+    """Run past ``t_end`` in whole steps (a last step cut to an end time changes the leapfrog's
+    kinetic energy: the energy ratio of that step is not the run's)."""
+    while sim.t < t_end:
+        sim.run(np.inf, max_steps=20)
+
+
+def _bounce(dx: float, comm: MPI.Comm = MPI.COMM_SELF, wall_filter: float = 0.0):
+    """The column thrown at 20 m/s from 2 mm: (part, arrival and release times, speed after
+    the bounce / v0, the energy ratios of every step, the step)."""
+    v0, gap0 = 20.0, 0.002
+    part, length = _column(dx, v0, gap0)
+    part.wall_filter = wall_filter
     # the reference plane of a body that arrives later is its face
     images = part._X[part.n_owned :]
-    src = part._src
-    np.testing.assert_allclose(images[:, 2], 2.0 * gap0 - part.X[src, 2], atol=1e-15)
+    np.testing.assert_allclose(images[:, 2], 2.0 * gap0 - part.X[part._src, 2], atol=1e-15)
     assert not part.wall_contact.any()
-    sim = Simulation([part], comm=MPI.COMM_SELF, progress=False, walls=[WALL])
-    c = np.sqrt(E / RHO)
+    sim = Simulation([part], comm=comm, progress=False, walls=[WALL])
     held: list[float] = []
     ratios: list[float] = []
     sim.add_callback(lambda s: (held.append(s.t) if part.wall_contact.any() else None,
                                 ratios.append(s.energies()["energy_ratio"])))  # fmt: skip
-    sim.run(gap0 / v0 + 1.5 * 2.0 * length / c)
-    assert held[0] == pytest.approx(gap0 / v0, abs=2.0 * sim.dt)
-    assert held[-1] - held[0] == pytest.approx(2.0 * length / c, rel=0.03)
-    assert not part.wall_contact.any()
+    _run_whole_steps(sim, gap0 / v0 + 1.5 * 2.0 * length / np.sqrt(E / RHO))
     vz = float(part.m @ part.v[:, 2] / part.m.sum())
-    assert vz == pytest.approx(v0, rel=0.1)  # a bilateral plane would hold it, a bonded wall too
-    assert max(ratios) < 1.005 and min(ratios) > 0.995
+    return part, (held[0] - gap0 / v0, held[-1] - held[0]), vz / v0, np.array(ratios), sim.dt
+
+
+def test_column_bounces_off():
+    """A column arrives at 20 m/s, is held 2 L / c and leaves at about v0, at two spacings.
+
+    Released at the tensile reaction: held 2 L / c within 2 % (measured +0.5 / +0.5 % at dx 5 /
+    2.5 mm); the speed after it 0.935 / 0.958 v0 (the rest rings in the column: the lattice's
+    dispersion), the deficit falling with dx; the energy ratio within 1e-3 at every step
+    (measured 5.6e-4 / 2.4e-4; a flag's switch under the stress of one step costs, 3e-3 at dx
+    10 mm). The diagnostic filter (``wall_filter`` 10) holds it 1.37 / 1.22 x 2 L / c and lets
+    it go at 0.24 / 0.54 v0."""
+    c, length = np.sqrt(E / RHO), 0.08
+    deficits = []
+    for dx in (0.005, 0.0025):
+        part, (arrival, held), speed, ratios, dt = _bounce(dx)
+        assert arrival == pytest.approx(0.0, abs=2.0 * dt)
+        assert held == pytest.approx(2.0 * length / c, rel=0.02), dx
+        assert not part.wall_contact.any()
+        assert speed > 0.92, dx  # a bilateral plane would hold it, a bonded wall too
+        deficits.append(1.0 - speed)
+        assert np.abs(ratios - 1.0).max() < 1e-3, dx
+    assert deficits[1] < 0.8 * deficits[0]
+    _, (_, held), speed, _, _ = _bounce(0.005, wall_filter=10.0)
+    assert held > 1.2 * 2.0 * length / c and speed < 0.5
+
+
+def test_column_bounce_on_ranks():
+    """The part is replicated: the driver on every rank gives the one-rank run to round-off."""
+    one, *_ = _bounce(0.005, comm=MPI.COMM_SELF)
+    world, *_ = _bounce(0.005, comm=MPI.COMM_WORLD)
+    np.testing.assert_array_equal(world.x, one.x)
+    np.testing.assert_array_equal(world.v, one.v)
+    assert world.contact_switches == one.contact_switches == 2 * world._held.size
+
+
+def test_column_pressed_by_gravity_stays():
+    """A soft column standing on the wall in its static state under gravity is held, never
+    released, every held particle pushed, and the wall's reactions carry its weight
+    (sigma_zz = -rho g (L - z) at rest: its face pushes rho g L, 785 Pa, against the
+    tolerance of 1e-6 E = 1 Pa)."""
+    rho, e, g, dx = 1000.0, 1.0e6, 9.81, 0.01
+    part, length = _column(dx, 0.0, 0.0, e=e, rho=rho)
+    assert part.wall_contact.sum() == part._held.size == 32  # it starts on the wall
+    z = part.X[:, 2]
+    part.x[:, 2] = z - rho * g / e * (length * z - 0.5 * z * z)  # u of the static column
+    sim = Simulation([part], comm=MPI.COMM_SELF, progress=False, walls=[WALL],
+                     gravity=(0.0, 0.0, -g))  # fmt: skip
+    weight = float(part.m.sum()) * g
+    loads: list[float] = []
+    least: list[float] = []
+    sim.add_callback(
+        lambda s: (
+            loads.append(float(part.wall_reaction.sum())),
+            least.append(float(part.wall_reaction[part._held].min())),
+        )
+    )
+    _run_whole_steps(sim, 3.0 * 2.0 * length / np.sqrt(e / rho))
+    assert part.contact_switches == 0 and part.wall_contact.sum() == 32
+    assert min(least) > 0.0  # every held particle is pushed, at every step
+    # the lattice's static state is not the continuum's: the load rings (0.38 - 1.61 x the
+    # weight, measured), its mean is the weight
+    assert np.mean(loads) == pytest.approx(weight, rel=0.01)
 
 
 def _deck(fric: float = 0.0) -> str:

@@ -62,13 +62,22 @@ here as the backstop on the centres). The wall completes that support:
 * contact: a particle comes into contact when the surface point of the reference plane below
   it, x_i - d_i F_i n (d_i its reference distance to the plane), reaches the wall while moving
   towards it; then its images mirror its own surface and its F does not jump. It is released
-  when the wall would pull it: the normal stress n . sigma n, averaged over ``wall_filter``
-  (10) times the time a P wave takes across the kernel's support, is tensile. The average is
-  what holds the face of an impact: the face layer rings against its images (the bilateral
-  plane's copper face at dx 0.8 mm: n . sigma n between -5 and +5 GPa over the first 3 us,
-  the whole face tensile at 1.5 us while the bar still pushes); a release lags by up to that
-  time (an elastic column that bounces off needs ``wall_filter = 0``). A released particle
-  comes into contact again only after its surface point has left the wall;
+  as soon as the wall would pull it (a frictionless unilateral wall, the Signorini
+  condition): when the wall's reaction on it is tensile, the normal force R_i = -dE_i/d delta
+  its own energy E_i = V0_i W(F_i) feels when the wall moves by delta (its images by 2 delta):
+  R_i = 2 n . sum_g V0_i V0_g P_i g_ig over its images g (:attr:`wall_reaction`; compression
+  > 0; summed over the particles, the force on the wall). Whether the particle moves is not
+  asked: a particle whose neighbours have left is pulled while it still drifts towards the
+  wall (requiring "and moving away" held a bouncing column 40 mm wide at dx 5 mm 4 % too long,
+  its corner particles pulled while drifting in at 0.1 m/s). A released particle
+  comes into contact again only after its surface point has left the wall. This releases an
+  impact face that rings: a discrete face layer hitting its images rebounds (the copper
+  Taylor face at dx 0.8 mm, 227 m/s: stopped after 0.5 us, moving off at +83 m/s at 0.8 us with
+  the second layer, tensile at 0.95 us), and the wall lets it go, as a unilateral wall must;
+  ``wall_filter > 0`` (a diagnostic) holds it instead while the normal stress n . sigma n,
+  averaged over ``wall_filter`` times the time a P wave takes across the kernel's support, is
+  compressive: a bilateral plane through the ringing, which makes a bouncing column leave
+  late and slow;
 * pairs: a row in contact fits F (and dF/dt) to all its reference neighbours, the images
   among them, with gradients renormalized on that set; a row not in contact to its real
   neighbours only, renormalized on them (the free surface's). Both gradient sets are made
@@ -370,8 +379,9 @@ class TotalLagrangianSPHPart:
         #: effective plastic strain above which a pair's hourglass control is viscous
         #: (LAMMPS-SMD ``smd/tlsph``'s threshold 1e-3; ``inf`` keeps the elastic spring always)
         self.hourglass_plastic_strain = 1.0e-3
-        #: the wall's traction filter: the time constant in P-wave transits of the support
-        self.wall_filter = 10.0
+        #: the wall's release: 0 at the tensile reaction (a unilateral wall), > 0 a diagnostic:
+        #: the normal stress averaged over that many P-wave transits of the support (see module)
+        self.wall_filter = 0.0
         self.ps = ps
         self.dim = ps.dim
         n = ps.n  # the rows: the particles, then their images
@@ -747,6 +757,15 @@ class TotalLagrangianSPHPart:
         x3 = np.zeros((self._n, 3))
         x3[:, : self.dim] = self._X[: self._n]
         self._dref = (x3 @ self._wall["n"] - self._wall["c"])[self._held]
+        # the held particles' own pairs with the images (their energy's dependence on the wall,
+        # :attr:`wall_reaction`) with the gradients of the fit in contact
+        loc = np.full(nrow, -1, np.int64)
+        loc[self._held] = np.arange(self._held.size)
+        own = self._cross[loc[self._cross_rows] >= 0]
+        self._rx_rows = rows[own]
+        self._rx_loc = loc[self._rx_rows]
+        self._rx_g = self._g[own].copy()
+        self._rx_w = self.vol0[self._rx_rows] * self.vol0[self.indices[own]]
 
     def _select_pair_data(self) -> None:
         """The working pair data of the band rows from their contact flags (see above)."""
@@ -779,11 +798,13 @@ class TotalLagrangianSPHPart:
         the reference state, and a step moves the surface by far more) while moving towards
         it; then its images mirror its own surface (x_g - x_i = -2 gap n against X_g - X_i =
         -2 d_i n, so F_nn = gap / d_i, the F it had to first order). It stays in contact while
-        the wall pushes it: normal stress n . sigma n <= 0; in tension it is released and its
-        support is the free surface's again (unilateral, the Signorini condition). The tension
-        test allows 1e-6 E (a strain of 1e-6, a thousandth of a metal's yield strain): the
-        round-off of a stress, e.g. the EOS's p(rho) of a lattice density (-1.4e-7 Pa for a
-        steel block), must not release a particle resting on the wall. A released particle
+        the wall pushes it: its reaction :attr:`wall_reaction` R_i >= 0 (with ``wall_filter``
+        > 0: the averaged normal stress n . sigma n <= 0); when the wall would pull it, it is
+        released and its support is the free surface's again (unilateral, the Signorini
+        condition). The tension test allows 1e-6 E times the particle's cross-section V0^(2/3)
+        (a stress of a strain of 1e-6, a thousandth of a metal's yield strain): the round-off
+        of a stress, e.g. the EOS's p(rho) of a lattice density (-1.4e-7 Pa for a steel block),
+        must not release a particle resting on the wall. A released particle
         comes into contact again only after its surface point has been off the wall (g_s >
         tol): its one-sided F can put that point behind the wall at once (the two fits differ
         by the spacing times the gradient of F, large at an impact face), and the flag would
@@ -808,25 +829,40 @@ class TotalLagrangianSPHPart:
         vel_s = v3 @ nrm - d * fdnn
         tol = 1.0e-6 * self.vol0[b] ** (1.0 / dim)
         arrive = (gap_s <= tol) & (vel_s <= 0.0)
-        snn = np.einsum("a,kab,b->k", nrm, ps.s[b], nrm) - ps.p[b]
         old = self._contact[b]
+        armed = self._armed[b] | (gap_s > tol)
+        if self.wall_filter <= 0.0:
+            react = self._reaction()
+            pull = react < -1.0e-6 * self._young[b] * self.vol0[b] ** ((dim - 1.0) / dim)
+            return self._switch(b, old, np.where(old, ~pull, arrive & armed), armed)
+        snn = np.einsum("a,kab,b->k", nrm, ps.s[b], nrm) - ps.p[b]
         # the traction's mean over the time tau a P wave takes across the kernel's support
         cp = np.sqrt(ps.cs[b] ** 2 + 4.0 / 3.0 * self._shear[b] / ps.rho[b])
         tau = self.wall_filter * CUBIC_SPLINE.support * self.h0[b] / np.maximum(cp, 1e-300)
-        if dt > 0.0:
-            w = np.minimum(dt / tau, 1.0) if self.wall_filter > 0.0 else np.ones(b.size)
-        else:
-            w = np.zeros(b.size)
+        w = np.minimum(dt / tau, 1.0) if dt > 0.0 else np.zeros(b.size)
         mean = np.where(old, self._snn_mean[b] + w * (snn - self._snn_mean[b]), snn)
         self._snn_mean[b] = mean
-        armed = self._armed[b] | (gap_s > tol)
-        new = np.where(old, mean <= 1.0e-6 * self._young[b], arrive & armed)
+        return self._switch(b, old, np.where(old, mean <= 1.0e-6 * self._young[b],
+                                             arrive & armed), armed)  # fmt: skip
+
+    def _switch(self, b: np.ndarray, old: np.ndarray, new: np.ndarray, armed: np.ndarray) -> bool:
+        """Set the contact flags ``new`` of the held particles ``b``; True if any changed."""
         self._armed[b] = armed & ~(old & ~new)  # a released particle must lift off first
         changed = bool((new != old).any())
         if changed:
             self.contact_switches += int((new != old).sum())
             self._contact[b] = new
         return changed
+
+    def _reaction(self) -> np.ndarray:
+        """(held,) the wall's normal reaction R_i on each held particle (see :attr:`wall_reaction`).
+
+        With the gradients of the fit in contact and P at t^n; a particle not in contact gets
+        the reaction it would have.
+        """
+        assert self._wall is not None
+        w = np.einsum("a,kab,kb->k", self._wall["n"], self.P[self._rx_rows], self._rx_g)
+        return 2.0 * np.bincount(self._rx_loc, weights=w * self._rx_w, minlength=self._held.size)
 
     def _images_kinematics(self) -> None:
         """The image rows' positions and velocities from their sources."""
@@ -861,6 +897,19 @@ class TotalLagrangianSPHPart:
     def n_wall_images(self) -> int:
         """Number of image rows mirrored through the wall (0 without one)."""
         return int(np.count_nonzero(self._mask[self._n :] & self._wbit)) if self._wbit else 0
+
+    @property
+    def wall_reaction(self) -> np.ndarray:
+        """(n,) the wall's normal reaction on each particle it holds (compression > 0, 0 if free).
+
+        R_i = -dE_i/d delta: the derivative of the particle's own energy V0_i W(F_i) when the
+        wall moves away from the body by delta (its images x_g by -2 delta n), R_i = 2 n . sum_g
+        V0_i V0_g P_i g_ig over its images g; their sum is the force of the body on the wall.
+        """
+        out = np.zeros(self._n)
+        if self._wall is not None and self._held.size:
+            out[self._held] = np.where(self._contact[self._held], self._reaction(), 0.0)
+        return out
 
     @property
     def wall_contact(self) -> np.ndarray:
