@@ -180,6 +180,13 @@ parser.add_argument(
     "True)); without it, LS-DYNA's stonewall on the particle centres only",
 )
 parser.add_argument(
+    "--wall-filter",
+    type=float,
+    default=None,
+    help="a diagnostic with --wall-images: release when the normal stress averaged over this "
+    "many P-wave transits of the support is tensile (0, the default: at the tensile reaction)",
+)
+parser.add_argument(
     "--quadratic",
     action="store_true",
     help="FORM 8 with reference gradients exact for quadratic fields (opt-in: "
@@ -363,6 +370,8 @@ def run_sph(dx: float) -> dict[str, float]:
                                              eps=v.eps)  # fmt: skip
     if args.hourglass is not None:
         part.hourglass = args.hourglass
+    if args.wall_filter is not None:
+        part.wall_filter = args.wall_filter
     if args.wall_offset:
         sim.walls[0] = RigidWall((0.0, 0.0, args.wall_offset * dz), (0.0, 0.0, 1.0))
     face = part.X[:, 2] < part.X[:, 2].min() + 0.5 * dz

@@ -205,6 +205,11 @@ if wanted("taylor"):
     # and a coarser one
     sy = run_demo("demo_convergence_taylor.py", "taylor_symmetry", "--brick-n", "",
                   "--sph-dx", "1.07,0.8,0.6,0.45", "--symmetry-plane", *ref_state)  # fmt: skip
+    # the opt-in images' earlier release, a diagnostic: the normal stress averaged over 10
+    # P-wave transits of the support (it holds the ringing face as a bilateral plane would)
+    fl = run_demo("demo_convergence_taylor.py", "taylor_wall_filter", "--brick-n", "",
+                  "--sph-dx", "0.8,0.6", "--wall-images", "--wall-filter", "10",
+                  *ref_state)  # fmt: skip
     sph = sorted({k.split("_")[1] for k in tb if k.startswith("sph_") and k.endswith("_length")},
                  key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
     bricks = sorted({k.split("_")[1] for k in tb
@@ -275,6 +280,16 @@ if wanted("taylor"):
     not_run = (f"(not run at {', '.join(h[:-2] for h in absent)} mm of the demo's 0.8, 0.6, "
                "0.45 mm) " if absent else "")  # fmt: skip
     met_v = tb[f"sph_{sph[-1]}_viscous_fraction"] <= 0.03
+    switches = ", ".join(f"{int(tb[f'sph_{h}_wall_switches'])}" for h in sph
+                         if f"sph_{h}_wall_switches" in tb)  # fmt: skip
+    images_default = (
+        "The images are the default for a TL-SPH part on a stonewall: the goal "
+        "is met at the finest spacing."
+        if met_l and met_d and met_v
+        else "Not the default: the goal is NOT met at the finest spacing (below)."
+    )
+    fl_tags = [h for h in ("0.8mm", "0.6mm") if f"sph_{h}_face_diameter" in fl]
+    fl_dd = " / ".join(f"{100 * (fl[f'sph_{h}_face_diameter'] / dr - 1):+.2f} %" for h in fl_tags)
     sw_ratio = " -> ".join(f"{sw[f'sph_{h}_face_radius_ratio_mean']:.3f}" for h in sw_sph
                            if f"sph_{h}_face_radius_ratio_mean" in sw)  # fmt: skip
     diag_rows = [("`--wall-images`: the wall mirrors what it holds (opt-in)", tb)]
@@ -284,6 +299,7 @@ if wanted("taylor"):
         ("stonewall only, hourglass coefficient 0", "hg0"),
         ("stonewall only, the wall at the face centres' height (z = dz/2)", "wall"),
     )]  # fmt: skip
+    diag_rows.append(("`--wall-images --wall-filter 10`: released at the mean traction", fl))
     diag_rows.append(("`*BOUNDARY_SPH_SYMMETRY_PLANE` at the face, no wall (bilateral)", sy))
     diag_lines = [
         f"| {label} | {100 * (f['sph_0.8mm_face_diameter'] / dr - 1):+.2f} % "
@@ -412,15 +428,22 @@ in plastic flow as LAMMPS-SMD's `smd/tlsph`) from a deck with `*CONTROL_SPH` FOR
 nothing else set (LS-DYNA's defaults Q1 1.5, Q2 0.06, CSLH 1.2); the whole rod on a
 frictionless `*RIGIDWALL_PLANAR`: by default LS-DYNA's stonewall on the particle centres (the
 deck's meaning). Opt-in (`--wall-images`, `build_simulation(wall_images=True)`): the wall also
-mirrors the particles it holds, completing their kernel support, unilaterally (a particle
-comes into contact when its material surface reaches the wall, and is released when the
-wall's traction on it, averaged over 10 P-wave transits of the kernel's support, is tensile;
-the stonewall stays as the backstop; `info` notes that this differs from LS-DYNA's
-stonewall). Not the default: that release lags, so a body bouncing off the wall is held too
-long at practical spacings (an elastic column left at -0.11 / 0.23 / 0.54 of its impact
-speed at dx 10 / 5 / 2.5 mm, against about 0.94 released at once), and releasing at once
-frees the Taylor face while it rings against its images (the run fails). Commands:
-`python demos/demo_convergence_taylor.py [--wall-images]`.
+mirrors the particles it holds, completing their kernel support, unilaterally: a particle
+comes into contact when its material surface reaches the wall and is released as soon as the
+wall would pull it (its reaction R_i = -dE_i/d delta, the derivative of its own energy with
+respect to the wall's position, tensile: a frictionless unilateral wall; the stonewall stays
+as the backstop; `info` notes that this differs from LS-DYNA's stonewall). Tested
+(tests/test_total_lagrangian_wall.py): an elastic column bounces off after 2 L / c +0.5 % at
+0.935 / 0.958 of its speed (dx 5 / 2.5 mm), the energy within 1e-3; a column standing on the
+wall under gravity is never released. On the Taylor bar the discrete face layer rebounds off
+its images (at 0.8 mm the face's centre, stopped within 0.5 us, moves off at +83 m/s at
+0.8 us with the layer above), so the wall lets the face go and takes it back again
+({switches} flag switches at {" / ".join(h[:-2] for h in sph)} mm). The earlier release, at
+the normal stress averaged over 10 P-wave transits of the support (`--wall-filter 10`, a
+diagnostic), held the face through that as a bilateral plane does (dD {fl_dd} at
+{" / ".join(h[:-2] for h in fl_tags)} mm) but an elastic column bouncing off left at 0.24 /
+0.54 of its speed. {images_default}
+Commands: `python demos/demo_convergence_taylor.py [--wall-images [--wall-filter 10]]`.
 Spacing: the particle spacing, for the bricks the diameter over the cells across it; L the
 final length, D the impact-face diameter, dL and dD against the finest bricks.
 
