@@ -439,8 +439,8 @@ wall under gravity is never released. On the Taylor bar the discrete face layer 
 its images (at 0.8 mm the face's centre, stopped within 0.5 us, moves off at +83 m/s at
 0.8 us with the layer above), so the wall lets the face layer go ({switches} flag switches
 at {" / ".join(h[:-2] for h in sph)} mm; at 0.8 mm the whole face layer is free by 13 us, and
-a released particle comes back only after its surface point has left the wall). The earlier release, at
-the normal stress averaged over 10 P-wave transits of the support (`--wall-filter 10`, a
+a released particle comes back only after its surface point has left the wall). The earlier
+release, at the normal stress averaged over 10 P-wave transits of the support (`--wall-filter 10`, a
 diagnostic), held the face through that as a bilateral plane does (dD {fl_dd} at
 {" / ".join(h[:-2] for h in fl_tags)} mm) but an elastic column bouncing off left at 0.24 /
 0.54 of its speed. {images_default}
