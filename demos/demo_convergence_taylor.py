@@ -112,6 +112,12 @@
 #   monotone (the rim particles sit where the bricks put the same material, ratio 1.008 /
 #   1.008 / 0.991 / 1.031; the extrapolation to the rim corner varies with the lattice's cut
 #   at R0). The deck keeps LS-DYNA's meaning of its rigid wall (a stonewall on the centres).
+# * ``--wall-images`` (opt-in: the wall mirrors what it holds and lets go as soon as it would
+#   pull): dD -5.69 / -4.75 %, dL +1.27 / +0.77 %, heat 3.54 / 2.79 % at 0.8 / 0.6 mm. The
+#   discrete face layer rebounds off its images (+83 m/s at 0.8 us at 0.8 mm), so the
+#   unilateral wall lets it go (all of it by 13 us at 0.8 mm). ``--wall-filter 10`` (the
+#   normal stress averaged over 10 P-wave transits, a diagnostic) holds it as a bilateral
+#   plane: -2.83 / -3.15 %. With ``--quadratic`` too the 0.8 mm run stops at 35 us.
 #
 # Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
 # minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
