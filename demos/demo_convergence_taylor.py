@@ -113,7 +113,8 @@
 #   1.008 / 0.991 / 1.031; the extrapolation to the rim corner varies with the lattice's cut
 #   at R0). The deck keeps LS-DYNA's meaning of its rigid wall (a stonewall on the centres).
 # * ``--wall-images`` (opt-in: the wall mirrors what it holds and lets go as soon as it would
-#   pull): dD -5.69 / -4.75 %, dL +1.27 / +0.77 %, heat 3.54 / 2.79 % at 0.8 / 0.6 mm. The
+#   pull): dD -5.69 / -4.75 / -2.66 %, dL +1.27 / +0.77 / +0.51 %, heat 3.54 / 2.79 / 2.08 %
+#   at 0.8 / 0.6 / 0.45 mm (the 2 % goal NOT met, D's error falling). The
 #   discrete face layer rebounds off its images (+83 m/s at 0.8 us at 0.8 mm), so the
 #   unilateral wall lets it go (all of it by 13 us at 0.8 mm). ``--wall-filter 10`` (the
 #   normal stress averaged over 10 P-wave transits, a diagnostic) holds it as a bilateral
