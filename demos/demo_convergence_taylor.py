@@ -112,6 +112,13 @@
 #   monotone (the rim particles sit where the bricks put the same material, ratio 1.008 /
 #   1.008 / 0.991 / 1.031; the extrapolation to the rim corner varies with the lattice's cut
 #   at R0). The deck keeps LS-DYNA's meaning of its rigid wall (a stonewall on the centres).
+# * ``--wall-images`` (opt-in: the wall mirrors what it holds and lets go as soon as it would
+#   pull): dD -5.69 / -4.75 / -2.66 %, dL +1.27 / +0.77 / +0.51 %, heat 3.54 / 2.79 / 2.08 %
+#   at 0.8 / 0.6 / 0.45 mm (the 2 % goal NOT met, D's error falling). The
+#   discrete face layer rebounds off its images (+83 m/s at 0.8 us at 0.8 mm), so the
+#   unilateral wall lets it go (all of it by 13 us at 0.8 mm). ``--wall-filter 10`` (the
+#   normal stress averaged over 10 P-wave transits, a diagnostic) holds it as a bilateral
+#   plane: -2.83 / -3.15 %. With ``--quadratic`` too the 0.8 mm run stops at 35 us.
 #
 # Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
 # minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
@@ -178,6 +185,13 @@ parser.add_argument(
     action="store_true",
     help="the wall also mirrors the particles it holds (opt-in: build_simulation(wall_images="
     "True)); without it, LS-DYNA's stonewall on the particle centres only",
+)
+parser.add_argument(
+    "--wall-filter",
+    type=float,
+    default=None,
+    help="a diagnostic with --wall-images: release when the normal stress averaged over this "
+    "many P-wave transits of the support is tensile (0, the default: at the tensile reaction)",
 )
 parser.add_argument(
     "--quadratic",
@@ -363,6 +377,8 @@ def run_sph(dx: float) -> dict[str, float]:
                                              eps=v.eps)  # fmt: skip
     if args.hourglass is not None:
         part.hourglass = args.hourglass
+    if args.wall_filter is not None:
+        part.wall_filter = args.wall_filter
     if args.wall_offset:
         sim.walls[0] = RigidWall((0.0, 0.0, args.wall_offset * dz), (0.0, 0.0, 1.0))
     face = part.X[:, 2] < part.X[:, 2].min() + 0.5 * dz
