@@ -17,8 +17,15 @@ forces' work as the internal energy books it, trapezoidal in time), not that of 
 velocity ``v^{n-1/2} + dt^{n-1/2} / 2 f^n / m``: that one adds ``dt^2 |f|^2 / (8 m)`` a node,
 which is small and oscillates where forces are smooth but, on an impact or a node pressed on
 a rigid wall, is the push of the body behind it (0.6 % of the lasso deck's energy at its
-impact, 2 % while its patch was pressed on the wall). The first half kick makes the balance
-start ``dt^{1/2}^2 |f^0|^2 / (8 m)`` low; that constant is added to every later row.
+impact, 2 % while its patch was pressed on the wall). That energy is ``m |v^n|^2 / 2 -
+dt^{n-1/2}^2 |f^n|^2 / (8 m)``, ``v^n`` the velocity after the first half of the kick; seen from
+the next step it is short by ``dt^{n+1/2}^2 |f^n|^2 / (8 m)`` instead. So a kick that changes
+the step (the first, from 0; the last, cut to land on the end time) adds ``(dt^{n+1/2}^2 -
+dt^{n-1/2}^2) |f^n|^2 / (8 m)`` to an offset that every later row carries, over the velocity
+components the kick set (a constraint or a rigid wall that overwrites one leaves it out: a
+fixed node's reaction moves nothing). With the first kick's offset only, a column pressed on
+a wall jumped 1.2 % in the energy ratio at a run's shortened last step, and a clamped column
+under its weight 2e-3; now a free fall keeps ``m |g t|^2 / 2`` to round-off over any steps.
 """
 
 from __future__ import annotations
@@ -67,19 +74,6 @@ def _kinetic(v, f, m, half, n):  # pragma: no cover - jitted
 
 
 @numba.njit(**KERNEL_OPTIONS)
-def _first_kick_offset(f, m, dt, n):  # pragma: no cover - jitted
-    """sum_i dt^2 |f_i|^2 / (8 m_i) over the first n rows (the first half kick's shortfall)."""
-    dim = f.shape[1]
-    acc = 0.0
-    for i in range(n):
-        w = 0.0
-        for c in range(dim):
-            w += f[i, c] * f[i, c]
-        acc += w / m[i]
-    return dt * dt * acc / 8.0
-
-
-@numba.njit(**KERNEL_OPTIONS)
 def _power(v, m, g, n):  # pragma: no cover - jitted
     """Power of gravity sum_i m_i v_i . g over the first n rows."""
     dim = v.shape[1]
@@ -99,6 +93,27 @@ def _kick(v, f, m, kick, n):  # pragma: no cover - jitted
     for i in range(n):
         for c in range(dim):
             v[i, c] += kick * f[i, c] / m[i]
+
+
+@numba.njit(**KERNEL_OPTIONS)
+def _free_offset(v, v0, f, m, kick, n):  # pragma: no cover - jitted
+    """Sum of f_ic^2 / m_i over the components the kick set: v = v0 + kick f / m.
+
+    A component a constraint or a rigid wall overwrote after the kick is left out (a fixed
+    node's reaction moves nothing; the orphan nodes of a conversion keep a "tiny" mass and a
+    velocity of 0), and so is a kick that overflowed. ``v0`` holds the velocities before it.
+    """
+    dim = v.shape[1]
+    acc = 0.0
+    for i in range(n):
+        for c in range(dim):
+            a = kick * f[i, c] / m[i]
+            if not math.isfinite(a):
+                continue
+            kicked = v0[i, c] + a
+            if abs(v[i, c] - kicked) <= 1e-12 * (abs(v0[i, c]) + abs(a)):
+                acc += f[i, c] * f[i, c] / m[i]
+    return acc
 
 
 @numba.njit(**KERNEL_OPTIONS)
@@ -361,8 +376,9 @@ class Simulation:
     def kinetic_energy(self) -> float:
         """Kinetic energy at t^n: ``sum m v^{n-1/2} . (v^{n-1/2} + dt^{n-1/2} f^n / m) / 2``.
 
-        The leapfrog's (see the module docstring), plus after the first step the constant
-        ``sum dt^{1/2}^2 |f^0|^2 / (8 m)`` that its first half kick leaves out.
+        The leapfrog's (see the module docstring), plus after the first step the offset its
+        kicks that changed the step leave out (the first half kick's ``sum dt^{1/2}^2 |f^0|^2 /
+        (8 m)``, and the others').
         """
         items = []
         half = 0.5 * self._dt_prev
@@ -375,16 +391,6 @@ class Simulation:
         for value in self._part_sums(items):
             total += value
         return total + (self._ke_offset if self.step_count > 0 else 0.0)
-
-    def _first_kick(self, dt: float) -> None:
-        """The kinetic-energy offset of the first half kick (collective; before it)."""
-        items = []
-        for part, rot in zip(self.parts, self._rotations, strict=True):
-            n = int(part.n_owned)
-            items.append((part, _first_kick_offset(part.f, part.m, dt, n)))
-            if rot is not None:
-                items.append((part, _first_kick_offset(rot.moment, rot.inertia, dt, n)))
-        self._ke_offset = float(sum(self._part_sums(items)))
 
     def momentum(self) -> np.ndarray:
         """(gdim,) total linear momentum (current velocities)."""
@@ -466,11 +472,16 @@ class Simulation:
         if self._t_end is not None and self.t + dt_new > self._t_end:
             dt_new = max(self._t_end - self.t, 1e-300)
         self.dt = dt_new
-        if self.step_count == 0:
-            self._first_kick(dt_new)
         kick = 0.5 * (self._dt_prev + dt_new)
-        # v^{n-1/2}, for the work of the walls (see below)
-        v_old = [np.array(p.v[self._owned(p)], copy=True) for p in self.parts] if self.walls else []
+        # the kinetic energy's offset when the step changes (see the module docstring)
+        change = (dt_new * dt_new - self._dt_prev * self._dt_prev) / 8.0
+        # v^{n-1/2}, for the work of the walls (see below) and that offset
+        keep = bool(self.walls) or change != 0.0
+        v_old = [np.array(p.v[self._owned(p)], copy=True) for p in self.parts] if keep else []
+        w_old: list[np.ndarray | None] = []
+        if change != 0.0:
+            for p, r in zip(self.parts, self._rotations, strict=True):
+                w_old.append(None if r is None else np.array(r.omega[self._owned(p)], copy=True))
         for part, rot in zip(self.parts, self._rotations, strict=True):
             s = self._owned(part)
             _kick(part.v, part.f, part.m, kick, s.stop)
@@ -484,6 +495,14 @@ class Simulation:
                 self.wall_energy += self._part_sum(part, removed)
                 wf += force
             self.wall_forces[k] = self.comm.allreduce(wf, op=MPI.SUM)
+        if change != 0.0:  # after the constraints and walls: the components the kick set
+            ff: list[tuple[Part, float]] = []
+            for part, rot, v0, w0 in zip(self.parts, self._rotations, v_old, w_old, strict=True):
+                n = int(part.n_owned)
+                ff.append((part, _free_offset(part.v, v0, part.f, part.m, kick, n)))
+                if rot is not None and w0 is not None:
+                    ff.append((part, _free_offset(rot.omega, w0, rot.moment, rot.inertia, kick, n)))
+            self._ke_offset += change * float(sum(self._part_sums(ff)))
         # work of gravity over the drift: m g . (x^{n+1} - x^n)
         self.external_work += dt_new * self._gravity_power()
         for part in self.parts:

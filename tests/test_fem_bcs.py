@@ -154,3 +154,51 @@ def test_a_driver_of_the_owned_rows_gives_the_all_rows_answer():
     if comm.size > 1:  # the ghosts' partial sums (the all-rows driver's are complete)
         partial = np.abs(part.f[no:] - full.f[no:]).max(initial=0.0) > 1e-6 * fscale
         assert comm.allreduce(partial, op=MPI.LOR)
+
+
+def test_a_free_fall_keeps_its_kinetic_energy_through_changes_of_the_step():
+    """Leapfrog kinetic energy with a changing step: a free body under gravity (no internal
+    force) has v^{n+1/2} = g t^{n+1/2} exactly, so its kinetic energy at t^n is m |g t^n|^2 / 2
+    and equals the work of gravity, whatever the steps. A run to an end time that cuts its last
+    step to a seventh of the others must report that to round-off; the offset of the first
+    half kick alone left the cut step 6e-4 short (a body pressed on a wall: a 1.2 % jump)."""
+    from fenics_sph.simulation import Simulation
+
+    comm = MPI.COMM_WORLD
+    part = SolidPart(box(comm, (2, 2, 2)), ALU, bulk_viscosity=OFF)
+    g = np.array([0.0, -9.81, 0.0])
+    sim = Simulation([part], comm=comm, gravity=g, progress=False)
+    sim.step()
+    dt = sim.dt
+    sim.run(sim.t + (18.0 + 1.0 / 7.0) * dt)
+    assert sim.step_count == 20 and sim.dt == pytest.approx(dt / 7.0, rel=1e-6)
+    mass = float(comm.allreduce(part.m[: part.n_owned].sum(), op=MPI.SUM))
+    exact = 0.5 * mass * float(g @ g) * sim.t**2
+    assert sim.kinetic_energy() == pytest.approx(exact, rel=1e-12)
+    e = sim.energies()
+    assert e["external_work"] == pytest.approx(exact, rel=1e-12)
+    assert e["energy_ratio"] == pytest.approx(1.0, abs=1e-12)
+
+
+def test_a_clamped_column_keeps_its_energy_balance_through_a_cut_last_step():
+    """The same with constraints: a column clamped at its base and loaded by its weight. A
+    fixed node's reaction moves nothing, so the kinetic-energy offset of a change of the step
+    counts only the components the kick set. A run to an end time whose last step is a seventh
+    of the others keeps the energy ratio within 1e-6 of its previous step (the offset of the
+    first kick only: a 2.0e-3 jump; the offset over every node, reactions included: -0.11)."""
+    from fenics_sph.simulation import Simulation
+
+    comm = MPI.COMM_WORLD
+    part = SolidPart(box(comm, (2, 2, 6)), ALU, bulk_viscosity=OFF)
+    no = part.n_owned
+    part.add_bc(FixedNodes(np.flatnonzero(np.abs(part.x[:no, 2]) < 1e-9).astype(np.int32)))
+    sim = Simulation([part], comm=comm, gravity=(0.0, 0.0, -9.81e4), progress=False)
+    ratios: list[float] = []
+    sim.add_callback(lambda s: ratios.append(s.energies()["energy_ratio"]))
+    for _ in range(40):
+        sim.step()
+    dt = sim.dt
+    sim.run(sim.t + (5.0 + 1.0 / 7.0) * dt)
+    assert sim.dt < 0.2 * dt  # the last step was cut
+    assert max(abs(r - 1.0) for r in ratios) < 1e-3
+    assert abs(ratios[-1] - ratios[-2]) < 1e-6
