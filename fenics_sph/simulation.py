@@ -305,6 +305,8 @@ class Simulation:
         self.wall_energy = 0.0
         self.external_work = 0.0
         self._ke_offset = 0.0  # see kinetic_energy
+        # this rank's share of the offset since the last fold, a part each (no collective a step)
+        self._ke_pending = [0.0] * len(self.parts)
         self.wall_forces: list[np.ndarray] = [np.zeros(self.dim) for _ in self.walls]
         self._ke = 0.0
         self._t_end: float | None = None
@@ -382,15 +384,23 @@ class Simulation:
         """
         items = []
         half = 0.5 * self._dt_prev
-        for part, rot in zip(self.parts, self._rotations, strict=True):
+        for k, (part, rot) in enumerate(zip(self.parts, self._rotations, strict=True)):
             n = int(part.n_owned)
-            items.append((part, _kinetic(part.v, part.f, part.m, half, n)))
+            # (the offset of the steps since the last fold rides in this reduction)
+            items.append((part, _kinetic(part.v, part.f, part.m, half, n) + self._ke_pending[k]))
             if rot is not None:  # rotational dofs (shells)
                 items.append((part, _kinetic(rot.omega, rot.moment, rot.inertia, half, n)))
         total = 0.0
         for value in self._part_sums(items):
             total += value
         return total + (self._ke_offset if self.step_count > 0 else 0.0)
+
+    def _folded_ke_offset(self) -> float:
+        """The kinetic-energy offset of all ranks, the pending shares folded in (collective)."""
+        items = [(part, self._ke_pending[k]) for k, part in enumerate(self.parts)]
+        self._ke_offset += float(sum(self._part_sums(items)))
+        self._ke_pending = [0.0] * len(self.parts)
+        return self._ke_offset
 
     def momentum(self) -> np.ndarray:
         """(gdim,) total linear momentum (current velocities)."""
@@ -496,13 +506,13 @@ class Simulation:
                 wf += force
             self.wall_forces[k] = self.comm.allreduce(wf, op=MPI.SUM)
         if change != 0.0:  # after the constraints and walls: the components the kick set
-            ff: list[tuple[Part, float]] = []
-            for part, rot, v0, w0 in zip(self.parts, self._rotations, v_old, w_old, strict=True):
+            parts = zip(self.parts, self._rotations, v_old, w_old, strict=True)
+            for k, (part, rot, v0, w0) in enumerate(parts):
                 n = int(part.n_owned)
-                ff.append((part, _free_offset(part.v, v0, part.f, part.m, kick, n)))
+                q = _free_offset(part.v, v0, part.f, part.m, kick, n)
                 if rot is not None and w0 is not None:
-                    ff.append((part, _free_offset(rot.omega, w0, rot.moment, rot.inertia, kick, n)))
-            self._ke_offset += change * float(sum(self._part_sums(ff)))
+                    q += _free_offset(rot.omega, w0, rot.moment, rot.inertia, kick, n)
+                self._ke_pending[k] += change * q
         # work of gravity over the drift: m g . (x^{n+1} - x^n)
         self.external_work += dt_new * self._gravity_power()
         for part in self.parts:
@@ -806,7 +816,7 @@ class Simulation:
             "t": self.t, "step": self.step_count, "dt": self.dt, "dt_prev": self._dt_prev,
             "dt_first": self._dt_first, "wall_energy": self.wall_energy,
             "external_work": self.external_work, "ke": self._ke, "next_out": self._next_out,
-            "ke_offset": self._ke_offset,
+            "ke_offset": self._folded_ke_offset(),
             "next_checkpoint": self._next_ckpt, "restarts": self._restarts,
             "wall_forces": [np.asarray(f).tolist() for f in self.wall_forces],
             "glstat_e0": None if ef is None else ef.initial_total,
@@ -871,6 +881,7 @@ class Simulation:
         self.wall_energy, self.external_work = float(d["wall_energy"]), float(d["external_work"])
         self._ke, self._next_out = float(d["ke"]), float(d["next_out"])
         self._ke_offset = float(d["ke_offset"])
+        self._ke_pending = [0.0] * len(self.parts)
         self._next_ckpt = float(d["next_checkpoint"])
         self.wall_forces = [np.asarray(f, dtype=float) for f in d["wall_forces"]]
         self.history = {k.split(":", 1)[1]: v.tolist() for k, v in arrays.items()
