@@ -57,14 +57,13 @@ def _run_script(argv: list[str], cwd: Path) -> None:
         sys.argv = old_argv
 
 
-def test_sod_demo_serial_and_two_ranks(tmp_path):
+def test_sod_demo(tmp_path):
     """Sod at 225 particles: L1(rho) below 1e-2 (6e-3 is reached at 450, see the fluid tests),
-    energy conserved within 0.5 %; two ranks give the same error to round-off."""
+    energy conserved within 0.5 %. (Distributed over the MPI pass's ranks, in process: the
+    tests of tests/test_sph_fluids.py at 450-1800 particles.)"""
     f = _run(tmp_path, "demo_sod.py", "--n", "225")
     assert f["l1_density"] < 1.0e-2
     assert abs(f["energy_ratio"] - 1.0) < 5e-3
-    g = _run(tmp_path / "mpi", "demo_sod.py", "--n", "225", mpi=2)
-    assert g["l1_density"] == pytest.approx(f["l1_density"], rel=1e-10)
 
 
 def test_taylor_bar_demo(tmp_path):
@@ -86,11 +85,8 @@ def test_dam_break_demo(tmp_path):
     assert abs(f["energy_ratio"] - 1.0) < 0.01
     assert f["max_deviation_Z"] < 0.45
     assert f["column_height"] == pytest.approx(2.0 * f["column_width"], rel=1e-12)
-    # the particles distributed over two ranks give the serial run to round-off
-    g = _run(tmp_path / "mpi", "demo_dam_break.py", "--dx", "0.025", "--T-end", "1.5", mpi=2)
-    assert g["steps"] == f["steps"] and g["particles"] == f["particles"]
-    for key in ("final_front_Z", "max_deviation_Z", "energy_ratio", "wall_energy"):
-        assert g[key] == pytest.approx(f[key], rel=1e-10), key
+    # (a dam break of this kind, Tait water with gravity in mirror walls, distributed over 2
+    # and 3 ranks: tests/test_sph_mpi.py, to 1e-10 of the serial state)
 
 
 def test_rubber_rings_demo(tmp_path):

@@ -1,9 +1,10 @@
 """Distributed SPH parts (particles over MPI ranks): the same answer on 1, 2 and 3 ranks.
 
-Run as a script (``python tests/test_sph_mpi.py CASE STEPS OUT.npz``, under ``mpiexec`` or
-not) it advances a small Taylor bar or dam break with its particles distributed over
-COMM_WORLD (or on COMM_SELF on one rank) and writes the final state by global id; the serial
-tests below run it on 2 and 3 ranks in a subprocess and compare with the serial state.
+Run as a script (``python tests/test_sph_mpi.py STEPS OUT_PREFIX CASE...``, under ``mpiexec``
+or not) it advances small Taylor bars and dam breaks with their particles distributed over
+COMM_WORLD (or on COMM_SELF on one rank) and writes each final state by global id; a serial
+test below runs it on 3 ranks in one subprocess and compares with the serial states, and under
+the suite's ``mpiexec -n 2`` the same cases run in the test's own processes.
 """
 
 from __future__ import annotations
@@ -79,40 +80,29 @@ def gathered_state(part: SPHPart) -> dict[str, np.ndarray]:
     return {k: v[order] for k, v in out.items()}
 
 
-def _script(case: str, steps: int, path: str) -> None:
-    import numba
-
-    numba.set_num_threads(1)
-    world = MPI.COMM_WORLD
-    part, sim = CASES[case](world if world.size > 1 else MPI.COMM_SELF)
+def _final_state(case: str, steps: int, comm: MPI.Comm) -> dict[str, np.ndarray]:
+    """The state of ``case`` after ``steps`` on ``comm``, by global id, on every rank."""
+    part, sim = CASES[case](comm)
     for _ in range(steps):
         sim.step()
     state = gathered_state(part)
     e = sim.energies()
-    mom = sim.momentum()
-    if world.rank == 0:
-        np.savez(path, **state, energies=np.array([e["kinetic"], e["internal"], e["total"]]),
-                 momentum=mom, t=sim.t)  # fmt: skip
+    state["energies"] = np.array([e["kinetic"], e["internal"], e["total"]])
+    state["momentum"] = sim.momentum()
+    state["t"] = np.array(sim.t)
+    return state
 
 
-def _run_ranks(case: str, steps: int, ranks: int, tmp: Path) -> dict[str, np.ndarray]:
-    """The state after ``steps`` on ``ranks`` ranks (mpiexec), or serial in this process."""
-    path = tmp / f"{case}_{ranks}.npz"
-    if ranks == 1:
-        import numba
+def _script(steps: int, prefix: str, cases: list[str]) -> None:
+    """Run ``cases`` on COMM_WORLD (COMM_SELF alone) and save each as ``PREFIX_CASE.npz``."""
+    import numba
 
-        before = numba.get_num_threads()
-        try:
-            _script(case, steps, str(path))  # COMM_SELF, one thread
-        finally:
-            numba.set_num_threads(before)
-        return dict(np.load(path))
-    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="passive")
-    cmd = [sys.executable, str(Path(__file__).resolve()), case, str(steps), str(path)]
-    if ranks > 1:
-        cmd = [str(Path(sys.executable).parent / "mpiexec"), "-n", str(ranks), *cmd]
-    subprocess.run(cmd, check=True, cwd=ROOT, env=env, timeout=600)
-    return dict(np.load(path))
+    numba.set_num_threads(1)
+    world = MPI.COMM_WORLD
+    for case in cases:
+        state = _final_state(case, steps, world if world.size > 1 else MPI.COMM_SELF)
+        if world.rank == 0:
+            np.savez(f"{prefix}_{case}.npz", **state)
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -122,22 +112,42 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 
 
 # --- 1, 2 and 3 ranks give the same state ---------------------------------------------------
+def _assert_same_state(got: dict[str, np.ndarray], ref: dict[str, np.ndarray], what: str) -> None:
+    """The distributed state ``got`` equals the serial ``ref`` to 1e-10 (ids, fields, sums)."""
+    np.testing.assert_array_equal(got["gid"], ref["gid"])  # none lost, none duplicated
+    np.testing.assert_array_equal(got["active"], ref["active"])
+    assert float(got["t"]) == pytest.approx(float(ref["t"]), rel=1e-12)
+    for k in FIELDS:
+        assert _rel(got[k], ref[k]) < 1e-10, (what, k, _rel(got[k], ref[k]))
+    assert _rel(got["energies"], ref["energies"]) < 1e-10, what
+    # momentum against the sum of |m v| (its components may cancel)
+    scale = float(np.sum(ref["m"] * np.linalg.norm(ref["v"], axis=1)))
+    assert np.max(np.abs(got["momentum"] - ref["momentum"])) < 1e-10 * scale, what
+
+
 @pytest.mark.serial
-@pytest.mark.parametrize("case", ["taylor", "dam"])
-def test_ranks_agree_after_200_steps(case: str, tmp_path: Path) -> None:
-    """The state after 200 steps on 2 and 3 ranks equals the serial (COMM_SELF) one to 1e-10."""
-    ref = _run_ranks(case, 200, 1, tmp_path)
-    for ranks in (2, 3):
-        got = _run_ranks(case, 200, ranks, tmp_path)
-        np.testing.assert_array_equal(got["gid"], ref["gid"])  # none lost, none duplicated
-        np.testing.assert_array_equal(got["active"], ref["active"])
-        assert got["t"] == pytest.approx(ref["t"], rel=1e-12)
-        for k in FIELDS:
-            assert _rel(got[k], ref[k]) < 1e-10, (case, ranks, k, _rel(got[k], ref[k]))
-        assert _rel(got["energies"], ref["energies"]) < 1e-10
-        # momentum against the sum of |m v| (its components may cancel)
-        scale = float(np.sum(ref["m"] * np.linalg.norm(ref["v"], axis=1)))
-        assert np.max(np.abs(got["momentum"] - ref["momentum"])) < 1e-10 * scale
+def test_three_ranks_agree_after_200_steps(tmp_path: Path) -> None:
+    """Both cases after 200 steps on 3 ranks (an odd count: uneven cuts) equal the serial
+    (COMM_SELF) state to 1e-10. One ``mpiexec`` runs both cases (a process start and its
+    imports cost more than these small runs); two ranks are the suite's MPI pass, below."""
+    refs = {case: _final_state(case, 200, MPI.COMM_SELF) for case in CASES}
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="passive")
+    prefix = str(tmp_path / "ranks3")
+    cmd = [str(Path(sys.executable).parent / "mpiexec"), "-n", "3", sys.executable,
+           str(Path(__file__).resolve()), "200", prefix, *CASES]  # fmt: skip
+    subprocess.run(cmd, check=True, cwd=ROOT, env=env, timeout=600)
+    for case, ref in refs.items():
+        _assert_same_state(dict(np.load(f"{prefix}_{case}.npz")), ref, f"{case}, 3 ranks")
+
+
+@pytest.mark.skipif(MPI.COMM_WORLD.size == 1, reason="needs mpiexec -n 2 or more")
+@pytest.mark.parametrize("case", list(CASES))
+def test_ranks_agree_after_200_steps(case: str) -> None:
+    """The state after 200 steps on the run's ranks equals the serial (COMM_SELF) one to
+    1e-10 (each rank also runs the serial case)."""
+    ref = _final_state(case, 200, MPI.COMM_SELF)
+    got = _final_state(case, 200, MPI.COMM_WORLD)
+    _assert_same_state(got, ref, f"{case}, {MPI.COMM_WORLD.size} ranks")
 
 
 # --- in-process tests under the suite's mpiexec -n 2 -----------------------------------------
@@ -304,4 +314,4 @@ def test_contact_with_distributed_particles() -> None:
 
 
 if __name__ == "__main__":
-    _script(sys.argv[1], int(sys.argv[2]), sys.argv[3])
+    _script(int(sys.argv[1]), sys.argv[2], sys.argv[3:])
