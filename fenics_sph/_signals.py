@@ -1,8 +1,9 @@
 """SIGINT and SIGTERM stop a run between two steps, on every rank at the same step (private).
 
-The handler only sets a flag; the driver asks :meth:`StopSignals.requested` after each step,
-which reduces the flag over the ranks (one small ``Allreduce``) so that every rank leaves the
-loop at the same step even when the signal reached some ranks only, or a step later. Under
+The handler only sets a flag; the driver reduces it over the ranks with each step's time step
+(:meth:`StopSignals.local` rides in that ``Allreduce``; :meth:`StopSignals.requested` is its own
+reduction, asked once after the last step), so that every rank leaves the loop at the same
+step even when the signal reached some ranks only, or a step later. Under
 ``mpiexec`` (MPICH's hydra) a signal sent to ``mpiexec`` is passed on to every rank.
 """
 
@@ -41,6 +42,15 @@ class StopSignals:
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         del frame
         self._flag[0] = max(int(self._flag[0]), int(signum))
+
+    def local(self) -> int:
+        """The largest stop signal this rank got (0: none); not collective."""
+        return int(self._flag[0])
+
+    def note(self, signum: int) -> int:
+        """Record ``signum`` (reduced over the ranks by the caller) as :attr:`signum`."""
+        self.signum = int(signum)
+        return self.signum
 
     def requested(self) -> bool:
         """Whether any rank got a stop signal (collective); sets :attr:`signum`."""

@@ -319,6 +319,10 @@ class Simulation:
         self._series = SeriesIndex("simulation.pvd", comm=self.comm)  # replaced by output
         self._next_out = 0.0
         self._fusable: dict[int, bool] = {}  # part id -> sums fuse into one allreduce
+        # the stop signals of a run (see run): their flag rides in the time step's reduction
+        self._signals: _signals.StopSignals | None = None
+        self._stop_signum: int | None = None
+        self._dt_buf = np.zeros(2)
         #: SHA-256 and name of the deck the model was built from (checked on restart)
         self.source_sha256: str | None = None
         self.source_name: str | None = None
@@ -382,6 +386,10 @@ class Simulation:
         kicks that changed the step leave out (the first half kick's ``sum dt^{1/2}^2 |f^0|^2 /
         (8 m)``, and the others').
         """
+        return self._kinetic_total(self._part_sums(self._kinetic_items()))
+
+    def _kinetic_items(self) -> list[tuple[Part, float]]:
+        """The ``(part, this rank's kinetic energy)`` of :meth:`kinetic_energy` to reduce."""
         items = []
         half = 0.5 * self._dt_prev
         for k, (part, rot) in enumerate(zip(self.parts, self._rotations, strict=True)):
@@ -390,8 +398,12 @@ class Simulation:
             items.append((part, _kinetic(part.v, part.f, part.m, half, n) + self._ke_pending[k]))
             if rot is not None:  # rotational dofs (shells)
                 items.append((part, _kinetic(rot.omega, rot.moment, rot.inertia, half, n)))
+        return items
+
+    def _kinetic_total(self, sums: Sequence[float]) -> float:
+        """:meth:`kinetic_energy` from the reduced :meth:`_kinetic_items`."""
         total = 0.0
-        for value in self._part_sums(items):
+        for value in sums:
             total += value
         return total + (self._ke_offset if self.step_count > 0 else 0.0)
 
@@ -412,16 +424,25 @@ class Simulation:
 
     def energies(self) -> dict[str, float]:
         """The glstat-like energies at the last completed step."""
-        out = {"kinetic": self._ke, "internal": 0.0, "hourglass": 0.0, "viscous": 0.0,
-               "plastic": 0.0, "contact": 0.0, "eroded_internal": 0.0,
-               "eroded_kinetic": 0.0}  # fmt: skip
+        keys, items = self._energy_items()
+        return self._energies_from(keys, self._part_sums(items))
+
+    def _energy_items(self) -> tuple[list[str], list[tuple[Part, float]]]:
+        """The parts' energies to reduce: their names and ``(part, this rank's value)``."""
         keys = []
         items = []
         for part in self.parts:
             for key, val in part.energies().items():
                 keys.append(key)
                 items.append((part, float(val)))
-        for key, val in zip(keys, self._part_sums(items), strict=True):
+        return keys, items
+
+    def _energies_from(self, keys: Sequence[str], sums: Sequence[float]) -> dict[str, float]:
+        """:meth:`energies` from the reduced :meth:`_energy_items`."""
+        out = {"kinetic": self._ke, "internal": 0.0, "hourglass": 0.0, "viscous": 0.0,
+               "plastic": 0.0, "contact": 0.0, "eroded_internal": 0.0,
+               "eroded_kinetic": 0.0}  # fmt: skip
+        for key, val in zip(keys, sums, strict=True):
             out[key] = out.get(key, 0.0) + val
         for c in self.contacts:
             out["contact"] += float(c.energy())
@@ -443,12 +464,27 @@ class Simulation:
         self._callbacks.append(fn)
 
     def _stable_dt(self) -> float:
+        """The step's size (collective).
+
+        A stop signal that reached any rank rides in the same reduction (the minimum of minus
+        the signal numbers) and sets ``_stop_signum``.
+        """
         local = math.inf
         for part in self.parts:
             local = min(local, float(part.stable_dt()))
         for c in self.contacts:
             local = min(local, float(c.stable_dt()))
-        dt = self.comm.allreduce(local, op=MPI.MIN)
+        flag = self._signals.local() if self._signals is not None else 0
+        if self.comm.size > 1:
+            buf = self._dt_buf
+            buf[0] = local
+            buf[1] = -float(flag)
+            self.comm.Allreduce(MPI.IN_PLACE, buf, op=MPI.MIN)
+            dt, flag = float(buf[0]), int(-buf[1])
+        else:
+            dt = local
+        if flag and self._signals is not None:
+            self._stop_signum = self._signals.note(flag)
         return min(self.tssfac * dt, self.dt_max)
 
     def _forces(self) -> None:
@@ -465,6 +501,8 @@ class Simulation:
         if not self._started:
             self._start()
         dt_new = self._stable_dt()
+        if self._stop_signum is not None:
+            return  # a stop signal reached a rank: every rank stops before this step
         if dt_new == math.inf and self.step_count > 0:
             # nothing limits the step any more (every element eroded, on every rank: the value
             # is the reduction's): the free nodes fly on at the last step
@@ -582,19 +620,22 @@ class Simulation:
         steps0 = self.step_count
         stopped = None
         catch = _signals.StopSignals(self.comm) if stop_on_signal else None
+        self._signals, self._stop_signum = catch, None
         try:
             while self.t < end_time * (1.0 - 1e-12):
                 if max_steps is not None and self.step_count - steps0 >= max_steps:
                     break
                 self._t_end = end_time
-                self.step()
+                self.step()  # (its time-step reduction also asks whether to stop)
+                if self._stop_signum is not None:
+                    stopped = self._stop_signum
+                    break
                 self._maybe_write()
                 self._maybe_checkpoint()
                 if bar is not None and self.step_count % 20 == 0:
                     self._update_bar(bar)
-                if catch is not None and catch.requested():
-                    stopped = catch.signum
-                    break
+            if stopped is None and catch is not None and catch.requested():
+                stopped = catch.signum  # (a signal during the last step)
         except InstabilityError as err:
             path = self._write_last_good()
             self._abandon_output()
@@ -614,6 +655,7 @@ class Simulation:
         finally:
             if catch is not None:
                 catch.restore()
+            self._signals, self._stop_signum = None, None
         self._t_end = None
         if bar is not None:
             self._update_bar(bar)
@@ -648,8 +690,12 @@ class Simulation:
             last = self.history.get("t", [-math.inf])[-1]
             if self.t - last < out.dt_history * (1.0 - 1e-9):
                 return
-        self._ke = self.kinetic_energy()
-        e = self.energies()
+        # the kinetic energy and the parts' energies in one reduction
+        kin = self._kinetic_items()
+        keys, items = self._energy_items()
+        sums = self._part_sums([*kin, *items])
+        self._ke = self._kinetic_total(sums[: len(kin)])
+        e = self._energies_from(keys, sums[len(kin) :])
         row = {"t": self.t, "step": float(self.step_count), "dt": self.dt, **e}
         for k, val in row.items():
             self.history.setdefault(k, []).append(float(val))
