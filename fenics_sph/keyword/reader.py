@@ -505,7 +505,10 @@ class _Reader:
     ) -> list[Any]:
         """All fields of one array card as a list (``None`` where blank)."""
         widths = long_widths(layout.widths) if long else layout.widths
-        texts = split_card(line.text, widths)
+        text = line.text
+        if not line.cut and "," not in text and "&" not in text:
+            return self._fixed_row(line, widths, kinds, layout.fields, keyword)
+        texts = split_card(text, widths)
         self.check_cut(
             line, widths, layout.fields, keyword, dict(zip(layout.fields, kinds, strict=True))
         )
@@ -513,6 +516,46 @@ class _Reader:
             self.convert(t, k, line, keyword, n)
             for t, k, n in zip(texts, kinds, layout.fields, strict=True)
         ]
+
+    def _fixed_row(
+        self,
+        line: Line,
+        widths: tuple[int, ...],
+        kinds: tuple[type, ...],
+        names: tuple[str, ...],
+        keyword: str,
+    ) -> list[Any]:
+        """:meth:`row` of a fixed-format card without parameters that was not cut.
+
+        The mesh tables (``*NODE``, ``*ELEMENT_...``) are most of a large deck and most of the
+        time it takes to read: the plain fields (unsigned integers of up to 17 digits, reals
+        that Python reads and LS-DYNA would too, blanks) convert here; any other field goes
+        through :meth:`convert`, which gives the same value or the same located error.
+        """
+        text = line.text
+        out: list[Any] = []
+        start = 0
+        for w, kind, name in zip(widths, kinds, names, strict=True):
+            s = text[start : start + w].strip()
+            start += w
+            if not s:
+                out.append(None if kind is not str else "")
+                continue
+            if kind is int:
+                if s.isdigit() and s.isascii() and len(s) < 18:
+                    out.append(int(s))
+                    continue
+            elif kind is float and s.isascii() and "_" not in s:
+                try:
+                    value = float(s)
+                except ValueError:
+                    pass
+                else:
+                    if math.isfinite(value):
+                        out.append(value)
+                        continue
+            out.append(self.convert(s, kind, line, keyword, name))
+        return out
 
     def check_cut(
         self,
