@@ -556,3 +556,48 @@ def test_writer_falls_back_to_free_format(tmp_path):
     again = _read(tmp_path / "free.k")
     assert again.nodes.coords[0, 0] == 1.0 / 3.0
     assert deck_differences(deck, again) == []
+
+
+def _slow_row(reader, line, layout, kinds, keyword):
+    """The general path of ``_Reader.row``: split the card, convert every field."""
+    texts = split_card(line.text, layout.widths)
+    return [reader.convert(t, k, line, keyword, n)
+            for t, k, n in zip(texts, kinds, layout.fields, strict=True)]  # fmt: skip
+
+
+def test_fixed_cards_convert_inline_as_the_general_path_does():
+    """The inline conversion of fixed-format mesh cards against the general one, field by field,
+    on 20 000 random cards of plain and odd field texts (Fortran exponents, signs, blanks,
+    nan, inf, overflow, underscores, non-ASCII digits, reals in integer fields, text): the same
+    values, or the same located error."""
+    import random
+
+    from fenics_sph.keyword.cards import ARRAY_LAYOUTS
+    from fenics_sph.keyword.errors import KeywordError
+    from fenics_sph.keyword.lexer import Line
+    from fenics_sph.keyword.reader import _Reader
+
+    pieces = ["1", "42", "007", "123456789012345678", "-3", "+4", "1.", "2.0", "1e3", "1.5",
+              "0.25", "-1.5e-3", "1.0-3", ".5+2", "1e400", "nan", "inf", "-inf", "1_0", "x",
+              "\u00b2", "\u0663", "", " ", "3.0e", "--1", "1.2.3"]  # fmt: skip
+    layout = ARRAY_LAYOUTS["NODE"]
+    kinds = (int, float, float, float, int, int)
+    reader = _Reader("t.k", strict=False)
+    rng = random.Random(11)
+    compared = errors = 0
+    for k in range(20000):
+        fields = [rng.choice(pieces) for _ in layout.widths]
+        text = "".join(f.rjust(w)[:w] for f, w in zip(fields, layout.widths, strict=True))
+        line = Line(text, "t.k", k + 1)
+        try:
+            want: object = _slow_row(reader, line, layout, kinds, "NODE")
+        except KeywordError as err:
+            want = ("error", str(err))
+        try:
+            got: object = reader.row(line, layout, kinds, "NODE", False)
+        except KeywordError as err:
+            got = ("error", str(err))
+        assert repr(got) == repr(want), (text, got, want)
+        compared += 1
+        errors += isinstance(want, tuple)
+    assert compared == 20000 and 0 < errors < compared  # both outcomes were exercised
