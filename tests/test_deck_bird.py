@@ -236,9 +236,12 @@ def _crossings(shell: ShellPart, x_old: np.ndarray, x_new: np.ndarray) -> int:
     particles within 60 mm of a shell node (others cannot reach a triangle in one interval).
     """
     xs = shell.x
+    # (a node outside the particles' box grown by 60 mm is farther than that from all of them)
+    lo, hi = x_new.min(axis=0) - 60.0, x_new.max(axis=0) + 60.0
+    near = xs[((xs >= lo) & (xs <= hi)).all(axis=1)]
     d2 = np.full(x_new.shape[0], np.inf)
-    for k in range(0, xs.shape[0], 512):
-        d2 = np.minimum(d2, ((x_new[:, None] - xs[None, k : k + 512]) ** 2).sum(-1).min(1))
+    for k in range(0, near.shape[0], 512):
+        d2 = np.minimum(d2, ((x_new[:, None] - near[None, k : k + 512]) ** 2).sum(-1).min(1))
     cand = np.flatnonzero(d2 < 60.0**2)
     if cand.size == 0 or shell.n_cells == 0:
         return 0
