@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from fenics_sph._arrays import add_rows
+
 __all__ = [
     "FacetPressure",
     "FixedNodes",
@@ -223,5 +225,4 @@ def pressure_forces(x: np.ndarray, facet_nodes: np.ndarray, p: float, f: np.ndar
     else:
         area = 0.5 * np.cross(xf[:, 2] - xf[:, 0], xf[:, 3] - xf[:, 1])
     fa = (-p / nv) * area
-    for k in range(nv):
-        np.add.at(f, facet_nodes[:, k], fa)
+    add_rows(f, facet_nodes.ravel(), np.repeat(fa, nv, axis=0))

@@ -56,6 +56,7 @@ import numpy as np
 import numpy.typing as npt
 import ufl
 
+from fenics_sph._arrays import add_rows
 from fenics_sph._numba_cache import function_address
 from fenics_sph.fem import _shell_kernels as _sk
 from fenics_sph.fem._nodal import SERIAL_CELLS as SERIAL_CELLS
@@ -727,8 +728,8 @@ class ShellPart(_NodalPart):
         cells = self._live_cells()
         area, _, nrm = self._geometry(self._x, cells)
         acc = np.zeros_like(self._x)
-        for a in range(cells.shape[1]):
-            np.add.at(acc, cells[:, a], area[:, None] * nrm)
+        nv = cells.shape[1]
+        add_rows(acc, cells.ravel(), np.repeat(area[:, None] * nrm, nv, axis=0))
         acc = self._reduce(acc)
         norm = np.linalg.norm(acc, axis=1)
         return acc / np.where(norm > 0.0, norm, 1.0)[:, None]
@@ -772,8 +773,8 @@ class ShellPart(_NodalPart):
         nodes = faces.node[idx]
         nrm = self._face_normals if self._face_normals is not None else self.node_normals()
         r = faces.offset[idx, None] * nrm[nodes]
-        np.add.at(self._f, nodes, fk)
-        np.add.at(self._mo, nodes, np.cross(r, fk))
+        add_rows(self._f, nodes, fk)
+        add_rows(self._mo, nodes, np.cross(r, fk))
 
     # --- checkpoints (state, set_state: see _NodalPart) ---------------------------------------
     _NODE_STATE = ("_x", "_v", "_f", "_om", "_mo", "_fn_old")
