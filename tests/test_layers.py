@@ -27,6 +27,7 @@ LAYERS: dict[str, int] = {
     "_numba_cache": 0,
     "_checks": 0,
     "_signals": 0,
+    "_arrays": 0,
     "keyword": 1,
     "io": 1,
     "materials": 2,
