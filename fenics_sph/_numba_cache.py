@@ -20,6 +20,7 @@ __all__ = [
     "FASTMATH",
     "KERNEL_OPTIONS",
     "PARALLEL_MIN_ENV",
+    "THREADED_PARTICLE_MIN",
     "function_address",
     "function_from_address",
     "jit_on_first_call",
@@ -179,6 +180,13 @@ PARALLEL_MIN_ENV = "FENICS_SPH_PARALLEL_MIN"
 PARALLEL_MIN_DEFAULT = 100_000
 
 
+#: ``threaded_min_size`` of the SPH per-particle passes (the state update, the packing of the
+#: particles, the time step): on more than one thread they run in parallel from 10 000 rows,
+#: where their pair loops (with ten times as many list entries) already do. Serial, they were
+#: 2.2 of the 10.4 ms of a 2D dam-break step of 20 000 particles on two threads.
+THREADED_PARTICLE_MIN = 10_000
+
+
 def _parallel_min_from_env() -> int | None:
     raw = os.environ.get(PARALLEL_MIN_ENV, "").strip()
     if not raw:
@@ -244,11 +252,17 @@ class _TwoVariantKernel:
     """A ``prange`` kernel as a serial and a parallel dispatcher (see :func:`jit_variants`)."""
 
     def __init__(
-        self, py_func: Any, signature: Any, min_size: int, options: dict[str, Any]
+        self,
+        py_func: Any,
+        signature: Any,
+        min_size: int,
+        options: dict[str, Any],
+        threaded_min_size: int | None = None,
     ) -> None:
         self.py_func = py_func
         self.signature = signature
         self.min_size = min_size
+        self.threaded_min_size = threaded_min_size
         self._options = dict(options, parallel=True)
         self._serial: Any = None
         self._parallel: Any = None
@@ -277,7 +291,12 @@ class _TwoVariantKernel:
     def variant(self, size: int) -> Any:
         """The dispatcher a call of work size ``size`` runs (see :func:`parallel_min`)."""
         threshold = _PARALLEL_MIN[0]
-        if size >= (self.min_size if threshold is None else threshold):
+        if threshold is None:
+            threshold = self.min_size
+            low = self.threaded_min_size
+            if low is not None and low <= size < threshold and numba.get_num_threads() > 1:
+                threshold = low
+        if size >= threshold:
             return self.parallel
         return self.serial
 
@@ -290,7 +309,10 @@ class _TwoVariantKernel:
 
 
 def jit_variants(
-    signature: Any = None, min_size: int = PARALLEL_MIN_DEFAULT, **options: Any
+    signature: Any = None,
+    min_size: int = PARALLEL_MIN_DEFAULT,
+    threaded_min_size: int | None = None,
+    **options: Any,
 ) -> Any:
     """A ``prange`` kernel compiled serial for small calls and parallel for large ones.
 
@@ -305,9 +327,17 @@ def jit_variants(
     than the same loop serial (the one-point hexahedron step 2.2 against 2.7 ms at 20^3).
     Both variants run the same source, so they agree up to the order of reductions. Called
     only from Python (jitted callers cannot type the wrapper).
+
+    ``threaded_min_size`` (below ``min_size``): the work size from which the parallel variant
+    runs when Numba has more than one thread (:func:`numba.get_num_threads`) and
+    :func:`parallel_min` is unset. For the per-particle passes of a part whose pair loops
+    already run in parallel: on one thread nothing changes (no parallel compile), on two their
+    serial time is what the second thread cannot take (see :data:`THREADED_PARTICLE_MIN`).
     """
 
     def wrap(py_func: Any) -> _TwoVariantKernel:
-        return _TwoVariantKernel(py_func, signature, min_size, {**KERNEL_OPTIONS, **options})
+        return _TwoVariantKernel(
+            py_func, signature, min_size, {**KERNEL_OPTIONS, **options}, threaded_min_size
+        )
 
     return wrap

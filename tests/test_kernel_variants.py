@@ -57,6 +57,30 @@ def test_both_variants_give_the_brute_force_maxima(restore_threshold, all_thread
     assert max_motion.serial.signatures and max_motion.parallel.signatures
 
 
+def test_a_threaded_threshold_counts_only_on_more_than_one_thread(restore_threshold):
+    """The SPH per-particle passes run in parallel from THREADED_PARTICLE_MIN rows on two
+    threads, and stay serial up to the general threshold on one (no parallel compile there)."""
+    import numba
+
+    from fenics_sph._numba_cache import PARALLEL_MIN_DEFAULT, THREADED_PARTICLE_MIN
+    from fenics_sph.sph._dynamics_kernels import pack
+
+    before = numba.get_num_threads()
+    n = THREADED_PARTICLE_MIN
+    try:
+        numba.set_num_threads(1)
+        assert pack.variant(n) is pack.serial
+        assert pack.variant(PARALLEL_MIN_DEFAULT) is pack.parallel
+        if numba.config.NUMBA_NUM_THREADS >= 2:
+            numba.set_num_threads(2)
+            assert pack.variant(n - 1) is pack.serial
+            assert pack.variant(n) is pack.parallel
+            set_parallel_min(10**9)  # a threshold set by hand holds on any number of threads
+            assert pack.variant(n) is pack.serial
+    finally:
+        numba.set_num_threads(before)
+
+
 @pytest.mark.parametrize("raw", ["many", "-3", "1e4"])
 def test_a_bad_threshold_names_the_variable(monkeypatch, raw):
     monkeypatch.setenv(PARALLEL_MIN_ENV, raw)
@@ -205,3 +229,41 @@ def test_sph_force_and_gradient_passes_on_two_threads_give_the_serial_state(
     assert np.abs(s_serial).max() > 0.0
     np.testing.assert_allclose(x_par, x_serial, rtol=0.0, atol=1e-13)
     np.testing.assert_allclose(s_par, s_serial, rtol=0.0, atol=1e-10 * np.abs(s_serial).max())
+
+
+def test_sph_particle_passes_on_two_threads_give_the_serial_state_exactly(all_threads, monkeypatch):
+    """The state update, the packing and the time step in their parallel variants on every
+    thread: each works on fixed blocks of rows and reduces the blocks in order, so a few steps
+    of a sheared plastic block (strength, EOS, plastic-work sum, time step) give the serial
+    state bit for bit (a race or a scratch block two threads share would not)."""
+    from mpi4py import MPI
+
+    from fenics_sph.materials.strength import Material, PlasticKinematic
+    from fenics_sph.simulation import Simulation
+    from fenics_sph.sph import _dynamics_kernels as dk
+    from fenics_sph.sph.generators import box
+    from fenics_sph.sph.part import SPHPart
+
+    if all_threads < 2:
+        pytest.skip("needs two Numba threads (NUMBA_NUM_THREADS >= 2)")
+
+    def state() -> tuple[np.ndarray, ...]:
+        ps = box((0.0, 0.0, 0.0), (0.1, 0.1, 0.1), dx=0.01, density=1000.0)
+        ps.v[:] = -0.5 * (ps.x - 0.05)  # a uniform compression
+        ps.v[:, 0] += 2.0 * (ps.x[:, 1] - 0.05)  # and a shear, past yield
+        mat = Material(PlasticKinematic(1000.0, e=1.0e6, pr=0.3, sigy=20.0, etan=1.0e4))
+        part = SPHPart(ps, mat)
+        sim = Simulation([part], comm=MPI.COMM_SELF, progress=False)
+        sim.run(1e9, max_steps=5)
+        n = part.n_owned
+        return (part.ps.x[:n].copy(), part.ps.s[:n].copy(), part.ps.e[:n].copy(),
+                np.array([sim.dt, part.plastic_work]))  # fmt: skip
+
+    passes = [dk.advance_state, dk.pack, dk.particle_dt]
+    _only(monkeypatch, passes, parallel=False)
+    serial = state()
+    _only(monkeypatch, passes, parallel=True)
+    par = state()
+    assert np.abs(serial[1]).max() > 0.0 and serial[3][1] > 0.0  # stressed, and yielded
+    for a, b in zip(serial, par, strict=True):
+        np.testing.assert_array_equal(a, b)

@@ -28,7 +28,12 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import (
+    HELPER_OPTIONS,
+    KERNEL_OPTIONS,
+    THREADED_PARTICLE_MIN,
+    jit_variants,
+)
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address, update_point
 
@@ -136,7 +141,7 @@ def _pack_state(pk, i, x, h, rho, cs, s, p, dim):
     pk[i, PK_A + 5] = 0.5 * (s[i, 0, 2] + s[i, 2, 0]) * ir2
 
 
-@jit_variants()
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
     """Fill the packed rows start..n-1 of pk (rows, PK_WIDTH): x + shift v, h, m, rho, v, c, A.
 
@@ -1017,7 +1022,7 @@ def _block(b, n):
     return b * n // _N_BLOCKS, (b + 1) * n // _N_BLOCKS
 
 
-@jit_variants()
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim):
     """min_i h_i / (c_i + |v_i| + 1.2 (alpha c_i + beta mu_max_i)) over active owned particles.
 
@@ -1179,7 +1184,7 @@ def _advance_block(
     return wb
 
 
-@jit_variants(_ADVANCE_SIGNATURE)
+@jit_variants(_ADVANCE_SIGNATURE, threaded_min_size=THREADED_PARTICLE_MIN)
 def advance_state(
     update_addr,
     eos_addr,
