@@ -311,7 +311,7 @@ class _TwoVariantKernel:
 def jit_variants(
     signature: Any = None,
     min_size: int = PARALLEL_MIN_DEFAULT,
-    threaded_min_size: int | None = None,
+    threaded_min_size: Any = None,  # int | None (Any: callers pass **dict[str, object])
     **options: Any,
 ) -> Any:
     """A ``prange`` kernel compiled serial for small calls and parallel for large ones.
