@@ -229,3 +229,43 @@ def test_pair_heat_books_minus_the_leapfrog_work_of_the_dissipative_forces():
     want = -kick * np.sum(m[:, None] * a * 0.5 * (v0 + v1))
     assert np.isclose(dt * np.sum(m * edot), want, rtol=1e-12, atol=0)
     np.testing.assert_array_equal(evisc, edot)  # no artificial stress: all of it viscous
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_first_bad_finds_the_first_active_culprit_of_each_kind(dim):
+    """first_bad against a NumPy scan: the first active owned row with a non-finite x, v, rho
+    or e or a density <= 0, and the first with a non-finite force, over states spoiled at
+    random rows (inactive and ghost rows too, which must not count) and a clean one."""
+    rng = np.random.default_rng(11)
+    n_all, n = 300, 240
+
+    def oracle(x, v, rho, e, f, active):
+        bad = ~(np.isfinite(x).all(1) & np.isfinite(v).all(1) & np.isfinite(rho)
+                & np.isfinite(e) & (rho > 0.0))[:n] & active[:n]  # fmt: skip
+        badf = ~np.isfinite(f).all(1) & active[:n]
+        first = [int(np.flatnonzero(b)[0]) if b.any() else -1 for b in (bad, badf)]
+        return tuple(first)
+
+    seen = set()
+    for trial in range(60):
+        x = rng.standard_normal((n_all, dim))
+        v = rng.standard_normal((n_all, dim))
+        rho = 1000.0 + rng.random(n_all)
+        e = rng.random(n_all)
+        f = rng.standard_normal((n, dim))
+        active = rng.random(n_all) > 0.2
+        for _ in range(trial % 4):  # 0 to 3 spoiled values
+            arr = [x, v, rho, e, f][rng.integers(5)]
+            row = rng.integers(arr.shape[0])
+            val = [np.nan, np.inf, -np.inf, 0.0, -1.0][rng.integers(5)]
+            if arr.ndim == 2:
+                arr[row, rng.integers(dim)] = val
+            elif val <= 0.0 and arr is e:
+                arr[row] = np.nan
+            else:
+                arr[row] = val
+        got = K.first_bad(x, v, rho, e, f, active, n)
+        assert got == oracle(x, v, rho, e, f, active), trial
+        seen.add(got[0] >= 0)
+        seen.add(2 + (got[1] >= 0))
+    assert seen == {False, True, 2, 3}  # clean and spoiled states of both kinds were met

@@ -1064,9 +1064,26 @@ def first_bad(x, v, rho, e, f, active, n_owned):
     """First active owned particles with a bad state and with a non-finite force (-1: none).
 
     A bad state is a non-finite x, v, rho or e, or rho <= 0. Returns (state index, force index).
-    One serial pass: in parallel it paid a thread wake-up for a scan of microseconds.
+    One serial pass: in parallel it paid a thread wake-up for a scan of microseconds. It first
+    tests every value without a branch (``|a| <= DBL_MAX`` is false for an infinite or NaN
+    ``a``, and without the no-NaN/no-inf fast-math flags it cannot fold; a sum of ``a - a``
+    would, under ``reassoc``): only when that sweep finds something (an inactive particle's
+    too) does the scan below look for the first active culprit.
     """
     dim = x.shape[1]
+    nf = f.shape[1]
+    big = 1.7976931348623157e308
+    ok = True
+    for i in range(n_owned):
+        r = rho[i]
+        good = (r > 0.0) & (r <= big) & (abs(e[i]) <= big)
+        for c in range(dim):
+            good &= (abs(x[i, c]) <= big) & (abs(v[i, c]) <= big)
+        for c in range(nf):
+            good &= abs(f[i, c]) <= big
+        ok &= good
+    if ok:
+        return -1, -1
     i_s = -1
     i_f = -1
     for i in range(n_owned):
