@@ -114,7 +114,7 @@ def invert_transpose(b: np.ndarray, dim: int, out: np.ndarray) -> bool:
 
 # Packed particle layout read by the pair loops: one row of 16 float64 (two cache lines) per
 # particle instead of seven arrays, so a neighbour costs two cache lines, not seven.
-PK_X = 0  # x, y, z (padded with zeros below 3D)
+PK_X = 0  # x, y, z (padded with zeros below 3D, but see PK_IH)
 PK_H = 3
 PK_M = 4
 PK_RHO = 5
@@ -122,6 +122,8 @@ PK_V = 6  # vx, vy, vz
 PK_CS = 9
 PK_A = 10  # A = sigma / rho^2: xx, yy, zz, xy, yz, xz
 PK_WIDTH = 16
+#: 1 / h, in 1D and 2D only: the slot of the missing z (a division less a pair of the pair loops)
+PK_IH = 2
 
 
 @numba.njit(inline="always")
@@ -130,6 +132,8 @@ def _pack_state(pk, i, x, h, rho, cs, s, p, dim):
     for c in range(dim):
         pk[i, PK_X + c] = x[i, c]
     pk[i, PK_H] = h[i]
+    if dim < 3:
+        pk[i, PK_IH] = 1.0 / h[i]
     pk[i, PK_RHO] = rho[i]
     pk[i, PK_CS] = cs[i]
     ir2 = 1.0 / (rho[i] * rho[i])
@@ -145,6 +149,8 @@ def _pack_state(pk, i, x, h, rho, cs, s, p, dim):
 def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
     """Fill the packed rows start..n-1 of pk (rows, PK_WIDTH): x + shift v, h, m, rho, v, c, A.
 
+    Below 3D the z slot holds 1 / h (:data:`PK_IH`) and the other padded x slot (1D) zero.
+
     :func:`advance_state` repacks the rows it updates itself, so after it only the ghost rows
     need this pass.
     """
@@ -156,7 +162,8 @@ def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
                 pk[i, PK_X + c] = x[i, c] + shift * v[i, c]
                 pk[i, PK_V + c] = v[i, c]
             else:
-                pk[i, PK_X + c] = 0.0
+                if PK_X + c != PK_IH:  # (_pack_state wrote 1 / h there)
+                    pk[i, PK_X + c] = 0.0
                 pk[i, PK_V + c] = 0.0
         pk[i, PK_M] = m[i]
 
@@ -192,9 +199,14 @@ def _pair_terms(dtheta, dim, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_
         hb = hi
         q = r * ihi
         fij = dtheta(q, dim) * ihd1_i * ir if q < support else 0.0
-    hbj = hav if (form[j] & AVERAGED) != 0 else hj
+    avg_j = (form[j] & AVERAGED) != 0
+    hbj = hav if avg_j else hj
     if hbj == hb:
         fji = fij
+    elif dim < 3 and not avg_j:
+        ihj = pk[j, PK_IH]  # 1 / h_j, packed: no division
+        q = r * ihj
+        fji = dtheta(q, dim) * (ihj * ihj * (ihj if dim == 2 else 1.0)) * ir if q < support else 0.0
     else:
         q = r / hbj
         fji = dtheta(q, dim) * _ihd1(hbj, dim) * ir if q < support else 0.0
