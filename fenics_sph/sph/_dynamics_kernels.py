@@ -132,8 +132,6 @@ def _pack_state(pk, i, x, h, rho, cs, s, p, dim):
     for c in range(dim):
         pk[i, PK_X + c] = x[i, c]
     pk[i, PK_H] = h[i]
-    if dim < 3:
-        pk[i, PK_IH] = 1.0 / h[i]
     pk[i, PK_RHO] = rho[i]
     pk[i, PK_CS] = cs[i]
     ir2 = 1.0 / (rho[i] * rho[i])
@@ -157,13 +155,13 @@ def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
     dim = x.shape[1]
     for i in numba.prange(start, n):
         _pack_state(pk, i, x, h, rho, cs, s, p, dim)
+        ih = 1.0 / h[i]
         for c in range(3):
             if c < dim:
                 pk[i, PK_X + c] = x[i, c] + shift * v[i, c]
                 pk[i, PK_V + c] = v[i, c]
             else:
-                if PK_X + c != PK_IH:  # (_pack_state wrote 1 / h there)
-                    pk[i, PK_X + c] = 0.0
+                pk[i, PK_X + c] = ih if PK_X + c == PK_IH else 0.0
                 pk[i, PK_V + c] = 0.0
         pk[i, PK_M] = m[i]
 
@@ -1210,6 +1208,8 @@ def _advance_block(
         p[i] = max(pn, pc)
         cs[i] = cn
         _pack_state(pk, i, x, h, rho, cs, s, p, dim)  # for the force pass
+        if dim < 3:  # (here, not in _pack_state: there it made pack's serial loop 5x slower)
+            pk[i, PK_IH] = 1.0 / h[i]
     return wb
 
 
@@ -1263,8 +1263,9 @@ def advance_state(
         evolve_h: (n_owned,) bool.
         s: (n, 3, 3) deviatoric stress; hist: (n_owned, n_hist) history; m: (n,) masses.
         energy_dependent: whether the EOS depends on e (else p^{n+1} needs no predictor).
-        x: (n, dim) positions; pk: (n, PK_WIDTH) packed rows, whose x, h, rho, c and A the pass
-            rewrites for the updated particles (their m and v rows are left as they are).
+        x: (n, dim) positions; pk: (n, PK_WIDTH) packed rows, whose x, h (and 1 / h below 3D),
+            rho, c and A the pass rewrites for the updated particles (their m and v rows are
+            left as they are).
         zero_deviator: the strength model keeps no deviatoric stress and does no work (its
             ``zero_deviator``, MAT_NULL with MU = 0): s is set to 0 without calling the update.
 
