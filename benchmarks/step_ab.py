@@ -3,9 +3,10 @@
 # Times `benchmarks/sph_step.py`'s 2D dam break (about 20 000 water particles) in rounds; each
 # round runs every configuration once (a fresh part, 5 warm-up steps, `--steps` timed steps) in
 # turn, so a change of the host's load hits all of them alike. Configurations: 1 thread; 2
-# threads as the package runs them; 2 threads with the per-particle passes (state update,
-# packing, time step) kept serial, as before they had a threaded threshold. Prints the best and
-# the median particle-updates per second of each and the load average.
+# threads as the package runs them; 2 threads with the SPH per-particle passes (state update,
+# packing, time step) or the driver's per-node passes (kick, drift, energies) kept serial, as
+# before they had a threaded threshold. Prints the best and the median particle-updates per
+# second of each and the load average.
 # Run: `python benchmarks/step_ab.py [--rounds 8] [--steps 30] [--json FILE]`.
 
 from __future__ import annotations
@@ -20,10 +21,21 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import sph_step  # the cases and the timing loop of benchmarks/sph_step.py
 
+import fenics_sph.simulation as sim
 from fenics_sph.io.summary import write_figures
 from fenics_sph.sph import _dynamics_kernels as dk
 
-PARTICLE_PASSES = (dk.advance_state, dk.pack, dk.particle_dt)
+PASSES = {
+    "particle passes": (dk.advance_state, dk.pack, dk.particle_dt),
+    "node passes": (
+        sim._kick,
+        sim._drift,
+        sim._free_offset,
+        sim._kinetic,
+        sim._power,
+        sim._add_weight,
+    ),
+}
 
 
 def main() -> None:
@@ -33,25 +45,26 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--json", type=str, default=None)
     args = ap.parse_args()
-    lows = {k: k.threaded_min_size for k in PARTICLE_PASSES}
+    lows = {k: k.threaded_min_size for ks in PASSES.values() for k in ks}
 
-    def serial_particles(on: bool) -> None:
-        for k in PARTICLE_PASSES:
-            k.threaded_min_size = None if on else lows[k]
+    def serial(which: str | None) -> None:
+        for key, ks in PASSES.items():
+            for k in ks:
+                k.threaded_min_size = None if key == which else lows[k]
 
-    configs = {
-        "1 thread": (1, False),
-        "2 threads": (2, False),
-        "2 threads, particle passes serial": (2, True),
+    configs: dict[str, tuple[int, str | None]] = {
+        "1 thread": (1, None),
+        "2 threads": (2, None),
+        **{f"2 threads, {key} serial": (2, key) for key in PASSES},
     }
     rates: dict[str, list[float]] = {name: [] for name in configs}
     load0 = os.getloadavg()[0]
     for _ in range(args.rounds):
-        for name, (th, ser) in configs.items():
-            serial_particles(ser)
+        for name, (th, which) in configs.items():
+            serial(which)
             r = sph_step.measure(sph_step.dam_break, args.n, 1.3, args.steps, th, (0.0, -9.81), 1)
             rates[name].append(r["rate"])
-    serial_particles(False)
+    serial(None)
     print(f"2D dam break, {args.n} particles, {args.rounds} rounds of {args.steps} steps, "
           f"load {load0:.2f} -> {os.getloadavg()[0]:.2f}: M particle-updates/s, "
           "best and median")  # fmt: skip

@@ -25,6 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import sph_step  # the cases of benchmarks/sph_step.py
 
+import fenics_sph.simulation as simulation
 import fenics_sph.sph.part as part_mod
 from fenics_sph.simulation import Simulation
 
@@ -129,6 +130,28 @@ def main() -> None:
         a = state[name]
         return lambda: fn(*a)
 
+    rng = np.random.default_rng(1)
+    sv = rng.standard_normal((n, dim))
+    sargs = {
+        "_kick": (sv, rng.standard_normal((n, dim)), 1.0 + rng.random(n), 1e-5, n),
+        "_free_offset": (
+            sv,
+            sv.copy(),
+            rng.standard_normal((n, dim)),
+            1.0 + rng.random(n),
+            1e-5,
+            n,
+        ),
+        "_drift": (rng.standard_normal((n, dim)), sv, 1e-5, n),
+        "_kinetic": (sv, rng.standard_normal((n, dim)), 1.0 + rng.random(n), 1e-5, n),
+    }
+
+    def sim_kernel(name: str, par: bool) -> Any:
+        kern = getattr(simulation, name)
+        fn = kern.parallel if par else kern.serial
+        a = sargs[name]
+        return lambda: fn(*a)
+
     half = n // 2
     first = off.copy()
     first[half:] = off[half]
@@ -158,6 +181,11 @@ def main() -> None:
             f"{name} {label}": timed(variant(name, par), th)
             for name in ("pack", "particle_dt", "advance_state")
             for label, par, th in (("serial", False, 1), ("par 1t", True, 1), ("par 2t", True, 2))
+        },
+        **{
+            f"{name} {label}": timed(sim_kernel(name, par), th)
+            for name in ("_kick", "_free_offset", "_drift", "_kinetic")
+            for label, par, th in (("serial", False, 1), ("par 2t", True, 2))
         },
         "empty region 1t": timed(lambda: empty_region(ebuf), 1),
         "empty region 2t": timed(lambda: empty_region(ebuf), 2),

@@ -181,9 +181,12 @@ PARALLEL_MIN_DEFAULT = 100_000
 
 
 #: ``threaded_min_size`` of the SPH per-particle passes (the state update, the packing of the
-#: particles, the time step): on more than one thread they run in parallel from 10 000 rows,
-#: where their pair loops (with ten times as many list entries) already do. Serial, they were
-#: 2.2 of the 10.4 ms of a 2D dam-break step of 20 000 particles on two threads.
+#: particles, the time step) and of the driver's per-node passes (kick, drift, gravity and
+#: kinetic-energy sums): on more than one thread they run in parallel from 10 000 rows, where
+#: an SPH part's pair loops (ten times as many list entries) already do. Serial, the SPH ones
+#: were 2.2 of the 10.4 ms of a 2D dam-break step of 20 000 particles on two threads (on two
+#: threads: 0.68 ms less a step, in an A/B); their parallel compile (about 5 s of CPU, 4 s more
+#: for the driver's) is won back after some 7000 steps of such a part.
 THREADED_PARTICLE_MIN = 10_000
 
 

@@ -45,7 +45,7 @@ import numba
 import numpy as np
 
 from fenics_sph import _checks, _signals
-from fenics_sph._numba_cache import KERNEL_OPTIONS
+from fenics_sph._numba_cache import THREADED_PARTICLE_MIN, jit_variants
 from fenics_sph.errors import InstabilityError
 from fenics_sph.io import checkpoint as _ckpt
 from fenics_sph.io.mesh_vtk import SeriesIndex
@@ -56,7 +56,7 @@ __all__ = ["Output", "RunSummary", "Simulation"]
 _Sum = TypeVar("_Sum", float, np.ndarray)
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _kinetic(v, f, m, half, n):  # pragma: no cover - jitted
     """Kinetic energy sum_i (m_i |v_i|^2 / 2 + half f_i . v_i) over the first n rows.
 
@@ -65,7 +65,7 @@ def _kinetic(v, f, m, half, n):  # pragma: no cover - jitted
     """
     dim = v.shape[1]
     acc = 0.0
-    for i in range(n):
+    for i in numba.prange(n):
         w = 0.0
         for c in range(dim):
             w += v[i, c] * (0.5 * m[i] * v[i, c] + half * f[i, c])
@@ -73,12 +73,12 @@ def _kinetic(v, f, m, half, n):  # pragma: no cover - jitted
     return acc
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _power(v, m, g, n):  # pragma: no cover - jitted
     """Power of gravity sum_i m_i v_i . g over the first n rows."""
     dim = v.shape[1]
     acc = 0.0
-    for i in range(n):
+    for i in numba.prange(n):
         w = 0.0
         for c in range(dim):
             w += v[i, c] * g[c]
@@ -86,16 +86,20 @@ def _power(v, m, g, n):  # pragma: no cover - jitted
     return acc
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _kick(v, f, m, kick, n):  # pragma: no cover - jitted
-    """v[:n] += kick f[:n] / m[:n] in place (the expression of NumPy's, bit for bit)."""
+    """v[:n] += kick f[:n] / m[:n] in place.
+
+    Serial, NumPy's expression bit for bit; the parallel variant (from THREADED_PARTICLE_MIN
+    rows on more than one thread) agrees to round-off.
+    """
     dim = v.shape[1]
-    for i in range(n):
+    for i in numba.prange(n):
         for c in range(dim):
             v[i, c] += kick * f[i, c] / m[i]
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _free_offset(v, v0, f, m, kick, n):  # pragma: no cover - jitted
     """Sum of f_ic^2 / m_i over the components the kick set: v = v0 + kick f / m.
 
@@ -105,7 +109,7 @@ def _free_offset(v, v0, f, m, kick, n):  # pragma: no cover - jitted
     """
     dim = v.shape[1]
     acc = 0.0
-    for i in range(n):
+    for i in numba.prange(n):
         for c in range(dim):
             a = kick * f[i, c] / m[i]
             if not math.isfinite(a):
@@ -116,20 +120,20 @@ def _free_offset(v, v0, f, m, kick, n):  # pragma: no cover - jitted
     return acc
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _add_weight(f, m, g, n):  # pragma: no cover - jitted
     """f[:n] += m[:n] g in place (gravity; the NumPy broadcast cost a 20k-particle step 0.3 ms)."""
     dim = f.shape[1]
-    for i in range(n):
+    for i in numba.prange(n):
         for c in range(dim):
             f[i, c] += m[i] * g[c]
 
 
-@numba.njit(**KERNEL_OPTIONS)
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _drift(x, v, dt, n):  # pragma: no cover - jitted
     """x[:n] += dt v[:n] in place."""
     dim = x.shape[1]
-    for i in range(n):
+    for i in numba.prange(n):
         for c in range(dim):
             x[i, c] += dt * v[i, c]
 

@@ -232,12 +232,16 @@ def test_sph_force_and_gradient_passes_on_two_threads_give_the_serial_state(
 
 
 def test_sph_particle_passes_on_two_threads_give_the_serial_state_exactly(all_threads, monkeypatch):
-    """The state update, the packing and the time step in their parallel variants on every
-    thread: each works on fixed blocks of rows and reduces the blocks in order, so a few steps
-    of a sheared plastic block (strength, EOS, plastic-work sum, time step) give the serial
-    state bit for bit (a race or a scratch block two threads share would not)."""
+    """The state update, the packing and the time step, and the driver's kick, drift and
+    energy sums, in their parallel variants on every thread: the particle passes work on fixed
+    blocks of rows and reduce the blocks in order, the kick and drift row by row, so a few
+    steps of a sheared plastic block under gravity (strength, EOS, plastic-work sum, time
+    step) give the serial state bit for bit (a race or a scratch block two threads share would
+    not). With the kick and drift in parallel too (LLVM contracts and reciprocates a parfor
+    body's arithmetic otherwise), the state and the energies agree to round-off."""
     from mpi4py import MPI
 
+    from fenics_sph import simulation as sm
     from fenics_sph.materials.strength import Material, PlasticKinematic
     from fenics_sph.simulation import Simulation
     from fenics_sph.sph import _dynamics_kernels as dk
@@ -253,17 +257,26 @@ def test_sph_particle_passes_on_two_threads_give_the_serial_state_exactly(all_th
         ps.v[:, 0] += 2.0 * (ps.x[:, 1] - 0.05)  # and a shear, past yield
         mat = Material(PlasticKinematic(1000.0, e=1.0e6, pr=0.3, sigy=20.0, etan=1.0e4))
         part = SPHPart(ps, mat)
-        sim = Simulation([part], comm=MPI.COMM_SELF, progress=False)
+        sim = Simulation([part], comm=MPI.COMM_SELF, gravity=(0.0, 0.0, -9.81), progress=False)
         sim.run(1e9, max_steps=5)
         n = part.n_owned
-        return (part.ps.x[:n].copy(), part.ps.s[:n].copy(), part.ps.e[:n].copy(),
-                np.array([sim.dt, part.plastic_work]))  # fmt: skip
+        exact = (part.ps.x[:n].copy(), part.ps.v[:n].copy(), part.ps.s[:n].copy(),
+                 part.ps.e[:n].copy(), np.array([sim.dt, part.plastic_work]))  # fmt: skip
+        return exact, np.array([sim.kinetic_energy(), sim.external_work])
 
-    passes = [dk.advance_state, dk.pack, dk.particle_dt]
-    _only(monkeypatch, passes, parallel=False)
-    serial = state()
-    _only(monkeypatch, passes, parallel=True)
-    par = state()
-    assert np.abs(serial[1]).max() > 0.0 and serial[3][1] > 0.0  # stressed, and yielded
+    particle = [dk.advance_state, dk.pack, dk.particle_dt]
+    node = [sm._kick, sm._drift, sm._free_offset, sm._kinetic, sm._power, sm._add_weight]
+    _only(monkeypatch, particle + node, parallel=False)
+    serial, e_serial = state()
+    _only(monkeypatch, particle, parallel=True)
+    par, e_par = state()
+    assert np.abs(serial[2]).max() > 0.0 and serial[4][1] > 0.0  # stressed, and yielded
     for a, b in zip(serial, par, strict=True):
         np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(e_par, e_serial)
+    _only(monkeypatch, node, parallel=True)
+    par, e_par = state()
+    for a, b in zip(serial, par, strict=True):
+        np.testing.assert_allclose(b, a, rtol=0.0, atol=1e-10 * np.abs(a).max())
+    assert e_serial.min() > 0.0  # moving, and gravity did work
+    np.testing.assert_allclose(e_par, e_serial, rtol=1e-10)
