@@ -28,7 +28,12 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import (
+    HELPER_OPTIONS,
+    KERNEL_OPTIONS,
+    THREADED_PARTICLE_MIN,
+    jit_variants,
+)
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address, update_point
 
@@ -109,7 +114,7 @@ def invert_transpose(b: np.ndarray, dim: int, out: np.ndarray) -> bool:
 
 # Packed particle layout read by the pair loops: one row of 16 float64 (two cache lines) per
 # particle instead of seven arrays, so a neighbour costs two cache lines, not seven.
-PK_X = 0  # x, y, z (padded with zeros below 3D)
+PK_X = 0  # x, y, z (padded with zeros below 3D, but see PK_IH)
 PK_H = 3
 PK_M = 4
 PK_RHO = 5
@@ -117,6 +122,8 @@ PK_V = 6  # vx, vy, vz
 PK_CS = 9
 PK_A = 10  # A = sigma / rho^2: xx, yy, zz, xy, yz, xz
 PK_WIDTH = 16
+#: 1 / h, in 1D and 2D only: the slot of the missing z (a division less a pair of the pair loops)
+PK_IH = 2
 
 
 @numba.njit(inline="always")
@@ -136,9 +143,11 @@ def _pack_state(pk, i, x, h, rho, cs, s, p, dim):
     pk[i, PK_A + 5] = 0.5 * (s[i, 0, 2] + s[i, 2, 0]) * ir2
 
 
-@jit_variants()
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
     """Fill the packed rows start..n-1 of pk (rows, PK_WIDTH): x + shift v, h, m, rho, v, c, A.
+
+    Below 3D the z slot holds 1 / h (:data:`PK_IH`) and the other padded x slot (1D) zero.
 
     :func:`advance_state` repacks the rows it updates itself, so after it only the ghost rows
     need this pass.
@@ -146,12 +155,13 @@ def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
     dim = x.shape[1]
     for i in numba.prange(start, n):
         _pack_state(pk, i, x, h, rho, cs, s, p, dim)
+        ih = 1.0 / h[i]
         for c in range(3):
             if c < dim:
                 pk[i, PK_X + c] = x[i, c] + shift * v[i, c]
                 pk[i, PK_V + c] = v[i, c]
             else:
-                pk[i, PK_X + c] = 0.0
+                pk[i, PK_X + c] = ih if PK_X + c == PK_IH else 0.0
                 pk[i, PK_V + c] = 0.0
         pk[i, PK_M] = m[i]
 
@@ -187,9 +197,14 @@ def _pair_terms(dtheta, dim, support, pk, form, j, xi0, xi1, xi2, hi, ihi, ihd1_
         hb = hi
         q = r * ihi
         fij = dtheta(q, dim) * ihd1_i * ir if q < support else 0.0
-    hbj = hav if (form[j] & AVERAGED) != 0 else hj
+    avg_j = (form[j] & AVERAGED) != 0
+    hbj = hav if avg_j else hj
     if hbj == hb:
         fji = fij
+    elif dim < 3 and not avg_j:
+        ihj = pk[j, PK_IH]  # 1 / h_j, packed: no division
+        q = r * ihj
+        fji = dtheta(q, dim) * (ihj * ihj * (ihj if dim == 2 else 1.0)) * ir if q < support else 0.0
     else:
         q = r / hbj
         fji = dtheta(q, dim) * _ihd1(hbj, dim) * ir if q < support else 0.0
@@ -1017,7 +1032,7 @@ def _block(b, n):
     return b * n // _N_BLOCKS, (b + 1) * n // _N_BLOCKS
 
 
-@jit_variants()
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim):
     """min_i h_i / (c_i + |v_i| + 1.2 (alpha c_i + beta mu_max_i)) over active owned particles.
 
@@ -1059,9 +1074,26 @@ def first_bad(x, v, rho, e, f, active, n_owned):
     """First active owned particles with a bad state and with a non-finite force (-1: none).
 
     A bad state is a non-finite x, v, rho or e, or rho <= 0. Returns (state index, force index).
-    One serial pass: in parallel it paid a thread wake-up for a scan of microseconds.
+    One serial pass: in parallel it paid a thread wake-up for a scan of microseconds. It first
+    tests every value without a branch (``|a| <= DBL_MAX`` is false for an infinite or NaN
+    ``a``, and without the no-NaN/no-inf fast-math flags it cannot fold; a sum of ``a - a``
+    would, under ``reassoc``): only when that sweep finds something (an inactive particle's
+    too) does the scan below look for the first active culprit.
     """
     dim = x.shape[1]
+    nf = f.shape[1]
+    big = 1.7976931348623157e308
+    ok = True
+    for i in range(n_owned):
+        r = rho[i]
+        good = (r > 0.0) & (r <= big) & (abs(e[i]) <= big)
+        for c in range(dim):
+            good &= (abs(x[i, c]) <= big) & (abs(v[i, c]) <= big)
+        for c in range(nf):
+            good &= abs(f[i, c]) <= big
+        ok &= good
+    if ok:
+        return -1, -1
     i_s = -1
     i_f = -1
     for i in range(n_owned):
@@ -1176,10 +1208,12 @@ def _advance_block(
         p[i] = max(pn, pc)
         cs[i] = cn
         _pack_state(pk, i, x, h, rho, cs, s, p, dim)  # for the force pass
+        if dim < 3:  # (here, not in _pack_state: there it made pack's serial loop 5x slower)
+            pk[i, PK_IH] = 1.0 / h[i]
     return wb
 
 
-@jit_variants(_ADVANCE_SIGNATURE)
+@jit_variants(_ADVANCE_SIGNATURE, threaded_min_size=THREADED_PARTICLE_MIN)
 def advance_state(
     update_addr,
     eos_addr,
@@ -1229,8 +1263,9 @@ def advance_state(
         evolve_h: (n_owned,) bool.
         s: (n, 3, 3) deviatoric stress; hist: (n_owned, n_hist) history; m: (n,) masses.
         energy_dependent: whether the EOS depends on e (else p^{n+1} needs no predictor).
-        x: (n, dim) positions; pk: (n, PK_WIDTH) packed rows, whose x, h, rho, c and A the pass
-            rewrites for the updated particles (their m and v rows are left as they are).
+        x: (n, dim) positions; pk: (n, PK_WIDTH) packed rows, whose x, h (and 1 / h below 3D),
+            rho, c and A the pass rewrites for the updated particles (their m and v rows are
+            left as they are).
         zero_deviator: the strength model keeps no deviatoric stress and does no work (its
             ``zero_deviator``, MAT_NULL with MU = 0): s is set to 0 without calling the update.
 
