@@ -20,7 +20,7 @@ from fenics_sph.deck.build import build_simulation
 from fenics_sph.errors import InstabilityError
 from fenics_sph.fem import HourglassType
 from fenics_sph.keyword import KeywordError, parse_deck, read_deck
-from fenics_sph.keyword.errors import TruncatedDeckWarning
+from fenics_sph.keyword.errors import TruncatedDeckWarning, UnresolvedReferenceWarning
 from fenics_sph.keyword.lexer import split_lines
 
 DECKS = Path(__file__).parent / "data" / "decks"
@@ -127,8 +127,10 @@ def test_the_fe_mesh_only_deck_says_it_cannot_run_alone(capsys):
         "and cannot run alone; *INCLUDE it from a deck that defines the parts, sections and "
         "materials (fenics-sph info describes it)"
     )
-    assert main(["run", str(mesh), "--end-time", "0.001", "--out", "never"]) == 2
-    assert main(["info", str(mesh)]) == 0
+    with pytest.warns(UnresolvedReferenceWarning):  # the parts its elements name
+        assert main(["run", str(mesh), "--end-time", "0.001", "--out", "never"]) == 2
+    with pytest.warns(UnresolvedReferenceWarning):
+        assert main(["info", str(mesh)]) == 0
     out = capsys.readouterr().out
     if RANK0:
         assert "a mesh only: no *PART, so it cannot run alone" in out

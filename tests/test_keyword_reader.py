@@ -468,7 +468,7 @@ def test_element_sph_nend_generates_one_particle_per_defined_node():
     nodes = "".join(f"{k:8d}{float(k):16.1f}\n" for k in (1, 2, 3, 5, 9))
     text = _BASE.replace("MAT_ELASTIC", "MAT_NULL").replace("2.1e+5       0.3", "")
     text += f"*NODE\n{nodes}*ELEMENT_SPH\n       1       1            -2.0       5\n"
-    text += "       9       1            0.25\n"
+    text += "       9       1            0.25\n*END\n"
     deck = parse_deck(text, source="t.k")
     assert deck.sph.nid.tolist() == [1, 2, 3, 5, 9]  # node 4 is not defined: no particle
     np.testing.assert_allclose(deck.sph.mass, [2.0 * 7.8e-9] * 4 + [0.25], rtol=EPS)
@@ -482,7 +482,7 @@ def test_end_stops_reading():
 
 
 def test_unsupported_keywords_one_warning_and_strict():
-    text = _BASE + "*CONTROL_ENERGY\n         2\n*DEFINE_SPH_MESH_BOX\n 1\n"
+    text = _BASE + "*CONTROL_ENERGY\n         2\n*DEFINE_SPH_MESH_BOX\n 1\n*END\n"
     with pytest.warns(UnsupportedKeywordWarning) as record:
         deck = parse_deck(text, source="t.k")
     messages = [str(w.message) for w in record if w.category is UnsupportedKeywordWarning]

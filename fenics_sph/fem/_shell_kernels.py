@@ -14,13 +14,23 @@ moment the element applies *to* its nodes, so ``a = f / m`` and ``alpha = moment
 from __future__ import annotations
 
 import math
+import warnings
 
 import numba
 import numpy as np
+from numba.core.errors import NumbaExperimentalFeatureWarning
 
 from fenics_sph._numba_cache import FASTMATH, HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
 from fenics_sph.fem._kernels import FE_PARALLEL_MIN
 from fenics_sph.materials.strength import update_from_address
+
+# shell_step hands the strength model's update (a first-class function) to _shell_chunk, which
+# Numba types with a warning that the feature is experimental, printed to every user of a
+# shell part on its first run; the same update is called the same way by the brick kernels
+# (inlined there, so they never warn). Only the warnings located in this file are ignored.
+warnings.filterwarnings(
+    "ignore", category=NumbaExperimentalFeatureWarning, module=r".*fenics_sph.fem._shell_kernels"
+)
 
 #: The package-wide fast-math flags (no ``nnan``/``ninf``: the kernels must see NaN areas).
 _FASTMATH = FASTMATH
