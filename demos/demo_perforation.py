@@ -424,6 +424,8 @@ def run_speed(v: float) -> dict[str, float]:
     deck_path = run_dir / "perforation.k"
     if args.reuse and (run_dir / "run.json").exists():
         return json.loads((run_dir / "run.json").read_text())
+    if args.reuse and rank0:
+        print(f"--reuse: {run_dir / 'run.json'} does not exist: running v_i {v:g} m/s")
     if rank0:
         run_dir.mkdir(parents=True, exist_ok=True)
         deck_path.write_text(mp.deck_text(setup))
