@@ -4,14 +4,17 @@
 # `NUMBA_CACHE_DIR` pointing at one new empty folder: the first process compiles every kernel
 # it calls (what a new user waits for), the second loads them from that cache. Prints the cold
 # and warm wall seconds and their ratio, and the same for the CPU seconds of the child process
-# (user + system), which a loaded host inflates far less than the wall time. Run:
-# `python benchmarks/cold_start.py [--deck DECK] [--json FILE]`.
+# (user + system), which a loaded host inflates far less than the wall time. With
+# `--repeats N` it measures N such pairs, each with a new empty cache, and reports their medians
+# (one pair's ratio moved from 5.7 to 8.8 on a quiet host within an hour). Run:
+# `python benchmarks/cold_start.py [--deck DECK] [--repeats N] [--json FILE]`.
 
 from __future__ import annotations
 
 import argparse
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -54,15 +57,29 @@ def main(argv: list[str] | None = None) -> None:
     """Measure, print and optionally write the figures."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--deck", type=Path, default=DEMO_DECK)
+    parser.add_argument("--repeats", type=int, default=1, help="cold/warm pairs (medians)")
     parser.add_argument("--json", type=str, default=None)
     args = parser.parse_args(argv)
-    (cold, cold_cpu), (warm, warm_cpu) = measure(args.deck)
-    ratio = cold / warm
-    ratio_cpu = cold_cpu / warm_cpu
+    if args.repeats < 1:
+        parser.error(f"--repeats: at least 1 pair, got {args.repeats}")
+    pairs = []
+    for k in range(args.repeats):
+        (cold, cold_cpu), (warm, warm_cpu) = measure(args.deck)
+        pairs.append((cold, warm, cold_cpu, warm_cpu))
+        if args.repeats > 1:
+            print(f"pair {k + 1}: cold {cold:.1f} s, warm {warm:.1f} s, ratio {cold / warm:.1f}"
+                  f" (CPU {cold_cpu:.1f} / {warm_cpu:.1f} s)")  # fmt: skip
+    ratios = [c / w for c, w, _, _ in pairs]
+    ratios_cpu = [c / w for _, _, c, w in pairs]
+    cold, warm, cold_cpu, warm_cpu = (statistics.median(col) for col in zip(*pairs, strict=True))
+    ratio, ratio_cpu = statistics.median(ratios), statistics.median(ratios_cpu)
     load = os.getloadavg()[0]
-    print(f"cold {cold:.1f} s, warm {warm:.1f} s, ratio {ratio:.1f} ({args.deck.name})")
+    what = f"median of {args.repeats} pairs, " if args.repeats > 1 else ""
+    print(f"cold {cold:.1f} s, warm {warm:.1f} s, ratio {ratio:.1f} ({what}{args.deck.name})")
     print(f"CPU: cold {cold_cpu:.1f} s, warm {warm_cpu:.1f} s, ratio {ratio_cpu:.1f}"
           f" (load average {load:.2f})")  # fmt: skip
+    if args.repeats > 1:
+        print(f"ratio over the pairs: {min(ratios):.1f} to {max(ratios):.1f}")
     if args.json:
         from fenics_sph.io.summary import write_figures
 
@@ -72,12 +89,15 @@ def main(argv: list[str] | None = None) -> None:
                 "cold_seconds": (cold, "s"),
                 "warm_seconds": (warm, "s"),
                 "ratio": (ratio, "cold/warm"),
+                "ratio_min": (min(ratios), "cold/warm"),
+                "ratio_max": (max(ratios), "cold/warm"),
                 "cold_cpu_seconds": (cold_cpu, "s"),
                 "warm_cpu_seconds": (warm_cpu, "s"),
                 "ratio_cpu": (ratio_cpu, "cold/warm"),
             },
             load_average=load,
             deck=args.deck.name,
+            repeats=args.repeats,
             numba_num_threads=os.environ.get("NUMBA_NUM_THREADS", "default"),
         )
 
