@@ -233,6 +233,32 @@ def test_add_erosion_criteria(fail, state, expect):
     assert (st[0] == STATUS_ERODE) == expect
 
 
+@pytest.mark.parametrize(
+    ("fail", "eps", "expect"),
+    [
+        (Failure(mxeps=0.1), (0.1, -0.3), True),  # eps_1 reaches MXEPS
+        (Failure(mxeps=0.1), (0.0999, -0.3), False),
+        (Failure(mneps=-0.1), (0.3, -0.1), True),  # eps_3 falls to MNEPS
+        (Failure(mneps=-0.1), (0.3, -0.0999), False),
+        (Failure(mxeps=0.1, mneps=-0.1, ncs=2), (0.2, -0.05), False),
+        (Failure(mxeps=0.1, mneps=-0.1, ncs=2), (0.2, -0.15), True),
+        (Failure(mxeps=0.1), (math.nan, math.nan), False),  # strains not written
+    ],
+)
+def test_principal_strain_criteria(fail, eps, expect):
+    """MXEPS / MNEPS read the principal strains a part writes after the failure's 3 columns,
+    and only when the criteria were packed for such a part (``props(strain=True)``)."""
+    assert fail.n_columns(strain=True) == 5 and fail.n_columns() == 3
+    hist = np.zeros((1, 1 + 5))
+    hist[0, 4:6] = eps
+    for strain in (True, False):
+        st = np.zeros(1)
+        h = hist.copy()
+        failure_all(fail.props(strain=strain), np.zeros((1, 3, 3)), np.zeros(1), h, 1, 0.0,
+                    1e-6, np.ones(1, bool), st)  # fmt: skip
+        assert (st[0] == STATUS_ERODE) == (expect and strain)
+
+
 def test_plastic_kinematic_fs_erodes():
     m = PlasticKinematic(RHO0, e=210e9, pr=0.3, sigy=250e6, beta=1.0, fs=0.01)
     fail = failure_of(m)
@@ -258,6 +284,10 @@ def test_erod_keeps_failed_points():
 def test_bad_fields():
     with pytest.raises(ValueError, match="SPALL 3 needs a finite PC"):
         Failure(spall=3)
+    with pytest.raises(ValueError, match="MXEPS must be > 0"):
+        Failure(mxeps=-0.1)
+    with pytest.raises(ValueError, match="MNEPS must be < 0"):
+        Failure(mneps=0.1)
     with pytest.raises(ValueError, match="NUMFIP"):
         Failure(numfip=0)
     with pytest.raises(ValueError, match="EFMIN"):

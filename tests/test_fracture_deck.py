@@ -1,14 +1,16 @@
 """Damage and erosion from a keyword deck: *MAT_JOHNSON_COOK D1-D5 and *MAT_ADD_EROSION.
 
 ``fracture_bar.k`` is the self-stretched bar of ``test_fem_erosion`` as a deck (D1 = 0.04,
-D2 = 0). ``fenics-sph info`` lists the damage as simulated and only the one criterion of its
-*MAT_ADD_EROSION card that is not (MXEPS, a principal strain); ``fenics-sph run`` erodes the
-cells whose plastic strain passed 0.04 and its glstat.csv balances, counting the eroded energy.
+D2 = 0). ``fenics-sph info`` lists the damage and its *MAT_ADD_EROSION card's MXEPS (a
+logarithmic principal strain of 0.5, which the bar never reaches) as simulated; ``fenics-sph
+run`` erodes the cells whose plastic strain passed 0.04 and its glstat.csv balances, counting
+the eroded energy.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -31,10 +33,26 @@ def test_info_lists_damage_as_simulated(capsys):
     out = capsys.readouterr().out
     if RANK0:
         head, _, notes = out.partition("notes:")
-        assert "not simulated (1):" in head
-        assert "MXEPS (maximum principal strain) is not simulated" in head
+        assert "not simulated (0):" in head
         assert "D1-D5" not in head and "never fails" not in out
         assert "damage D1-D5 with sigma* = mean stress / von Mises" in notes
+        assert "MXEPS compared with the maximum logarithmic principal strain" in notes
+
+
+def test_mxeps_reaches_the_solid_part_and_stays_below_its_limit():
+    """The deck's MXEPS 0.5 is the part's; the bar fails by damage at strains far below it."""
+    from fenics_sph.deck.build import build_simulation
+    from fenics_sph.keyword import read_deck
+
+    comm = MPI.COMM_WORLD
+    sim, info = build_simulation(read_deck(DECK), comm=comm, progress=False)
+    part = sim.parts[0]
+    assert part.failure.mxeps == 0.5 and math.isinf(part.failure.mneps)
+    sim.run(info.end_time)
+    eps1 = part.history[:, part._foff + 3]
+    assert comm.allreduce(part.n_eroded) > 0
+    largest = comm.allreduce(float(np.max(eps1[~part.eroded], initial=0.0)), op=MPI.MAX)
+    assert 0.02 < largest < 0.5
 
 
 def test_run_erodes_and_balances(tmp_path):

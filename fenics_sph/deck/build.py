@@ -68,7 +68,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -433,6 +433,14 @@ def _adaptive_reserves(
         debris_mat = solid.material
         if not isinstance(debris_mat, Material):
             debris_mat = Material(debris_mat)
+        fail = debris_mat.failure
+        if fail is not None and fail.strain_criteria:
+            # particles carry no deformation gradient to take the principal strains from
+            erosion = deck.add_erosion.get(int(getattr(debris_mat, "mid", 0)), card)
+            log.issue(erosion, "MAT_ADD_EROSION", f"MXEPS (maximum principal strain) is not "
+                      f"simulated on the debris particles of part {pid} (FE solids only)",
+                      "mxeps")  # fmt: skip
+            debris_mat = replace(debris_mat, failure=replace(fail, mxeps=math.inf))
         out.append(_Reserve(card, conv, debris_mat, f"part {pid} (debris of part {card.ipid})"))
         how = "ICPL 0, free debris"
         if icpl and iopt:

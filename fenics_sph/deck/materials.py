@@ -98,12 +98,14 @@ def _modified_johnson_cook(mat: km.MatModifiedJohnsonCook, log: _Log) -> Modifie
     )  # fmt: skip
 
 
-def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, shell: bool = False) -> Failure | None:
+def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, kind: str = "SPH") -> Failure | None:
     """The ``*MAT_ADD_EROSION`` of material ``mid`` as a :class:`Failure`, or None.
 
-    ``shell``: for a shell part, whose builder reads NUMFIP itself (a negative one is a
-    percentage of its points there).
+    ``kind``: the part's ("SPH", "solid", "shell"); a shell part's builder reads NUMFIP itself
+    (a negative one is a percentage of its points there), and only a solid part evaluates
+    MXEPS (the logarithmic maximum principal strain of the element's mean deformation gradient).
     """
+    shell = kind == "shell"
     card = deck.add_erosion.get(mid)
     if card is None:
         return None
@@ -113,8 +115,16 @@ def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, shell: bool = False) -> 
         v = float(getattr(card, name))
         return None if v == 0.0 or v == excl else v
 
+    mxeps = math.inf
+    if used("mxeps") is not None and kind == "solid":
+        mxeps = float(card.mxeps)
+        log.note(card, "MAT_ADD_EROSION", "MXEPS compared with the maximum logarithmic principal "
+                 "strain of each element's mean deformation gradient", "mxeps")  # fmt: skip
+    elif used("mxeps") is not None:
+        log.issue(card, "MAT_ADD_EROSION", f"MXEPS (maximum principal strain) is not simulated "
+                  f"on {kind} parts (FE solids only)", "mxeps")  # fmt: skip
     for name, what in (("mneps", "minimum principal strain"), ("voleps", "volumetric strain"),
-                       ("mxeps", "maximum principal strain"), ("epssh", "shear strain"),
+                       ("epssh", "shear strain"),
                        ("sigth", "Tuler-Butcher stress"), ("impulse", "Tuler-Butcher impulse"),
                        ("idam", "damage (IDAM card)")):  # fmt: skip
         if used(name) is not None:
@@ -137,7 +147,7 @@ def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, shell: bool = False) -> 
         return Failure(
             mxpres=val("mxpres", math.inf), mnpres=val("mnpres", -math.inf),
             sigp1=val("sigp1", math.inf), sigvm=val("sigvm", math.inf),
-            effeps=val("effeps", math.inf), failtm=val("failtm", math.inf),
+            effeps=val("effeps", math.inf), failtm=val("failtm", math.inf), mxeps=mxeps,
             ncs=max(int(card.ncs), 1), numfip=max(numfip, 1),
         )  # fmt: skip
 
@@ -238,7 +248,7 @@ def _material(
             eos = make(eos_card, mat.ro)
         rho = mat.ro / eos.v0
         e = eos.e0 / mat.ro
-    failure = _add_erosion(deck, part.mid, log, shell=kind == "shell")
+    failure = _add_erosion(deck, part.mid, log, kind=kind)
     with from_card(mat, deck):
         material = Material(strength, eos, mid=part.mid, eosid=part.eosid if eos else 0,
                             failure=failure)  # fmt: skip

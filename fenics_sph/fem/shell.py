@@ -442,6 +442,7 @@ class ShellPart(_NodalPart):
         self._fprops = np.zeros(0)
         if self.failure is not None:
             self._fprops = self.failure.props()
+            self.failure.warn_strain_unevaluated(f"ShellPart '{self.name}'")
             base = self._init_hist
             self._init_hist = lambda n: np.hstack([base(n), np.zeros((n, 3))])
         self.wave_speed = math.sqrt(self.young / (self.rho0 * (1.0 - self.poisson**2)))

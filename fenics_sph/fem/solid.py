@@ -320,6 +320,7 @@ class SolidPart(_NodalPart):
     def _setup_material(self, material: Any) -> None:
         self.material = material
         self.failure: Any = None
+        self._grad0: npt.NDArray[np.float64] | None = None  # (nc, nodes, 3), MXEPS / MNEPS
         self._foff = 0
         self._fprops = np.zeros(0)
         self._update = _kernels.no_eos
@@ -358,11 +359,13 @@ class SolidPart(_NodalPart):
             self._init_hist = init if init is not None else (lambda n: np.zeros((n, max(nh, 1))))
             self.failure = failure_of(material)
             if self.failure is not None:
-                # the failure's columns (damage, eps_p seen, status) after the strength's own
+                # the failure's columns (damage, eps_p seen, status, and the principal strains
+                # of MXEPS / MNEPS, which this part writes) after the strength's own
                 self._foff = nh
-                self._fprops = self.failure.props()
+                self._fprops = self.failure.props(strain=True)
+                ncol = self.failure.n_columns(strain=True)
                 base = self._init_hist
-                self._init_hist = lambda n: np.hstack([base(n), np.zeros((n, 3))])
+                self._init_hist = lambda n: np.hstack([base(n), np.zeros((n, ncol))])
         # the fused kernels take the material's jitted functions as addresses, resolved once
         # (self._update and self._eos keep the functions alive)
         self._update_addr = np.zeros(2, dtype=np.int64)
@@ -685,6 +688,8 @@ class SolidPart(_NodalPart):
         """
         assert self.failure is not None
         nq = self.n_points
+        if self.failure.strain_criteria:
+            self._principal_strains()
         new = self._failing_cells(t, dt, min(self.failure.numfip, nq))
         if self.on_erode is not None and self.comm.size > 1:
             # the conversion to particles is collective: every rank takes part when any erodes
@@ -708,6 +713,34 @@ class SolidPart(_NodalPart):
         self._qhg[cells] = 0.0
         self._delete_cells(new, ie)
         self._dt_cache = None
+
+    def _principal_strains(self) -> None:
+        """The logarithmic principal strains of every cell into its points' failure columns.
+
+        ``eps_1 >= eps_2 >= eps_3`` are ``ln`` of the principal stretches of the cell's mean
+        deformation gradient ``F = sum_a x_a (x) G_a`` (``G_a = B0_a / V0``, the uniform-strain
+        B-matrices of the reference hexahedron, which make ``F`` the exact volume average of the
+        trilinear map's gradient; a tetrahedron's constant gradient), ``eps = ln(lambda) / 2``
+        for the eigenvalues ``lambda`` of ``C = F^T F``. Every point of a cell gets its cell's
+        ``eps_1`` (column ``off + 3``) and ``eps_3`` (``off + 4``) for MXEPS and MNEPS.
+        """
+        if self._grad0 is None:
+            xe0 = self.x0[self._lcells]
+            if self._is_hex:
+                bm, vol = _kernels.fb_bmatrices(xe0)
+                self._grad0 = bm / vol[:, None, None]
+            else:  # F = D D0^-1, the columns of D (D0) the edges x_k - x_0 (X_k - X_0)
+                inv = np.linalg.inv((xe0[:, 1:, :] - xe0[:, :1, :]).transpose(0, 2, 1))
+                g = np.empty((inv.shape[0], 4, 3))
+                g[:, 1:, :] = inv
+                g[:, 0, :] = -inv.sum(axis=1)
+                self._grad0 = g
+        f = np.einsum("cai,caj->cij", self._x[self._lcells], self._grad0)
+        lam = np.linalg.eigvalsh(np.einsum("cki,ckj->cij", f, f))  # ascending
+        eps = 0.5 * np.log(np.maximum(lam, 1e-300))
+        nq = self.n_points
+        self._hist[:, self._foff + 3] = np.repeat(eps[:, 2], nq)  # rows cell by cell
+        self._hist[:, self._foff + 4] = np.repeat(eps[:, 0], nq)
 
     def _check(self, t: float, incr: Sequence[float]) -> None:
         """Raise InstabilityError on every rank if any rank has a bad element."""

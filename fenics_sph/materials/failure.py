@@ -33,17 +33,24 @@ which the strength ``update`` does not see):
 * ***MAT_ADD_EROSION**: ``p >= MXPRES``, ``p <= MNPRES``, ``sigma_1 >= SIGP1``, ``q >= SIGVM``,
   ``eps_p >= EFFEPS`` (the manual's EFFEPS is the effective total deviatoric strain; here the
   effective plastic strain, the same once plastic flow dominates; all off at their
-  defaults), the failure time ``t >= FAILTM``; with ``NCS`` criteria to be met at once
-  (default 1). NUMFIP (points of an element that must fail before it
+  defaults), the failure time ``t >= FAILTM``, the principal strains ``eps_1 >= MXEPS`` and
+  ``eps_3 <= MNEPS``; with ``NCS`` criteria to be met at once (default 1). The principal
+  strains are the logarithmic ones, ``ln`` of the principal stretches of the element's mean
+  deformation gradient (the integrated rate of a path without rotation of the principal
+  axes): a part that computes them (FE solids) writes them into two more history columns
+  before the pass and packs its criteria with ``props(strain=True)``; elsewhere MXEPS and
+  MNEPS are off. NUMFIP (points of an element that must fail before it
   is deleted) is the FE part's, and the element time step below DTMIN too.
 
 The failure state lives in three history columns after the strength model's own
-(``hist[:, off:off + 3]`` = ``damage, eps_p_seen, status``): ``status`` 0 sound, 1 failed
-without erosion, 2 failed and to be eroded. A point that fails also gets the strength's own
-``failed`` flag (``failed_index``), so the strength ``update`` keeps its deviator at zero from
-the next step on (the pass changes no stress: the step's energy stays consistent). A failed SPH
-particle that is not deactivated also loses its tension (its pressure update is cut at 0); a
-failed FE point that is not eroded (EROD != 0) keeps its EOS pressure, tension included.
+(``hist[:, off:off + 3]`` = ``damage, eps_p_seen, status``; with MXEPS or MNEPS on an FE
+solid, ``eps_1`` and ``eps_3`` follow at ``off + 3`` and ``off + 4``, see
+:meth:`Failure.n_columns`): ``status`` 0 sound, 1 failed without erosion, 2 failed and to be
+eroded. A point that fails also gets the strength's own ``failed`` flag (``failed_index``), so
+the strength ``update`` keeps its deviator at zero from the next step on (the pass changes no
+stress: the step's energy stays consistent). A failed SPH particle that is not deactivated also
+loses its tension (its pressure update is cut at 0); a failed FE point that is not eroded (EROD
+!= 0) keeps its EOS pressure, tension included.
 
 Units are the user's: parameters must be in one consistent system, as in LS-DYNA.
 """
@@ -51,6 +58,7 @@ Units are the user's: parameters must be in one consistent system, as in LS-DYNA
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
@@ -104,7 +112,10 @@ _P_RATE = 25  # 0: 1 + D4 ln eps_dot* (MAT 15), 1: (1 + eps_dot*)^D4 (MAT 107)
 _P_BETA = 26  # damage coupling of the strength (the deviator is (1 - beta D) s~)
 _P_TC = 27  # critical temperature (MAT 107 TC)
 _P_TAUC = 28  # critical maximum shear stress (MAT 107 TAUC)
-_NPROPS = 29
+_P_STRAIN = 29  # 1: the principal strains are in hist[off + 3], hist[off + 4]
+_P_MXEPS = 30  # maximum principal strain (*MAT_ADD_EROSION MXEPS)
+_P_MNEPS = 31  # minimum principal strain (MNEPS)
+_NPROPS = 32
 
 
 @numba.njit(**KERNEL_OPTIONS)
@@ -238,6 +249,11 @@ def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: n
         met += 1
     if t >= fp[_P_FAILTM]:
         met += 1
+    if fp[_P_STRAIN] != 0.0:
+        if hist[off + 3] >= fp[_P_MXEPS]:
+            met += 1
+        if hist[off + 4] <= fp[_P_MNEPS]:
+            met += 1
     spall = int(fp[_P_SPALL])
     if math.isfinite(fp[_P_SIGP1]) or spall == 2:
         s1 = principal_stress_max(s, p)
@@ -286,11 +302,12 @@ def failure_all(
     cut the tension of failed ones in their pressure update (SPH: ``p >= 0``).
 
     Args:
-        fprops: (29,) the :meth:`Failure.props`.
+        fprops: (32,) the :meth:`Failure.props`.
         s: (n, 3, 3) deviatoric stresses at the end of the step.
         p: (n,) pressures at the end of the step.
         hist: (n, nh) histories; ``hist[:, 0]`` the effective plastic strain, the failure's
-            columns at ``off:off + 3``.
+            columns at ``off:off + 3`` (and the principal strains at ``off + 3``, ``off + 4``
+            when ``fprops`` was packed with ``strain=True``).
         off: the first failure column.
         t: the time at the end of the step.
         dt: the step.
@@ -328,6 +345,9 @@ class Failure:
         fs: effective plastic failure strain (inf: none).
         mxpres, mnpres, sigp1, sigvm, effeps, failtm: *MAT_ADD_EROSION criteria (off at inf,
             -inf for MNPRES).
+        mxeps, mneps: *MAT_ADD_EROSION principal strains at failure (logarithmic; off at inf
+            and -inf): the maximum reaching MXEPS, the minimum falling to MNEPS. Evaluated by
+            FE solid parts only (see the module docstring).
         ncs: number of *MAT_ADD_EROSION criteria that must be met at once.
         numfip: failed points of an FE element before it is deleted (>= 1).
         dtmin: an FE element whose own stable time step falls below this is deleted.
@@ -374,6 +394,8 @@ class Failure:
     beta: float = 0.0
     tc: float = math.inf
     tauc: float = math.inf
+    mxeps: float = math.inf
+    mneps: float = -math.inf
 
     n_hist: ClassVar[int] = 3
     hist_names: ClassVar[tuple[str, ...]] = ("damage", "eps_p_seen", "failure_status")
@@ -414,10 +436,31 @@ class Failure:
             raise ValueError(f"{name}: rate_form must be 0 or 1, got {self.rate_form}")
         if not (0.0 <= self.beta <= 1.0 and self.beta * self.dc < 1.0):
             raise ValueError(f"{name}: BETA must be in [0, 1] with BETA DC < 1, got {self.beta}")
+        if not self.mxeps > 0.0:
+            raise ValueError(f"{name}: MXEPS must be > 0, got {self.mxeps}")
+        if not self.mneps < 0.0:
+            raise ValueError(f"{name}: MNEPS must be < 0, got {self.mneps}")
         if not (self.tc > 0.0 and self.tauc > 0.0):
             raise ValueError(f"{name}: TC and TAUC must be > 0, got {self.tc}, {self.tauc}")
         if self.jc_damage and self.johnson_cook_strain(0.0) <= 0.0 and self.efmin <= 0.0:
             raise ValueError(f"{name}: D1 + D2 must be > 0 (the failure strain at sigma* = 0)")
+
+    @property
+    def strain_criteria(self) -> bool:
+        """Whether MXEPS or MNEPS is set (they need the principal strains of the part)."""
+        return math.isfinite(self.mxeps) or math.isfinite(self.mneps)
+
+    def n_columns(self, strain: bool = False) -> int:
+        """History columns of the failure: 3, and 2 more for a part that writes the strains."""
+        return 5 if strain and self.strain_criteria else 3
+
+    def warn_strain_unevaluated(self, where: str) -> None:
+        """Warn that ``where`` (a part that writes no principal strains) ignores MXEPS / MNEPS."""
+        if self.strain_criteria:
+            warnings.warn(
+                f"{where}: *MAT_ADD_EROSION MXEPS / MNEPS (principal strains) are evaluated on "
+                "FE solid parts only: off here", UserWarning, stacklevel=3,
+            )  # fmt: skip
 
     @property
     def jc_damage(self) -> bool:
@@ -443,11 +486,15 @@ class Failure:
             or math.isfinite(self.mxpres) or math.isfinite(self.mnpres)
             or math.isfinite(self.sigp1) or math.isfinite(self.sigvm)
             or math.isfinite(self.effeps) or math.isfinite(self.failtm) or self.dtmin > 0.0
-            or math.isfinite(self.tc) or math.isfinite(self.tauc)
+            or math.isfinite(self.tc) or math.isfinite(self.tauc) or self.strain_criteria
         )  # fmt: skip
 
-    def props(self) -> _F8:
-        """The criteria packed as (29,) float64 for :func:`failure_all`."""
+    def props(self, strain: bool = False) -> _F8:
+        """The criteria packed as (32,) float64 for :func:`failure_all`.
+
+        ``strain``: the part writes the principal strains into the history columns ``off + 3``
+        and ``off + 4`` before each pass (:meth:`n_columns`); otherwise MXEPS and MNEPS are off.
+        """
         out = np.zeros(_NPROPS)
         out[_P_JC] = 1.0 if self.jc_damage else 0.0
         out[_P_D1 : _P_D1 + 5] = (self.d1, self.d2, self.d3, self.d4, self.d5)
@@ -474,6 +521,9 @@ class Failure:
         out[_P_BETA] = self.beta
         out[_P_TC] = self.tc
         out[_P_TAUC] = self.tauc
+        out[_P_STRAIN] = 1.0 if strain and self.strain_criteria else 0.0
+        out[_P_MXEPS] = self.mxeps
+        out[_P_MNEPS] = self.mneps
         return out
 
     def with_strength(self, strength: Any) -> Failure:

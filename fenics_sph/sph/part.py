@@ -279,6 +279,8 @@ class SPHPart:
         self._failure = {pid: f for pid, f in fails.items() if f is not None}
         self._foff = self._nhist
         self._fprops = {pid: f.props() for pid, f in self._failure.items()}
+        for pid, f in self._failure.items():
+            f.warn_strain_unevaluated(f"SPHPart, part {pid}")
         self.hist = np.zeros((n, self._nhist + (3 if self._failure else 0)))
         for pid, mat in self.materials.items():
             sel = ps.part == pid

@@ -441,6 +441,8 @@ class TotalLagrangianSPHPart:
         fails = {pid: failure_of(m) for pid, m in mats.items()}
         self._failure = {pid: f for pid, f in fails.items() if f is not None}
         self._fprops = {pid: f.props() for pid, f in self._failure.items()}
+        for pid, f in self._failure.items():
+            f.warn_strain_unevaluated(f"TotalLagrangianSPHPart, part {pid}")
         self._foff = n_hist
         self.hist = np.zeros((n, n_hist + (3 if self._failure else 0)))
         self._fstatus = np.zeros(n_real)

@@ -1,7 +1,7 @@
 $ A free steel bar of 20 x 2 x 2 one-point hexahedra stretched by its initial velocity
 $ v_x = V0 (2 x / L - 1), V0 = 200 m/s (SI units). MAT 15 with Johnson-Cook damage
 $ (D1 = 0.04, D2 = 0: failure at eps_p = 0.04 on any path) and a *MAT_ADD_EROSION card
-$ whose MXEPS (maximum principal strain) is not simulated. Written for tests/test_fracture_deck.py.
+$ with MXEPS = 0.5 (maximum principal strain), never reached. Written for tests/test_fracture_deck.py.
 *KEYWORD
 *TITLE
 fracture bar
