@@ -8,6 +8,7 @@ domain, a cut file, a file that is not a deck) and asserts the exact message, or
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from pathlib import Path
 
@@ -591,3 +592,28 @@ def test_a_deck_without_hourglass_cards_gets_lsdynas_default_and_info_says_so(tm
         js = tmp_path / "i.json"
         js.write_text(json.dumps(info.to_dict()))
         assert json.loads(js.read_text())["fe_parts"][0]["hourglass"].startswith("stiffness QM 1")
+
+
+def test_a_particle_on_a_brick_node_names_the_particle_card():
+    """Found by the deck fuzzer: a particle whose node is also a brick's stopped the build with
+    no line; the error names the *ELEMENT_SPH card and its NID."""
+    text = _deck(solid=True).replace(
+        "*ELEMENT_SPH\n", "*ELEMENT_SPH\n      11       2          7.8e-9\n"
+    )
+    with pytest.raises(KeywordError) as info:
+        _build(text, end_time=1e-6)
+    line = _line_of(text, "      11       2          7.8e-9")
+    assert str(info.value).startswith(f"t.k:{line}: *ELEMENT_SPH: field NID: node 11 is a "
+                                      "particle and a node of FE part 3")  # fmt: skip
+
+
+def test_johnson_cook_bricks_without_pr_take_the_sound_speed_of_their_eos():
+    """Found by the deck fuzzer: MAT 15 bricks with an EOS but no PR (and no E) ended in a
+    ValueError (the strength's bulk modulus is undefined); the EOS gives it, and the part's
+    reported sound speed is sqrt((K_eos + 4 G / 3) / rho) with K_eos = C1."""
+    deck = (DECKS / "fracture_bar.k").read_text()
+    jc = "         1    7850.0    8.0E10              0.3"
+    assert deck.count(jc) == 1
+    _, info = _build(deck.replace(jc, "         1    7850.0    8.0E10"))
+    fe = info.fe_parts[0]
+    assert fe.sound_speed == pytest.approx(math.sqrt((1.7333e11 + 4.0 / 3.0 * 8.0e10) / 7850.0))

@@ -97,6 +97,7 @@ _WHOLE_FILE = (
     "no keyword line",
     "no *ELEMENT_SPH particles, *ELEMENT_SOLID or *ELEMENT_SHELL elements",
     "the deck defines no *PART",
+    "no part can be simulated",  # (it lists each part's reason with its file:line)
 )
 
 _VALUES = ("0", "-1", "-1e30", "1e30", "1e-30", "nan", "-0.5", "1.092735e-0", "inf", "1e400")

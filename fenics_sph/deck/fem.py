@@ -390,9 +390,9 @@ def _initial_dt(ctx: _Context, fe: Any, kind: str) -> float:
 
 def _sound_speed(material: Any) -> float:
     strength = material.strength
-    k, g = float(strength.bulk_modulus()), float(strength.shear_modulus())
-    if material.eosid:
-        k = float(material.bulk_modulus())
+    # with an EOS its bulk modulus: the strength's own may be undefined (MAT 15 without PR)
+    k = float(material.bulk_modulus() if material.eosid else strength.bulk_modulus())
+    g = float(strength.shear_modulus())
     return math.sqrt((k + 4.0 / 3.0 * g) / float(strength.rho0))
 
 
@@ -996,11 +996,12 @@ def _check_shared_nodes(deck: km.Deck, parts: list[Any], log: _Log, comm: MPI.Co
                           "node(s): they are not merged, each part moves its own copy")  # fmt: skip
     if deck.sph.nid.size:
         for p, i in zip(parts, all_ids, strict=True):
-            common = np.intersect1d(i, deck.sph.nid).size
-            if common:
-                raise KeywordError(f"part {p.pid} shares {common} node(s) with *ELEMENT_SPH "
-                                   "particles", file=deck.source,
-                                   keyword="ELEMENT_SPH")  # fmt: skip
+            shared = np.intersect1d(i, deck.sph.nid)
+            if shared.size:
+                row = int(np.flatnonzero(np.isin(deck.sph.nid, shared))[0])
+                raise _element_error(deck, "sph", row, "NID", f"node {int(deck.sph.nid[row])} "
+                                     f"is a particle and a node of FE part {p.pid} ({shared.size} "
+                                     "shared node(s)): a node is one or the other")  # fmt: skip
 
 
 # --------------------------------------------------------------------------- contacts
