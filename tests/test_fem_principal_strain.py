@@ -1,4 +1,4 @@
-"""*MAT_ADD_EROSION MXEPS / MNEPS on FE solids against the principal stretches of a known F.
+"""*MAT_ADD_EROSION MXEPS / MNEPS on FE solids and SPH against the principal stretches of F.
 
 The nodes of an elastic block are placed by a homogeneous deformation ``x = R F X`` (no
 dynamics: the velocities stay zero, so the step adds no stress) and the part's failure pass
@@ -8,7 +8,8 @@ limit: for simple shear ``F = I + gamma e_x (x) e_y`` the largest stretch solves
 ``gamma = 2 sinh(0.1) = 0.20033``; the engineering (``lambda - 1``) or Green (``(lambda^2 - 1)
 / 2``) strain would reach 0.1 before ``gamma = 0.1995``. The rigid rotation ``R`` on top must
 change nothing. For uniaxial compression ``F = diag(lambda, 1, 1)``, MNEPS = -0.1 is reached
-at ``lambda = exp(-0.1)``.
+at ``lambda = exp(-0.1)``. SPH particles integrate their F from the velocity gradient: in a
+shear flow it must be the same simple shear, in a rigid spin a rotation.
 """
 
 from __future__ import annotations
@@ -79,11 +80,61 @@ def test_mneps_erodes_at_the_log_principal_strain_of_compression(cell, form):
     assert _eroded_after(part, np.diag([0.9999 * lam_f, 1.0, 1.0])).all()
 
 
-def test_sph_parts_warn_that_they_do_not_evaluate_strains():
+def test_sph_mxeps_fails_at_the_log_principal_strain_of_simple_shear():
+    """Particles in the shear flow v_x = rate y (renormalised gradients: L exact) integrate F =
+    I + rate t e_x (x) e_y (the midpoint rule is exact for L^2 = 0): each fails in the first step
+    with rate t >= 2 sinh(MXEPS), none before. The particles drift with the flow; their
+    velocity is held (a tiny E: the test is of the strain, not of the stress)."""
     from fenics_sph.sph.generators import box as particle_box
     from fenics_sph.sph.part import SPHPart
 
-    ps = particle_box((0.0, 0.0, 0.0), (0.01, 0.01, 0.01), dx=0.002, density=7800.0)
-    mat = Material(Elastic(7800.0, e=200.0e9, pr=0.3), failure=Failure(mxeps=0.1))
-    with pytest.warns(UserWarning, match="MXEPS / MNEPS .* FE solid parts only"):
-        SPHPart(ps, mat)
+    rate, dt = 1000.0, 2.0e-6
+    ps = particle_box((0.0, 0.0, 0.0), (0.006, 0.006, 0.006), dx=0.001, density=7800.0)
+    ps.v[:, 0] = rate * (ps.x[:, 1] - 0.003)
+    mat = Material(Elastic(7800.0, e=1.0e-3, pr=0.3), failure=Failure(mxeps=0.1))
+    part = SPHPart(ps, mat, formulation=1, comm=MPI.COMM_SELF)
+    part.compute_forces(0.0, 0.0)
+    k_f = math.ceil(2.0 * math.sinh(0.1) / (rate * dt) - 1e-9)  # the first step at gamma_f
+    n = part.n_owned
+    for k in range(1, k_f + 1):
+        # (the part reorders its particles: the field from their y, which the flow keeps)
+        v = np.zeros((n, 3))
+        v[:, 0] = rate * (part.ps.x[:n, 1] - 0.003)
+        part.ps.x[:n] += dt * v
+        part.ps.v[:n] = v
+        part.compute_forces(k * dt, dt)
+        gamma = rate * k * dt
+        eps1 = part.hist[:n, part._foff + 3]
+        np.testing.assert_allclose(eps1, math.asinh(gamma / 2.0), rtol=1e-9, atol=1e-12)
+        assert (part.n_failed == 0) == (k < k_f), (k, part.n_failed)
+    assert part.n_failed == n
+
+
+def test_sph_deformation_gradient_of_a_spin_stays_a_rotation():
+    """A rigid spin (v = w x (x - c)): the integrated F stays a rotation, so the principal
+    strains stay below 1e-5 over 100 steps of 0.01 rad (1.2e-7: the field set here is linear in
+    the mid-step positions of the gradient pass to O((w dt)^2) only); an explicit update F +=
+    dt L F would stretch it by about k (w dt)^2 / 2 = 5e-3. Nothing fails at MXEPS 1e-3."""
+    from fenics_sph.sph.generators import box as particle_box
+    from fenics_sph.sph.part import SPHPart
+
+    omega, dt = np.array([0.0, 0.0, 5000.0]), 2.0e-6
+    c = np.array([0.003, 0.003, 0.003])
+    ps = particle_box((0.0, 0.0, 0.0), (0.006, 0.006, 0.006), dx=0.001, density=7800.0)
+    ps.v[:] = np.cross(omega, ps.x - c)
+    mat = Material(Elastic(7800.0, e=1.0e-3, pr=0.3), failure=Failure(mxeps=1e-3))
+    part = SPHPart(ps, mat, formulation=1, comm=MPI.COMM_SELF)
+    part.compute_forces(0.0, 0.0)
+    n = part.n_owned
+    for k in range(1, 101):
+        v = np.cross(omega, part.ps.x[:n] - c)
+        part.ps.x[:n] += dt * v
+        part.ps.v[:n] = np.cross(omega, part.ps.x[:n] - c - 0.5 * dt * v)
+        part.compute_forces(k * dt, dt)
+    off = part._foff
+    eps = part.hist[:n, off + 3 : off + 5]
+    assert np.abs(eps).max() < 1e-5
+    f = part.hist[:n, off + 5 : off + 14].reshape(-1, 3, 3)
+    angle = math.atan2(f[0, 1, 0], f[0, 0, 0])
+    assert angle == pytest.approx(100 * 5000.0 * dt, rel=1e-3)  # it turned with the body
+    assert part.n_failed == 0

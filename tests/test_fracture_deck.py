@@ -14,6 +14,7 @@ import math
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 from mpi4py import MPI
@@ -212,3 +213,30 @@ def test_debris_join_the_decks_sph_part_and_push_its_particles(tmp_path):
         assert abs(two["m1"] - conv["m1"]) <= 1e-10 * conv["m0"]
         np.testing.assert_allclose(two["momentum"], conv["momentum"], atol=1e-10 * scale)
         np.testing.assert_allclose(two["cluster"], conv["cluster"], atol=1e-10 * scale)
+
+
+def test_sph_deck_mxeps_is_the_particles(tmp_path, capsys):
+    """A *MAT_ADD_EROSION MXEPS on the material of the lasso deck's SPH parts reaches them
+    (``info`` says how it is measured), and nothing of it is listed as not simulated."""
+    from fenics_sph.deck.build import build_simulation
+    from fenics_sph.keyword import read_deck
+
+    lasso = DECK.parent / "lasso_sph_test_2d.k"
+    card = "*MAT_ADD_EROSION\n" + f"{1:10d}" + "\n" + f"{0.0:10.1f}" * 3 + f"{0.8:10.2f}\n"
+    deck_path = tmp_path / "lasso_mxeps.k"
+    deck_path.write_text(lasso.read_text().replace("*END", card + "*END"))
+    assert main(["info", str(deck_path)]) == 0
+    out = capsys.readouterr().out
+    if RANK0:
+        head, _, notes = out.partition("notes:")
+        assert "MXEPS" not in head
+        assert (
+            "MXEPS compared with the maximum logarithmic principal strain of each "
+            "particle's deformation gradient" in " ".join(notes.split())
+        )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the deck's unsupported keywords
+        sim, _ = build_simulation(read_deck(deck_path), comm=MPI.COMM_WORLD, end_time=1e-6)
+    sph = next(p for p in sim.parts if hasattr(p, "ps"))
+    fails = {pid: f.mxeps for pid, f in sph._failure.items()}
+    assert list(fails.values()) == [0.8]  # the one SPH part of material 1 (part 101)

@@ -435,11 +435,12 @@ def _adaptive_reserves(
             debris_mat = Material(debris_mat)
         fail = debris_mat.failure
         if fail is not None and fail.strain_criteria:
-            # particles carry no deformation gradient to take the principal strains from
+            # a debris particle's deformation gradient would start at the identity when its
+            # cell fails, not at the cell's
             erosion = deck.add_erosion.get(int(getattr(debris_mat, "mid", 0)), card)
             log.issue(erosion, "MAT_ADD_EROSION", f"MXEPS (maximum principal strain) is not "
-                      f"simulated on the debris particles of part {pid} (FE solids only)",
-                      "mxeps")  # fmt: skip
+                      f"simulated on the debris particles of part {pid} (they do not inherit "
+                      "the deformation of their cell)", "mxeps")  # fmt: skip
             debris_mat = replace(debris_mat, failure=replace(fail, mxeps=math.inf))
         out.append(_Reserve(card, conv, debris_mat, f"part {pid} (debris of part {card.ipid})"))
         how = "ICPL 0, free debris"

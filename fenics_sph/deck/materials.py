@@ -116,13 +116,18 @@ def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, kind: str = "SPH") -> Fa
         return None if v == 0.0 or v == excl else v
 
     mxeps = math.inf
-    if used("mxeps") is not None and kind == "solid":
+    if used("mxeps") is not None and kind in ("solid", "SPH"):
         mxeps = float(card.mxeps)
+        what = (
+            "each element's mean deformation gradient"
+            if kind == "solid"
+            else "each particle's deformation gradient, integrated from its velocity gradient"
+        )
         log.note(card, "MAT_ADD_EROSION", "MXEPS compared with the maximum logarithmic principal "
-                 "strain of each element's mean deformation gradient", "mxeps")  # fmt: skip
+                 f"strain of {what}", "mxeps")  # fmt: skip
     elif used("mxeps") is not None:
         log.issue(card, "MAT_ADD_EROSION", f"MXEPS (maximum principal strain) is not simulated "
-                  f"on {kind} parts (FE solids only)", "mxeps")  # fmt: skip
+                  f"on {kind} parts (FE solids and SPH only)", "mxeps")  # fmt: skip
     for name, what in (("mneps", "minimum principal strain"), ("voleps", "volumetric strain"),
                        ("epssh", "shear strain"),
                        ("sigth", "Tuler-Butcher stress"), ("impulse", "Tuler-Butcher impulse"),

@@ -35,11 +35,12 @@ which the strength ``update`` does not see):
   effective plastic strain, the same once plastic flow dominates; all off at their
   defaults), the failure time ``t >= FAILTM``, the principal strains ``eps_1 >= MXEPS`` and
   ``eps_3 <= MNEPS``; with ``NCS`` criteria to be met at once (default 1). The principal
-  strains are the logarithmic ones, ``ln`` of the principal stretches of the element's mean
-  deformation gradient (the integrated rate of a path without rotation of the principal
-  axes): a part that computes them (FE solids) writes them into two more history columns
-  before the pass and packs its criteria with ``props(strain=True)``; elsewhere MXEPS and
-  MNEPS are off. NUMFIP (points of an element that must fail before it
+  strains are the logarithmic ones, ``ln`` of the principal stretches of a deformation
+  gradient (the integrated rate of a path without rotation of the principal axes): an FE
+  solid's mean one over the element, a particle's integrated from its velocity gradient. A
+  part that computes them writes them into two more history columns before the pass and packs
+  its criteria with ``props(strain=True)``; elsewhere (shells, total-Lagrangian particles)
+  MXEPS and MNEPS are off. NUMFIP (points of an element that must fail before it
   is deleted) is the FE part's, and the element time step below DTMIN too.
 
 The failure state lives in three history columns after the strength model's own
@@ -347,7 +348,7 @@ class Failure:
             -inf for MNPRES).
         mxeps, mneps: *MAT_ADD_EROSION principal strains at failure (logarithmic; off at inf
             and -inf): the maximum reaching MXEPS, the minimum falling to MNEPS. Evaluated by
-            FE solid parts only (see the module docstring).
+            FE solid and SPH parts only (see the module docstring).
         ncs: number of *MAT_ADD_EROSION criteria that must be met at once.
         numfip: failed points of an FE element before it is deleted (>= 1).
         dtmin: an FE element whose own stable time step falls below this is deleted.
@@ -459,7 +460,7 @@ class Failure:
         if self.strain_criteria:
             warnings.warn(
                 f"{where}: *MAT_ADD_EROSION MXEPS / MNEPS (principal strains) are evaluated on "
-                "FE solid parts only: off here", UserWarning, stacklevel=3,
+                "FE solid and SPH parts only: off here", UserWarning, stacklevel=3,
             )  # fmt: skip
 
     @property

@@ -274,14 +274,18 @@ class SPHPart:
         self._nhist = max(
             1, *(int(getattr(m.strength, "n_hist", 1)) for m in self.materials.values())
         )
-        # failure (damage, spall, erosion criteria): its 3 columns after the widest strength's
+        # failure (damage, spall, erosion criteria): its 3 columns after the widest strength's;
+        # with MXEPS / MNEPS the principal strains (2) and the deformation gradient F (9, row
+        # by row, the identity at the start) that gives them
         fails = {pid: failure_of(m) for pid, m in self.materials.items()}
         self._failure = {pid: f for pid, f in fails.items() if f is not None}
         self._foff = self._nhist
-        self._fprops = {pid: f.props() for pid, f in self._failure.items()}
-        for pid, f in self._failure.items():
-            f.warn_strain_unevaluated(f"SPHPart, part {pid}")
-        self.hist = np.zeros((n, self._nhist + (3 if self._failure else 0)))
+        self._strain = any(f.strain_criteria for f in self._failure.values())
+        self._fprops = {pid: f.props(strain=True) for pid, f in self._failure.items()}
+        nfail = (3 + 2 + 9 if self._strain else 3) if self._failure else 0
+        self.hist = np.zeros((n, self._nhist + nfail))
+        if self._strain:
+            self.hist[:, self._foff + 5 : self._foff + 14] = np.eye(3).ravel()
         for pid, mat in self.materials.items():
             sel = ps.part == pid
             nh = int(mat.strength.n_hist)
@@ -1045,6 +1049,8 @@ class SPHPart:
         if self._fstatus.shape[0] != n:
             self._fstatus = np.zeros(n)
         t = self._t_now
+        if self._strain:
+            self._principal_strains(dt, act)
         for pid, fp in self._fprops.items():
             mask = self._part_mask[pid]
             mask_act = np.logical_and(mask, act) if len(self._part_mask) > 1 else act
@@ -1056,6 +1062,28 @@ class SPHPart:
         if self.erosion == 2 and failed.any():
             self._book_eroded(failed)
             act &= ~failed
+
+    def _principal_strains(self, dt: float, act: np.ndarray) -> None:
+        """Advance the active owned particles' F over ``dt``; their principal strains into hist.
+
+        ``F <- (I - dt L / 2)^-1 (I + dt L / 2) F`` with the step's velocity gradient ``L``
+        (the midpoint rule: exact for a constant ``L`` with ``L^2 = 0``, simple shear, and
+        orthogonal for a spin), then ``eps_1``, ``eps_3`` = ``ln`` of the largest and smallest
+        principal stretches, ``sqrt`` of the eigenvalues of ``F^T F``, for MXEPS and MNEPS.
+        """
+        rows = np.flatnonzero(act)
+        if rows.size == 0:
+            return
+        off = self._foff
+        f = self.hist[rows, off + 5 : off + 14].reshape(-1, 3, 3)
+        half = 0.5 * dt * self._lgrad[rows]
+        eye = np.eye(3)
+        f = np.linalg.solve(eye - half, np.einsum("cij,cjk->cik", eye + half, f))  # (no BLAS)
+        self.hist[rows, off + 5 : off + 14] = f.reshape(-1, 9)
+        lam = np.linalg.eigvalsh(np.einsum("cki,ckj->cij", f, f))  # ascending
+        eps = 0.5 * np.log(np.maximum(lam, 1e-300))
+        self.hist[rows, off + 3] = eps[:, 2]
+        self.hist[rows, off + 4] = eps[:, 0]
 
     def _book_eroded(self, gone: np.ndarray) -> None:
         """Book the kinetic and internal energy of owned particles about to be deactivated."""
