@@ -215,18 +215,28 @@ def test_debris_join_the_decks_sph_part_and_push_its_particles(tmp_path):
         np.testing.assert_allclose(two["cluster"], conv["cluster"], atol=1e-10 * scale)
 
 
-def test_sph_deck_mxeps_is_the_particles(tmp_path, capsys):
+@pytest.mark.parametrize("form", [0, 7])
+def test_sph_deck_mxeps_is_the_particles(tmp_path, capsys, form):
     """A *MAT_ADD_EROSION MXEPS on the material of the lasso deck's SPH parts reaches them
-    (``info`` says how it is measured), and nothing of it is listed as not simulated."""
+    (``info`` says how it is measured), and nothing of it is listed as not simulated; with the
+    total-Lagrangian FORM 7, whose particles do not evaluate it, it is listed and left off."""
     from fenics_sph.deck.build import build_simulation
     from fenics_sph.keyword import read_deck
 
-    lasso = DECK.parent / "lasso_sph_test_2d.k"
+    lasso = (DECK.parent / "lasso_sph_test_2d.k").read_text()
+    row = "         0         0       0.0         2         0         0       0.0       0.0"
+    assert lasso.count(row) == 1
+    lasso = lasso.replace(row, row[:50] + f"{form:10d}" + row[60:])
     card = "*MAT_ADD_EROSION\n" + f"{1:10d}" + "\n" + f"{0.0:10.1f}" * 3 + f"{0.8:10.2f}\n"
     deck_path = tmp_path / "lasso_mxeps.k"
-    deck_path.write_text(lasso.read_text().replace("*END", card + "*END"))
+    deck_path.write_text(lasso.replace("*END", card + "*END"))
     assert main(["info", str(deck_path)]) == 0
     out = capsys.readouterr().out
+    if RANK0 and form == 7:
+        head = " ".join(out.partition("notes:")[0].split())
+        assert "MXEPS (maximum principal strain) is not simulated on the total-Lagrangian" in head
+    if form == 7:
+        return
     if RANK0:
         head, _, notes = out.partition("notes:")
         assert "MXEPS" not in head

@@ -798,6 +798,11 @@ def _build_sph(
                         f"*{sec.keyword}, not *SECTION_SPH", "secid")  # fmt: skip
         sel = sph.pid == pid
         mat, rho_p, e_p = _material(deck, part, log)
+        if total_lagrangian and mat.failure is not None and mat.failure.strain_criteria:
+            log.issue(deck.add_erosion.get(part.mid, part), "MAT_ADD_EROSION", "MXEPS (maximum "
+                      f"principal strain) is not simulated on the total-Lagrangian particles of "
+                      f"part {pid}", "mxeps")  # fmt: skip
+            mat = replace(mat, failure=replace(mat.failure, mxeps=math.inf))
         materials[pid] = mat
         rho[sel] = rho_p
         e[sel] = e_p
