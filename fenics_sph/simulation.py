@@ -33,6 +33,8 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import sys
+import threading
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -618,7 +620,10 @@ class Simulation:
             "Simulation.run", "end_time", end_time, gt=self.t, finite=max_steps is None
         )
         tic = _time.perf_counter()
+        notice = None
         if not self._started:
+            if self.progress and self.comm.rank == 0:
+                notice = _SlowStartNotice()
             self._start()
         bar = self._progress_bar(end_time)
         steps0 = self.step_count
@@ -631,6 +636,9 @@ class Simulation:
                     break
                 self._t_end = end_time
                 self.step()  # (its time-step reduction also asks whether to stop)
+                if notice is not None:  # the first step compiled the rest of the run's kernels
+                    notice.cancel()
+                    notice = None
                 if self._stop_signum is not None:
                     stopped = self._stop_signum
                     break
@@ -657,6 +665,8 @@ class Simulation:
                 last_good=path,
             ) from err
         finally:
+            if notice is not None:
+                notice.cancel()
             if catch is not None:
                 catch.restore()
             self._signals, self._stop_signum = None, None
@@ -1018,6 +1028,38 @@ class Simulation:
         ratio = e["energy_ratio"][-1] if e.get("energy_ratio") else math.nan
         bar.n = self.t
         bar.set_postfix_str(f"step {self.step_count} dt {self.dt:.3g} E-ratio {ratio:.4f}")
+
+
+class _SlowStartNotice:
+    """One line on stderr if a run's start takes longer than ``after`` seconds.
+
+    The initial force evaluation and the first step are where Numba compiles the kernels a run
+    uses (on a new machine, or after an update of the package); loaded from its cache they take
+    a fraction of a second. Without a word the first run looked hung for 15-20 s (the demo
+    deck) before its progress bar appeared. A timer thread prints the line; :meth:`cancel`
+    stops it (and the line is never printed when the start is quick).
+    """
+
+    #: seconds before the line is printed
+    after = 3.0
+    message = (
+        "fenics_sph: compiling the kernels this run uses (a first run on this machine, or after "
+        "an update): the next runs load them from Numba's cache"
+    )
+
+    def __init__(self) -> None:
+        self.printed = False
+        self._timer = threading.Timer(self.after, self._print)
+        self._timer.daemon = True
+        self._timer.start()
+
+    def _print(self) -> None:
+        self.printed = True
+        print(self.message, file=sys.stderr, flush=True)
+
+    def cancel(self) -> None:
+        """Stop the timer (the line stays printed if it was)."""
+        self._timer.cancel()
 
 
 def _distributed(part: Part) -> bool:
