@@ -70,7 +70,7 @@ from fenics_sph.fem.hyperelastic import NeoHookean
 from fenics_sph.fem.mass import lumped_mass
 from fenics_sph.fem.timestep import characteristic_lengths, element_time_steps
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
-from fenics_sph.materials.failure import failure_of
+from fenics_sph.materials.failure import cell_log_strains, failure_of
 from fenics_sph.materials.strength import (
     LANE_SIGNATURE,
     LANES,
@@ -735,12 +735,8 @@ class SolidPart(_NodalPart):
                 g[:, 1:, :] = inv
                 g[:, 0, :] = -inv.sum(axis=1)
                 self._grad0 = g
-        f = np.einsum("cai,caj->cij", self._x[self._lcells], self._grad0)
-        lam = np.linalg.eigvalsh(np.einsum("cki,ckj->cij", f, f))  # ascending
-        eps = 0.5 * np.log(np.maximum(lam, 1e-300))
-        nq = self.n_points
-        self._hist[:, self._foff + 3] = np.repeat(eps[:, 2], nq)  # rows cell by cell
-        self._hist[:, self._foff + 4] = np.repeat(eps[:, 0], nq)
+        cell_log_strains(self._x, self._lcells, self._grad0, self._hist, self._foff + 3,
+                         self.n_points)  # fmt: skip
 
     def _check(self, t: float, incr: Sequence[float]) -> None:
         """Raise InstabilityError on every rank if any rank has a bad element."""

@@ -74,6 +74,8 @@ __all__ = [
     "STATUS_FAILED",
     "STATUS_SOUND",
     "Failure",
+    "advance_log_strains",
+    "cell_log_strains",
     "failure_all",
     "failure_of",
     "johnson_cook_failure_strain",
@@ -271,6 +273,149 @@ def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: n
         if fidx >= 0:
             hist[fidx] = 1.0
     return new
+
+
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
+def _log_strain_extremes(
+    f00: float, f01: float, f02: float, f10: float, f11: float, f12: float,
+    f20: float, f21: float, f22: float,
+) -> tuple[float, float]:  # fmt: skip
+    """The largest and smallest logarithmic principal strains of ``F``: ``ln`` of its stretches.
+
+    The eigenvalues of ``C = F^T F`` in closed form (Smith 1961: ``C = q I + p B``, ``det B / 2
+    = cos 3 phi``), ``eps = ln(lambda) / 2``.
+    """
+    c00 = f00 * f00 + f10 * f10 + f20 * f20
+    c11 = f01 * f01 + f11 * f11 + f21 * f21
+    c22 = f02 * f02 + f12 * f12 + f22 * f22
+    c01 = f00 * f01 + f10 * f11 + f20 * f21
+    c12 = f01 * f02 + f11 * f12 + f21 * f22
+    c02 = f00 * f02 + f10 * f12 + f20 * f22
+    q = (c00 + c11 + c22) / 3.0
+    d0 = c00 - q
+    d1 = c11 - q
+    d2 = c22 - q
+    p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * (c01 * c01 + c12 * c12 + c02 * c02)
+    if p2 <= 0.0:
+        e = 0.5 * math.log(max(q, 1e-300))
+        return e, e
+    p = math.sqrt(p2 / 6.0)
+    det = (d0 * (d1 * d2 - c12 * c12) - c01 * (c01 * d2 - c12 * c02)
+           + c02 * (c01 * c12 - d1 * c02))  # fmt: skip
+    r = min(max(0.5 * det / (p * p * p), -1.0), 1.0)
+    phi = math.acos(r) / 3.0
+    lmax = q + 2.0 * p * math.cos(phi)
+    lmin = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    return 0.5 * math.log(max(lmax, 1e-300)), 0.5 * math.log(max(lmin, 1e-300))
+
+
+@jit_variants(min_size=4096)
+def cell_log_strains(x, cells, grad0, hist, col, nq):  # pragma: no cover - jitted
+    """The principal strains of every cell's mean ``F = sum_a x_a (x) G_a`` into its points.
+
+    ``x`` (n, 3) node positions, ``cells`` (nc, k) nodes, ``grad0`` (nc, k, 3) the reference
+    gradients ``G_a``; ``hist[c nq + q, col]`` and ``[.., col + 1]`` get the cell's largest and
+    smallest logarithmic principal strain for each of its ``nq`` points.
+    """
+    for c in numba.prange(cells.shape[0]):
+        f00 = f01 = f02 = f10 = f11 = f12 = f20 = f21 = f22 = 0.0
+        for a in range(cells.shape[1]):
+            na = cells[c, a]
+            g0 = grad0[c, a, 0]
+            g1 = grad0[c, a, 1]
+            g2 = grad0[c, a, 2]
+            x0 = x[na, 0]
+            x1 = x[na, 1]
+            x2 = x[na, 2]
+            f00 += x0 * g0
+            f01 += x0 * g1
+            f02 += x0 * g2
+            f10 += x1 * g0
+            f11 += x1 * g1
+            f12 += x1 * g2
+            f20 += x2 * g0
+            f21 += x2 * g1
+            f22 += x2 * g2
+        emax, emin = _log_strain_extremes(f00, f01, f02, f10, f11, f12, f20, f21, f22)
+        for q in range(nq):
+            hist[c * nq + q, col] = emax
+            hist[c * nq + q, col + 1] = emin
+
+
+@jit_variants(min_size=4096)
+def advance_log_strains(lgrad, dt, rows, hist, col):  # pragma: no cover - jitted
+    """Advance each listed point's ``F`` over ``dt``; its principal strains into ``hist``.
+
+    ``F <- (I - dt L / 2)^-1 (I + dt L / 2) F`` with the point's velocity gradient ``L``
+    (``lgrad`` (n, 3, 3)): the midpoint rule, exact for a constant ``L`` with ``L^2 = 0``
+    (simple shear) and orthogonal for a spin. ``F`` is ``hist[i, col + 2 : col + 11]`` row by
+    row; ``hist[i, col]``, ``[i, col + 1]`` get its largest and smallest logarithmic principal
+    strain.
+    """
+    h = 0.5 * dt
+    for k in numba.prange(rows.shape[0]):
+        i = rows[k]
+        # A = I - h L, B = I + h L; F_new = A^-1 (B F), A^-1 by its adjugate
+        a00 = 1.0 - h * lgrad[i, 0, 0]
+        a01 = -h * lgrad[i, 0, 1]
+        a02 = -h * lgrad[i, 0, 2]
+        a10 = -h * lgrad[i, 1, 0]
+        a11 = 1.0 - h * lgrad[i, 1, 1]
+        a12 = -h * lgrad[i, 1, 2]
+        a20 = -h * lgrad[i, 2, 0]
+        a21 = -h * lgrad[i, 2, 1]
+        a22 = 1.0 - h * lgrad[i, 2, 2]
+        i00 = a11 * a22 - a12 * a21
+        i01 = a02 * a21 - a01 * a22
+        i02 = a01 * a12 - a02 * a11
+        i10 = a12 * a20 - a10 * a22
+        i11 = a00 * a22 - a02 * a20
+        i12 = a02 * a10 - a00 * a12
+        i20 = a10 * a21 - a11 * a20
+        i21 = a01 * a20 - a00 * a21
+        i22 = a00 * a11 - a01 * a10
+        rdet = 1.0 / (a00 * i00 + a01 * i10 + a02 * i20)
+        # M = A^-1 B = A^-1 (2 I - A) = 2 A^-1 - I
+        m00 = 2.0 * i00 * rdet - 1.0
+        m01 = 2.0 * i01 * rdet
+        m02 = 2.0 * i02 * rdet
+        m10 = 2.0 * i10 * rdet
+        m11 = 2.0 * i11 * rdet - 1.0
+        m12 = 2.0 * i12 * rdet
+        m20 = 2.0 * i20 * rdet
+        m21 = 2.0 * i21 * rdet
+        m22 = 2.0 * i22 * rdet - 1.0
+        b = col + 2
+        g00 = hist[i, b]
+        g01 = hist[i, b + 1]
+        g02 = hist[i, b + 2]
+        g10 = hist[i, b + 3]
+        g11 = hist[i, b + 4]
+        g12 = hist[i, b + 5]
+        g20 = hist[i, b + 6]
+        g21 = hist[i, b + 7]
+        g22 = hist[i, b + 8]
+        f00 = m00 * g00 + m01 * g10 + m02 * g20
+        f01 = m00 * g01 + m01 * g11 + m02 * g21
+        f02 = m00 * g02 + m01 * g12 + m02 * g22
+        f10 = m10 * g00 + m11 * g10 + m12 * g20
+        f11 = m10 * g01 + m11 * g11 + m12 * g21
+        f12 = m10 * g02 + m11 * g12 + m12 * g22
+        f20 = m20 * g00 + m21 * g10 + m22 * g20
+        f21 = m20 * g01 + m21 * g11 + m22 * g21
+        f22 = m20 * g02 + m21 * g12 + m22 * g22
+        hist[i, b] = f00
+        hist[i, b + 1] = f01
+        hist[i, b + 2] = f02
+        hist[i, b + 3] = f10
+        hist[i, b + 4] = f11
+        hist[i, b + 5] = f12
+        hist[i, b + 6] = f20
+        hist[i, b + 7] = f21
+        hist[i, b + 8] = f22
+        emax, emin = _log_strain_extremes(f00, f01, f02, f10, f11, f12, f20, f21, f22)
+        hist[i, col] = emax
+        hist[i, col + 1] = emin
 
 
 _T = numba.types

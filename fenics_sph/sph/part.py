@@ -43,7 +43,7 @@ from fenics_sph._numba_cache import function_address, jit_variants
 from fenics_sph.errors import InstabilityError
 from fenics_sph.io.particles_vtk import PartParticleWriter
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
-from fenics_sph.materials.failure import failure_all, failure_of
+from fenics_sph.materials.failure import advance_log_strains, failure_all, failure_of
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _k
 from fenics_sph.sph import distributed as _dist
@@ -1072,18 +1072,8 @@ class SPHPart:
         principal stretches, ``sqrt`` of the eigenvalues of ``F^T F``, for MXEPS and MNEPS.
         """
         rows = np.flatnonzero(act)
-        if rows.size == 0:
-            return
-        off = self._foff
-        f = self.hist[rows, off + 5 : off + 14].reshape(-1, 3, 3)
-        half = 0.5 * dt * self._lgrad[rows]
-        eye = np.eye(3)
-        f = np.linalg.solve(eye - half, np.einsum("cij,cjk->cik", eye + half, f))  # (no BLAS)
-        self.hist[rows, off + 5 : off + 14] = f.reshape(-1, 9)
-        lam = np.linalg.eigvalsh(np.einsum("cki,ckj->cij", f, f))  # ascending
-        eps = 0.5 * np.log(np.maximum(lam, 1e-300))
-        self.hist[rows, off + 3] = eps[:, 2]
-        self.hist[rows, off + 4] = eps[:, 0]
+        if rows.size:
+            advance_log_strains(self._lgrad, dt, rows, self.hist, self._foff + 3)
 
     def _book_eroded(self, gone: np.ndarray) -> None:
         """Book the kinetic and internal energy of owned particles about to be deactivated."""
