@@ -102,8 +102,9 @@ def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, kind: str = "SPH") -> Fa
     """The ``*MAT_ADD_EROSION`` of material ``mid`` as a :class:`Failure`, or None.
 
     ``kind``: the part's ("SPH", "solid", "shell"); a shell part's builder reads NUMFIP itself
-    (a negative one is a percentage of its points there), and only a solid part evaluates
-    MXEPS (the logarithmic maximum principal strain of the element's mean deformation gradient).
+    (a negative one is a percentage of its points there), and only solid and SPH parts evaluate
+    MXEPS (the largest logarithmic principal strain of an element's mean deformation gradient,
+    or of a particle's).
     """
     shell = kind == "shell"
     card = deck.add_erosion.get(mid)
