@@ -110,10 +110,18 @@ def _run(args: argparse.Namespace, comm: MPI.Comm) -> int:
     deck = _read(args.deck, args.strict)
     out = Path(args.out) if args.out else Path(f"{Path(args.deck).stem}_out")
     restart = _restart_file(args, out, comm)
-    sim, info = build_simulation(
-        deck, comm=comm, output_dir=out, end_time=args.end_time, strict=args.strict,
-        progress=not args.no_progress,
-    )  # fmt: skip
+    from fenics_sph.simulation import _SlowStartNotice
+
+    # the build compiles too (the materials' functions, the element lanes): the same one line
+    notice = _SlowStartNotice() if not args.no_progress and comm.rank == 0 else None
+    try:
+        sim, info = build_simulation(
+            deck, comm=comm, output_dir=out, end_time=args.end_time, strict=args.strict,
+            progress=not args.no_progress,
+        )  # fmt: skip
+    finally:
+        if notice is not None:
+            notice.cancel()
     _setup_checkpoints(sim, deck, args, comm)
     if restart is not None:
         from fenics_sph.io.checkpoint import CheckpointError

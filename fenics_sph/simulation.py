@@ -1036,12 +1036,14 @@ class _SlowStartNotice:
     The initial force evaluation and the first step are where Numba compiles the kernels a run
     uses (on a new machine, or after an update of the package); loaded from its cache they take
     a fraction of a second. Without a word the first run looked hung for 15-20 s (the demo
-    deck) before its progress bar appeared. A timer thread prints the line; :meth:`cancel`
-    stops it (and the line is never printed when the start is quick).
+    deck) before its progress bar appeared. A timer thread prints the line, once a process;
+    :meth:`cancel` stops it (and the line is never printed when the start is quick).
     """
 
     #: seconds before the line is printed
     after = 3.0
+    #: the line was printed in this process (it is printed once)
+    said = False
     message = (
         "fenics_sph: compiling the kernels this run uses (a first run on this machine, or after "
         "an update): the next runs load them from Numba's cache"
@@ -1054,7 +1056,9 @@ class _SlowStartNotice:
         self._timer.start()
 
     def _print(self) -> None:
-        self.printed = True
+        if _SlowStartNotice.said:
+            return
+        _SlowStartNotice.said = self.printed = True
         print(self.message, file=sys.stderr, flush=True)
 
     def cancel(self) -> None:

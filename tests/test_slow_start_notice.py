@@ -28,6 +28,7 @@ def _record(monkeypatch, after: float) -> list:
             made.append(self)
 
     monkeypatch.setattr(Recorded, "after", after)
+    monkeypatch.setattr(sm._SlowStartNotice, "said", False)  # (class-wide: once a process)
     monkeypatch.setattr(sm, "_SlowStartNotice", Recorded)
     return made
 
@@ -61,3 +62,13 @@ def test_no_notice_without_progress(monkeypatch):
     made = _record(monkeypatch, 0.0)
     _sim(progress=False).run(1.0, max_steps=2)
     assert made == []
+
+
+def test_the_line_comes_once_a_process(monkeypatch, capsys):
+    """The CLI's build and the run's start each arm a notice: one line in all."""
+    made = _record(monkeypatch, 0.0)
+    first, second = sm._SlowStartNotice(), sm._SlowStartNotice()
+    for notice in (first, second):
+        notice._timer.join()
+    assert len(made) == 2 and first.printed != second.printed
+    assert capsys.readouterr().err.count(sm._SlowStartNotice.message) == 1
