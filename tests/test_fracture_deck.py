@@ -37,7 +37,7 @@ def test_info_lists_damage_as_simulated(capsys):
         assert "not simulated (0):" in head
         assert "D1-D5" not in head and "never fails" not in out
         assert "damage D1-D5 with sigma* = mean stress / von Mises" in notes
-        assert "MXEPS compared with the maximum logarithmic principal strain" in notes
+        assert "MXEPS compared with the largest logarithmic principal strain" in notes
 
 
 def test_mxeps_reaches_the_solid_part_and_stays_below_its_limit():
@@ -227,26 +227,32 @@ def test_sph_deck_mxeps_is_the_particles(tmp_path, capsys, form):
     row = "         0         0       0.0         2         0         0       0.0       0.0"
     assert lasso.count(row) == 1
     lasso = lasso.replace(row, row[:50] + f"{form:10d}" + row[60:])
-    card = "*MAT_ADD_EROSION\n" + f"{1:10d}" + "\n" + f"{0.0:10.1f}" * 3 + f"{0.8:10.2f}\n"
+    # MNEPS 0.3 on the first card (a compression either sign), MXEPS 0.8 on the second
+    card = ("*MAT_ADD_EROSION\n" + f"{1:10d}" + f"{0.0:10.1f}" * 2 + f"{0.3:10.2f}\n"
+            + f"{0.0:10.1f}" * 3 + f"{0.8:10.2f}\n")  # fmt: skip
     deck_path = tmp_path / "lasso_mxeps.k"
     deck_path.write_text(lasso.replace("*END", card + "*END"))
     assert main(["info", str(deck_path)]) == 0
     out = capsys.readouterr().out
     if RANK0 and form == 7:
         head = " ".join(out.partition("notes:")[0].split())
-        assert "MXEPS (maximum principal strain) is not simulated on the total-Lagrangian" in head
+        assert "MXEPS / MNEPS (principal strains) are not simulated on the total-Lagrangian" in head
     if form == 7:
         return
     if RANK0:
         head, _, notes = out.partition("notes:")
         assert "MXEPS" not in head
         assert (
-            "MXEPS compared with the maximum logarithmic principal strain of each "
+            "MXEPS compared with the largest logarithmic principal strain of each "
             "particle's deformation gradient" in " ".join(notes.split())
         )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the deck's unsupported keywords
         sim, _ = build_simulation(read_deck(deck_path), comm=MPI.COMM_WORLD, end_time=1e-6)
     sph = next(p for p in sim.parts if hasattr(p, "ps"))
-    fails = {pid: f.mxeps for pid, f in sph._failure.items()}
-    assert list(fails.values()) == [0.8]  # the one SPH part of material 1 (part 101)
+    fails = {pid: (f.mxeps, f.mneps) for pid, f in sph._failure.items()}
+    assert list(fails.values()) == [(0.8, -0.3)]  # the one SPH part of material 1 (part 101)
+    if RANK0:
+        assert "MNEPS 0.3: failure where the smallest logarithmic principal strain" in " ".join(
+            notes.split()
+        )

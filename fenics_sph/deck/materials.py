@@ -116,21 +116,29 @@ def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, kind: str = "SPH") -> Fa
         v = float(getattr(card, name))
         return None if v == 0.0 or v == excl else v
 
-    mxeps = math.inf
-    if used("mxeps") is not None and kind in ("solid", "SPH"):
-        mxeps = float(card.mxeps)
-        what = (
-            "each element's mean deformation gradient"
-            if kind == "solid"
-            else "each particle's deformation gradient, integrated from its velocity gradient"
-        )
-        log.note(card, "MAT_ADD_EROSION", "MXEPS compared with the maximum logarithmic principal "
-                 f"strain of {what}", "mxeps")  # fmt: skip
-    elif used("mxeps") is not None:
-        log.issue(card, "MAT_ADD_EROSION", f"MXEPS (maximum principal strain) is not simulated "
-                  f"on {kind} parts (FE solids and SPH only)", "mxeps")  # fmt: skip
-    for name, what in (("mneps", "minimum principal strain"), ("voleps", "volumetric strain"),
-                       ("epssh", "shear strain"),
+    mxeps, mneps = math.inf, -math.inf
+    what = (
+        "each element's mean deformation gradient"
+        if kind == "solid"
+        else "each particle's deformation gradient, integrated from its velocity gradient"
+    )
+    for name in ("mxeps", "mneps"):
+        v = used(name)
+        if v is None:
+            continue
+        if kind not in ("solid", "SPH"):
+            log.issue(card, "MAT_ADD_EROSION", f"{name.upper()} (principal strain) is not "
+                      f"simulated on {kind} parts (FE solids and SPH only)", name)  # fmt: skip
+        elif name == "mxeps":
+            mxeps = v
+            log.note(card, "MAT_ADD_EROSION", "MXEPS compared with the largest logarithmic "
+                     f"principal strain of {what}", name)  # fmt: skip
+        else:
+            # a minimum principal strain at failure is a compression: either sign is read so
+            mneps = -abs(v)
+            log.note(card, "MAT_ADD_EROSION", f"MNEPS {v:g}: failure where the smallest "
+                     f"logarithmic principal strain of {what} is <= {mneps:g}", name)  # fmt: skip
+    for name, what in (("voleps", "volumetric strain"), ("epssh", "shear strain"),
                        ("sigth", "Tuler-Butcher stress"), ("impulse", "Tuler-Butcher impulse"),
                        ("idam", "damage (IDAM card)")):  # fmt: skip
         if used(name) is not None:
@@ -154,6 +162,7 @@ def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, kind: str = "SPH") -> Fa
             mxpres=val("mxpres", math.inf), mnpres=val("mnpres", -math.inf),
             sigp1=val("sigp1", math.inf), sigvm=val("sigvm", math.inf),
             effeps=val("effeps", math.inf), failtm=val("failtm", math.inf), mxeps=mxeps,
+            mneps=mneps,
             ncs=max(int(card.ncs), 1), numfip=max(numfip, 1),
         )  # fmt: skip
 
