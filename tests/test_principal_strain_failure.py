@@ -80,34 +80,40 @@ def test_mneps_erodes_at_the_log_principal_strain_of_compression(cell, form):
     assert _eroded_after(part, np.diag([0.9999 * lam_f, 1.0, 1.0])).all()
 
 
-def test_sph_mxeps_fails_at_the_log_principal_strain_of_simple_shear():
+@pytest.mark.parametrize("world", [False, True], ids=["one_rank", "distributed"])
+def test_sph_mxeps_fails_at_the_log_principal_strain_of_simple_shear(world):
     """Particles in the shear flow v_x = rate y (renormalised gradients: L exact) integrate F =
     I + rate t e_x (x) e_y (the midpoint rule is exact for L^2 = 0): each fails in the first step
     with rate t >= 2 sinh(MXEPS), none before. The particles drift with the flow; their
-    velocity is held (a tiny E: the test is of the strain, not of the stress)."""
+    velocity is held (a tiny E: the test is of the strain, not of the stress). Distributed over
+    the run's ranks, the particles that cross a domain carry their F with them."""
     from fenics_sph.sph.generators import box as particle_box
     from fenics_sph.sph.part import SPHPart
 
+    comm = MPI.COMM_WORLD if world else MPI.COMM_SELF
     rate, dt = 1000.0, 2.0e-6
     ps = particle_box((0.0, 0.0, 0.0), (0.006, 0.006, 0.006), dx=0.001, density=7800.0)
     ps.v[:, 0] = rate * (ps.x[:, 1] - 0.003)
     mat = Material(Elastic(7800.0, e=1.0e-3, pr=0.3), failure=Failure(mxeps=0.1))
-    part = SPHPart(ps, mat, formulation=1, comm=MPI.COMM_SELF)
+    part = SPHPart(ps, mat, formulation=1, comm=comm)
+    total = comm.allreduce(part.n_owned)
     part.compute_forces(0.0, 0.0)
     k_f = math.ceil(2.0 * math.sinh(0.1) / (rate * dt) - 1e-9)  # the first step at gamma_f
-    n = part.n_owned
     for k in range(1, k_f + 1):
-        # (the part reorders its particles: the field from their y, which the flow keeps)
+        # (the part reorders and migrates its particles: the field from their y, which the
+        # flow keeps)
+        n = part.n_owned
         v = np.zeros((n, 3))
         v[:, 0] = rate * (part.ps.x[:n, 1] - 0.003)
         part.ps.x[:n] += dt * v
         part.ps.v[:n] = v
         part.compute_forces(k * dt, dt)
         gamma = rate * k * dt
-        eps1 = part.hist[:n, part._foff + 3]
+        eps1 = part.hist[: part.n_owned, part._foff + 3]
         np.testing.assert_allclose(eps1, math.asinh(gamma / 2.0), rtol=1e-9, atol=1e-12)
-        assert (part.n_failed == 0) == (k < k_f), (k, part.n_failed)
-    assert part.n_failed == n
+        failed = comm.allreduce(part.n_failed)
+        assert (failed == 0) == (k < k_f), (k, failed)
+    assert comm.allreduce(part.n_owned) == total == comm.allreduce(part.n_failed)
 
 
 def test_sph_deformation_gradient_of_a_spin_stays_a_rotation():
