@@ -144,3 +144,31 @@ def test_sph_deformation_gradient_of_a_spin_stays_a_rotation():
     angle = math.atan2(f[0, 1, 0], f[0, 0, 0])
     assert angle == pytest.approx(100 * 5000.0 * dt, rel=1e-3)  # it turned with the body
     assert part.n_failed == 0
+
+
+def test_failure_fields_reach_the_output():
+    """A failing part's output carries its damage, status or eroded flag and, with MXEPS, its
+    principal strains (what the failure pass compares), for particles and bricks."""
+    from fenics_sph.sph.generators import box as particle_box
+    from fenics_sph.sph.part import SPHPart
+
+    ps = particle_box((0.0, 0.0, 0.0), (0.003, 0.003, 0.003), dx=0.001, density=7800.0)
+    mat = Material(Elastic(7800.0, e=2.0e11, pr=0.3), failure=Failure(mxeps=0.1))
+    sph = SPHPart(ps, mat, comm=MPI.COMM_SELF)
+    sph.hist[:, sph._foff + 3] = np.arange(sph.n_owned)
+    fields = sph.output_fields()
+    assert {"damage", "failure_status", "principal_strain_max", "principal_strain_min"} <= set(
+        fields
+    )
+    np.testing.assert_array_equal(fields["principal_strain_max"], np.arange(sph.n_owned))
+    part = _part("hexahedron", ElementFormulation.FULL, Failure(mxeps=0.1))
+    f = np.eye(3)
+    f[0, 1] = 0.15
+    _eroded_after(part, f)
+    cells = part.cell_fields()
+    np.testing.assert_allclose(cells["principal_strain_max"], math.asinh(0.075), rtol=1e-12)
+    np.testing.assert_array_equal(cells["eroded"], 0.0)
+    plain = SPHPart(particle_box((0.0, 0.0, 0.0), (0.003, 0.003, 0.003), dx=0.001,
+                                 density=7800.0), Material(Elastic(7800.0, e=2.0e11, pr=0.3)),
+                    comm=MPI.COMM_SELF)  # fmt: skip
+    assert "damage" not in plain.output_fields()

@@ -814,11 +814,18 @@ class ShellPart(_NodalPart):
         return np.einsum("g,cgk->ck", w, sig), np.einsum("g,cgk->ck", w * self._zeta * h, sig)
 
     def cell_fields(self) -> dict[str, _F8]:
-        """(n_cells,) von Mises stress (max over the points) and mean plastic strain."""
+        """(n_cells,) von Mises stress (max over the points) and mean plastic strain.
+
+        With a failure also its damage (mean over the points) and the eroded flag.
+        """
         s = self._s.reshape(-1, self.nip, 3, 3)
         vm = np.sqrt(1.5 * np.einsum("cqij,cqij->cq", s, s)).max(axis=1)
-        return {"von_mises": vm,
-                "plastic_strain": self._hist[:, 0].reshape(-1, self.nip).mean(axis=1)}  # fmt: skip
+        out = {"von_mises": vm,
+               "plastic_strain": self._hist[:, 0].reshape(-1, self.nip).mean(axis=1)}  # fmt: skip
+        if self.failure is not None:
+            out["damage"] = self._hist[:, self._foff].reshape(-1, self.nip).mean(axis=1)
+            out["eroded"] = self._eroded.astype(np.float64)
+        return out
 
     def open_output(self, directory: str | Path, *, comm: MPI.Comm) -> FEPartWriter:
         """A writer of this part's ParaView series in ``directory``.

@@ -889,12 +889,24 @@ class SolidPart(_NodalPart):
         )  # fmt: skip
 
     def cell_fields(self) -> dict[str, _F8]:
-        """(n_cells,) von Mises stress, pressure and plastic strain (means over the points)."""
+        """(n_cells,) von Mises stress, pressure and plastic strain (means over the points).
+
+        With a failure also its damage (mean) and the eroded flag, and with MXEPS / MNEPS the
+        cell's largest and smallest logarithmic principal strains.
+        """
         nq = self.n_points
         s = self._s.reshape(-1, nq, 3, 3)
         vm = np.sqrt(1.5 * np.einsum("cqij,cqij->cq", s, s)).mean(axis=1)
-        return {
+        out = {
             "von_mises": vm,
             "pressure": self._p.reshape(-1, nq).mean(axis=1),
             "plastic_strain": self._hist[:, 0].reshape(-1, nq).mean(axis=1),
         }
+        if self.failure is not None:
+            off = self._foff
+            out["damage"] = self._hist[:, off].reshape(-1, nq).mean(axis=1)
+            out["eroded"] = self._eroded.astype(np.float64)
+            if self.failure.strain_criteria:
+                out["principal_strain_max"] = self._hist[::nq, off + 3].copy()
+                out["principal_strain_min"] = self._hist[::nq, off + 4].copy()
+        return out

@@ -1285,7 +1285,19 @@ class SPHPart:
             "part": ps.part[:n],
             "id": ps.gid[:n],
             "active": ps.active[:n].astype(np.int8),
+            **self._failure_fields(n),
         }
+
+    def _failure_fields(self, n: int) -> dict[str, np.ndarray]:
+        """With a failure: damage and status; with MXEPS / MNEPS the principal strains."""
+        if not self._failure:
+            return {}
+        off = self._foff
+        out = {"damage": self.hist[:n, off], "failure_status": self.hist[:n, off + 2]}
+        if self._strain:
+            out["principal_strain_max"] = self.hist[:n, off + 3]
+            out["principal_strain_min"] = self.hist[:n, off + 4]
+        return out
 
     def open_output(self, directory: Path, *, comm: MPI.Comm) -> PartParticleWriter:
         """A writer of this part's ParaView series and final CSV in ``directory``."""
