@@ -45,13 +45,14 @@ which the strength ``update`` does not see):
 
 The failure state lives in three history columns after the strength model's own
 (``hist[:, off:off + 3]`` = ``damage, eps_p_seen, status``; with MXEPS or MNEPS on an FE
-solid, ``eps_1`` and ``eps_3`` follow at ``off + 3`` and ``off + 4``, see
-:meth:`Failure.n_columns`): ``status`` 0 sound, 1 failed without erosion, 2 failed and to be
-eroded. A point that fails also gets the strength's own ``failed`` flag (``failed_index``), so
-the strength ``update`` keeps its deviator at zero from the next step on (the pass changes no
-stress: the step's energy stays consistent). A failed SPH particle that is not deactivated also
-loses its tension (its pressure update is cut at 0); a failed FE point that is not eroded (EROD
-!= 0) keeps its EOS pressure, tension included.
+solid or an SPH part, ``eps_1`` and ``eps_3`` follow at ``off + 3`` and ``off + 4``, see
+:meth:`Failure.n_columns`, and a particle's F, row by row, after them): ``status`` 0 sound,
+1 failed without erosion, 2 failed and to be eroded. A point that fails also gets the
+strength's own ``failed`` flag (``failed_index``), so the strength ``update`` keeps its
+deviator at zero from the next step on (the pass changes no stress: the step's energy stays
+consistent). A failed SPH particle that is not deactivated also loses its tension (its
+pressure update is cut at 0); a failed FE point that is not eroded (EROD != 0) keeps its EOS
+pressure, tension included.
 
 Units are the user's: parameters must be in one consistent system, as in LS-DYNA.
 """
@@ -162,12 +163,15 @@ def _lode(s: np.ndarray) -> tuple[float, float]:
     principal deviatoric stresses are ``2 sqrt(J2 / 3) cos(theta - 2 k pi / 3)``, k = 0, 1, 2
     (the largest for k = 0).
     """
-    s00 = s[0, 0]
-    s11 = s[1, 1]
-    s22 = s[2, 2]
-    s01 = 0.5 * (s[0, 1] + s[1, 0])
-    s12 = 0.5 * (s[1, 2] + s[2, 1])
-    s02 = 0.5 * (s[0, 2] + s[2, 0])
+    return _lode_of(s[0, 0], s[1, 1], s[2, 2], 0.5 * (s[0, 1] + s[1, 0]),
+                    0.5 * (s[1, 2] + s[2, 1]), 0.5 * (s[0, 2] + s[2, 0]))  # fmt: skip
+
+
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
+def _lode_of(
+    s00: float, s11: float, s22: float, s01: float, s12: float, s02: float
+) -> tuple[float, float]:
+    """:func:`_lode` of the symmetric deviator of components ``s00 .. s02`` (scalars)."""
     j2 = 0.5 * (s00 * s00 + s11 * s11 + s22 * s22) + s01 * s01 + s12 * s12 + s02 * s02
     if j2 <= 0.0:
         return 0.0, 0.0
@@ -282,8 +286,8 @@ def _log_strain_extremes(
 ) -> tuple[float, float]:  # fmt: skip
     """The largest and smallest logarithmic principal strains of ``F``: ``ln`` of its stretches.
 
-    The eigenvalues of ``C = F^T F`` in closed form (Smith 1961: ``C = q I + p B``, ``det B / 2
-    = cos 3 phi``), ``eps = ln(lambda) / 2``.
+    The eigenvalues of ``C = F^T F`` from its deviator's Lode form (:func:`_lode_of`):
+    ``lambda = tr C / 3 + r cos(theta - 2 k pi / 3)``, ``eps = ln(lambda) / 2``.
     """
     c00 = f00 * f00 + f10 * f10 + f20 * f20
     c11 = f01 * f01 + f11 * f11 + f21 * f21
@@ -292,20 +296,9 @@ def _log_strain_extremes(
     c12 = f01 * f02 + f11 * f12 + f21 * f22
     c02 = f00 * f02 + f10 * f12 + f20 * f22
     q = (c00 + c11 + c22) / 3.0
-    d0 = c00 - q
-    d1 = c11 - q
-    d2 = c22 - q
-    p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * (c01 * c01 + c12 * c12 + c02 * c02)
-    if p2 <= 0.0:
-        e = 0.5 * math.log(max(q, 1e-300))
-        return e, e
-    p = math.sqrt(p2 / 6.0)
-    det = (d0 * (d1 * d2 - c12 * c12) - c01 * (c01 * d2 - c12 * c02)
-           + c02 * (c01 * c12 - d1 * c02))  # fmt: skip
-    r = min(max(0.5 * det / (p * p * p), -1.0), 1.0)
-    phi = math.acos(r) / 3.0
-    lmax = q + 2.0 * p * math.cos(phi)
-    lmin = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    r, theta = _lode_of(c00 - q, c11 - q, c22 - q, c01, c12, c02)  # (0, 0): C = q I
+    lmax = q + r * math.cos(theta)
+    lmin = q + r * math.cos(theta + 2.0 * math.pi / 3.0)
     return 0.5 * math.log(max(lmax, 1e-300)), 0.5 * math.log(max(lmin, 1e-300))
 
 
