@@ -25,8 +25,11 @@ __all__ = [
     "function_from_address",
     "jit_on_first_call",
     "jit_variants",
+    "numpy_max",
+    "numpy_twin",
     "parallel_min",
     "pin_dispatcher_uuid",
+    "set_numpy_max",
     "set_parallel_min",
 ]
 
@@ -269,6 +272,7 @@ class _TwoVariantKernel:
         self._options = dict(options, parallel=True)
         self._serial: Any = None
         self._parallel: Any = None
+        self.twin: Any = None  # a NumPy twin (numpy_twin) for calls below numpy_max() rows
         functools.update_wrapper(self, py_func)  # name, qualname, module, doc, __wrapped__
 
     def _jit(self, py_func: Any, options: dict[str, Any]) -> Any:
@@ -292,8 +296,17 @@ class _TwoVariantKernel:
         return self._parallel
 
     def variant(self, size: int) -> Any:
-        """The dispatcher a call of work size ``size`` runs (see :func:`parallel_min`)."""
+        """The dispatcher a call of work size ``size`` runs (see :func:`parallel_min`).
+
+        Or the NumPy twin (see :func:`numpy_twin`), for a serial call below :func:`numpy_max`.
+        """
         threshold = _PARALLEL_MIN[0]
+        if (
+            self.twin is not None
+            and size < _NUMPY_MAX[0]
+            and (threshold is None or size < threshold)
+        ):
+            return self.twin
         if threshold is None:
             threshold = self.min_size
             low = self.threaded_min_size
@@ -304,11 +317,7 @@ class _TwoVariantKernel:
         return self.serial
 
     def __call__(self, *args: Any) -> Any:
-        size = 0
-        for a in args:
-            if isinstance(a, np.ndarray) and a.ndim > 0 and a.shape[0] > size:
-                size = a.shape[0]
-        return self.variant(size)(*args)
+        return self.variant(_work_size(args))(*args)
 
 
 def jit_variants(
@@ -342,5 +351,106 @@ def jit_variants(
         return _TwoVariantKernel(
             py_func, signature, min_size, {**KERNEL_OPTIONS, **options}, threaded_min_size
         )
+
+    return wrap
+
+
+#: Environment variable: the work size (rows) below which a kernel with a NumPy twin runs
+#: the twin (see :func:`numpy_twin`); ``0`` runs the kernels at every size.
+NUMPY_MAX_ENV = "FENICS_SPH_NUMPY_MAX"
+
+#: Default of :data:`NUMPY_MAX_ENV`. A first run compiles every kernel it calls, and a kernel
+#: costs 50-100 ms of Numba's front end and LLVM even when its loop is a line (its CPython
+#: wrapper alone about 4 ms an array argument); the driver's per-node passes, the SPH part's
+#: per-particle scans and the neighbour search's binning were 18 such kernels and 2.4 s of the
+#: 15 s the ``make demo`` deck (552 particles, 1728 hexahedra) compiled. Below 4096 rows
+#: their NumPy twins take microseconds a call (a few whole-array operations), and no compile.
+NUMPY_MAX_DEFAULT = 4096
+
+
+def _numpy_max_from_env() -> int:
+    raw = os.environ.get(NUMPY_MAX_ENV, "").strip()
+    if not raw:
+        return NUMPY_MAX_DEFAULT
+    try:
+        value = int(raw)
+    except ValueError:
+        raise ValueError(
+            f"environment variable {NUMPY_MAX_ENV}={raw!r}: expected a non-negative integer"
+        ) from None
+    if value < 0:
+        raise ValueError(f"environment variable {NUMPY_MAX_ENV}={raw!r}: must be >= 0")
+    return value
+
+
+_NUMPY_MAX: list[int] = [_numpy_max_from_env()]
+
+
+def numpy_max() -> int:
+    """The work size (rows) below which a kernel with a NumPy twin runs the twin.
+
+    Set by the environment variable ``FENICS_SPH_NUMPY_MAX`` or :func:`set_numpy_max`; by
+    default :data:`NUMPY_MAX_DEFAULT`. A :func:`parallel_min` set at or below the size runs
+    the kernel (a forced parallel call is a kernel's).
+    """
+    return _NUMPY_MAX[0]
+
+
+def set_numpy_max(n: int | None) -> None:
+    """Set :func:`numpy_max` (``None``: back to the environment variable or the default).
+
+    Args:
+        n: the smallest work size that runs the compiled kernel; 0 runs the kernels always.
+    """
+    if n is None:
+        _NUMPY_MAX[0] = _numpy_max_from_env()
+        return
+    if int(n) < 0:
+        raise ValueError(f"set_numpy_max: n = {n} must be >= 0")
+    _NUMPY_MAX[0] = int(n)
+
+
+def _work_size(args: tuple[Any, ...]) -> int:
+    """The largest leading dimension of the array arguments (the rows a call works on)."""
+    size = 0
+    for a in args:
+        if isinstance(a, np.ndarray) and a.ndim > 0 and a.shape[0] > size:
+            size = a.shape[0]
+    return size
+
+
+class _Twinned:
+    """A jitted kernel and its NumPy twin, the twin called below :func:`numpy_max` rows."""
+
+    def __init__(self, kernel: Any, twin: Any) -> None:
+        self.kernel = kernel
+        self.twin = twin
+        functools.update_wrapper(self, kernel.py_func)
+
+    def __call__(self, *args: Any) -> Any:
+        if _work_size(args) < _NUMPY_MAX[0]:
+            return self.twin(*args)
+        return self.kernel(*args)
+
+    def __getattr__(self, name: str) -> Any:  # the dispatcher's own (signatures, stats ...)
+        return getattr(self.__dict__["kernel"], name)
+
+
+def numpy_twin(twin: Any) -> Any:
+    """Give a kernel called from Python a NumPy twin, run for calls below :func:`numpy_max` rows.
+
+    ``twin`` takes the kernel's arguments and returns (and writes in place) what it does, to
+    round-off: tests compare each pair on the same data (``tests/test_numpy_twins.py``). Applied
+    over :func:`jit_variants` (the twin then stands for the serial variant below the size, and
+    :func:`parallel_min` set to 0 still runs the parallel one) or over a ``numba.njit``
+    dispatcher. The kernel is compiled only by a call of at least that many rows, so a small
+    run compiles none of these.
+    """
+
+    def wrap(kernel: Any) -> Any:
+        if isinstance(kernel, _TwoVariantKernel):
+            kernel.twin = twin
+            return kernel
+        return _Twinned(kernel, twin)
 
     return wrap

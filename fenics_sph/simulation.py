@@ -47,7 +47,7 @@ import numba
 import numpy as np
 
 from fenics_sph import _checks, _signals
-from fenics_sph._numba_cache import THREADED_PARTICLE_MIN, jit_variants
+from fenics_sph._numba_cache import THREADED_PARTICLE_MIN, jit_variants, numpy_twin
 from fenics_sph.errors import InstabilityError
 from fenics_sph.io import checkpoint as _ckpt
 from fenics_sph.io.mesh_vtk import SeriesIndex
@@ -58,6 +58,41 @@ __all__ = ["Output", "RunSummary", "Simulation"]
 _Sum = TypeVar("_Sum", float, np.ndarray)
 
 
+# NumPy twins of the per-node passes below, for parts of fewer than numpy_max() rows (a small
+# run compiles none of the kernels; see _numba_cache.numpy_twin)
+def _kinetic_np(v, f, m, half, n):
+    vv = v[:n]
+    return float(np.sum(vv * (0.5 * m[:n, None] * vv + half * f[:n, : vv.shape[1]])))
+
+
+def _power_np(v, m, g, n):
+    return float(np.sum(m[:n] * (v[:n] @ g[: v.shape[1]])))
+
+
+def _kick_np(v, f, m, kick, n):
+    v[:n] += kick * f[:n, : v.shape[1]] / m[:n, None]
+
+
+def _free_offset_np(v, v0, f, m, kick, n):
+    dim = v.shape[1]
+    fn = f[:n, :dim]
+    with np.errstate(all="ignore"):
+        a = kick * fn / m[:n, None]
+        free = np.isfinite(a) & (
+            np.abs(v[:n] - (v0[:n] + a)) <= 1e-12 * (np.abs(v0[:n]) + np.abs(a))
+        )
+        return float(np.sum(np.where(free, fn * fn / m[:n, None], 0.0)))
+
+
+def _add_weight_np(f, m, g, n):
+    f[:n] += m[:n, None] * g[: f.shape[1]]
+
+
+def _drift_np(x, v, dt, n):
+    x[:n] += dt * v[:n, : x.shape[1]]
+
+
+@numpy_twin(_kinetic_np)
 @jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _kinetic(v, f, m, half, n):  # pragma: no cover - jitted
     """Kinetic energy sum_i (m_i |v_i|^2 / 2 + half f_i . v_i) over the first n rows.
@@ -75,6 +110,7 @@ def _kinetic(v, f, m, half, n):  # pragma: no cover - jitted
     return acc
 
 
+@numpy_twin(_power_np)
 @jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _power(v, m, g, n):  # pragma: no cover - jitted
     """Power of gravity sum_i m_i v_i . g over the first n rows."""
@@ -88,6 +124,7 @@ def _power(v, m, g, n):  # pragma: no cover - jitted
     return acc
 
 
+@numpy_twin(_kick_np)
 @jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _kick(v, f, m, kick, n):  # pragma: no cover - jitted
     """v[:n] += kick f[:n] / m[:n] in place.
@@ -101,6 +138,7 @@ def _kick(v, f, m, kick, n):  # pragma: no cover - jitted
             v[i, c] += kick * f[i, c] / m[i]
 
 
+@numpy_twin(_free_offset_np)
 @jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _free_offset(v, v0, f, m, kick, n):  # pragma: no cover - jitted
     """Sum of f_ic^2 / m_i over the components the kick set: v = v0 + kick f / m.
@@ -122,6 +160,7 @@ def _free_offset(v, v0, f, m, kick, n):  # pragma: no cover - jitted
     return acc
 
 
+@numpy_twin(_add_weight_np)
 @jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _add_weight(f, m, g, n):  # pragma: no cover - jitted
     """f[:n] += m[:n] g in place (gravity; the NumPy broadcast cost a 20k-particle step 0.3 ms)."""
@@ -131,6 +170,7 @@ def _add_weight(f, m, g, n):  # pragma: no cover - jitted
             f[i, c] += m[i] * g[c]
 
 
+@numpy_twin(_drift_np)
 @jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _drift(x, v, dt, n):  # pragma: no cover - jitted
     """x[:n] += dt v[:n] in place."""

@@ -12,9 +12,34 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants, numpy_twin
 
 
+# NumPy twins of the small passes, for surfaces and slaves of fewer than numpy_max() rows
+def _facet_boxes_np(xs, fnodes, pad, lo, hi):
+    if fnodes.shape[0] == 0:
+        return
+    corners = xs[fnodes]  # (nf, nn, 3)
+    lo[:] = corners.min(axis=1) - pad
+    hi[:] = corners.max(axis=1) + pad
+
+
+def _max_displacement_np(xs, xs0):
+    d = xs - xs0
+    d2 = np.sum(d * d, axis=1)
+    return math.sqrt(np.max(d2[~np.isnan(d2)], initial=0.0))  # a NaN row left out, as max()
+
+
+def _scatter_reactions_np(cfac, cw, cforce, fnodes, rs):
+    rs[:] = 0.0
+    hit = np.flatnonzero(cfac >= 0)
+    nn = fnodes.shape[1]
+    nodes = fnodes[cfac[hit]].reshape(-1)  # particle by particle, corner by corner
+    vals = (cw[hit, :nn, None] * cforce[hit, None, :]).reshape(-1, 3)
+    np.subtract.at(rs, nodes, vals)  # in that order: the kernel's sums, term by term
+
+
+@numpy_twin(_facet_boxes_np)
 @numba.njit(**KERNEL_OPTIONS)
 def facet_boxes(xs, fnodes, pad, lo, hi):  # pragma: no cover - jitted
     """Axis-aligned boxes (nf, 3) of the segments, grown by ``pad`` on every side."""
@@ -61,6 +86,7 @@ def build_grid(lo, hi, origin, h, dims):  # pragma: no cover - jitted
     return count, items
 
 
+@numpy_twin(_max_displacement_np)
 @numba.njit(**KERNEL_OPTIONS)
 def max_displacement(xs, xs0):  # pragma: no cover - jitted
     """max_i |xs_i - xs0_i|."""
@@ -528,6 +554,7 @@ def contact_work(
             xprev[i, c] = xp[i, c]
 
 
+@numpy_twin(_scatter_reactions_np)
 @numba.njit(**KERNEL_OPTIONS)
 def scatter_reactions(cfac, cw, cforce, fnodes, rs):  # pragma: no cover - jitted
     """Reactions ``rs`` (ns, 3) = -sum over contacts of N_a(xi) F (serial: a fixed order)."""

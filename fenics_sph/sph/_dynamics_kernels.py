@@ -33,6 +33,7 @@ from fenics_sph._numba_cache import (
     KERNEL_OPTIONS,
     THREADED_PARTICLE_MIN,
     jit_variants,
+    numpy_twin,
 )
 from fenics_sph.materials.eos import pressure_from_address
 from fenics_sph.materials.strength import update_from_address, update_point
@@ -143,6 +144,34 @@ def _pack_state(pk, i, x, h, rho, cs, s, p, dim):
     pk[i, PK_A + 5] = 0.5 * (s[i, 0, 2] + s[i, 2, 0]) * ir2
 
 
+def _pack_np(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
+    """NumPy twin of :func:`pack` (below ``numpy_max()`` rows)."""
+    dim = x.shape[1]
+    r = slice(start, n)
+    xr = x[r]
+    vr = v[r]
+    pk[r, PK_X : PK_X + dim] = xr + shift * vr
+    pk[r, PK_V : PK_V + dim] = vr
+    pk[r, PK_V + dim : PK_V + 3] = 0.0
+    pk[r, PK_X + dim : PK_X + 3] = 0.0
+    if dim < 3:
+        pk[r, PK_IH] = 1.0 / h[r]
+    pk[r, PK_H] = h[r]
+    pk[r, PK_M] = m[r]
+    pk[r, PK_RHO] = rho[r]
+    pk[r, PK_CS] = cs[r]
+    ir2 = 1.0 / (rho[r] * rho[r])
+    sr = s[r]
+    pr = p[r]
+    pk[r, PK_A + 0] = (sr[:, 0, 0] - pr) * ir2
+    pk[r, PK_A + 1] = (sr[:, 1, 1] - pr) * ir2
+    pk[r, PK_A + 2] = (sr[:, 2, 2] - pr) * ir2
+    pk[r, PK_A + 3] = 0.5 * (sr[:, 0, 1] + sr[:, 1, 0]) * ir2
+    pk[r, PK_A + 4] = 0.5 * (sr[:, 1, 2] + sr[:, 2, 1]) * ir2
+    pk[r, PK_A + 5] = 0.5 * (sr[:, 0, 2] + sr[:, 2, 0]) * ir2
+
+
+@numpy_twin(_pack_np)
 @jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def pack(x, v, shift, m, h, rho, cs, s, p, start, n, pk):
     """Fill the packed rows start..n-1 of pk (rows, PK_WIDTH): x + shift v, h, m, rho, v, c, A.
@@ -1032,6 +1061,25 @@ def _block(b, n):
     return b * n // _N_BLOCKS, (b + 1) * n // _N_BLOCKS
 
 
+def _particle_dt_np(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim):
+    """NumPy twin of :func:`particle_dt` (below ``numpy_max()`` rows)."""
+    n = n_owned
+    vv = np.zeros(n)
+    for c in range(dim):
+        vv += v[:n, c] * v[:n, c]
+    with np.errstate(all="ignore"):
+        c = np.sqrt(cs[:n] * cs[:n] + 4.0 / 3.0 * shear[:n] / rho[:n])
+        sig = c + np.sqrt(vv) + 1.2 * (alpha * c + beta * mu_max[:n])
+        dt = np.where(active[:n] & (sig > 0.0), h[:n] / sig, np.inf)
+    if n == 0:
+        return np.inf, -1
+    i = int(np.argmin(dt))  # the first particle attaining it, as the kernel's strict <
+    if not dt[i] < np.inf:
+        return np.inf, -1
+    return float(dt[i]), i
+
+
+@numpy_twin(_particle_dt_np)
 @jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim):
     """min_i h_i / (c_i + |v_i| + 1.2 (alpha c_i + beta mu_max_i)) over active owned particles.
@@ -1069,6 +1117,18 @@ def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim)
     return out, imin
 
 
+def _first_bad_np(x, v, rho, e, f, active, n_owned):
+    """NumPy twin of :func:`first_bad` (below ``numpy_max()`` rows)."""
+    n = n_owned
+    act = active[:n]
+    ok = (rho[:n] > 0.0) & np.isfinite(rho[:n]) & np.isfinite(e[:n])
+    ok &= np.isfinite(x[:n]).all(axis=1) & np.isfinite(v[:n]).all(axis=1)
+    bad_s = np.flatnonzero(act & ~ok)
+    bad_f = np.flatnonzero(act & ~np.isfinite(f[:n]).all(axis=1))
+    return (int(bad_s[0]) if bad_s.size else -1), (int(bad_f[0]) if bad_f.size else -1)
+
+
+@numpy_twin(_first_bad_np)
 @numba.njit(**KERNEL_OPTIONS)
 def first_bad(x, v, rho, e, f, active, n_owned):
     """First active owned particles with a bad state and with a non-finite force (-1: none).
@@ -1293,6 +1353,13 @@ def advance_state(
     return work
 
 
+def _max_displacement2_np(x, x_ref, n):
+    d = x[:n] - x_ref[:n]
+    d2 = np.sum(d * d, axis=1)
+    return float(np.max(d2[~np.isnan(d2)], initial=0.0))  # a NaN row left out, as max()
+
+
+@numpy_twin(_max_displacement2_np)
 @numba.njit(**KERNEL_OPTIONS)
 def max_displacement2(x, x_ref, n):
     """max_i |x_i - x_ref_i|^2 over the first n rows (the Verlet-skin test), serially."""
@@ -1307,6 +1374,11 @@ def max_displacement2(x, x_ref, n):
     return out
 
 
+def _zero_inactive_np(v, active, n):
+    v[:n][~active[:n]] = 0.0
+
+
+@numpy_twin(_zero_inactive_np)
 @numba.njit(**KERNEL_OPTIONS)
 def zero_inactive(v, active, n):
     """v[i] = 0 for the inactive i < n (a boolean-mask assignment made two temporaries)."""
@@ -1316,6 +1388,12 @@ def zero_inactive(v, active, n):
                 v[i, c] = 0.0
 
 
+def _masked_dot_np(a, b, active, n):
+    act = active[:n]
+    return float(np.sum(a[:n][act] * b[:n][act]))
+
+
+@numpy_twin(_masked_dot_np)
 @numba.njit(**KERNEL_OPTIONS)
 def masked_dot(a, b, active, n):
     """Sum over active i < n of a_i b_i."""

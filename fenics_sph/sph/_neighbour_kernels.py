@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants, numpy_twin
 
 # Relative band around r^2 inside which the exact test sqrt(d2) < r decides (the oracle's test).
 _BAND = 1e-10
@@ -22,6 +22,68 @@ _BAND = 1e-10
 _MAX_ROWS = 16
 
 
+# NumPy twins of the binning passes, for searches of fewer than numpy_max() particles
+def _first(mask: np.ndarray) -> int:
+    hit = np.flatnonzero(mask)
+    return int(hit[0]) if hit.size else -1
+
+
+def _scan_bounds_np(x: np.ndarray, h: np.ndarray) -> tuple:
+    n, dim = x.shape
+    lo = np.zeros(3)
+    hi = np.zeros(3)
+    fin = np.isfinite(x)
+    if n:
+        lo[:dim] = np.where(fin, x, np.inf).min(axis=0)
+        hi[:dim] = np.where(fin, x, -np.inf).max(axis=0)
+    good_h = (h > 0.0) & np.isfinite(h)
+    hmax = float(np.max(h[good_h], initial=0.0))
+    return lo, hi, _first(~fin.all(axis=1)), _first(~good_h), hmax
+
+
+def _cells_np(v: np.ndarray, lo: float, inv_cs: float, nc: int) -> np.ndarray:
+    """:func:`_coord` of an array: floor((v - lo) inv_cs) clamped to [0, nc - 1]."""
+    t = (v - lo) * inv_cs
+    return np.minimum(np.floor(np.maximum(t, 0.0)), nc - 1).astype(np.int64)
+
+
+def _bin_cells_np(x, lo, cs, nc, cell) -> None:
+    n, dim = x.shape
+    c = np.zeros(n, dtype=np.int64)
+    stride = 1
+    for d in range(dim):
+        c += _cells_np(x[:, d], lo[d], 1.0 / cs[d], nc[d]) * stride
+        stride *= nc[d]
+    cell[:] = c
+
+
+def _counting_sort_np(cell: np.ndarray, ncell: int) -> tuple:
+    start = np.zeros(ncell + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cell, minlength=ncell), out=start[1:])
+    return start, np.argsort(cell, kind="stable").astype(np.int64)
+
+
+def _gather_sorted_np(x, h, order, xs, hs) -> None:
+    dim = x.shape[1]
+    xs[:, :dim] = x[order]
+    xs[:, dim:] = 0.0
+    hs[:] = h[order]
+
+
+def _morton_codes_np(x, lo, inv_cs, bits) -> np.ndarray:
+    n, dim = x.shape
+    top = (1 << bits) - 1
+    codes = np.zeros(n, dtype=np.int64)
+    for d in range(dim):
+        t = (x[:, d] - lo[d]) * inv_cs
+        k = np.where(t > 0.0, np.minimum(np.floor(np.maximum(t, 0.0)), float(top)), 0.0)
+        k = np.minimum(k.astype(np.int64), top)  # (float(top) may round up: 1D has 62 bits)
+        for b in range(bits):
+            codes |= ((k >> b) & 1) << (b * dim + d)
+    return codes
+
+
+@numpy_twin(_scan_bounds_np)
 @numba.njit(**KERNEL_OPTIONS)
 def scan_bounds(x: np.ndarray, h: np.ndarray) -> tuple:
     """Bounding box and the first bad entries.
@@ -73,6 +135,7 @@ def _coord(v: float, lo: float, inv_cs: float, nc: int) -> int:
     return k
 
 
+@numpy_twin(_bin_cells_np)
 @jit_variants()
 def bin_cells(
     x: np.ndarray, lo: np.ndarray, cs: np.ndarray, nc: np.ndarray, cell: np.ndarray
@@ -91,6 +154,7 @@ def bin_cells(
         cell[i] = c
 
 
+@numpy_twin(_counting_sort_np)
 @numba.njit(**KERNEL_OPTIONS)
 def counting_sort(cell: np.ndarray, ncell: int) -> tuple:
     """Stable counting sort by cell.
@@ -115,6 +179,7 @@ def counting_sort(cell: np.ndarray, ncell: int) -> tuple:
     return start, order
 
 
+@numpy_twin(_gather_sorted_np)
 @jit_variants()
 def gather_sorted(
     x: np.ndarray, h: np.ndarray, order: np.ndarray, xs: np.ndarray, hs: np.ndarray
@@ -421,6 +486,7 @@ def max_motion(x: np.ndarray, x_ref: np.ndarray, h: np.ndarray, h_ref: np.ndarra
     return math.sqrt(d2max), dhmax
 
 
+@numpy_twin(_morton_codes_np)
 @jit_variants()
 def morton_codes(x: np.ndarray, lo: np.ndarray, inv_cs: float, bits: int) -> np.ndarray:
     """(n,) int64 Morton (Z-order) code of the cell of each particle, ``bits`` bits per axis."""
