@@ -193,19 +193,24 @@ PARALLEL_MIN_DEFAULT = 100_000
 THREADED_PARTICLE_MIN = 10_000
 
 
-def _parallel_min_from_env() -> int | None:
-    raw = os.environ.get(PARALLEL_MIN_ENV, "").strip()
+def _size_from_env(name: str) -> int | None:
+    """The non-negative integer in environment variable ``name``, None when unset or empty."""
+    raw = os.environ.get(name, "").strip()
     if not raw:
         return None
     try:
         value = int(raw)
     except ValueError:
         raise ValueError(
-            f"environment variable {PARALLEL_MIN_ENV}={raw!r}: expected a non-negative integer"
+            f"environment variable {name}={raw!r}: expected a non-negative integer"
         ) from None
     if value < 0:
-        raise ValueError(f"environment variable {PARALLEL_MIN_ENV}={raw!r}: must be >= 0")
+        raise ValueError(f"environment variable {name}={raw!r}: must be >= 0")
     return value
+
+
+def _parallel_min_from_env() -> int | None:
+    return _size_from_env(PARALLEL_MIN_ENV)
 
 
 _PARALLEL_MIN: list[int | None] = [_parallel_min_from_env()]
@@ -229,12 +234,17 @@ def set_parallel_min(n: int | None) -> None:
         n: the smallest work size that runs in parallel; 0 runs every kernel in parallel, a
             huge value none.
     """
+    _set_size(_PARALLEL_MIN, n, _parallel_min_from_env, "set_parallel_min")
+
+
+def _set_size(slot: list[Any], n: int | None, from_env: Any, name: str) -> None:
+    """``slot[0] = n`` (checked >= 0), or the environment's value for None."""
     if n is None:
-        _PARALLEL_MIN[0] = _parallel_min_from_env()
+        slot[0] = from_env()
         return
     if int(n) < 0:
-        raise ValueError(f"set_parallel_min: n = {n} must be >= 0")
-    _PARALLEL_MIN[0] = int(n)
+        raise ValueError(f"{name}: n = {n} must be >= 0")
+    slot[0] = int(n)
 
 
 def _renamed_copy(py_func: Any, suffix: str) -> Any:
@@ -369,18 +379,8 @@ NUMPY_MAX_DEFAULT = 4096
 
 
 def _numpy_max_from_env() -> int:
-    raw = os.environ.get(NUMPY_MAX_ENV, "").strip()
-    if not raw:
-        return NUMPY_MAX_DEFAULT
-    try:
-        value = int(raw)
-    except ValueError:
-        raise ValueError(
-            f"environment variable {NUMPY_MAX_ENV}={raw!r}: expected a non-negative integer"
-        ) from None
-    if value < 0:
-        raise ValueError(f"environment variable {NUMPY_MAX_ENV}={raw!r}: must be >= 0")
-    return value
+    value = _size_from_env(NUMPY_MAX_ENV)
+    return NUMPY_MAX_DEFAULT if value is None else value
 
 
 _NUMPY_MAX: list[int] = [_numpy_max_from_env()]
@@ -402,12 +402,7 @@ def set_numpy_max(n: int | None) -> None:
     Args:
         n: the smallest work size that runs the compiled kernel; 0 runs the kernels always.
     """
-    if n is None:
-        _NUMPY_MAX[0] = _numpy_max_from_env()
-        return
-    if int(n) < 0:
-        raise ValueError(f"set_numpy_max: n = {n} must be >= 0")
-    _NUMPY_MAX[0] = int(n)
+    _set_size(_NUMPY_MAX, n, _numpy_max_from_env, "set_numpy_max")
 
 
 def _work_size(args: tuple[Any, ...]) -> int:
