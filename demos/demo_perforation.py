@@ -241,8 +241,8 @@
 # bracket's lower end: the two perforating runs alone give 199 m/s. By these fits the limit did
 # not fall between 0.75 and 0.5 mm; the brackets of point 6 show that it does. With the old
 # 1.25 mm particles (1.67 h), which let the surface
-# extrude (point 5), h = 0.75 mm gave 206.8 m/s. **Not within 10 % at the finest h**, so
-# ELFORM 1 stays the deck's default. ELFORM 1 (the default),
+# extrude (point 5), h = 0.75 mm gave 206.8 m/s. Not within 10 % at h = 0.5 mm (the finest of
+# those runs; point 7 has 0.4 mm). ELFORM 1 (the deck's default),
 # polar: h = 1 mm stopped at 300; h = 0.75 mm 90.4 m/s at 300; h = 0.5 mm between 250 and
 # 300 m/s (not fitted: one perforating run).
 #
@@ -278,8 +278,8 @@
 #    38.5 m/s at 300; 76.9 against 83.5 m/s with ELFORM 2 at 250), at h = 0.75 mm the polar
 #    nose goes through at 300 m/s (90.4) where the cubic one was stopped.
 # 4. With the default deck (ELFORM 1, polar) the limit lies in 250-300 m/s at h = 0.5 mm
-#    (+36 to +63 %), above 300 at h = 1. **The 10 % goal is still missed**; the nearest is
-#    ELFORM 2 with the spacing rule of point 5: 206-210 m/s at h = 0.5 mm (point 6).
+#    (+36 to +63 %), above 300 at h = 1: the 10 % goal is missed with the one-point plate.
+#    ELFORM 2 with the spacing rule of point 5 meets it at h = 0.4 mm (point 7).
 # 5. **The ELFORM 2 stop at h = 0.5 mm was the projectile's spacing against the plate's
 #    cells, not the element.** The contact (nodes to surface) holds the plate's surface at
 #    the particles only. With 1.25 mm particles on 0.5 mm cells (2.5 h) the top nodes between
@@ -307,31 +307,44 @@
 #    m/s** (231, +25 %; at 225 the projectile was still slowing, 17.7 m/s at 0.15 ms, and counts as
 #    stopped), h = 0.5 mm **206-210 m/s** (208, +12.7 %). So the limit *does* fall steadily with h
 #    (by 11.5 and 23 m/s a 0.25 mm step; the earlier "200.0 at 0.75 below 209.0 at 0.5" was the
-#    fits'), and it is not converged at 0.5 mm. **The 10 % goal (<= 203 m/s) is missed at the finest
-#    h**: 206 m/s is stopped there (rebound 5.3 m/s; 240 cells eroded, 312-324 in the runs at
-#    210-250). The fits on all runs of each h: h = 1 mm a 0.98, p 2, v_bl 237.4; h = 0.75 mm a 0.67,
-#    p 4.0 (the end of the fit's p range), v_bl 232.3; h = 0.5 mm (seven runs) a 0.77, p 2.5, **v_bl
-#    206.8 m/s (+12.1 %)**. Near the limit the residual velocity jumps (0 at 206, 43.8 at 210, 60.1
-#    at 215, 97.7 at 225 m/s at 0.5 mm; 0 at 225, 82.7 at 237 at 0.75 mm): the plug of a shot just
-#    below the limit is nearly cut through, and the Recht-Ipson curve with its vertical tangent at
-#    v_bl fits such points only with a large p. The model was checked for a wrong term first (this
-#    round, none found): sigma* = -p / q~ with D3 < 0 (more ductile under pressure;
-#    ``tests/test_modified_johnson_cook.py`` now has the compressive path -1/3 too), the rate terms
-#    (1 + eps_dot / 5e-4 s^-1)^C and ^D4 (the plastic rate in the fracture strain), the heating XSI
-#    (1 - D) sigma~ dp / (rho CP) entering T* at the next step, D_dot = D_C / (p_f - p_d) dp and
-#    erosion of the cell at D = D_C at its first point (NUMFIP 1: the cell's internal energy to the
-#    eroded energy, its nodes kept as masses), the quarter's projectile mass 49.32 g (197.3 g), no
-#    friction (FS = FD = 0), the edge clamped in x, y and z. The one difference from Borvik's model
-#    left: the damage softens the deviator only, not the pressure.
+#    fits'), and it is not converged at 0.5 mm. The 10 % goal (<= 203 m/s) is missed at 0.5 mm
+#    (point 7: met at 0.4 mm): 206 m/s is stopped there (rebound 5.3 m/s; 240 cells eroded, 312-324
+#    in the runs at 210-250). The fits on all runs of each h: h = 1 mm a 0.98, p 2, v_bl 237.4; h =
+#    0.75 mm a 0.67, p 4.0 (the end of the fit's p range), v_bl 232.3; h = 0.5 mm (seven runs) a
+#    0.77, p 2.5, **v_bl 206.8 m/s (+12.1 %)**. Near the limit the residual velocity jumps (0 at
+#    206, 43.8 at 210, 60.1 at 215, 97.7 at 225 m/s at 0.5 mm; 0 at 225, 82.7 at 237 at 0.75 mm):
+#    the plug of a shot just below the limit is nearly cut through, and the Recht-Ipson curve with
+#    its vertical tangent at v_bl fits such points only with a large p. The model was checked for a
+#    wrong term first (this round, none found): sigma* = -p / q~ with D3 < 0 (more ductile under
+#    pressure; ``tests/test_modified_johnson_cook.py`` now has the compressive path -1/3 too), the
+#    rate terms (1 + eps_dot / 5e-4 s^-1)^C and ^D4 (the plastic rate in the fracture strain), the
+#    heating XSI (1 - D) sigma~ dp / (rho CP) entering T* at the next step, D_dot = D_C / (p_f -
+#    p_d) dp and erosion of the cell at D = D_C at its first point (NUMFIP 1: the cell's internal
+#    energy to the eroded energy, its nodes kept as masses), the quarter's projectile mass 49.32 g
+#    (197.3 g), no friction (FS = FD = 0), the edge clamped in x, y and z. The one difference from
+#    Borvik's model left: the damage softens the deviator only, not the pressure.
+# 7. **h = 0.4 mm, ELFORM 2, 1.25 h particles (0.5 mm): within 10 %.** Four shots, two at a
+#    time on the 2 cores (one thread each, load 2), 2026-12-24 14:32-15:12 UTC, ``--end-time
+#    0.18``, about 8,900 steps and 1,090-1,210 s each: 185 m/s stopped (rebound 24.4 m/s, 168
+#    cells eroded), 191 stopped (rebound 7.0, 364), 196 -> 37.4 m/s (476), 203 -> 76.8 m/s
+#    (448); energy ratio 1.0000-1.0001. Bracket **191-196 m/s** (mean 193.5, **+4.9 %**, at
+#    most +6.2 %); the Recht-Ipson fit of the four, a 1.27, p 2, **v_bl 193.8 m/s (+5.0 %)**
+#    (a above 1 from two perforating shots only: the residual velocity's jump near the limit,
+#    as at 0.5 mm). The bracket means 242.5 / 231 / 208 / 193.5 m/s at h = 1 / 0.75 / 0.5 /
+#    0.4 mm still fall with h: the limit is not converged, and the goal is met at 0.4 mm,
+#    not shown to hold as h -> 0. Commands: ``python demos/demo_perforation.py --speeds V
+#    --h 0.4 --elform 2 --end-time 0.18 --out D`` for V in 185, 191, 196, 203, then
+#    ``--speeds 185,191,196,203 --h 0.4 --elform 2 --reuse --out D``.
 #
-# The plot (``residual_velocity.png``; the 0.75 mm sweep, the finest with a stopped run, is
+# The plot (``residual_velocity.png``; the 0.4 mm sweep of point 7 is
 # ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
 # and the experiment's limit and stopped shots, and the projectile's speed against time.
 #
-# Run ``python demos/demo_perforation.py`` (h = 0.75 mm, 300-500 m/s: about 1.5 hours on 2
-# loaded cores), ``--h 0.5`` for the finest sweep, ``--end-time`` to shorten the runs that
-# perforate early, ``--reuse`` to collect runs already in ``--out``, ``--h 1`` for a quicker
-# look, ``--material 15 --mesh box`` for the earlier model. The deck each run writes
+# Run ``python demos/demo_perforation.py`` (point 7's sweep: h = 0.4 mm, ELFORM 2, 185-203 m/s,
+# 0.18 ms; about 80 minutes on one core, or one speed a process), ``--end-time`` to shorten the
+# runs that perforate early, ``--reuse`` to collect runs already in ``--out``, ``--h 1 --speeds
+# 200,250,300`` for a quicker look, ``--elform 1`` for the deck's default one-point plate,
+# ``--material 15 --mesh box`` for the earlier model. The deck each run writes
 # (``v*/perforation.k``) also runs with ``fenics-sph run``.
 
 # +
@@ -364,15 +377,17 @@ V_BL_EXP = 184.5  # m/s, Borvik et al. 2002
 STOPPED_EXP = ((181.5, 0.0), (184.8, 0.0))  # tests B8 and B16: no perforation
 
 parser = argparse.ArgumentParser(description="blunt projectile perforating a Weldox 460 E plate")
-parser.add_argument("--speeds", default="300,350,400,500", help="impact speeds [m/s]")
-parser.add_argument("--h", type=float, default=0.75, help="plate cell size in the plug zone [mm]")
+# the defaults: the sweep of point 7 (about 80 minutes on one core; --h 1 --speeds 200,250,300
+# takes about 10)
+parser.add_argument("--speeds", default="185,191,196,203", help="impact speeds [m/s]")
+parser.add_argument("--h", type=float, default=0.4, help="plate cell size in the plug zone [mm]")
 parser.add_argument("--dx-sph", type=float, default=0.0,
                     help=f"projectile particle spacing [mm] (0: {mp.DX_PER_H:g} h)")  # fmt: skip
 parser.add_argument("--end-time", type=float, default=None,
-                    help="end time [ms] (default: 0.25 ms)")  # fmt: skip
+                    help="end time [ms] (default: 0.18 ms)")  # fmt: skip
 parser.add_argument("--reuse", action="store_true", help="reuse the runs found in --out")
 parser.add_argument(
-    "--elform", type=int, default=1, help="plate ELFORM: 1 one-point, 2 selective-reduced 2 x 2 x 2"
+    "--elform", type=int, default=2, help="plate ELFORM: 1 one-point, 2 selective-reduced 2 x 2 x 2"
 )
 parser.add_argument("--adaptive", action="store_true", help="failed cells become SPH (ICPL 0)")
 parser.add_argument(
@@ -415,7 +430,7 @@ def projectile_speed(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def run_speed(v: float) -> dict[str, float]:
     """Write the deck for impact speed v [m/s], run it (or reuse its run.json), return figures."""
-    t_end = args.end_time if args.end_time is not None else 0.25
+    t_end = args.end_time if args.end_time is not None else 0.18
     setup = mp.PerforationSetup(
         velocity=v, h=args.h, dx_sph=args.dx_sph, end_time=t_end, elform=args.elform,
         material=args.material, mesh=args.mesh, adaptive=args.adaptive, lattice=args.lattice,
