@@ -110,6 +110,32 @@ def test_conversion_conserves_mass_and_momentum(nq):
     assert abs(summary.energies["energy_ratio"] - 1.0) < 0.01
 
 
+@pytest.mark.serial
+def test_the_particles_of_a_distorted_cell_take_its_mean_density():
+    """A failed cell is distorted: one corner pushed into it. Its 8 particles get the cell's
+    density rho0 V0 / V (V by the Flanagan-Belytschko volume of the element kernels, another
+    formula), so their volumes m / rho sum to V and their EOS pressure is the cell's. The
+    Gauss points' own rho0 det J0 / det J vary by 20 % across this cell."""
+    from fenics_sph.fem._kernels import hex_volumes
+
+    solid, sph, conv = _model(2)
+    c = 3
+    nodes = conv._cells[c]
+    corner = nodes[6]  # FB order: node 6 is (1, 1, 1) of the cell
+    centre = solid._x[nodes].mean(axis=0)
+    solid._x[corner] += 0.45 * (centre - solid._x[corner])
+    vol = float(hex_volumes(solid._x, conv._cells[[c]])[0])
+    vol0 = float(hex_volumes(solid.x0, conv._cells[[c]])[0])
+    conv.convert(np.array([c]))
+    rows = np.flatnonzero(np.isin(sph.ps.gid, (solid._cell_offset + c) * 8 + np.arange(8)))
+    assert rows.size == 8 and sph.active[rows].all()
+    np.testing.assert_allclose(sph.ps.rho[rows], RHO0 * vol0 / vol, rtol=1e-12)
+    assert float(np.sum(sph.m[rows] / sph.ps.rho[rows])) == pytest.approx(vol, rel=1e-12)
+    jac = np.einsum("ai,kaj->kij", solid._x[nodes], conv._dn)
+    pointwise = RHO0 * conv._det0[c] / np.linalg.det(jac)
+    assert pointwise.max() / pointwise.min() > 1.2  # what the particles used to take
+
+
 # --- ICPL 1: the particles bound to the remaining mesh -----------------------------------------
 H, OMEGA = 1.0e-3, 1.0e4
 

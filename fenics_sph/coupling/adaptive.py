@@ -9,7 +9,11 @@ list, so the reserve costs nothing in the pair loops) and activated when their c
 * particle ``p`` of cell ``c`` sits at the Gauss point ``xi_p`` of the ``NQ``-point rule in each
   direction, ``x_p = sum_a N_a(xi_p) x_a`` on the current nodes, with the quadrature mass
   ``m_p = rho0 det J0(xi_p) w_p`` (equal masses on a parallelepiped); its velocity is the
-  element's field there, ``v_p = sum_a N_a(xi_p) v_a``, its density ``rho0 det J0 / det J``;
+  element's field there, ``v_p = sum_a N_a(xi_p) v_a``, its density the cell's,
+  ``rho0 V0 / V`` (both volumes by the same rule, exact for NQ >= 2), so the particles fill the
+  cell's volume and their EOS gives back the pressure the element had from its mean
+  dilatation (the pointwise ``rho0 det J0 / det J`` of a failed, distorted cell was up to 1.34
+  rho0 at a Gauss point: 50 GPa of steel pressure out of nothing, debris at 2.9 km/s);
 * the cell's nodes lose the same mass, ``m_a -= sum_p m_p N_a(xi_p)`` (= ``rho0 int N_a dV0``,
   the cell's share of the lumped mass, exactly for ``NQ >= 2``, and for ``NQ = 1`` on
   parallelepipeds), so ``sum m`` and ``sum m v`` are unchanged to round-off;
@@ -151,6 +155,7 @@ class AdaptiveSolidToSPH:
         self._dn = dn
         rho0 = solid.rho0
         self._mp = rho0 * self._det0 * wq[None, :]  # (nc, k)
+        self._wq = wq
         nc = self._cells.shape[0]
         xp = np.einsum("ka,cai->cki", self._n, x0).reshape(-1, 3)
         m = self._mp.reshape(-1)
@@ -236,10 +241,11 @@ class AdaptiveSolidToSPH:
         xp = np.einsum("ka,cai->cki", self._n, xe)
         vp = np.einsum("ka,cai->cki", self._n, ve)
         jac = np.einsum("cai,kaj->ckij", xe, self._dn)
-        rho = (
-            solid.rho0 * self._det0[cells] / np.linalg.det(jac) if cells.size else np.zeros((0, k))
-        )
         mp = self._mp[cells]  # (c, k)
+        # the cell's density rho0 V0 / V for all its particles: V0 = sum_p m_p / rho0 and V by
+        # the same points (exact for the trilinear map with NQ >= 2)
+        vol = np.linalg.det(jac) @ self._wq if cells.size else np.zeros(0)
+        rho = np.repeat((mp.sum(axis=1) / vol)[:, None], k, axis=1)
         # the nodes give up the particles' mass: m_a -= sum_p m_p N_a(xi_p), summed over the
         # ranks that share a node
         dm = np.einsum("ck,ka->ca", mp, self._n)
