@@ -428,7 +428,10 @@ class _Twinned:
         return self.kernel(*args)
 
     def __getattr__(self, name: str) -> Any:  # the dispatcher's own (signatures, stats ...)
-        return getattr(self.__dict__["kernel"], name)
+        kernel = self.__dict__.get("kernel")
+        if kernel is None:
+            raise AttributeError(name)
+        return getattr(kernel, name)
 
 
 def numpy_twin(twin: Any) -> Any:
