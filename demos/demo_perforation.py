@@ -334,7 +334,9 @@
 #    0.4 mm still fall with h: the limit is not converged, and the goal is met at 0.4 mm,
 #    not shown to hold as h -> 0. Commands: ``python demos/demo_perforation.py --speeds V
 #    --h 0.4 --elform 2 --end-time 0.18 --out D`` for V in 185, 191, 196, 203, then
-#    ``--speeds 185,191,196,203 --h 0.4 --elform 2 --reuse --out D``.
+#    ``--speeds 185,191,196,203 --h 0.4 --elform 2 --reuse --out D``. With ``--adaptive`` the
+#    196 m/s shot stops at 0.0397 ms (a lone debris particle's continuity density collapses,
+#    README Status): no converting sweep at this h yet.
 #
 # The plot (``residual_velocity.png``; the 0.4 mm sweep of point 7 is
 # ``docs/validation/perforation.png``): residual velocity against impact velocity with the fit
