@@ -136,6 +136,41 @@ def test_the_particles_of_a_distorted_cell_take_its_mean_density():
     assert pointwise.max() / pointwise.min() > 1.2  # what the particles used to take
 
 
+@pytest.mark.serial
+def test_debris_keep_the_cells_failure_state_beside_a_wider_material():
+    """The SPH part also holds plastic-kinematic particles (8 history columns) where the
+    debris' Johnson-Cook model has 3: a converted cell's damage, plastic strain and failure
+    status land in the SPH part's failure block, its strength history in the strength
+    columns (as one run of columns the failure block fell into the padding)."""
+    from fenics_sph.materials import PlasticKinematic
+    from fenics_sph.sph.particles import ParticleSet
+
+    comm = COMM
+    msh = box(comm, (NX, 2, 2), (L, W, W), ghosts=False)
+    mat = Material(JohnsonCook(RHO0, g=G, a=A, b=B, n=0.5, pr=0.3, d1=0.04))
+    solid = SolidPart(msh, mat)
+    conv = AdaptiveSolidToSPH(solid, nq=2, pid=2, gid_offset=10)
+    other = ParticleSet(3, np.array([[1.0, 1.0, 1.0], [1.001, 1.0, 1.0]]), np.zeros((2, 3)),
+                        np.full(2, 1e-6), np.full(2, RHO0), np.full(2, 1e-3),
+                        part=np.ones(2, dtype=np.int32), gid=np.array([0, 1]))  # fmt: skip
+    steel = Material(PlasticKinematic(RHO0, e=2.0e11, pr=0.3, sigy=1.0e9))
+    sph = SPHPart(ParticleSet.concatenate([other, conv.particles]), {1: steel, 2: mat},
+                  formulation=Formulation.AVERAGED, comm=comm)  # fmt: skip
+    conv.bind(sph)
+    assert sph._nhist == 8 and solid._foff == 3
+    c, npts = 5, solid.n_points
+    pts = slice(c * npts, (c + 1) * npts)
+    solid._hist[pts, :3] = [0.31, 0.0, 290.0]  # the strength's (eps_p, ..., temperature)
+    solid._hist[pts, 3:6] = [0.9, 0.31, 1.0]  # the failure block: damage, eps_p seen, failed
+    conv.convert(np.array([c]))
+    rows = np.flatnonzero(np.isin(sph.ps.gid, 10 + (solid._cell_offset + c) * 8 + np.arange(8)))
+    assert rows.size == 8
+    np.testing.assert_array_equal(sph.hist[rows, :3], np.tile([0.31, 0.0, 290.0], (8, 1)))
+    f = sph._foff
+    np.testing.assert_array_equal(sph.hist[rows, f : f + 3], np.tile([0.9, 0.31, 1.0], (8, 1)))
+    np.testing.assert_array_equal(sph.hist[rows, 3:8], 0.0)  # the padding stays untouched
+
+
 # --- ICPL 1: the particles bound to the remaining mesh -----------------------------------------
 H, OMEGA = 1.0e-3, 1.0e4
 

@@ -284,8 +284,7 @@ class AdaptiveSolidToSPH:
         ps.p[rows] = p_all[hit]
         ps.e[rows] = e_all[hit]
         ps.cs[rows] = c_all[hit]
-        nh = min(sph.hist.shape[1], h_all.shape[1] if h_all.ndim == 2 else 0)
-        sph.hist[rows, :nh] = h_all[hit, :nh]
+        self._copy_history(rows, h_all[hit])
         ps.eps_p[rows] = sph.hist[rows, 0]
         sph._vlast[rows] = ps.v[rows]
         sph.activate(rows)  # (collective: the new particles enter the lists at the next pass)
@@ -311,6 +310,26 @@ class AdaptiveSolidToSPH:
             if comm.size > 1:
                 gone_ids = np.unique(np.concatenate(comm.allgather(gone_ids)))
             self.tie.release(gone_ids)
+
+    def _copy_history(self, rows: npt.NDArray[np.int64], hist: npt.NDArray[np.float64]) -> None:
+        """The cells' history into the particles' rows, block by block.
+
+        A solid's row is its strength model's columns, then (with a failure model) the failure
+        block (damage, plastic strain seen, status, and the principal strains); an SPH part's
+        is the widest strength model of its materials, then its failure block. Each block goes
+        to its own place: copied as one run of columns, a debris material narrower than the
+        SPH part's widest (Johnson-Cook's 3 beside plastic-kinematic's 8) put the failure block
+        into the strength padding, and the debris of a failed cell started undamaged.
+        """
+        solid, sph = self.solid, self.sph
+        if hist.ndim != 2:
+            return
+        nstr = solid._foff if solid.failure is not None else hist.shape[1]
+        k = min(nstr, sph._nhist)
+        sph.hist[rows, :k] = hist[:, :k]
+        if solid.failure is not None and self.pid in sph._failure:
+            nf = min(hist.shape[1] - nstr, sph.hist.shape[1] - sph._foff)
+            sph.hist[rows, sph._foff : sph._foff + nf] = hist[:, nstr : nstr + nf]
 
 
 class SolidTie:
