@@ -70,7 +70,7 @@ from fenics_sph.fem.hyperelastic import NeoHookean
 from fenics_sph.fem.mass import lumped_mass
 from fenics_sph.fem.timestep import characteristic_lengths, element_time_steps
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
-from fenics_sph.materials.failure import cell_log_strains, failure_of
+from fenics_sph.materials.failure import STRAIN_COLUMN, cell_log_strains, failure_of
 from fenics_sph.materials.strength import (
     LANE_SIGNATURE,
     LANES,
@@ -735,8 +735,8 @@ class SolidPart(_NodalPart):
                 g[:, 1:, :] = inv
                 g[:, 0, :] = -inv.sum(axis=1)
                 self._grad0 = g
-        cell_log_strains(self._x, self._lcells, self._grad0, self._hist, self._foff + 3,
-                         self.n_points)  # fmt: skip
+        col = self._foff + STRAIN_COLUMN
+        cell_log_strains(self._x, self._lcells, self._grad0, self._hist, col, self.n_points)
 
     def _check(self, t: float, incr: Sequence[float]) -> None:
         """Raise InstabilityError on every rank if any rank has a bad element."""
@@ -907,6 +907,6 @@ class SolidPart(_NodalPart):
             out["damage"] = self._hist[:, off].reshape(-1, nq).mean(axis=1)
             out["eroded"] = self._eroded.astype(np.float64)
             if self.failure.strain_criteria:
-                out["principal_strain_max"] = self._hist[::nq, off + 3].copy()
-                out["principal_strain_min"] = self._hist[::nq, off + 4].copy()
+                out["principal_strain_max"] = self._hist[::nq, off + STRAIN_COLUMN].copy()
+                out["principal_strain_min"] = self._hist[::nq, off + STRAIN_COLUMN + 1].copy()
         return out

@@ -71,9 +71,11 @@ import numpy.typing as npt
 from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
 
 __all__ = [
+    "F_COLUMN",
     "STATUS_ERODE",
     "STATUS_FAILED",
     "STATUS_SOUND",
+    "STRAIN_COLUMN",
     "Failure",
     "advance_log_strains",
     "cell_log_strains",
@@ -89,6 +91,11 @@ _F8 = npt.NDArray[np.float64]
 STATUS_SOUND = 0.0
 STATUS_FAILED = 1.0
 STATUS_ERODE = 2.0
+
+#: column of ``eps_1`` in a failure block (``eps_3`` follows), for MXEPS / MNEPS
+STRAIN_COLUMN = 3
+#: column of an SPH particle's deformation gradient (9, row by row) in its failure block
+F_COLUMN = 5
 
 # props layout
 _P_JC = 0  # 1: Johnson-Cook damage on

@@ -43,7 +43,13 @@ from fenics_sph._numba_cache import function_address, jit_variants
 from fenics_sph.errors import InstabilityError
 from fenics_sph.io.particles_vtk import PartParticleWriter
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
-from fenics_sph.materials.failure import advance_log_strains, failure_all, failure_of
+from fenics_sph.materials.failure import (
+    F_COLUMN,
+    STRAIN_COLUMN,
+    advance_log_strains,
+    failure_all,
+    failure_of,
+)
 from fenics_sph.materials.strength import UPDATE_SIGNATURE, Material
 from fenics_sph.sph import _dynamics_kernels as _k
 from fenics_sph.sph import distributed as _dist
@@ -282,10 +288,11 @@ class SPHPart:
         self._foff = self._nhist
         self._strain = any(f.strain_criteria for f in self._failure.values())
         self._fprops = {pid: f.props(strain=True) for pid, f in self._failure.items()}
-        nfail = (3 + 2 + 9 if self._strain else 3) if self._failure else 0
+        nfail = (F_COLUMN + 9 if self._strain else 3) if self._failure else 0
         self.hist = np.zeros((n, self._nhist + nfail))
         if self._strain:
-            self.hist[:, self._foff + 5 : self._foff + 14] = np.eye(3).ravel()
+            f0 = self._foff + F_COLUMN
+            self.hist[:, f0 : f0 + 9] = np.eye(3).ravel()
         for pid, mat in self.materials.items():
             sel = ps.part == pid
             nh = int(mat.strength.n_hist)
@@ -1073,7 +1080,7 @@ class SPHPart:
         """
         rows = np.flatnonzero(act)
         if rows.size:
-            advance_log_strains(self._lgrad, dt, rows, self.hist, self._foff + 3)
+            advance_log_strains(self._lgrad, dt, rows, self.hist, self._foff + STRAIN_COLUMN)
 
     def _book_eroded(self, gone: np.ndarray) -> None:
         """Book the kinetic and internal energy of owned particles about to be deactivated."""
@@ -1295,8 +1302,8 @@ class SPHPart:
         off = self._foff
         out = {"damage": self.hist[:n, off], "failure_status": self.hist[:n, off + 2]}
         if self._strain:
-            out["principal_strain_max"] = self.hist[:n, off + 3]
-            out["principal_strain_min"] = self.hist[:n, off + 4]
+            out["principal_strain_max"] = self.hist[:n, off + STRAIN_COLUMN]
+            out["principal_strain_min"] = self.hist[:n, off + STRAIN_COLUMN + 1]
         return out
 
     def open_output(self, directory: Path, *, comm: MPI.Comm) -> PartParticleWriter:
