@@ -262,7 +262,7 @@ def test_principal_strain_criteria(fail, eps, expect):
     """MXEPS, MNEPS, EPSSH and VOLEPS read the principal strains and ln J a part writes after
     the failure's 3 columns, and only when the criteria were packed for such a part
     (``props(strain=True)``)."""
-    assert fail.n_columns(strain=True) == STRAIN_COLUMN + 3 and fail.n_columns() == 4
+    assert fail.n_columns(strain=True) == STRAIN_COLUMN + 3 and fail.n_columns() == Failure.n_hist
     hist = np.zeros((1, 1 + STRAIN_COLUMN + 3))
     hist[0, 1 + STRAIN_COLUMN : 1 + STRAIN_COLUMN + len(eps)] = eps
     for strain in (True, False):

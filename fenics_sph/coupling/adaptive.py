@@ -71,8 +71,11 @@ import numpy.typing as npt
 
 from fenics_sph.fem.solid import TENSOR_TO_FB, SolidPart
 from fenics_sph.materials.failure import (
+    DCRIT_COLUMN,
     F_COLUMN,
     IMPULSE_COLUMN,
+    INSTABILITY_COLUMN,
+    SOFTENING_COLUMN,
     STRAIN_COLUMN,
     deformation_log_strains,
 )
@@ -278,7 +281,9 @@ class AdaptiveSolidToSPH:
             # the failed state is the cell's worst point's, not a mean (a cell eroded when
             # NUMFIP of its points failed: the mean gave its particles a status of 0.25 and a
             # damage of a fraction of its critical one)
-            flags = [solid._foff + k for k in (0, 2, IMPULSE_COLUMN)]  # damage, status, impulse
+            # damage, status, impulse and GISSMO's instability, critical damage, softening
+            flags = [solid._foff + k for k in (0, 2, IMPULSE_COLUMN, INSTABILITY_COLUMN,
+                                               DCRIT_COLUMN, SOFTENING_COLUMN)]  # fmt: skip
             if solid.failure.failed_index >= 0:
                 flags.append(solid.failure.failed_index)
             hist[:, flags] = solid._hist[pts][:, :, flags].max(axis=1)

@@ -65,7 +65,13 @@ from fenics_sph.fem._writer import FEPartWriter
 from fenics_sph.fem.bcs import FixedNodes, Gravity, NodalForce, PrescribedVelocity, evaluate
 from fenics_sph.fem.errors import InstabilityError
 from fenics_sph.fem.mass import lumped_mass
-from fenics_sph.materials.failure import F_COLUMN, STRAIN_COLUMN, Failure, failure_of
+from fenics_sph.materials.failure import (
+    F_COLUMN,
+    STRAIN_COLUMN,
+    Failure,
+    coupled_update,
+    failure_of,
+)
 from fenics_sph.materials.strength import UPDATE_SIGNATURE
 
 __all__ = [
@@ -452,6 +458,9 @@ class ShellPart(_NodalPart):
                 self._scol = nh + F_COLUMN
             base = self._init_hist
             self._init_hist = lambda n: np.hstack([base(n), np.zeros((n, nfail))])
+            # GISSMO's fading of the deviator around the strength update (DMGTYP 1)
+            self._update, self._props = coupled_update(strength, self.failure, self._foff)
+            self._update_addr = function_address(self._update, UPDATE_SIGNATURE)
         self.wave_speed = math.sqrt(self.young / (self.rho0 * (1.0 - self.poisson**2)))
 
     @staticmethod

@@ -70,7 +70,12 @@ from fenics_sph.fem.hyperelastic import NeoHookean
 from fenics_sph.fem.mass import lumped_mass
 from fenics_sph.fem.timestep import characteristic_lengths, element_time_steps
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
-from fenics_sph.materials.failure import STRAIN_COLUMN, cell_log_strains, failure_of
+from fenics_sph.materials.failure import (
+    STRAIN_COLUMN,
+    cell_log_strains,
+    coupled_update,
+    failure_of,
+)
 from fenics_sph.materials.strength import (
     LANE_SIGNATURE,
     LANES,
@@ -364,6 +369,8 @@ class SolidPart(_NodalPart):
                 self._foff = nh
                 self._fprops = self.failure.props(strain=True)
                 ncol = self.failure.n_columns(strain=True)
+                # GISSMO's stress fading around the strength update (DMGTYP 1)
+                self._update, self._props = coupled_update(strength, self.failure, self._foff)
                 base = self._init_hist
                 self._init_hist = lambda n: np.hstack([base(n), np.zeros((n, ncol))])
         # the fused kernels take the material's jitted functions as addresses, resolved once
@@ -623,6 +630,8 @@ class SolidPart(_NodalPart):
             # the strength model's SIMD lane update, or its pointwise one lane by lane
             strength = getattr(self.material, "strength", self.material)
             self._lanes = getattr(strength, "update_lanes", point_lanes)
+            if self.failure is not None and self.failure.gissmo_coupled:
+                self._lanes = point_lanes  # GISSMO's fading wraps the pointwise update
             self._lanes_addr = function_address(self._lanes, LANE_SIGNATURE)
         return _kernels.hex8_step.variant(work)(  # type: ignore[no-any-return]
             *args, self._work8, self._lanes8, self._hlanes8, self._lanes_addr

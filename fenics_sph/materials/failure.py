@@ -48,10 +48,36 @@ which the strength ``update`` does not see):
   volumetric one). Each part writes them into three more history columns before the pass and
   packs its criteria with ``props(strain=True)``. NUMFIP (points of an element that must
   fail before it is deleted) is the FE part's, and the element time step below DTMIN too.
+* **GISSMO** (*MAT_ADD_EROSION IDAM = 1; Neukamm, Feucht and Haufe 2008, *Proc. 7th LS-DYNA
+  Anwenderforum*; Effelsberg, Haufe, Feucht, Neukamm and Du Bois 2012, *Proc. 12th Int.
+  LS-DYNA Conf.*), with the triaxiality ``eta = -p / q`` of the effective stress::
 
-The failure state lives in four history columns after the strength model's own
-(``hist[:, off:off + 4]`` = ``damage, eps_p_seen, status, stress impulse``; with the strain
-criteria ``eps_1``, ``eps_3`` and ``ln J`` follow at ``off + 4`` to ``off + 6``, see
+      dD = DMGEXP / eps_f(eta) D^(1 - 1/DMGEXP) d eps_p,      eps_f: the curve LCSDG,
+      dF = DMGEXP / eps_c(eta) F^(1 - 1/DMGEXP) d eps_p,      eps_c: ECRIT (> 0) or |ECRIT|'s,
+      sigma* = sigma (1 - ((D - D_crit) / (1 - D_crit))^FADEXP)    once F = 1,
+
+  ``D_crit`` the damage where F reached 1 (ECRIT = 0: the instability at ``D = DCRIT``,
+  ``D_crit = DCRIT``). ``D^(1/DMGEXP)`` grows by ``d eps_p / eps_f`` exactly, so each step
+  adds that to it (exact from D = 0 on, where the rate form would never start for DMGEXP > 1,
+  and exact for any step at constant triaxiality: ``D = (eps_p / eps_f)^DMGEXP``), ``eps_f``
+  of the end-of-step triaxiality; the step in which F passes 1 takes ``D_crit`` at the strain
+  where it did. DMGTYP 0 (the LS-DYNA manual's "damage is accumulated, no coupling to flow
+  stress, no failure") only accumulates D and F; DMGTYP 1 ("damage is accumulated, element
+  failure occurs for D = 1", the coupling once F = 1) fades the stress and fails the point at
+  D = 1. The fading is the effective-stress concept of MAT 107's coupling, for every strength
+  model: :func:`gissmo_update` around the model's update divides the deviator by the factor it
+  carries (stored as the softening ``1 - f``), updates it and multiplies it by the factor of
+  the damage after the previous step (:func:`coupled_update` gives a part the update and
+  props to call). **Only the deviator** fades: the pressure is the EOS's
+  (or the model's bulk response), as MAT 107's BETA here; D = 1 removes it with the point.
+  The curves are piecewise linear and constant beyond their end points (as
+  :meth:`fenics_sph.keyword.model.Curve.values`), tabulated in the props after the fixed
+  entries.
+
+The failure state lives in seven history columns after the strength model's own
+(``hist[:, off:off + 7]`` = ``damage, eps_p_seen, status, stress impulse, instability F,
+D_crit, softening 1 - f``; GISSMO's D is the damage column; with the strain criteria
+``eps_1``, ``eps_3`` and ``ln J`` follow at ``off + 7`` to ``off + 9``, see
 :meth:`Failure.n_columns`, and an SPH particle's F, row by row, or a shell point's
 corotational strain after them): ``status`` 0 sound, 1 failed without erosion, 2 failed and
 to be eroded. A point that fails also gets the
@@ -74,11 +100,20 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fenics_sph._numba_cache import HELPER_OPTIONS, KERNEL_OPTIONS, jit_variants
+from fenics_sph._numba_cache import (
+    HELPER_OPTIONS,
+    KERNEL_OPTIONS,
+    function_address,
+    jit_variants,
+)
+from fenics_sph.materials.strength import UPDATE_SIGNATURE, update_from_address
 
 __all__ = [
+    "DCRIT_COLUMN",
     "F_COLUMN",
     "IMPULSE_COLUMN",
+    "INSTABILITY_COLUMN",
+    "SOFTENING_COLUMN",
     "STATUS_ERODE",
     "STATUS_FAILED",
     "STATUS_SOUND",
@@ -86,10 +121,13 @@ __all__ = [
     "Failure",
     "advance_log_strains",
     "cell_log_strains",
+    "coupled_update",
     "deformation_log_strains",
     "failure_all",
     "failure_fields",
     "failure_of",
+    "gissmo_fade",
+    "gissmo_update",
     "johnson_cook_failure_strain",
     "principal_stress_max",
     "principal_stress_range",
@@ -104,12 +142,19 @@ STATUS_ERODE = 2.0
 #: column of the Tuler-Butcher stress impulse ``int max(0, sigma_1 - SIGTH)^2 dt`` in a failure
 #: block (after damage, plastic strain seen, status)
 IMPULSE_COLUMN = 3
+#: column of GISSMO's instability measure ``F`` in a failure block (1: the stress fades)
+INSTABILITY_COLUMN = 4
+#: column of GISSMO's critical damage ``D_crit`` (the damage where ``F`` reached 1)
+DCRIT_COLUMN = 5
+#: column of the softening ``1 - f`` the stored deviator carries (GISSMO's fading ``f``,
+#: applied by :func:`gissmo_update`; 0 unfaded)
+SOFTENING_COLUMN = 6
 #: column of ``eps_1`` in a failure block (``eps_3``, then the volumetric strain ``eps_v = ln
 #: J`` follow), for MXEPS, MNEPS, EPSSH and VOLEPS
-STRAIN_COLUMN = 4
+STRAIN_COLUMN = 7
 #: column of an SPH particle's deformation gradient (9, row by row) in its failure block, or
 #: of a shell point's corotational strain (4)
-F_COLUMN = 7
+F_COLUMN = 10
 
 # props layout
 _P_JC = 0  # 1: Johnson-Cook damage on
@@ -144,7 +189,16 @@ _P_VOLEPS = 32  # volumetric strain at failure (VOLEPS; > 0 tension, < 0 compres
 _P_EPSSH = 33  # tensorial shear strain at failure (EPSSH)
 _P_SIGTH = 34  # Tuler-Butcher threshold stress (SIGTH)
 _P_IMPULSE = 35  # Tuler-Butcher stress impulse at failure (IMPULSE; inf: off)
-_NPROPS = 36
+_P_GISSMO = 36  # GISSMO: 0 off, 1 damage accumulated only (DMGTYP 0), 2 coupled (DMGTYP 1)
+_P_DMGEXP = 37  # DMGEXP, the exponent n of the nonlinear accumulation
+_P_ECRIT = 38  # ECRIT > 0: constant critical strain; 0: DCRIT; < 0: the curve at _P_ECN
+_P_DCRIT = 39  # DCRIT, the critical damage when ECRIT = 0
+_P_FADEXP = 40  # FADEXP, the exponent of the stress fading
+_P_SDN = 41  # points of LCSDG (failure strain vs triaxiality), abscissae at props[_P_SDO:]
+_P_SDO = 42  # ... and ordinates at props[_P_SDO + n:]
+_P_ECN = 43  # points of the critical-strain curve |ECRIT| (0: none)
+_P_ECO = 44  # ... at props[_P_ECO:] (abscissae, then ordinates)
+_NPROPS = 45  # fixed entries; GISSMO's tabulated curves follow
 
 
 @numba.njit(**KERNEL_OPTIONS)
@@ -224,6 +278,99 @@ def principal_stress_range(s: np.ndarray) -> float:
     return r * (math.cos(theta) - math.cos(theta + 2.0 * math.pi / 3.0))
 
 
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
+def _curve_at(fp: np.ndarray, n: int, at: int, x: float) -> float:
+    """The curve of ``n`` points tabulated at ``fp[at:]``, evaluated at ``x``.
+
+    Abscissae (increasing) in ``fp[at:at + n]``, ordinates in ``fp[at + n:at + 2 n]``;
+    piecewise linear, constant beyond its ends (as :meth:`fenics_sph.keyword.model.Curve.values`).
+    """
+    if x <= fp[at]:
+        return fp[at + n]
+    if x >= fp[at + n - 1]:
+        return fp[at + 2 * n - 1]
+    k = 1
+    while fp[at + k] < x:
+        k += 1
+    x0 = fp[at + k - 1]
+    y0 = fp[at + n + k - 1]
+    return y0 + (fp[at + n + k] - y0) * (x - x0) / (fp[at + k] - x0)
+
+
+@numba.njit(**KERNEL_OPTIONS)
+def gissmo_fade(damage: float, instability: float, dcrit: float, fadexp: float) -> float:
+    """GISSMO's stress factor ``1 - ((D - D_crit) / (1 - D_crit))^FADEXP`` once ``F >= 1``.
+
+    1 before the instability (``instability < 1``), 0 at ``D >= 1``.
+    """
+    if instability < 1.0:
+        return 1.0
+    if damage >= 1.0:
+        return 0.0
+    x = (damage - dcrit) / (1.0 - dcrit)
+    if x <= 0.0:
+        return 1.0
+    return 1.0 - x**fadexp
+
+
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
+def _power_add(v: float, inc: float, n: float) -> float:
+    """``(v^(1/n) + inc)^n``, the accumulation ``dv = n / e v^(1 - 1/n) d eps`` integrated.
+
+    Over ``d eps`` at a constant ``e`` (``inc = d eps / e``): exact from ``v = 0`` on, n > 0.
+    """
+    if n == 1.0:
+        return v + inc
+    base = v ** (1.0 / n) if v > 0.0 else 0.0
+    return (base + inc) ** n
+
+
+@numba.njit(forceinline=True, **HELPER_OPTIONS)
+def _gissmo(q: float, p: float, dep: float, fp: np.ndarray, hist: np.ndarray, off: int) -> bool:
+    """Advance GISSMO's D, F and D_crit by ``dep``; True at D >= 1 with DMGTYP 1 (failure).
+
+    The triaxiality is that of the effective stress: the strength's deviator carries the
+    fading ``f`` :func:`gissmo_update` applied (DMGTYP 1), so ``q_eff = q / f``.
+    """
+    n = fp[_P_DMGEXP]
+    d_old = hist[off]
+    inst = hist[off + INSTABILITY_COLUMN]
+    coupled = fp[_P_GISSMO] == 2.0
+    keep = 1.0 - hist[off + SOFTENING_COLUMN] if coupled else 1.0
+    if keep <= 0.0:
+        return coupled
+    eta = -p * keep / q
+    ef = _curve_at(fp, int(fp[_P_SDN]), int(fp[_P_SDO]), eta)
+    inc = dep / ef
+    d_new = _power_add(d_old, inc, n)
+    if inst < 1.0:
+        ecrit = fp[_P_ECRIT]
+        if ecrit == 0.0:  # DCRIT: the instability where D reaches it
+            dcrit = fp[_P_DCRIT]
+            if d_new >= dcrit:
+                hist[off + INSTABILITY_COLUMN] = 1.0
+                hist[off + DCRIT_COLUMN] = dcrit
+            else:
+                hist[off + INSTABILITY_COLUMN] = d_new / dcrit
+        else:
+            ec = ecrit if ecrit > 0.0 else _curve_at(fp, int(fp[_P_ECN]), int(fp[_P_ECO]), eta)
+            f_new = _power_add(inst, dep / ec, n)
+            if f_new >= 1.0:
+                # the part of dep that brought F to 1 (F^(1/n) grows linearly in eps_p), and D
+                # there: exact on a step of constant triaxiality
+                base = inst ** (1.0 / n) if inst > 0.0 else 0.0
+                hit = (1.0 - base) * ec
+                hist[off + INSTABILITY_COLUMN] = 1.0
+                hist[off + DCRIT_COLUMN] = min(_power_add(d_old, hit / ef, n), d_new)
+            else:
+                hist[off + INSTABILITY_COLUMN] = f_new
+    if coupled and d_new >= 1.0:
+        hist[off] = 1.0
+        return True
+    hist[off] = d_new
+    return False
+
+
 @numba.njit(**KERNEL_OPTIONS)
 def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: np.ndarray,
            off: int) -> float:  # fmt: skip
@@ -263,6 +410,8 @@ def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: n
         if hist[off] >= dc:
             hist[off] = dc
             new = erode
+    if fp[_P_GISSMO] != 0.0 and dep > 0.0 and q > 0.0 and _gissmo(q, p, dep, fp, hist, off):
+        new = erode
     if math.isfinite(fp[_P_TC]) and int(fp[_P_TIDX]) >= 0 and hist[int(fp[_P_TIDX])] >= fp[_P_TC]:
         new = erode
     if math.isfinite(fp[_P_TAUC]) and 0.5 * principal_stress_range(s) >= fp[_P_TAUC]:
@@ -317,6 +466,67 @@ def _point(s: np.ndarray, p: float, t: float, dt: float, fp: np.ndarray, hist: n
         if fidx >= 0:
             hist[fidx] = 1.0
     return new
+
+
+#: the fixed entries of :func:`gissmo_update`'s props before the strength model's own
+_U_NPROPS = 5
+
+
+@numba.njit(UPDATE_SIGNATURE, **KERNEL_OPTIONS)
+def gissmo_update(s: np.ndarray, d: np.ndarray, w: np.ndarray, dt: float, rho: float, e: float,
+                  props: np.ndarray, hist: np.ndarray) -> float:  # fmt: skip
+    """A strength model's ``update`` with GISSMO's stress fading around it (DMGTYP 1).
+
+    ``props``: the model's C-ABI and Numba-ABI addresses (:func:`function_address`, exact as
+    float64), the length k of its own props, the history column of the damage (the failure
+    block's first) and FADEXP, then its (k,) props. The effective-stress concept, as MAT 107's
+    coupling: the model updates the undamaged deviator ``s~ = s / f_old`` (``f_old`` the fading
+    the stored deviator carries, ``1 - hist[col + SOFTENING_COLUMN]``) and the forces see
+    ``f s~``, with ``f`` = :func:`gissmo_fade` of the damage after the previous step
+    (explicit), which is stored for the next. Returns the model's plastic work times ``f`` (the
+    work of the faded stress).
+    """
+    fn = update_from_address(np.int64(props[0]), np.int64(props[1]))
+    k = int(props[2])
+    col = int(props[3])
+    old = 1.0 - hist[col + SOFTENING_COLUMN]
+    keep = gissmo_fade(hist[col], hist[col + INSTABILITY_COLUMN], hist[col + DCRIT_COLUMN],
+                       props[4])  # fmt: skip
+    if keep <= 0.0 or old <= 0.0:  # D = 1: no stress left (the point failed)
+        for a in range(3):
+            for b in range(3):
+                s[a, b] = 0.0
+        hist[col + SOFTENING_COLUMN] = 1.0
+        return 0.0
+    if old != 1.0:
+        for a in range(3):
+            for b in range(3):
+                s[a, b] /= old
+    dwp = fn(s, d, w, dt, rho, e, props[_U_NPROPS : _U_NPROPS + k], hist)
+    if keep != 1.0:
+        for a in range(3):
+            for b in range(3):
+                s[a, b] *= keep
+    hist[col + SOFTENING_COLUMN] = 1.0 - keep
+    return dwp * keep
+
+
+def coupled_update(strength: Any, failure: Failure | None, foff: int) -> tuple[Any, _F8]:
+    """The ``(update, props)`` a part calls for ``strength``: its own, or with GISSMO's fading.
+
+    With a DMGTYP 1 GISSMO damage in ``failure`` (:attr:`Failure.gissmo_coupled`), the jitted
+    :func:`gissmo_update` with props naming ``strength.update`` and the damage column ``foff``
+    (the part's first failure column); otherwise ``strength.update`` and ``strength.props()``.
+    ``strength`` must outlive the part's use of the addresses (the part holds it).
+    """
+    props = np.ascontiguousarray(strength.props(), dtype=np.float64)
+    if failure is None or not failure.gissmo_coupled:
+        return strength.update, props
+    addr = function_address(strength.update, UPDATE_SIGNATURE)
+    head = np.array([addr[0], addr[1], props.size, foff, failure.fadexp], dtype=np.float64)
+    if not (np.int64(head[0]) == addr[0] and np.int64(head[1]) == addr[1]):
+        raise OverflowError("a function address does not fit a float64 exactly")
+    return gissmo_update, np.concatenate([head, props])
 
 
 @numba.njit(forceinline=True, **HELPER_OPTIONS)
@@ -508,12 +718,12 @@ def failure_all(
     cut the tension of failed ones in their pressure update (SPH: ``p >= 0``).
 
     Args:
-        fprops: (36,) the :meth:`Failure.props`.
+        fprops: (45 + 2 m,) the :meth:`Failure.props`.
         s: (n, 3, 3) deviatoric stresses at the end of the step.
         p: (n,) pressures at the end of the step.
         hist: (n, nh) histories; ``hist[:, 0]`` the effective plastic strain, the failure's
-            columns at ``off:off + 4`` (and the principal strains at ``off + 4``, ``off + 5``,
-            ``ln J`` at ``off + 6`` when ``fprops`` was packed with ``strain=True``).
+            columns at ``off:off + 7`` (and the principal strains at ``off + 7``, ``off + 8``,
+            ``ln J`` at ``off + 9`` when ``fprops`` was packed with ``strain=True``).
         off: the first failure column.
         t: the time at the end of the step.
         dt: the step.
@@ -574,6 +784,18 @@ class Failure:
             effective one): sigma* is taken with the effective von Mises stress.
         tc: critical temperature (MAT 107 TC; inf: none).
         tauc: critical maximum shear stress (sigma_1 - sigma_3) / 2 (MAT 107 TAUC; inf: none).
+        gissmo_strain: GISSMO's failure strain against the triaxiality ``-p / q`` (LCSDG),
+            ``((eta, eps_f), ...)`` with increasing ``eta``, ``eps_f > 0``; () GISSMO off.
+        dmgtyp: GISSMO DMGTYP: 0 damage accumulated only (no fading, no failure), 1 the stress
+            fades after the instability and the point fails at D = 1.
+        dmgexp: DMGEXP, the exponent ``n`` of ``dD = n / eps_f D^(1 - 1/n) d eps_p`` (and of
+            F's accumulation).
+        ecrit: ECRIT > 0, the constant critical strain of ``F``; 0: the instability where D
+            reaches ``dcrit`` (unless ``ecrit_strain`` is given).
+        ecrit_strain: the critical strain against the triaxiality (|ECRIT| a curve), as
+            ``gissmo_strain``; () none.
+        dcrit: DCRIT, the critical damage when neither ECRIT form is given, in [0, 1).
+        fadexp: FADEXP, the exponent of the fading ``1 - ((D - D_crit) / (1 - D_crit))^FADEXP``.
     """
 
     d1: float = 0.0
@@ -612,10 +834,18 @@ class Failure:
     epssh: float = math.inf
     sigth: float = 0.0
     impulse: float = math.inf
+    gissmo_strain: tuple[tuple[float, float], ...] = ()
+    dmgtyp: int = 1
+    dmgexp: float = 1.0
+    ecrit: float = 0.0
+    ecrit_strain: tuple[tuple[float, float], ...] = ()
+    dcrit: float = 0.0
+    fadexp: float = 1.0
 
-    n_hist: ClassVar[int] = 4
+    n_hist: ClassVar[int] = 7
     hist_names: ClassVar[tuple[str, ...]] = (
-        "damage", "eps_p_seen", "failure_status", "stress_impulse",
+        "damage", "eps_p_seen", "failure_status", "stress_impulse", "instability",
+        "damage_critical", "softening",
     )  # fmt: skip
 
     def __post_init__(self) -> None:
@@ -671,6 +901,51 @@ class Failure:
             raise ValueError(f"{name}: TC and TAUC must be > 0, got {self.tc}, {self.tauc}")
         if self.jc_damage and self.johnson_cook_strain(0.0) <= 0.0 and self.efmin <= 0.0:
             raise ValueError(f"{name}: D1 + D2 must be > 0 (the failure strain at sigma* = 0)")
+        for key, label in (("gissmo_strain", "LCSDG"), ("ecrit_strain", "ECRIT")):
+            pts = getattr(self, key)
+            if not pts:
+                continue
+            xy = np.asarray(pts, dtype=np.float64)
+            if xy.ndim != 2 or xy.shape[1] != 2 or not np.isfinite(xy).all():
+                raise ValueError(f"{name}: {label}'s curve must be finite (triaxiality, strain) "
+                                 "pairs")  # fmt: skip
+            if (np.diff(xy[:, 0]) <= 0.0).any():
+                raise ValueError(f"{name}: {label}'s curve must have increasing triaxialities, "
+                                 f"got {xy[:, 0].tolist()}")  # fmt: skip
+            if (xy[:, 1] <= 0.0).any():
+                raise ValueError(f"{name}: {label}'s curve must have strains > 0, got "
+                                 f"{xy[:, 1].tolist()}")  # fmt: skip
+        if self.ecrit_strain and not self.gissmo_strain:
+            raise ValueError(f"{name}: ECRIT's curve needs GISSMO's LCSDG curve")
+        if self.dmgtyp not in (0, 1):
+            raise ValueError(f"{name}: DMGTYP must be 0 or 1, got {self.dmgtyp}")
+        if not (math.isfinite(self.dmgexp) and self.dmgexp > 0.0):
+            raise ValueError(f"{name}: DMGEXP must be > 0, got {self.dmgexp}")
+        if not (math.isfinite(self.fadexp) and self.fadexp > 0.0):
+            raise ValueError(f"{name}: FADEXP must be > 0, got {self.fadexp}")
+        if not (math.isfinite(self.ecrit) and self.ecrit >= 0.0):
+            raise ValueError(f"{name}: ECRIT must be >= 0 (a curve: ecrit_strain), got "
+                             f"{self.ecrit}")  # fmt: skip
+        if not 0.0 <= self.dcrit < 1.0:
+            raise ValueError(f"{name}: DCRIT must be in [0, 1), got {self.dcrit}")
+        if self.gissmo and self.jc_damage:
+            raise ValueError(f"{name}: GISSMO and Johnson-Cook damage (D1-D5) share the damage "
+                             "column: give one")  # fmt: skip
+
+    @property
+    def gissmo(self) -> bool:
+        """Whether GISSMO's damage is on (its LCSDG curve given)."""
+        return bool(self.gissmo_strain)
+
+    @property
+    def gissmo_coupled(self) -> bool:
+        """Whether GISSMO fades the stress and fails points (DMGTYP 1)."""
+        return self.gissmo and self.dmgtyp == 1
+
+    def gissmo_failure_strain(self, triaxiality: float) -> float:
+        """LCSDG at a triaxiality (piecewise linear, constant beyond its end points)."""
+        xy = np.asarray(self.gissmo_strain, dtype=np.float64)
+        return float(np.interp(triaxiality, xy[:, 0], xy[:, 1]))
 
     @property
     def strain_criteria(self) -> bool:
@@ -681,7 +956,7 @@ class Failure:
         )  # fmt: skip
 
     def n_columns(self, strain: bool = False) -> int:
-        """History columns of the failure: 4, and 3 more for a part that writes the strains."""
+        """History columns of the failure: 7, and 3 more for a part that writes the strains."""
         return STRAIN_COLUMN + 3 if strain and self.strain_criteria else self.n_hist
 
     @property
@@ -709,17 +984,35 @@ class Failure:
             or math.isfinite(self.sigp1) or math.isfinite(self.sigvm)
             or math.isfinite(self.effeps) or math.isfinite(self.failtm) or self.dtmin > 0.0
             or math.isfinite(self.tc) or math.isfinite(self.tauc) or self.strain_criteria
-            or math.isfinite(self.impulse)
+            or math.isfinite(self.impulse) or self.gissmo
         )  # fmt: skip
 
     def props(self, strain: bool = False) -> _F8:
-        """The criteria packed as (36,) float64 for :func:`failure_all`.
+        """The criteria packed as (45 + 2 m,) float64 for :func:`failure_all`.
 
         ``strain``: the part writes the principal strains and ``ln J`` into the history columns
-        ``off + 4`` to ``off + 6`` before each pass (:meth:`n_columns`); otherwise MXEPS, MNEPS,
-        EPSSH and VOLEPS are off.
+        ``off + STRAIN_COLUMN`` to ``+ 2`` before each pass (:meth:`n_columns`); otherwise
+        MXEPS, MNEPS, EPSSH and VOLEPS are off. GISSMO's curves (LCSDG, then the critical
+        strain's) follow the 45 fixed entries, each as its abscissae then its ordinates (m
+        their points in all), so one jitted pass serves every part.
         """
-        out = np.zeros(_NPROPS)
+        curves = [np.asarray(c, dtype=np.float64).reshape(-1, 2)
+                  for c in (self.gissmo_strain, self.ecrit_strain)]  # fmt: skip
+        out = np.zeros(_NPROPS + sum(2 * c.shape[0] for c in curves))
+        at = _NPROPS
+        for (n_slot, at_slot), c in zip(((_P_SDN, _P_SDO), (_P_ECN, _P_ECO)), curves, strict=True):
+            out[n_slot] = c.shape[0]
+            out[at_slot] = at
+            out[at : at + c.shape[0]] = c[:, 0]
+            out[at + c.shape[0] : at + 2 * c.shape[0]] = c[:, 1]
+            at += 2 * c.shape[0]
+        if self.gissmo:
+            out[_P_GISSMO] = 2.0 if self.gissmo_coupled else 1.0
+        out[_P_DMGEXP] = self.dmgexp
+        # the curve's critical strain is flagged by a negative ECRIT, as the deck's |ECRIT|
+        out[_P_ECRIT] = -1.0 if self.ecrit_strain else self.ecrit
+        out[_P_DCRIT] = self.dcrit
+        out[_P_FADEXP] = self.fadexp
         out[_P_JC] = 1.0 if self.jc_damage else 0.0
         out[_P_D1 : _P_D1 + 5] = (self.d1, self.d2, self.d3, self.d4, self.d5)
         out[_P_EFMIN] = self.efmin
@@ -767,7 +1060,7 @@ class Failure:
             kw["failed_index"] = names.index("failed")
         if "temperature" in names:
             kw["temperature_index"] = names.index("temperature")
-        if isinstance(getattr(strength, "d1", None), float) and not self.jc_damage:
+        if isinstance(getattr(strength, "d1", None), float) and not (self.jc_damage or self.gissmo):
             for key in ("d1", "d2", "d3", "d4", "d5", "efmin"):
                 kw[key] = float(getattr(strength, key))
         fs = float(getattr(strength, "fs", math.inf))

@@ -48,6 +48,7 @@ from fenics_sph.materials.failure import (
     STRAIN_COLUMN,
     Failure,
     advance_log_strains,
+    coupled_update,
     failure_all,
     failure_fields,
     failure_of,
@@ -282,7 +283,7 @@ class SPHPart:
         self._nhist = max(
             1, *(int(getattr(m.strength, "n_hist", 1)) for m in self.materials.values())
         )
-        # failure (damage, spall, erosion criteria): its 4 columns after the widest strength's;
+        # failure (damage, spall, erosion criteria): its 7 columns after the widest strength's;
         # with the strain criteria the principal strains and ln J (3) and the deformation
         # gradient F (9, row by row, the identity at the start) that gives them
         fails = {pid: failure_of(m) for pid, m in self.materials.items()}
@@ -358,13 +359,16 @@ class SPHPart:
         self.dt_particle = -1
         self._part_idx = {pid: np.flatnonzero(ps.part == pid) for pid in part_ids}
         self._part_mask = {pid: ps.part == pid for pid in part_ids}
-        self._sprops = {pid: m.strength.props() for pid, m in self.materials.items()}
+        # the strength updates (with GISSMO's stress fading around them where DMGTYP is 1)
+        upd = {pid: coupled_update(m.strength, self._failure.get(pid), self._foff)
+               for pid, m in self.materials.items()}  # fmt: skip
+        self._sprops = {pid: u[1] for pid, u in upd.items()}
         self._eprops = {pid: m.eos.props() for pid, m in self.materials.items()}
         self._pc = {pid: float(m.pressure_cutoff) for pid, m in self.materials.items()}
         # the material functions as addresses, resolved once (a first-class function argument
         # costs a kernel call about 40 us to unbox); the materials keep the functions alive
         self._faddr = {
-            pid: (function_address(m.strength.update, UPDATE_SIGNATURE),
+            pid: (function_address(upd[pid][0], UPDATE_SIGNATURE),
                   function_address(m.eos.pressure, PRESSURE_SIGNATURE))
             for pid, m in self.materials.items()
         }  # fmt: skip

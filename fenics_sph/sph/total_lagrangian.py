@@ -118,6 +118,7 @@ from fenics_sph.materials.eos import PRESSURE_SIGNATURE, pressure_all
 from fenics_sph.materials.failure import (
     STRAIN_COLUMN,
     Failure,
+    coupled_update,
     deformation_log_strains,
     failure_all,
     failure_fields,
@@ -444,7 +445,7 @@ class TotalLagrangianSPHPart:
         self._young = np.empty(n)
         n_hist = max(max(int(np.asarray(m.strength.init_hist(1)).shape[1]) for m in mats.values()),
                      1)  # fmt: skip
-        # failure (damage, erosion criteria): its 4 columns after the widest strength's; with
+        # failure (damage, erosion criteria): its 7 columns after the widest strength's; with
         # MXEPS / MNEPS / EPSSH / VOLEPS the principal strains and ln J of its own F (3 more)
         fails = {pid: failure_of(m) for pid, m in mats.items()}
         self._failure = {pid: f for pid, f in fails.items() if f is not None}
@@ -469,10 +470,12 @@ class TotalLagrangianSPHPart:
             self._young[idx] = 9.0 * k * g / (3.0 * k + g) if 3.0 * k + g > 0.0 else 2.0 * g
             h = np.asarray(strength.init_hist(idx.size), dtype=np.float64)
             self.hist[idx, : h.shape[1]] = h
-            self._sprops[pid] = np.ascontiguousarray(strength.props(), dtype=np.float64)
+            # the strength update (with GISSMO's stress fading around it where DMGTYP is 1)
+            update, self._sprops[pid] = coupled_update(strength, self._failure.get(pid),
+                                                       self._foff)  # fmt: skip
             self._eprops[pid] = np.ascontiguousarray(mat.eos.props(), dtype=np.float64)
             self._pc[pid] = float(mat.pressure_cutoff)
-            self._faddr[pid] = (function_address(strength.update, UPDATE_SIGNATURE),
+            self._faddr[pid] = (function_address(update, UPDATE_SIGNATURE),
                                 function_address(mat.eos.pressure, PRESSURE_SIGNATURE))  # fmt: skip
             self._energy_dependent[pid] = bool(getattr(mat.eos, "energy_dependent", True))
         self._shear[n_real:] = self._shear[self._src]
