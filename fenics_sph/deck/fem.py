@@ -439,9 +439,12 @@ def build_solid_part(ctx: _Context, pid: int) -> tuple[DeckSolidPart, FEPartInfo
                  "bending or large-strain parts give the part an *HOURGLASS with IHQ 4 or 5, or "
                  "use ELFORM 2")  # fmt: skip
     msh, ids = _mesh(ctx.comm, deck, cells, is_hex)
+    # the Material when it has an EOS or a *MAT_ADD_EROSION failure (a bare strength model
+    # would drop the failure: the hypoelastic MAT 3 part then never failed by the card)
+    keep_material = bool(material.eosid) or material.failure is not None
     with from_card(part, deck):
         fe = DeckSolidPart(
-            msh, material if material.eosid else material.strength, pid=pid,
+            msh, material if keep_material else material.strength, pid=pid,
             input_ids=ids, element=element, hourglass=hourglass, bulk_viscosity=q,
         )  # fmt: skip
     fe.cell_ids = deck.solids.eid[deck.solids.pid == pid]
