@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
+
+import numpy as np
 
 from fenics_sph.deck._common import _fail, _Log, from_card
 from fenics_sph.keyword import model as km
@@ -158,9 +161,7 @@ def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, kind: str = "SPH") -> Fa
     elif sigth:
         log.note(card, "MAT_ADD_EROSION", "SIGTH without IMPULSE: no Tuler-Butcher criterion",
                  "sigth")  # fmt: skip
-    if used("idam") is not None:
-        log.issue(card, "MAT_ADD_EROSION", "IDAM (damage card: GISSMO / DIEM) is not simulated",
-                  "idam")  # fmt: skip
+    gissmo = _gissmo(deck, card, log) if used("idam") is not None else {}
     if used("effeps") is not None:
         log.note(card, "MAT_ADD_EROSION", "EFFEPS compared with the effective plastic strain",
                  "effeps")  # fmt: skip
@@ -182,8 +183,87 @@ def _add_erosion(deck: km.Deck, mid: int, log: _Log, *, kind: str = "SPH") -> Fa
             mneps=mneps, voleps=voleps, epssh=math.inf if epssh is None else abs(epssh),
             sigth=sigth if impulse is not None else 0.0,
             impulse=math.inf if impulse is None else impulse,
-            ncs=max(int(card.ncs), 1), numfip=max(numfip, 1),
+            ncs=max(int(card.ncs), 1), numfip=max(numfip, 1), **gissmo,
         )  # fmt: skip
+
+
+def _curve_points(deck: km.Deck, card: km.MatAddErosion, name: str,
+                  what: str) -> tuple[tuple[float, float], ...]:  # fmt: skip
+    """The ``*DEFINE_CURVE`` |field ``name``| as its scaled (x, y) points."""
+    value = float(getattr(card, name))
+    lcid = round(abs(value))
+    curve = deck.curves.get(lcid) if lcid > 0 else None
+    if curve is None or not curve.points:
+        raise _fail(card, deck, f"{name.upper()} {value:g}: {what} curve {lcid} is not defined "
+                    "by *DEFINE_CURVE", name)  # fmt: skip
+    pts = np.asarray(curve.points, dtype=np.float64).reshape(-1, 2)
+    # the abscissae as Curve.values reads them (x / SFA - OFFA = a), the ordinates its values
+    xs = (pts[:, 0] + curve.offa) * curve.sfa
+    order = np.argsort(xs, kind="stable")
+    xs = xs[order]
+    return tuple((float(x), float(y)) for x, y in zip(xs, curve.values(xs), strict=True))
+
+
+def _gissmo(deck: km.Deck, card: km.MatAddErosion, log: _Log) -> dict[str, Any]:
+    """The Failure fields of ``*MAT_ADD_EROSION``'s damage card (IDAM != 0): GISSMO for IDAM 1.
+
+    The LS-DYNA manual's fields: DMGTYP 0 (damage accumulated, no coupling, no failure) or 1
+    (failure at D = 1, the stress faded after the instability); LCSDG, the failure strain
+    against the triaxiality; ECRIT > 0 the critical strain, < 0 its curve |ECRIT|, 0 DCRIT
+    the critical damage; DMGEXP (default 1), FADEXP (default 1); LCREGD and card 4 (SIZFLG,
+    REFSZ, NAHSV, LCSRS, SHRF, BIAXF) are reported as not simulated.
+    """
+    kw = "MAT_ADD_EROSION"
+    idam = int(card.idam)
+    if idam < 0:
+        log.issue(card, kw, f"IDAM {idam}: the damage initiation and evolution models (DIEM) "
+                  "are not simulated", "idam")  # fmt: skip
+        return {}
+    if idam != 1:
+        log.issue(card, kw, f"IDAM {idam} is not a damage model (1: GISSMO): not simulated",
+                  "idam")  # fmt: skip
+        return {}
+    dmgtyp = int(card.dmgtyp)
+    if dmgtyp not in (0, 1):
+        log.issue(card, kw, f"DMGTYP {dmgtyp:g} is not simulated: read as 1 (failure at D = 1, "
+                  "stress fading after the instability)", "dmgtyp")  # fmt: skip
+        dmgtyp = 1
+    strain = _curve_points(deck, card, "lcsdg", "the failure strain's")
+    ecrit, ecrit_strain = float(card.ecrit), ()
+    if ecrit < 0.0:
+        ecrit_strain = _curve_points(deck, card, "ecrit", "the critical strain's")
+        ecrit = 0.0
+    dmgexp = float(card.dmgexp) or 1.0
+    fadexp = float(card.fadexp)
+    if fadexp < 0.0:
+        log.issue(card, kw, f"FADEXP {fadexp:g} (an element-size dependent fading exponent, "
+                  "curve |FADEXP|) is not simulated: read as 1", "fadexp")  # fmt: skip
+        fadexp = 1.0
+    fadexp = fadexp or 1.0
+    if card.lcregd:
+        log.issue(card, kw, f"LCREGD {card.lcregd:g} (element-size regularisation of the failure "
+                  "strain) is not simulated: the failure strain is LCSDG's", "lcregd")  # fmt: skip
+    for name, what in (("sizflg", "element-size method"), ("refsz", "reference element size"),
+                       ("nahsv", "material history variables"),
+                       ("lcsrs", "failure-strain scaling with the strain rate"),
+                       ("shrf", "regularisation in shear"), ("biaxf", "regularisation in "
+                                                            "biaxial tension")):  # fmt: skip
+        v = float(getattr(card, name, 0.0))
+        if v:
+            log.issue(card, kw, f"{name.upper()} {v:g} ({what}) is not simulated", name)
+    how = ("D and the instability F accumulated, no stress coupling and no failure"
+           if dmgtyp == 0 else "the stress faded by 1 - ((D - D_crit) / (1 - D_crit))^FADEXP "
+           "after the instability, failure at D = 1; only the deviatoric stress fades (the "
+           "pressure is not faded)")  # fmt: skip
+    crit = (f"ECRIT {card.ecrit:g} (critical strain curve {int(-card.ecrit)})" if card.ecrit < 0
+            else f"ECRIT {ecrit:g} (critical strain)" if ecrit > 0
+            else f"DCRIT {card.dcrit:g} (critical damage)")  # fmt: skip
+    log.note(card, kw, f"IDAM 1: GISSMO damage dD = DMGEXP / eps_f D^(1 - 1/DMGEXP) d eps_p, "
+             f"eps_f of LCSDG {int(card.lcsdg)} at the triaxiality -p / q (piecewise linear, "
+             f"constant beyond its ends), DMGEXP {dmgexp:g}, {crit}, FADEXP {fadexp:g}, "
+             f"DMGTYP {dmgtyp}: {how}", "idam")  # fmt: skip
+    return dict(gissmo_strain=strain, dmgtyp=dmgtyp, dmgexp=dmgexp, ecrit=ecrit,
+                ecrit_strain=ecrit_strain, dcrit=float(card.dcrit), fadexp=fadexp)  # fmt: skip
 
 
 def _hydro(mat: km.MatElasticPlasticHydro, log: _Log) -> ElasticPlasticHydro:
@@ -283,6 +363,13 @@ def _material(
         rho = mat.ro / eos.v0
         e = eos.e0 / mat.ro
     failure = _add_erosion(deck, part.mid, log, kind=kind)
+    own = any(float(getattr(strength, f"d{i}", 0.0)) for i in range(1, 6))
+    if failure is not None and failure.gissmo and own:
+        # one damage column: GISSMO's D replaces the model's own (and its MAT 107 coupling)
+        log.issue(mat, mat.keyword, f"D1-D5 (MID {part.mid}'s own damage) are not simulated "
+                  "beside *MAT_ADD_EROSION IDAM 1: GISSMO's damage is the point's",
+                  "d1")  # fmt: skip
+        strength = replace(strength, d1=0.0, d2=0.0, d3=0.0, d4=0.0, d5=0.0)
     with from_card(mat, deck):
         material = Material(strength, eos, mid=part.mid, eosid=part.eosid if eos else 0,
                             failure=failure)  # fmt: skip

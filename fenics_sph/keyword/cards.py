@@ -240,6 +240,7 @@ KEYWORDS: dict[str, KeywordSpec] = {
         card("mid excl mxpres mneps effeps voleps numfip ncs"),
         card("mnpres sigp1 sigvm mxeps epssh sigth impulse failtm"),
         card("idam dmgtyp lcsdg ecrit dmgexp dcrit fadexp lcregd"),
+        card("sizflg refsz nahsv lcsrs shrf biaxf"),
         options=_T,
         store="dict:add_erosion:mid",
     ),

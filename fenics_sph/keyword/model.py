@@ -699,7 +699,8 @@ class MatAddErosion(Entity):
 
     Card 1: MID, EXCL, MXPRES, MNEPS, EFFEPS, VOLEPS, NUMFIP, NCS; card 2: MNPRES, SIGP1, SIGVM,
     MXEPS, EPSSH, SIGTH, IMPULSE, FAILTM; card 3 (damage, optional): IDAM, DMGTYP, LCSDG, ECRIT,
-    DMGEXP, DCRIT, FADEXP, LCREGD.
+    DMGEXP, DCRIT, FADEXP, LCREGD; card 4 (with IDAM > 0): SIZFLG, REFSZ, NAHSV, LCSRS, SHRF,
+    BIAXF.
     """
 
     mid: int
@@ -726,6 +727,12 @@ class MatAddErosion(Entity):
     dcrit: float = 0.0
     fadexp: float = 0.0
     lcregd: float = 0.0
+    sizflg: float = 0.0
+    refsz: float = 0.0
+    nahsv: float = 0.0
+    lcsrs: float = 0.0
+    shrf: float = 0.0
+    biaxf: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
