@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from fenics_sph.materials import PlasticKinematic
+from fenics_sph.materials import Material, ModifiedJohnsonCook, PlasticKinematic
 from fenics_sph.materials.failure import (
     DCRIT_COLUMN,
     INSTABILITY_COLUMN,
@@ -26,6 +26,7 @@ from fenics_sph.materials.failure import (
     Failure,
     coupled_update,
     failure_all,
+    failure_of,
     gissmo_fade,
 )
 
@@ -224,3 +225,10 @@ def test_bad_gissmo_fields():
         Failure(gissmo_strain=CURVE, dcrit=1.0)
     with pytest.raises(ValueError, match="share the damage column"):
         Failure(gissmo_strain=CURVE, d1=0.1)
+    with pytest.raises(ValueError, match="ModifiedJohnsonCook's own damage"):
+        failure_of(
+            Material(
+                ModifiedJohnsonCook(7.85e-3, e=2e5, pr=0.3, a=490.0, d1=0.07, beta=0.5),
+                failure=Failure(gissmo_strain=CURVE),
+            )
+        )

@@ -135,3 +135,21 @@ def test_bar_fails_where_the_damage_reaches_one():
     past = eps > 0.02
     assert (h[~gone][past, off + INSTABILITY_COLUMN] == 1.0).all()
     np.testing.assert_allclose(h[~gone][past, off + DCRIT_COLUMN], 0.25, rtol=1e-12)
+
+
+def test_johnson_cook_damage_beside_gissmo_is_reported_and_off():
+    """fracture_bar.k's own MAT 15 (D1 = 0.04) with the damage card: one damage column, so
+    the model's D1-D5 are reported as not simulated and GISSMO's damage is the point's."""
+    text = DECK.read_text()
+    card = "       0.0       0.0       0.0       0.5       0.0       0.0       0.0       0.0\n"
+    assert card in text
+    card3 = "".join(f"{v:10g}" for v in (1, 1, 7, 0.02, 2.0, 0.0, 1.0, 0.0))
+    curve = f"*DEFINE_CURVE\n         7\n{-1.0:20g}{EPS_F:20g}\n{1.0:20g}{EPS_F:20g}\n"
+    text = text.replace(card, card + card3 + "\n" + curve)
+    sim, info = build_simulation(parse_deck(text, source="g.k"), comm=MPI.COMM_WORLD,
+                                 progress=False)  # fmt: skip
+    fail = sim.parts[0].failure
+    assert fail.gissmo_coupled and not fail.jc_damage
+    line = text.splitlines().index("*MAT_JOHNSON_COOK") + 1
+    assert any(str(w).startswith(f"g.k:{line + 6}: *MAT_JOHNSON_COOK: D1-D5 (MID 1's own damage)")
+               for w in info.not_simulated), [str(w) for w in info.not_simulated]  # fmt: skip

@@ -229,7 +229,8 @@ def _gissmo(deck: km.Deck, card: km.MatAddErosion, log: _Log) -> dict[str, Any]:
                   "stress fading after the instability)", "dmgtyp")  # fmt: skip
         dmgtyp = 1
     strain = _curve_points(deck, card, "lcsdg", "the failure strain's")
-    ecrit, ecrit_strain = float(card.ecrit), ()
+    ecrit = float(card.ecrit)
+    ecrit_strain: tuple[tuple[float, float], ...] = ()
     if ecrit < 0.0:
         ecrit_strain = _curve_points(deck, card, "ecrit", "the critical strain's")
         ecrit = 0.0

@@ -1053,9 +1053,15 @@ class Failure:
         A model with a ``failed`` history column (MAT 3, MAT 10, MAT 15) gives its index and a
         ``temperature`` column its index; a *MAT_JOHNSON_COOK brings D1-D5, EFMIN, EPSO, TR,
         TM, SPALL with its PC, and EROD (``erode``) where this failure does not set them.
+        With GISSMO on, a model's own D1-D5 raise ValueError (they would share its column).
         """
         names = tuple(getattr(strength, "hist_names", ()))
         kw: dict[str, Any] = {}
+        if self.gissmo and any(isinstance(getattr(strength, f"d{i}", None), float)
+                               and getattr(strength, f"d{i}") for i in range(1, 6)):  # fmt: skip
+            # one damage column: MAT 107 would soften by BETA times GISSMO's D as well
+            raise ValueError(f"GISSMO and {type(strength).__name__}'s own damage (D1-D5) share "
+                             "the damage column: set the model's D1-D5 to 0")  # fmt: skip
         if "failed" in names:
             kw["failed_index"] = names.index("failed")
         if "temperature" in names:
