@@ -9,8 +9,10 @@
   reference plane of a body that arrives later is its face;
 * it never pulls and never lets go under compression: a column standing on it under gravity
   stays, and the wall's reactions carry its weight;
-* a deck's ``*RIGIDWALL_PLANAR`` gets the images with a FORM 8 part and ``info`` says that this
-  differs from LS-DYNA's stonewall; a wall with friction stays a stonewall (info says why);
+* a deck's ``*RIGIDWALL_PLANAR`` gets the images with a FORM 8 part by default and ``info`` says
+  that this differs from LS-DYNA's stonewall; a wall with friction stays a stonewall (info says
+  why), as does every wall with ``wall_images=False``;
+* a Taylor bar's ringing impact face stays on the wall while the bar presses on it;
 * a checkpoint of a part on the wall continues exactly.
 """
 
@@ -82,12 +84,13 @@ def _run_whole_steps(sim: Simulation, t_end: float) -> None:
         sim.run(np.inf, max_steps=20)
 
 
-def _bounce(dx: float, comm: MPI.Comm = MPI.COMM_SELF, wall_filter: float = 0.0):
+def _bounce(dx: float, comm: MPI.Comm = MPI.COMM_SELF, patch: bool = True):
     """The column thrown at 20 m/s from 2 mm: (part, arrival and release times, speed after
-    the bounce / v0, the energy ratios of every step, the step)."""
+    the bounce / v0, the energy ratios of every step, the step); ``patch=False``: without the
+    release of the body as a whole (only the averaged traction's)."""
     v0, gap0 = 20.0, 0.002
     part, length = _column(dx, v0, gap0)
-    part.wall_filter = wall_filter
+    part.wall_patch = patch
     # the reference plane of a body that arrives later is its face
     images = part._X[part.n_owned :]
     np.testing.assert_allclose(images[:, 2], 2.0 * gap0 - part.X[part._src, 2], atol=1e-15)
@@ -105,12 +108,12 @@ def _bounce(dx: float, comm: MPI.Comm = MPI.COMM_SELF, wall_filter: float = 0.0)
 def test_column_bounces_off():
     """A column arrives at 20 m/s, is held 2 L / c and leaves at about v0, at two spacings.
 
-    Released at the tensile reaction: held 2 L / c within 2 % (measured +0.5 / +0.5 % at dx 5 /
-    2.5 mm); the speed after it 0.935 / 0.958 v0 (the rest rings in the column: the lattice's
-    dispersion), the deficit falling with dx; the energy ratio within 1e-3 at every step
-    (measured 5.6e-4 / 2.4e-4; a flag's switch under the stress of one step costs, 3e-3 at dx
-    10 mm). The diagnostic filter (``wall_filter`` 10) holds it 1.37 / 1.22 x 2 L / c and lets
-    it go at 0.24 / 0.54 v0."""
+    Released when the column as a whole pulls on the wall and moves away (the default): held
+    2 L / c within 2 % (measured +0.5 / +0.5 % at dx 5 / 2.5 mm); the speed after it 0.935 /
+    0.958 v0 (the rest rings in the column: the lattice's dispersion), the deficit falling with
+    dx; the energy ratio within 1e-3 at every step (measured 6.2e-4 / 1.4e-4). Without that
+    release, by the traction averaged over 10 P-wave transits of the support alone, it is held
+    1.37 / 1.22 x 2 L / c and leaves at 0.24 / 0.54 v0: the body's release is what lets it go."""
     c, length = np.sqrt(E / RHO), 0.08
     deficits = []
     for dx in (0.005, 0.0025):
@@ -122,8 +125,55 @@ def test_column_bounces_off():
         deficits.append(1.0 - speed)
         assert np.abs(ratios - 1.0).max() < 1e-3, dx
     assert deficits[1] < 0.8 * deficits[0]
-    _, (_, held), speed, _, _ = _bounce(0.005, wall_filter=10.0)
+    _, (_, held), speed, _, _ = _bounce(0.005, patch=False)
     assert held > 1.2 * 2.0 * length / c and speed < 0.5
+
+
+def _copper_bar(mode: str):
+    """A copper bar (LAW3, R 3.2 mm, L 8 mm, dx 0.8 mm) arriving at 227 m/s from 0.4 mm, run
+    to 6 us: (part, the axial velocity of its centre of mass at the end, energy ratios)."""
+    from fenics_sph.materials.strength import PlasticKinematic
+    from fenics_sph.sph.generators import cylinder
+
+    rho = 8930.0
+    ps = cylinder([0.0, 0.0, 4e-4], [0.0, 0.0, 1.0], 3.2e-3, 8e-3, dx=8e-4, density=rho)
+    ps.v[:, 2] = -227.0
+    copper = Material(PlasticKinematic(rho, e=117e9, pr=0.35, sigy=0.4e9, etan=0.1e9, beta=1.0))
+    part = TotalLagrangianSPHPart(ps, copper, walls=[WALL])
+    if mode == "instant":
+        part.wall_filter, part.wall_patch = 0.0, False
+    sim = Simulation([part], comm=MPI.COMM_SELF, progress=False, walls=[WALL])
+    ratios: list[float] = []
+    sim.add_callback(lambda s: ratios.append(s.energies()["energy_ratio"]))
+    sim.run(6e-6)
+    return part, float(part.m @ part.v[:, 2] / part.m.sum()), np.array(ratios)
+
+
+def test_ringing_face_is_held():
+    """A Taylor bar's face is held while the bar presses on the wall as a whole.
+
+    The discrete face layer rebounds off its images within a microsecond of the impact (a
+    lattice ringing: the continuum's face stays on the wall, in compression, for the whole
+    impact). Released at each particle's instantaneous tensile reaction the face goes: by 6 us
+    (the bar still moving in at 160 m/s) 92 of its 104 held particles have left. The default
+    release (the normal stress averaged over 10 P-wave transits of the support, or the whole
+    body pulling while its centre of mass moves away) holds the face layer's core: every
+    particle within R0 / 2 of the axis stays in contact."""
+    core = None
+    for mode in ("default", "instant"):
+        part, vz, ratios = _copper_bar(mode)
+        held = part._held
+        if core is None:
+            face = part.X[held, 2] < part.X[:, 2].min() + 1e-9
+            core = held[face & (np.hypot(part.X[held, 0], part.X[held, 1]) < 1.6e-3)]
+            assert core.size >= 8
+        assert vz < -140.0  # the bar still presses on the wall
+        assert np.abs(ratios - 1.0).max() < 5e-3, mode
+        if mode == "default":
+            assert part.wall_contact[core].all()
+            assert part.wall_contact[held].sum() >= 0.6 * held.size
+        else:  # the rule the default replaces lets the face go: the test tells them apart
+            assert part.wall_contact[held].sum() < 0.2 * held.size
 
 
 def test_column_bounce_on_ranks():
@@ -173,20 +223,21 @@ def test_deck_wall_images_and_info():
     from fenics_sph.deck.build import build_simulation
     from fenics_sph.keyword import parse_deck
 
-    # the default is the deck's meaning: LS-DYNA's stonewall on the centres, no images
-    sim, info = build_simulation(parse_deck(_deck(), source="bar.k"), comm=MPI.COMM_WORLD)
+    # wall_images=False: LS-DYNA's stonewall on the centres only, no images, nothing noted
+    sim, info = build_simulation(parse_deck(_deck(), source="bar.k"), comm=MPI.COMM_WORLD,
+                                 wall_images=False)  # fmt: skip
     assert sim.parts[0].n_wall_images == 0
     assert not any("differs from LS-DYNA's stonewall" in n for n in info.notes), info.notes
-    sim, info = build_simulation(parse_deck(_deck(), source="bar.k"), comm=MPI.COMM_WORLD,
-                                 wall_images=True)  # fmt: skip
+    # the default: the images, and info says that this differs from LS-DYNA's stonewall
+    sim, info = build_simulation(parse_deck(_deck(), source="bar.k"), comm=MPI.COMM_WORLD)
     (part,) = sim.parts
+    assert part.wall_filter == 10.0 and part.wall_patch
     assert isinstance(part, TotalLagrangianSPHPart) and part.n_wall_images == 18
     assert part.wall_contact.sum() == 18  # the body starts on the wall
     notes = [n for n in info.notes if "RIGIDWALL_PLANAR" in n]
     assert len(notes) == 1 and "differs from LS-DYNA's stonewall" in notes[0], info.notes
     assert "bar.k:" in notes[0]
-    sim, info = build_simulation(parse_deck(_deck(0.3), source="bar.k"), comm=MPI.COMM_WORLD,
-                                 wall_images=True)  # fmt: skip
+    sim, info = build_simulation(parse_deck(_deck(0.3), source="bar.k"), comm=MPI.COMM_WORLD)
     assert sim.parts[0].n_wall_images == 0
     assert any(
         "FRIC 0.3" in n and "stonewall on the particle centres only" in n for n in info.notes

@@ -1009,8 +1009,10 @@ def _tl_walls(deck: km.Deck, part: TotalLagrangianSPHPart, walls: list[Any], log
         else:
             log.note(card, kw, "total-Lagrangian SPH: the wall mirrors the particles it holds "
                      f"({new.n_wall_images} image rows), completing their kernel support, and "
-                     "releases them in tension; this differs from LS-DYNA's stonewall, which "
-                     "acts on the particle centres only (kept here as the backstop)")  # fmt: skip
+                     "releases a body pulling on it as a whole, or a particle whose averaged "
+                     "normal stress is tensile; this differs from LS-DYNA's stonewall, which "
+                     "acts on the particle centres only (kept here as the backstop; "
+                     "build_simulation(wall_images=False) keeps only it)")  # fmt: skip
     return new
 
 
@@ -1070,7 +1072,7 @@ def build_simulation(
     end_time: float | None = None,
     strict: bool = False,
     progress: bool = False,
-    wall_images: bool = False,
+    wall_images: bool = True,
     quadratic_gradients: bool = False,
 ) -> tuple[Simulation, BuildInfo]:
     """Build the simulation of a deck: its SPH parts, solid parts, contacts, walls and loads.
@@ -1090,15 +1092,17 @@ def build_simulation(
             other contacts, time-varying loads, ...) instead of listing it in
             ``info.not_simulated``.
         progress: Show the driver's progress bar.
-        wall_images: Opt-in: a total-Lagrangian SPH part (FORM 7 / 8) gets the mirror images
-            of the particles a frictionless ``*RIGIDWALL_PLANAR`` holds (the wall completes
-            their kernel support; ``info`` notes it), released at the tensile reaction (a
-            unilateral wall: an elastic column bounces off after 2 L / c + 0.5 % at 0.94-0.96
-            of its speed). Off by default, LS-DYNA's stonewall on the particle centres only,
-            whose one-sided support leaves the copper Taylor bar's face 7.8 % short of the
-            bricks' at dx 0.45 mm (2.7 % with the images; at 0.3 mm the images' run went
-            unstable at 14 us, a particle's time step to 1e-4 of the first:
-            ``demos/demo_convergence_taylor.py``, docs/validation.md).
+        wall_images: A total-Lagrangian SPH part (FORM 7 / 8) gets the mirror images of the
+            particles a frictionless ``*RIGIDWALL_PLANAR`` holds: the wall completes their
+            kernel support (``info`` notes that this differs from LS-DYNA's stonewall, kept as
+            the backstop on the centres). It releases a body that pulls on it as a whole while
+            moving away (an elastic column bounces off after 2 L / c + 0.5 % at 0.94-0.96 of
+            its speed) and a single particle whose normal stress, averaged over 10 P-wave
+            transits of the support, is tensile (not the lattice's ringing at an impact face).
+            The copper Taylor bar's face diameter is then 0.3 % from the bricks' at dx 0.45
+            mm (``demos/demo_convergence_taylor.py``, docs/validation.md). False: LS-DYNA's
+            stonewall on the particle centres only, whose one-sided support leaves that face
+            7.8 % short at 0.45 mm and 4.7 % at 0.3 mm.
         quadratic_gradients: Opt-in: a FORM 8 part's reference gradients are exact for
             quadratic fields (second-order moving least squares,
             :func:`~fenics_sph.sph.total_lagrangian.quadratic_gradients`) instead of LS-DYNA's

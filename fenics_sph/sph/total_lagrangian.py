@@ -43,9 +43,9 @@ gradients are the mirrors of their sources' (g_gl = Q g_sl*, l* the image of l),
 stay those of the mirrored body's energy. A plane ties the material on it to the plane (a
 bilateral, frictionless constraint).
 
-A rigid wall given to the part (``walls``, LS-DYNA's ``*RIGIDWALL_PLANAR``; from a deck only
-with ``build_simulation(wall_images=True)``: opt-in, see its release below) is a unilateral
-mirror of the particles it holds. LS-DYNA's stonewall acts on the particle
+A rigid wall given to the part (``walls``, LS-DYNA's ``*RIGIDWALL_PLANAR``; from a deck by
+default, ``build_simulation(wall_images=False)`` keeps LS-DYNA's stonewall only) is a
+unilateral mirror of the particles it holds. LS-DYNA's stonewall acts on the particle
 centres only, so the face layer's support stays one-sided: its F is a fit to the layers above
 only and its pair forces carry the boundary term sum_j V0_j g_ij of a truncated support (the
 copper Taylor bar at dx 0.8 mm: face diameter 14.8 % short of the bricks'; the stonewall stays
@@ -62,22 +62,26 @@ here as the backstop on the centres). The wall completes that support:
 * contact: a particle comes into contact when the surface point of the reference plane below
   it, x_i - d_i F_i n (d_i its reference distance to the plane), reaches the wall while moving
   towards it; then its images mirror its own surface and its F does not jump. It is released
-  as soon as the wall would pull it (a frictionless unilateral wall, the Signorini
-  condition): when the wall's reaction on it is tensile, the normal force R_i = -dE_i/d delta
-  its own energy E_i = V0_i W(F_i) feels when the wall moves by delta (its images by 2 delta):
-  R_i = 2 n . sum_g V0_i V0_g P_i g_ig over its images g (:attr:`wall_reaction`; compression
-  > 0; summed over the particles, the force on the wall). Whether the particle moves is not
-  asked: a particle whose neighbours have left is pulled while it still drifts towards the
-  wall (requiring "and moving away" held a bouncing column 40 mm wide at dx 5 mm 4 % too long,
-  its corner particles pulled while drifting in at 0.1 m/s). A released particle
-  comes into contact again only after its surface point has left the wall. This releases an
-  impact face that rings: a discrete face layer hitting its images rebounds (the copper
-  Taylor face at dx 0.8 mm, 227 m/s: stopped after 0.5 us, moving off at +83 m/s at 0.8 us with
-  the second layer, tensile at 0.95 us), and the wall lets it go, as a unilateral wall must;
-  ``wall_filter > 0`` (a diagnostic) holds it instead while the normal stress n . sigma n,
-  averaged over ``wall_filter`` times the time a P wave takes across the kernel's support, is
-  compressive: a bilateral plane through the ringing, which makes a bouncing column leave
-  late and slow;
+  when the wall pulls it (a frictionless unilateral wall, the Signorini condition), judged on
+  the scale of the continuum, not of the lattice's ringing:
+
+  - a body (a part id) is released at once, every particle of it, when it pulls on the wall
+    as a whole while its centre of mass moves away from it: the sum of its particles'
+    reactions R_i = -dE_i/d delta is tensile, the normal force its own energy E_i = V0_i
+    W(F_i) feels when the wall moves by delta (its images by 2 delta): R_i = 2 n . sum_g V0_i
+    V0_g P_i g_ig over its images g (:attr:`wall_reaction`; compression > 0; summed, the force
+    on the wall). An elastic column leaves after 2 L / c + 0.5 % at 0.94-0.96 of its speed;
+  - a single particle is released when its normal stress n . sigma n, averaged over
+    ``wall_filter`` (10) times the time a P wave takes across the kernel's support, is
+    tensile (a rim that lifts off while the rest presses). A discrete face layer hitting its
+    images rebounds (the copper Taylor face at dx 0.8 mm, 227 m/s: stopped after 0.5 us,
+    moving off at +83 m/s at 0.8 us with the second layer, tensile at 0.95 us) where the
+    continuum's face stays on the wall in compression: released at that instantaneous
+    tension (``wall_filter = 0``, a diagnostic) the face layer leaves the wall while the bar
+    still presses on it (92 of 104 held particles gone 6 us after the impact at dx 0.8 mm).
+
+  A released particle comes into contact again only after its surface point has left the
+  wall;
 * pairs: a row in contact fits F (and dF/dt) to all its reference neighbours, the images
   among them, with gradients renormalized on that set; a row not in contact to its real
   neighbours only, renormalized on them (the free surface's). Both gradient sets are made
@@ -387,9 +391,13 @@ class TotalLagrangianSPHPart:
         #: effective plastic strain above which a pair's hourglass control is viscous
         #: (LAMMPS-SMD ``smd/tlsph``'s threshold 1e-3; ``inf`` keeps the elastic spring always)
         self.hourglass_plastic_strain = 1.0e-3
-        #: the wall's release: 0 at the tensile reaction (a unilateral wall), > 0 a diagnostic:
-        #: the normal stress averaged over that many P-wave transits of the support (see module)
-        self.wall_filter = 0.0
+        #: the wall's release of a particle: when its normal stress averaged over this many
+        #: P-wave transits of the kernel's support is tensile; 0: at its instantaneous tensile
+        #: reaction (a diagnostic, see the module)
+        self.wall_filter = 10.0
+        #: with ``wall_filter`` > 0 the wall also releases a body's particles at once when the
+        #: body as a whole pulls on it while its centre of mass moves away (see the module)
+        self.wall_patch = True
         self.ps = ps
         self.dim = ps.dim
         n = ps.n  # the rows: the particles, then their images
@@ -770,6 +778,8 @@ class TotalLagrangianSPHPart:
         x3 = np.zeros((self._n, 3))
         x3[:, : self.dim] = self._X[: self._n]
         self._dref = (x3 @ self._wall["n"] - self._wall["c"])[self._held]
+        self._held_pids, inv = np.unique(self.ps.part[self._held], return_inverse=True)
+        self._held_body = inv.astype(np.int64)
         # the held particles' own pairs with the images (their energy's dependence on the wall,
         # :attr:`wall_reaction`) with the gradients of the fit in contact
         loc = np.full(nrow, -1, np.int64)
@@ -849,14 +859,30 @@ class TotalLagrangianSPHPart:
             pull = react < -1.0e-6 * self._young[b] * self.vol0[b] ** ((dim - 1.0) / dim)
             return self._switch(b, old, np.where(old, ~pull, arrive & armed), armed)
         snn = np.einsum("a,kab,b->k", nrm, ps.s[b], nrm) - ps.p[b]
+        body_pull = np.zeros(b.size, np.bool_)
+        if self.wall_patch:
+            react = self._reaction()
+            tol_r = 1.0e-6 * self._young[b] * self.vol0[b] ** ((dim - 1.0) / dim)
+            body = self._held_body
+            nb = int(body.max()) + 1
+            total = np.bincount(body, weights=np.where(old, react, 0.0), minlength=nb)
+            slack = np.bincount(body, weights=np.where(old, tol_r, 0.0), minlength=nb)
+            # ... and moves away from it as a whole (its centre of mass)
+            pid = self._held_pids
+            allb = np.searchsorted(pid, ps.part[: self._n])
+            ok = (allb < pid.size) & (pid[np.minimum(allb, pid.size - 1)] == ps.part[: self._n])
+            v3a = np.zeros((self._n, 3))
+            v3a[:, :dim] = ps.v[: self._n]
+            mom = np.bincount(allb[ok], weights=(ps.m[: self._n] * (v3a @ nrm))[ok], minlength=nb)
+            body_pull = ((total < -slack) & (mom > 0.0))[body]
         # the traction's mean over the time tau a P wave takes across the kernel's support
         cp = np.sqrt(ps.cs[b] ** 2 + 4.0 / 3.0 * self._shear[b] / ps.rho[b])
         tau = self.wall_filter * CUBIC_SPLINE.support * self.h0[b] / np.maximum(cp, 1e-300)
         w = np.minimum(dt / tau, 1.0) if dt > 0.0 else np.zeros(b.size)
         mean = np.where(old, self._snn_mean[b] + w * (snn - self._snn_mean[b]), snn)
         self._snn_mean[b] = mean
-        return self._switch(b, old, np.where(old, mean <= 1.0e-6 * self._young[b],
-                                             arrive & armed), armed)  # fmt: skip
+        hold = (mean <= 1.0e-6 * self._young[b]) & ~body_pull
+        return self._switch(b, old, np.where(old, hold, arrive & armed), armed)
 
     def _switch(self, b: np.ndarray, old: np.ndarray, new: np.ndarray, armed: np.ndarray) -> bool:
         """Set the contact flags ``new`` of the held particles ``b``; True if any changed."""
