@@ -18,10 +18,11 @@
 #   ``taylor_tlsph_<dx>mm.k`` and run through :func:`fenics_sph.deck.build_simulation`, as
 #   ``fenics-sph run`` does): ``*CONTROL_SPH`` FORM 8 and nothing else set, so LS-DYNA's
 #   defaults: bulk viscosity Q1 = 1.5, Q2 = 0.06, CSLH 1.2, and this package's hourglass
-#   coefficient 0.1; the whole rod on a frictionless ``*RIGIDWALL_PLANAR``: LS-DYNA's stonewall
-#   on the particle centres, or with ``--wall-images`` (opt-in) a wall that also mirrors the
-#   particles it holds (it completes their kernel support and lets go in tension: see
-#   :mod:`fenics_sph.sph.total_lagrangian`);
+#   coefficient 0.1; the whole rod on a frictionless ``*RIGIDWALL_PLANAR`` as
+#   ``build_simulation`` builds it by default: the wall also mirrors the particles it holds
+#   (it completes their kernel support and lets a body go when it pulls as a whole, a
+#   particle when its averaged traction is tensile: see :mod:`fenics_sph.sph.total_lagrangian`),
+#   or with ``--stonewall`` LS-DYNA's stonewall on the particle centres only;
 # * with one-point hexahedra (the brick demo's settings: stiffness hourglass QM 0.1, LS-DYNA's
 #   bulk viscosity) at three meshes, the reference the issue asks the SPH to converge to.
 #
@@ -61,8 +62,8 @@
 #
 # ## Measured
 #
-# ``python demos/demo_convergence_taylor.py`` (80 us, 1 rank, 2 threads of a host loaded by
-# other jobs, so the seconds are long):
+# ``python demos/demo_convergence_taylor.py --stonewall`` (LS-DYNA's stonewall on the centres,
+# before the images were the default; 80 us, 1 rank, 2 threads of a host loaded by other jobs):
 #
 # | method | dx [mm] | L [mm] | dL | D [mm] | dD | visc | hg | E ratio | steps |
 # |---|---|---|---|---|---|---|---|---|---|
@@ -111,14 +112,18 @@
 #   (viscous heat 3.81 / 3.09 / 2.46 / 1.79 %): within 1 % / 2 % at 0.45 mm, but D is not
 #   monotone (the rim particles sit where the bricks put the same material, ratio 1.008 /
 #   1.008 / 0.991 / 1.031; the extrapolation to the rim corner varies with the lattice's cut
-#   at R0). The deck keeps LS-DYNA's meaning of its rigid wall (a stonewall on the centres).
-# * ``--wall-images`` (opt-in: the wall mirrors what it holds and lets go as soon as it would
-#   pull): dD -5.69 / -4.75 / -2.66 %, dL +1.27 / +0.77 / +0.51 %, heat 3.54 / 2.79 / 2.08 %
-#   at 0.8 / 0.6 / 0.45 mm (the 2 % goal NOT met, D's error falling). The
-#   discrete face layer rebounds off its images (+83 m/s at 0.8 us at 0.8 mm), so the
-#   unilateral wall lets it go (all of it by 13 us at 0.8 mm). ``--wall-filter 10`` (the
-#   normal stress averaged over 10 P-wave transits, a diagnostic) holds it as a bilateral
-#   plane: -2.83 / -3.15 %. With ``--quadratic`` too the 0.8 mm run stops at 35 us.
+#   at R0).
+# * The wall's images released at each particle's instantaneous tensile reaction (now
+#   ``--wall-filter 0 --no-body-release``, a diagnostic): dD -5.69 / -4.75 / -2.66 %, dL
+#   +1.27 / +0.77 / +0.51 %, heat 3.54 / 2.79 / 2.08 % at 0.8 / 0.6 / 0.45 mm. The discrete
+#   face layer rebounds off its images (+83 m/s at 0.8 us at 0.8 mm), so that wall lets it go
+#   (all of it by 13 us at 0.8 mm) while the bar still presses on it.
+# * The default (the deck as ``build_simulation`` builds it: the images, a body released when
+#   it pulls on the wall as a whole while moving away, a particle when its normal stress
+#   averaged over 10 P-wave transits of the support is tensile): dD -2.83 / -3.15 / -0.29 %,
+#   dL +0.84 / +0.40 / +0.19 %, heat 3.00 / 2.46 / 1.79 % at 0.8 / 0.6 / 0.45 mm (the goal
+#   met at 0.45 mm; D's error not monotone, as with the symmetry plane). docs/validation.md
+#   has the table, made by ``demos/validate.py --only taylor``.
 #
 # Run with ``python demos/demo_convergence_taylor.py`` (the three spacings of each, several
 # minutes on 2 cores), ``--quick`` for the coarse CI version (short end time, two coarse
@@ -181,17 +186,23 @@ parser.add_argument(
     "height at 0.5)",
 )
 parser.add_argument(
-    "--wall-images",
+    "--stonewall",
     action="store_true",
-    help="the wall also mirrors the particles it holds (opt-in: build_simulation(wall_images="
-    "True)); without it, LS-DYNA's stonewall on the particle centres only",
+    help="LS-DYNA's stonewall on the particle centres only (build_simulation(wall_images="
+    "False)); by default the wall also mirrors the particles it holds",
 )
 parser.add_argument(
     "--wall-filter",
     type=float,
     default=None,
-    help="a diagnostic with --wall-images: release when the normal stress averaged over this "
-    "many P-wave transits of the support is tensile (0, the default: at the tensile reaction)",
+    help="a diagnostic: release a held particle when its normal stress averaged over this "
+    "many P-wave transits of the support is tensile (default 10; 0: at its instantaneous "
+    "tensile reaction)",
+)
+parser.add_argument(
+    "--no-body-release",
+    action="store_true",
+    help="a diagnostic: the wall does not release a body that pulls on it as a whole",
 )
 parser.add_argument(
     "--quadratic",
@@ -361,7 +372,7 @@ def run_sph(dx: float) -> dict[str, float]:
     sim, info = build_simulation(
         parse_deck(text, source=str(path)),
         comm=comm,
-        wall_images=args.wall_images and not args.wall_offset,
+        wall_images=not args.stonewall and not args.wall_offset,
         quadratic_gradients=args.quadratic,
     )
     (part,) = sim.parts
@@ -379,6 +390,8 @@ def run_sph(dx: float) -> dict[str, float]:
         part.hourglass = args.hourglass
     if args.wall_filter is not None:
         part.wall_filter = args.wall_filter
+    if args.no_body_release:
+        part.wall_patch = False
     if args.wall_offset:
         sim.walls[0] = RigidWall((0.0, 0.0, args.wall_offset * dz), (0.0, 0.0, 1.0))
     face = part.X[:, 2] < part.X[:, 2].min() + 0.5 * dz

@@ -25,7 +25,9 @@
 # * Sod's shock tube (1D SPH gas): the exact Riemann solution (Toro 2009, ch. 4);
 # * Taylor bar, copper at 227 m/s (total-Lagrangian SPH from a deck and one-point hexahedra):
 #   the converged brick solution (no closed form; Wilkins and Guinan 1973 measured the
-#   experiment, Taylor 1948's one-dimensional estimate is printed for scale);
+#   experiment, Taylor 1948's one-dimensional estimate is printed for scale); its diagnostics
+#   (``taylor_diagnostics``: the stonewall, the wall's other releases, the quadratic
+#   gradients, a symmetry plane; several hours on one core);
 # * Hertz impact of an elastic sphere on an elastic block: Hertz's quasi-static theory
 #   (Johnson 1985, *Contact Mechanics*, sec. 11.4);
 # * particle-to-brick contact energy over SOFT 0/1/2, stiffness ratios 1e-4 to 1e4, two speeds
@@ -60,8 +62,8 @@ parser.add_argument("--reuse", action="store_true", help="reuse the JSON files i
 parser.add_argument("--keep", action="store_true",
                     help="with --only: keep the other cases' sections of the existing page "
                     "(marked as not rerun)")  # fmt: skip
-parser.add_argument("--only", default="", help="comma-separated cases (sod, taylor, hertz, "
-                    "contact, lasso); default all")  # fmt: skip
+parser.add_argument("--only", default="", help="comma-separated cases (sod, taylor, "
+                    "taylor_diagnostics, hertz, contact, lasso); default all")  # fmt: skip
 args, _ = parser.parse_known_args()
 work = Path(args.work)
 work.mkdir(parents=True, exist_ok=True)
@@ -182,65 +184,65 @@ at 1800: {"met" if p[-1] >= 0.8 and l1[-1] < 2e-3 else "NOT met"}).
 # ## Taylor bar
 
 # +
-if wanted("taylor"):
-    tb = run_demo("demo_convergence_taylor.py", "taylor", "--wall-images")
-    # a diagnostic, not a setting: the same deck with CSLH 1.0 at the coarsest spacing
-    cs = run_demo("demo_convergence_taylor.py", "taylor_cslh1", "--brick-n", "", "--sph-dx",
-                  "0.8", "--cslh", "1.0", "--reference-state",
-                  str(work / "taylor" / "bricks_12.npz"))  # fmt: skip
-    # diagnostics at dx 0.8 mm with LS-DYNA's stonewall on the centres only (the wall without
-    # its mirror images), one setting changed on the built deck each: what moves D
-    ref_state = ("--reference-state", str(work / "taylor" / "bricks_12.npz"))
-    sw = run_demo("demo_convergence_taylor.py", "taylor_stonewall", "--brick-n", "",
-                  "--sph-dx", "0.8,0.6,0.45", *ref_state)  # fmt: skip
-    # the same decks with the opt-in quadratic reference gradients (stonewall on the centres)
-    qd = run_demo("demo_convergence_taylor.py", "taylor_quadratic", "--quadratic", "--brick-n",
-                  "", "--sph-dx", "0.8,0.6,0.45", *ref_state)  # fmt: skip
-    diag = {name: run_demo("demo_convergence_taylor.py", f"taylor_diag_{name}", "--brick-n", "",
-                           "--sph-dx", "0.8", *opts, *ref_state)
-            for name, opts in (("deck", ()), ("q0", ("--q1", "0", "--q2", "0")),
-                               ("hg0", ("--hourglass", "0")),
-                               ("wall", ("--wall-offset", "0.5")))}  # fmt: skip
-    # the same decks with *BOUNDARY_SPH_SYMMETRY_PLANE at the impact face, the deck's spacings
-    # and a coarser one
-    sy = run_demo("demo_convergence_taylor.py", "taylor_symmetry", "--brick-n", "",
-                  "--sph-dx", "1.07,0.8,0.6,0.45", "--symmetry-plane", *ref_state)  # fmt: skip
-    # the opt-in images' earlier release, a diagnostic: the normal stress averaged over 10
-    # P-wave transits of the support (it holds the ringing face as a bilateral plane would)
-    fl = run_demo("demo_convergence_taylor.py", "taylor_wall_filter", "--brick-n", "",
-                  "--sph-dx", "0.8,0.6", "--wall-images", "--wall-filter", "10",
-                  *ref_state)  # fmt: skip
-    sph = sorted({k.split("_")[1] for k in tb if k.startswith("sph_") and k.endswith("_length")},
-                 key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
-    bricks = sorted({k.split("_")[1] for k in tb
+TAYLOR = "demo_convergence_taylor.py"
+
+
+def sph_spacings(fig: dict[str, Any]) -> list[str]:
+    """The SPH spacing tags (``0.8mm``, ...) of a Taylor run's figures, coarse first."""
+    return sorted({k.split("_")[1] for k in fig if k.startswith("sph_") and k.endswith("_length")},
+                  key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
+
+
+def taylor_bricks() -> tuple[dict[str, Any], tuple[str, str]]:
+    """The bricks at three meshes (the reference) and the options that give an SPH run their
+    finest state for the material-point comparison."""
+    br = run_demo(TAYLOR, "taylor_bricks", "--sph-dx", "")
+    return br, ("--reference-state", str(work / "taylor_bricks" / "bricks_12.npz"))
+
+
+def taylor_sph(tag: str, *options: str, spacings: tuple[str, ...] = ("0.8", "0.6", "0.45"),
+               ref_state: tuple[str, str]) -> dict[str, Any]:  # fmt: skip
+    """TL-SPH runs of the deck, one process a spacing (tags ``<tag>_<dx>``), figures merged."""
+    out: dict[str, Any] = {}
+    for dx in spacings:
+        out.update(run_demo(TAYLOR, f"{tag}_{dx}", "--brick-n", "", "--sph-dx", dx, *ref_state,
+                            *options))  # fmt: skip
+    return out
+
+
+def taylor_row(label: str, fig: dict[str, Any], h: str, lr: float, dr: float,
+               bricks: bool = False) -> str:  # fmt: skip
+    """A table row: L, dL, D, dD, the half-extent dD, viscous heat, energy ratio."""
+    t = f"{'bricks' if bricks else 'sph'}_{h}"
+    return (
+        f"| {label} | {h[:-2]} | {1e3 * fig[t + '_length']:.3f} "
+        f"| {100 * (fig[t + '_length'] / lr - 1):+.2f} % "
+        f"| {1e3 * fig[t + '_face_diameter']:.3f} "
+        f"| {100 * (fig[t + '_face_diameter'] / dr - 1):+.2f} % "
+        + (f"| {100 * (2 * fig[t + '_face_radius_extent'] / dr - 1):+.2f} % "
+           if not bricks and t + "_face_radius_extent" in fig else "| - ")
+        + f"| {100 * fig[t + '_viscous_fraction']:.2f} % | {fig[t + '_energy_ratio']:.4f} |"
+    )  # fmt: skip
+
+
+if wanted("taylor") or wanted("taylor_diagnostics"):
+    tbr, ref_state = taylor_bricks()
+    bricks = sorted({k.split("_")[1] for k in tbr
                      if k.startswith("bricks_") and k.endswith("_length")},
                     key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
     ref = bricks[-1]
-    lr, dr = tb[f"bricks_{ref}_length"], tb[f"bricks_{ref}_face_diameter"]
-    lines = []
-    sw_sph = sorted({k.split("_")[1] for k in sw if k.startswith("sph_") and k.endswith("_length")},
-                    key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
-    qd_sph = sorted({k.split("_")[1] for k in qd if k.startswith("sph_") and k.endswith("_length")},
-                    key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
-    for kind, tags, fig in (("bricks", bricks, tb), ("sph", sph, tb), ("stonewall", sw_sph, sw),
-                            ("quadratic", qd_sph, qd)):  # fmt: skip
-        label = {"bricks": "one-point hexahedra", "sph": "TL-SPH, `--wall-images` (opt-in)",
-                 "stonewall": "TL-SPH (deck, FORM 8: stonewall on the centres)",
-                 "quadratic": "TL-SPH, `--quadratic` (opt-in; stonewall on the centres)",
-                 }[kind]  # fmt: skip
-        for h in tags:
-            t = f"{'bricks' if kind == 'bricks' else 'sph'}_{h}"
-            lines.append(
-                f"| {label} "
-                f"| {h[:-2]} | {1e3 * fig[t + '_length']:.3f} "
-                f"| {100 * (fig[t + '_length'] / lr - 1):+.2f} % "
-                f"| {1e3 * fig[t + '_face_diameter']:.3f} "
-                f"| {100 * (fig[t + '_face_diameter'] / dr - 1):+.2f} % "
-                + (f"| {100 * (2 * fig[t + '_face_radius_extent'] / dr - 1):+.2f} % "
-                   if kind != "bricks" and t + "_face_radius_extent" in fig else "| - ")
-                + f"| {100 * fig[t + '_viscous_fraction']:.2f} % | {fig[t + '_energy_ratio']:.4f} |"
-            )  # fmt: skip
-    mp_tags = [h for h in sph if f"sph_{h}_face_axis_fzz_bricks" in tb]
+    lr, dr = tbr[f"bricks_{ref}_length"], tbr[f"bricks_{ref}_face_diameter"]
+    hb = [float(h[:-2]) for h in bricks]
+    b_order, b_limit = richardson(hb, [tbr[f"bricks_{h}_face_diameter"] for h in bricks])
+    bl_order, bl_limit = richardson(hb, [tbr[f"bricks_{h}_length"] for h in bricks])
+
+if wanted("taylor"):
+    # the deck as it is: FORM 8, LS-DYNA's defaults, the wall with its images (the default)
+    tb = taylor_sph("taylor_sph", ref_state=ref_state)
+    sph = sph_spacings(tb)
+    lines = [taylor_row("one-point hexahedra", tbr, h, lr, dr, bricks=True) for h in bricks]
+    lines += [taylor_row("TL-SPH, the deck (FORM 8; the wall's images)", tb, h, lr, dr)
+              for h in sph]  # fmt: skip
     mp_lines = [
         f"| {h[:-2]} | {1e3 * tb[f'sph_{h}_rim_radius_sph']:.3f} "
         f"| {1e3 * tb[f'sph_{h}_rim_radius_bricks']:.3f} "
@@ -254,140 +256,40 @@ if wanted("taylor"):
     hs = [float(h[:-2]) for h in sph]
     el = [tb[f"sph_{h}_length"] / lr - 1 for h in sph]
     ed = [tb[f"sph_{h}_face_diameter"] / dr - 1 for h in sph]
-    hb = [float(h[:-2]) for h in bricks]
-    bd = [tb[f"bricks_{h}_face_diameter"] for h in bricks]
-    # the bricks' own order and limit from their three meshes (Richardson, any spacings)
-    b_order, b_limit = richardson(hb, bd) if len(bd) == 3 else (math.nan, math.nan)
-    bl = [tb[f"bricks_{h}_length"] for h in bricks]
-    bl_order, bl_limit = richardson(hb, bl) if len(bl) == 3 else (math.nan, math.nan)
     met_l, met_d = abs(el[-1]) <= 0.01, abs(ed[-1]) <= 0.02
-    # the goal with the deck's default (the stonewall on the centres)
-    sw_el = [sw[f"sph_{h}_length"] / lr - 1 for h in sw_sph]
-    sw_ed = [sw[f"sph_{h}_face_diameter"] / dr - 1 for h in sw_sph]
-    sw_met = [abs(sw_el[-1]) <= 0.01, abs(sw_ed[-1]) <= 0.02,
-              sw[f"sph_{sw_sph[-1]}_viscous_fraction"] <= 0.03]  # fmt: skip
+    met_v = tb[f"sph_{sph[-1]}_viscous_fraction"] <= 0.03
     lift_key, wall_key, all_key = (f"bricks_{ref}_{k}" for k in
                                    ("rim_lift", "radius_on_wall", "radius_all_nodes"))  # fmt: skip
     brick_check = (
-        f" On the finest mesh that rim node has lifted {1e3 * tb[lift_key]:.2f} mm off the wall"
-        f" (the nodes still on it reach r {1e3 * tb[wall_key]:.2f} mm) and no node reaches"
-        f" farther out (largest radius of all nodes {1e3 * tb[all_key]:.3f} mm): D is the"
+        f" On the finest mesh that rim node has lifted {1e3 * tbr[lift_key]:.2f} mm off the wall"
+        f" (the nodes still on it reach r {1e3 * tbr[wall_key]:.2f} mm) and no node reaches"
+        f" farther out (largest radius of all nodes {1e3 * tbr[all_key]:.3f} mm): D is the"
         " foot's largest diameter, the rim's material point.\n"
-        if lift_key in tb else "\n"
+        if lift_key in tbr else "\n"
     )  # fmt: skip
-    # the demo's default spacings that this generation has no figures of (a loaded host)
-    absent = [h for h in ("0.8mm", "0.6mm", "0.45mm") if h not in sph]
-    not_run = (f"(not run at {', '.join(h[:-2] for h in absent)} mm of the demo's 0.8, 0.6, "
-               "0.45 mm) " if absent else "")  # fmt: skip
-    met_v = tb[f"sph_{sph[-1]}_viscous_fraction"] <= 0.03
-    switches = ", ".join(f"{int(tb[f'sph_{h}_wall_switches'])}" for h in sph
-                         if f"sph_{h}_wall_switches" in tb)  # fmt: skip
-    images_default = (
-        "The images are the default for a TL-SPH part on a stonewall: the goal "
-        "is met at the finest spacing."
-        if met_l and met_d and met_v
-        else "Not the default: the goal is NOT met at the finest spacing (below)."
-    )
-    fl_tags = [h for h in ("0.8mm", "0.6mm") if f"sph_{h}_face_diameter" in fl]
-    fl_dd = " / ".join(f"{100 * (fl[f'sph_{h}_face_diameter'] / dr - 1):+.2f} %" for h in fl_tags)
-    sw_ratio = " -> ".join(f"{sw[f'sph_{h}_face_radius_ratio_mean']:.3f}" for h in sw_sph
-                           if f"sph_{h}_face_radius_ratio_mean" in sw)  # fmt: skip
-    diag_rows = [("`--wall-images`: the wall mirrors what it holds (opt-in)", tb)]
-    diag_rows += [(label, diag[name]) for label, name in (
-        ("the deck (stonewall on the centres, LS-DYNA's defaults)", "deck"),
-        ("stonewall only, Q1 = Q2 = 0 (no viscosity)", "q0"),
-        ("stonewall only, hourglass coefficient 0", "hg0"),
-        ("stonewall only, the wall at the face centres' height (z = dz/2)", "wall"),
-    )]  # fmt: skip
-    diag_rows.append(("`--wall-images --wall-filter 10`: released at the mean traction", fl))
-    diag_rows.append(("`*BOUNDARY_SPH_SYMMETRY_PLANE` at the face, no wall (bilateral)", sy))
-    diag_lines = [
-        f"| {label} | {100 * (f['sph_0.8mm_face_diameter'] / dr - 1):+.2f} % "
-        f"| {100 * (f['sph_0.8mm_length'] / lr - 1):+.2f} % "
-        f"| {100 * f['sph_0.8mm_viscous_fraction']:.2f} % "
-        f"| {100 * f['sph_0.8mm_hourglass_fraction']:.2f} % "
-        f"| {f['sph_0.8mm_face_radius_ratio_mean']:.3f} |"
-        for label, f in diag_rows
-        if "sph_0.8mm_hourglass_fraction" in f
-    ]
-    sy_tags = sorted({k.split("_")[1] for k in sy
-                      if k.startswith("sph_") and k.endswith("_length")},
-                     key=lambda h: float(h[:-2]), reverse=True)  # fmt: skip
-    d8, s8 = diag["deck"], sy
-    moved = (f"the face-layer ratio goes from {d8['sph_0.8mm_face_radius_ratio_mean']:.3f} to "
-             f"{s8['sph_0.8mm_face_radius_ratio_mean']:.3f} and dD from "
-             f"{100 * (d8['sph_0.8mm_face_diameter'] / dr - 1):+.2f} % to "
-             f"{100 * (s8['sph_0.8mm_face_diameter'] / dr - 1):+.2f} %"
-             if "sph_0.8mm_length" in s8 else "(not run)")  # fmt: skip
-    d0 = d8["sph_0.8mm_face_diameter"]
-    moves = ", ".join(f"{label} {100 * (diag[k]['sph_0.8mm_face_diameter'] - d0) / dr:+.2f} %"
-                      for label, k in (("the viscosity", "q0"), ("the hourglass control", "hg0"),
-                                       ("the wall's height", "wall")))  # fmt: skip
-    sy_rim = " -> ".join(f"{sy[f'sph_{h}_rim_radius_ratio_mean']:.3f}" for h in sy_tags)
-    sy_h = [float(h[:-2]) for h in sy_tags]
-    sy_el = [sy[f"sph_{h}_length"] / lr - 1 for h in sy_tags]
-    sy_ed = [sy[f"sph_{h}_face_diameter"] / dr - 1 for h in sy_tags]
-    sy_dd = ", ".join(f"{100 * e:+.2f} %" for e in sy_ed)
-    sy_lines = [
-        f"| {h[:-2]} | {1e3 * sy[f'sph_{h}_length']:.3f} | {100 * el_:+.2f} % "
-        f"| {1e3 * sy[f'sph_{h}_face_diameter']:.3f} | {100 * ed_:+.2f} % "
-        f"| {100 * (sy[f'sph_{h}_face_diameter'] / b_limit - 1):+.2f} % "
-        f"| {100 * sy[f'sph_{h}_viscous_fraction']:.2f} % | {sy[f'sph_{h}_energy_ratio']:.4f} "
-        f"| {sy[f'sph_{h}_face_radius_ratio_mean']:.3f} |"
-        for h, el_, ed_ in zip(sy_tags, sy_el, sy_ed, strict=True)
-    ]
-    sy_met = (f"at {sy_tags[-1][:-2]} mm: length {100 * sy_el[-1]:+.2f} %, face diameter "
-              f"{100 * sy_ed[-1]:+.2f} % of the finest bricks ("
-              f"{'within' if abs(sy_el[-1]) <= 0.01 and abs(sy_ed[-1]) <= 0.02 else 'NOT within'}"
-              " 1 % / 2 %), viscous heat "
-              f"{100 * sy[f'sph_{sy_tags[-1]}_viscous_fraction']:.2f} % of KE0"
-              if sy_tags else "not run")  # fmt: skip
-    qd_ratio = " -> ".join(f"{qd[f'sph_{h}_face_radius_ratio_mean']:.3f}" for h in qd_sph
-                           if f"sph_{h}_face_radius_ratio_mean" in qd)  # fmt: skip
-    qd_rim = " -> ".join(f"{qd[f'sph_{h}_rim_radius_ratio_mean']:.3f}" for h in qd_sph
-                         if f"sph_{h}_rim_radius_ratio_mean" in qd)  # fmt: skip
-    qd_dt = ", ".join(f"{qd[f'sph_{h}_dt_scale_min']:.2f} at {h[:-2]} mm" for h in qd_sph
-                      if f"sph_{h}_dt_scale_min" in qd)  # fmt: skip
-    qd_hg = ", ".join(f"{100 * qd[f'sph_{h}_hourglass_fraction']:.2f} %" for h in qd_sph)
-    sw_hg = f"{100 * diag['deck']['sph_0.8mm_hourglass_fraction']:.2f} % at 0.8 mm"
-    qd_absent = [h for h in ("0.8mm", "0.6mm", "0.45mm") if h not in qd_sph]
-    qd_ed = [qd[f"sph_{h}_face_diameter"] / dr - 1 for h in qd_sph]
-    qd_el = [qd[f"sph_{h}_length"] / lr - 1 for h in qd_sph]
-    sw_by = {h: sw[f"sph_{h}_face_diameter"] / dr - 1 for h in sw_sph}
-    qd_falls = all(abs(b) < abs(a) for a, b in itertools.pairwise(qd_ed))
-    qd_met = bool(qd_ed) and abs(qd_ed[-1]) <= 0.02 and abs(qd_el[-1]) <= 0.01
-    quad_text = (
-        "Opt-in (`--quadratic`, `build_simulation(quadratic_gradients=True)`; the deck's "
-        "stonewall on the centres): the reference gradients g_ij exact for quadratic fields "
-        "(second-order moving least squares with the kernel as weight, "
-        "`fenics_sph.sph.total_lagrangian.quadratic_gradients`), so the face layer's F is no "
-        "longer a one-sided linear fit to the layers above it; the forces stay the variational "
-        "sum_j V_i V_j (P_i g_ij - P_j g_ji). dD "
-        + " / ".join(f"{100 * e:+.2f} %" for e in qd_ed)
-        + " at "
-        + " / ".join(h[:-2] for h in qd_sph)
-        + " mm against the deck's linear FORM 8's "
-        + " / ".join(f"{100 * sw_by[h]:+.2f} %" for h in qd_sph if h in sw_by)
-        + "; dL "
-        + " / ".join(f"{100 * e:+.2f} %" for e in qd_el)
-        + f". Face-layer ratio (as below) {qd_ratio} (the deck's: {sw_ratio}), rim ratio "
-        f"{qd_rim}: the face layer spreads about as the bricks' same material, its outermost "
-        f"ring (the rim, a corner of the support) less. Hourglass energy {qd_hg} of KE0 (the "
-        f"deck's: {sw_hg}). The one-sided quadratic weights of the surface particles are about "
-        "twice the linear ones, so their stable step is smaller by the Gershgorin bound of "
-        "their stiffness"
-        + (f" (smallest step factor {qd_dt})" if qd_dt else "")
-        + ". "
-        + (f"Not run at {', '.join(h[:-2] for h in qd_absent)} mm. " if qd_absent else "")
-        + (
-            "The goal is met at the finest spacing. "
-            if qd_met
-            else "The goal is NOT met at the finest spacing run. "
-        )
-        + ("" if qd_falls else "The face diameter's error does not fall with refinement. ")
-        + "Not the default: a deck's FORM 8 means LS-DYNA's linear renormalization"
-        + ("." if qd_met else ", and it does not meet the goal either.")
-    )
+
+    def _each(key: str, scale: float = 1.0, f: str = ".0f") -> str:
+        return " / ".join(format(scale * tb[f"sph_{h}_{key}"], f) for h in sph
+                          if f"sph_{h}_{key}" in tb)  # fmt: skip
+
+    per = " / ".join(h[:-2] for h in sph)
+    falls = all(abs(b) < abs(a) for a, b in itertools.pairwise(ed))
+    monotone = "" if falls else (
+        "The face diameter's error does not fall monotonically ("
+        + ", ".join(f"{100 * e:+.2f} %" for e in ed)
+        + "), as with a symmetry plane at the face (the diagnostics below): the rim particles "
+        "sit about where the bricks put the same material (rim ratio "
+        + " -> ".join(f"{tb[f'sph_{h}_rim_radius_ratio_mean']:.3f}" for h in sph)
+        + "), the whole face layer spreads a few % more (face-layer ratio "
+        + " -> ".join(f"{tb[f'sph_{h}_face_radius_ratio_mean']:.3f}" for h in sph)
+        + ": the wall holds it while the bar presses, where the bricks' rim lifts off), and "
+        "what varies is the extrapolation x_i + F_i (X_s - X_i) from the outermost ring to the "
+        "rim corner on the cut lattice. At the finest spacing the face particle on the axis is "
+        f"compressed more than the bricks' (F_zz {tb[f'sph_{sph[-1]}_face_axis_fzz_sph']:.3f} "
+        f"against {tb[f'sph_{sph[-1]}_face_axis_fzz_bricks']:.3f}), and its step with it "
+        f"({_each('steps')} steps at {per} mm). "
+    )  # fmt: skip
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -395,18 +297,14 @@ if wanted("taylor"):
 
     figdir.mkdir(parents=True, exist_ok=True)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-    for kind, tags, marker, src in (("bricks", bricks, "s-", tb),
-                                    ("TL-SPH, the deck (stonewall)", sw_sph, "^-", sw),
-                                    ("TL-SPH, --wall-images (opt-in)", sph, "o-", tb),
-                                    ("TL-SPH, --quadratic (opt-in)", qd_sph, "v-", qd),
-                                    ):  # fmt: skip
-        key = "bricks" if kind == "bricks" else "sph"
+    for kind, tags, marker, src, key in (("bricks", bricks, "s-", tbr, "bricks"),
+                                         ("TL-SPH, the deck", sph, "o-", tb, "sph")):  # fmt: skip
         h = [float(t[:-2]) for t in tags]
         ax1.plot(h, [1e3 * src[f"{key}_{t}_length"] for t in tags], marker, label=kind)
         ax2.plot(h, [1e3 * src[f"{key}_{t}_face_diameter"] for t in tags], marker, label=kind)
     mp = [t for t in sph if f"sph_{t}_rim_radius_bricks" in tb]
     ax2.plot([float(t[:-2]) for t in mp], [2e3 * tb[f"sph_{t}_rim_radius_sph"] for t in mp],
-             "o:", label="TL-SPH rim centres (--wall-images)")  # fmt: skip
+             "o:", label="TL-SPH rim centres")  # fmt: skip
     ax2.plot([float(t[:-2]) for t in mp], [2e3 * tb[f"sph_{t}_rim_radius_bricks"] for t in mp],
              "s:", label="the same material points, finest bricks")  # fmt: skip
     for ax, what in ((ax1, "final length [mm]"), (ax2, "impact-face diameter [mm]")):
@@ -426,25 +324,24 @@ Reference: the finest one-point-hexahedron mesh (Flanagan-Belytschko stiffness h
 SPH: total-Lagrangian SPH (Vignjevic et al. 2006; Ganzenmueller 2015 hourglass control, viscous
 in plastic flow as LAMMPS-SMD's `smd/tlsph`) from a deck with `*CONTROL_SPH` FORM 8 and
 nothing else set (LS-DYNA's defaults Q1 1.5, Q2 0.06, CSLH 1.2); the whole rod on a
-frictionless `*RIGIDWALL_PLANAR`: by default LS-DYNA's stonewall on the particle centres (the
-deck's meaning). Opt-in (`--wall-images`, `build_simulation(wall_images=True)`): the wall also
-mirrors the particles it holds, completing their kernel support, unilaterally: a particle
-comes into contact when its material surface reaches the wall and is released as soon as the
-wall would pull it (its reaction R_i = -dE_i/d delta, the derivative of its own energy with
-respect to the wall's position, tensile: a frictionless unilateral wall; the stonewall stays
-as the backstop; `info` notes that this differs from LS-DYNA's stonewall). Tested
+frictionless `*RIGIDWALL_PLANAR`, run as `build_simulation` builds it by default: the wall
+mirrors the particles it holds, completing their kernel support (`info` notes that this
+differs from LS-DYNA's stonewall on the particle centres, which stays as the backstop;
+`build_simulation(wall_images=False)`, the demo's `--stonewall`, keeps only it). The wall is
+unilateral on the scale of the continuum: a body is released when it pulls on the wall as a
+whole while its centre of mass moves away, a single particle when its normal stress averaged
+over 10 P-wave transits of the kernel's support is tensile; the discrete face layer's ringing
+against its images (at 0.8 mm it rebounds at +83 m/s 0.8 us after the impact, where the
+continuum's face stays on the wall) does not release it. Tested
 (tests/test_total_lagrangian_wall.py): an elastic column bounces off after 2 L / c +0.5 % at
 0.935 / 0.958 of its speed (dx 5 / 2.5 mm), the energy within 1e-3; a column standing on the
-wall under gravity is never released. On the Taylor bar the discrete face layer rebounds off
-its images (at 0.8 mm the face's centre, stopped within 0.5 us, moves off at +83 m/s at
-0.8 us with the layer above), so the wall lets the face layer go ({switches} flag switches
-at {" / ".join(h[:-2] for h in sph)} mm; at 0.8 mm the whole face layer is free by 13 us, and
-a released particle comes back only after its surface point has left the wall). The earlier
-release, at the normal stress averaged over 10 P-wave transits of the support (`--wall-filter 10`, a
-diagnostic), held the face through that as a bilateral plane does (dD {fl_dd} at
-{" / ".join(h[:-2] for h in fl_tags)} mm) but an elastic column bouncing off left at 0.24 /
-0.54 of its speed. {images_default}
-Commands: `python demos/demo_convergence_taylor.py [--wall-images [--wall-filter 10]]`.
+wall under gravity is never released; a copper bar's face core stays held through the ringing
+(released at the instantaneous tension, 92 of its 104 held particles leave within 6 us).
+Flag switches {_each("wall_switches")} at {per} mm, particles held at the end
+{_each("wall_held_final")}.
+Commands: `python demos/validate.py --only taylor` (runs `demos/demo_convergence_taylor.py
+--sph-dx ""` for the bricks, then `--sph-dx D --brick-n "" --reference-state
+<the bricks' finest state>` for each SPH spacing D).
 Spacing: the particle spacing, for the bricks the diameter over the cells across it; L the
 final length, D the impact-face diameter, dL and dD against the finest bricks.
 
@@ -463,8 +360,6 @@ the cut lattice it reaches beyond R0 where a particle's cube does.
 |---|---|---|---|---|---|---|---|---|
 {chr(10).join(lines)}
 
-{quad_text}
-
 Without any surface reconstruction: the TL-SPH particle centres against the same material
 points (their reference positions) in the finest bricks, located by the bricks' trilinear
 finite-element map (exact on an affine field; it returns the bricks' own nodes to round-off).
@@ -477,73 +372,99 @@ that ring and over the whole face layer; F_zz and F_rr of the face particle near
 |---|---|---|---|---|---|---|
 {chr(10).join(mp_lines)}
 
-With the wall's images the face layer spreads as the bricks' same material or a few % more:
-face-layer ratio {" -> ".join(f"{tb[f'sph_{h}_face_radius_ratio_mean']:.3f}" for h in mp_tags)},
-the rim's {" -> ".join(f"{tb[f'sph_{h}_rim_radius_ratio_mean']:.3f}" for h in mp_tags)}. With the
-stonewall on the centres only the face layer as a whole, not only its rim, spread less than
-the same material in the bricks and was less compressed axially (face-layer ratio
-{sw_ratio}): the computed motion of the foot was
-short, not its measure. A smaller kernel did not change that (stonewall only, CSLH 1.0 instead
-of 1.2 at dx 0.8 mm: dD {100 * (cs["sph_0.8mm_face_diameter"] / dr - 1):+.2f} %, face-layer
-ratio {cs["sph_0.8mm_face_radius_ratio_mean"]:.3f}).
-
-What held the face back with the stonewall only: at dx 0.8 mm, one setting changed at a time
-(diagnostics, not settings; `demo_convergence_taylor.py --sph-dx 0.8` with
-`--q1 0 --q2 0`, `--hourglass 0`, `--wall-offset 0.5`; `--symmetry-plane` without the wall;
-the wall is frictionless in every run):
-
-| change at dx 0.8 mm | dD | dL | viscous heat / KE0 | hourglass / KE0 | face-layer ratio |
-|---|---|---|---|---|---|
-{chr(10).join(diag_lines)}
-
-With the stonewall only, switched off or moved, none of them changes dD by much more than a
-point ({moves}): the pair
-viscosity (it also resists the foot's deviatoric flow, acting on every approaching pair, where
-a solid's bulk viscosity acts on tr D only; IAVIS 0, the deck's default, is this pair form),
-the hourglass control and where the wall acts do not hold the face back. The cause is the
-one-sided kernel support of the face layer: its F is a fit to the layers above it only, and
-its pair forces carry the boundary term sum_j V_j g_ij of a truncated support (the layer above
-it moves as the bricks' same material does). Completing the support with the mirror images
-of a symmetry plane at the face (the material at z = 0 then stays on the plane: a
-frictionless bilateral constraint, where the wall is unilateral; the bricks' rim lifts off the
-wall by well under a spacing) removes most of the error: at dx 0.8 mm {moved}.
-The same decks with the plane, {len(sy_tags)} spacings (dD also against the bricks' Richardson limit
-{1e3 * b_limit:.3f} mm):
-
-| spacing [mm] | L [mm] | dL | D [mm] | dD | dD vs the bricks' limit | viscous heat / KE0 \
-| energy ratio | face-layer ratio |
-|---|---|---|---|---|---|---|---|---|
-{chr(10).join(sy_lines)}
-
-With the symmetry plane, observed order against the finest bricks: length
-{fmt_orders(order(sy_el, sy_h))}, face diameter {fmt_orders(order(sy_ed, sy_h))}; {sy_met}.
-The length settles within 0.2 % of the bricks'. The face diameter's error is not monotone
-({sy_dd}): the rim particles themselves sit where the bricks put the same material
-(rim ratio {sy_rim}), and what varies is the extrapolation x_i + F_i (X_s - X_i) from the
-outermost ring to the rim corner (that ring's gap to R0 differs from spacing to spacing on the
-cut lattice; its F is fitted one-sidedly at the free lateral surface); the plane is bilateral
-(the face layer spreads a few % more than the bricks' lifting one).
-The opt-in wall images (`--wall-images`) do this where the wall holds the face, and let go
-where the wall would pull: while every particle in its reach is held it is the symmetry
-plane to round-off (tests/test_total_lagrangian_wall.py).
-
-With the deck's default (stonewall on the centres), observed order against the finest
-bricks: length {fmt_orders(order(sw_el, [float(h[:-2]) for h in sw_sph]))}, face diameter
-{fmt_orders(order(sw_ed, [float(h[:-2]) for h in sw_sph]))}; with the opt-in wall images:
-length {fmt_orders(order(el, hs))}, face diameter {fmt_orders(order(ed, hs))}. The bricks
-themselves converge: Richardson from their three
+Observed order against the finest bricks: length {fmt_orders(order(el, hs))}, face diameter
+{fmt_orders(order(ed, hs))}. {monotone}The bricks themselves converge: Richardson from their three
 meshes gives the face diameter's order {b_order:.2f} and limit {1e3 * b_limit:.3f} mm (the
 finest mesh {100 * (dr / b_limit - 1):+.2f} % from it), the length's order {bl_order:.2f} and
 limit {1e3 * bl_limit:.3f} mm: the finest mesh is a moving target for the diameter.
-Goal at the finest SPH spacing, with the deck's default ({sw_sph[-1][:-2]} mm): length within
-1 % ({"met" if sw_met[0] else "NOT met"}: {100 * sw_el[-1]:+.2f} %), face diameter within 2 %
-({"met" if sw_met[1] else "NOT met"}: {100 * sw_ed[-1]:+.2f} %), viscous heat <= 3 % of the
-initial kinetic energy ({"met" if sw_met[2] else "NOT met"}). With the opt-in wall images
-{not_run}at {sph[-1][:-2]} mm: length {"met" if met_l else "NOT met"} ({100 * el[-1]:+.2f} %), face
-diameter {"met" if met_d else "NOT met"} ({100 * ed[-1]:+.2f} %), viscous heat
-{"met" if met_v else "NOT met"}.
+Goal at the finest SPH spacing ({sph[-1][:-2]} mm), with the deck's defaults: length within
+1 % ({"met" if met_l else "NOT met"}: {100 * el[-1]:+.2f} %), face diameter within 2 %
+({"met" if met_d else "NOT met"}: {100 * ed[-1]:+.2f} %), viscous heat <= 3 % of the initial
+kinetic energy ({"met" if met_v else "NOT met"}: \
+{100 * tb[f"sph_{sph[-1]}_viscous_fraction"]:.2f} %).
 
 ![Taylor bar convergence](validation/taylor.png)
+"""
+
+if wanted("taylor_diagnostics"):
+    # LS-DYNA's stonewall on the centres only (the wall without its images)
+    sw = taylor_sph("taylor_stonewall", "--stonewall", ref_state=ref_state)
+    # the images with the earlier releases: at each particle's instantaneous tensile reaction,
+    # and at its averaged traction without the body's release
+    it = taylor_sph("taylor_instant", "--wall-filter", "0", "--no-body-release",
+                    ref_state=ref_state)  # fmt: skip
+    fl = taylor_sph("taylor_wall_filter", "--no-body-release", spacings=("0.8", "0.6"),
+                    ref_state=ref_state)  # fmt: skip
+    # the opt-in quadratic reference gradients (stonewall on the centres)
+    qd = taylor_sph("taylor_quadratic", "--quadratic", "--stonewall", ref_state=ref_state)
+    # one setting changed at dx 0.8 mm with the stonewall only: what moves D
+    diag = {name: taylor_sph(f"taylor_diag_{name}", "--stonewall", *opts, spacings=("0.8",),
+                             ref_state=ref_state)
+            for name, opts in (("q0", ("--q1", "0", "--q2", "0")),
+                               ("hg0", ("--hourglass", "0")), ("wall", ("--wall-offset", "0.5")),
+                               ("cslh1", ("--cslh", "1.0")))}  # fmt: skip
+    # *BOUNDARY_SPH_SYMMETRY_PLANE at the impact face (the wall parallel to it stays a
+    # stonewall), the deck's spacings and a coarser one
+    sy = taylor_sph("taylor_symmetry", "--symmetry-plane", ref_state=ref_state,
+                    spacings=("1.07", "0.8", "0.6", "0.45"))  # fmt: skip
+    rows_d = []
+    for label, f in (("stonewall on the centres (`--stonewall`, LS-DYNA's)", sw),
+                     ("images, released at the instantaneous tension", it),
+                     ("images, released at the averaged traction only", fl),
+                     ("stonewall, `--quadratic` reference gradients", qd),
+                     ("`*BOUNDARY_SPH_SYMMETRY_PLANE` at the face (bilateral)", sy)):  # fmt: skip
+        rows_d += [taylor_row(label, f, h, lr, dr) for h in sph_spacings(f)]
+    dg_rows = [("stonewall (LS-DYNA's defaults)", sw)] + [
+        (label, diag[name]) for label, name in (
+            ("stonewall, Q1 = Q2 = 0 (no viscosity)", "q0"),
+            ("stonewall, hourglass coefficient 0", "hg0"),
+            ("stonewall, the wall at the face centres' height (z = dz/2)", "wall"),
+            ("stonewall, CSLH 1.0", "cslh1"))]  # fmt: skip
+    dg_lines = [
+        f"| {label} | {100 * (f['sph_0.8mm_face_diameter'] / dr - 1):+.2f} % "
+        f"| {100 * (f['sph_0.8mm_length'] / lr - 1):+.2f} % "
+        f"| {100 * f['sph_0.8mm_viscous_fraction']:.2f} % "
+        f"| {100 * f['sph_0.8mm_hourglass_fraction']:.2f} % "
+        f"| {f['sph_0.8mm_face_radius_ratio_mean']:.3f} |"
+        for label, f in dg_rows
+        if "sph_0.8mm_hourglass_fraction" in f
+    ]
+
+    def _orders(f: dict[str, Any]) -> str:
+        tags = sph_spacings(f)
+        h = [float(t[:-2]) for t in tags]
+        e_l = [f[f"sph_{t}_length"] / lr - 1 for t in tags]
+        e_d = [f[f"sph_{t}_face_diameter"] / dr - 1 for t in tags]
+        return f"length {fmt_orders(order(e_l, h))}, face diameter {fmt_orders(order(e_d, h))}"
+
+    sections["taylor_diagnostics"] = f"""## Diagnostics of the Taylor bar (the wall, the gradients)
+
+The deck of the Taylor bar above with one thing changed (diagnostics, not settings), against
+the same finest bricks. Command: `python demos/validate.py --only taylor_diagnostics`.
+
+| method | spacing [mm] | L [mm] | dL | D [mm] | dD | half-extent dD | viscous heat / KE0 \
+| energy ratio |
+|---|---|---|---|---|---|---|---|---|
+{chr(10).join(rows_d)}
+
+Observed orders: stonewall {_orders(sw)}; images released at the instantaneous tension
+{_orders(it)}; quadratic gradients {_orders(qd)}; symmetry plane {_orders(sy)}.
+
+LS-DYNA's stonewall acts on the particle centres: the face layer's kernel support is
+one-sided at the wall, its F a fit to the layers above it only and its pair forces carry the
+boundary term sum_j V_j g_ij of a truncated support. One setting changed at dx 0.8 mm with the
+stonewall only:
+
+| change at dx 0.8 mm | dD | dL | viscous heat / KE0 | hourglass / KE0 | face-layer ratio |
+|---|---|---|---|---|---|
+{chr(10).join(dg_lines)}
+
+The viscosity, the hourglass control, the wall's height and the kernel's radius do not hold
+the face back; completing the support does (the symmetry plane, bilateral, and the wall's
+images). Released at each particle's instantaneous tensile reaction, the images let the
+ringing face layer go while the bar still presses on the wall; released at the averaged
+traction only, the face is held as by the plane, but a bouncing elastic column is held 1.37 x
+2 L / c (the body's release, the default, lets it go at 2 L / c + 0.5 %).
 """
 # -
 
@@ -741,8 +662,9 @@ with the library's defaults, or a deck's, unless its settings say otherwise; fig
 each resolution, with the observed order between successive ones.
 """
 page.parent.mkdir(parents=True, exist_ok=True)
-cases = ("sod", "taylor", "hertz", "contact", "lasso")
+cases = ("sod", "taylor", "taylor_diagnostics", "hertz", "contact", "lasso")
 headings = {"sod": "## Sod's", "taylor": "## Taylor bar", "hertz": "## Hertz impact",
+            "taylor_diagnostics": "## Diagnostics of the Taylor bar",
             "contact": "## Particle-to-brick", "lasso": "## The lasso"}  # fmt: skip
 previous: dict[str, str] = {}
 if args.keep and page.exists():  # the earlier page's sections, split at their headings
