@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 from llvmlite import ir
 from numba.core import cgutils
+from numba.core.dispatcher import Dispatcher as _Dispatcher
 from numba.experimental import function_type
 from numba.extending import intrinsic
 
@@ -31,6 +32,7 @@ __all__ = [
     "pin_dispatcher_uuid",
     "set_numpy_max",
     "set_parallel_min",
+    "typed_function",
 ]
 
 #: The one fast-math flag set of every FE and SPH kernel: LLVM may reassociate, contract into
@@ -106,6 +108,36 @@ def function_address(fn: Any, signature: Any) -> npt.NDArray[np.int64]:
     c_addr = function_type._get_wrapper_address(fn, signature)
     jit_addr = function_type._get_jit_address(fn, signature)
     return np.array([c_addr, jit_addr], dtype=np.int64)
+
+
+class _TypedFunction:
+    """A jitted function as a kernel argument, its Numba type made once (see typed_function)."""
+
+    __slots__ = ("_numba_type_", "dispatcher")
+
+    def __init__(self, dispatcher: Any) -> None:
+        self.dispatcher = dispatcher
+        self._numba_type_ = numba.types.Dispatcher(dispatcher)
+
+    def __call__(self, *args: Any) -> Any:
+        return self.dispatcher(*args)
+
+
+def typed_function(fn: Any) -> Any:
+    """``fn`` (a jitted function) for a kernel that takes it as a dispatcher-typed argument.
+
+    Numba cannot type a dispatcher in its C fast path: every call of a kernel with such an
+    argument went back to Python to build ``types.Dispatcher(fn)`` again (its name from the
+    dispatcher's ``repr``, then the interning), about 5 us an argument, 3 such arguments a
+    step of an SPH part's pair loops (a call of the force pass with no rows: 13 us, 2.7 us with
+    its two kernel functions given so). The wrapper carries the type as a plain attribute,
+    which ``numba.typeof`` reads first; the compiled code is the same (the type is the
+    dispatcher's own, interned), and a kernel compiled for ``fn`` runs for it unchanged.
+    A value that is no dispatcher (a NumPy twin's Python function) is returned as it is.
+    """
+    if not isinstance(fn, _Dispatcher):
+        return fn
+    return _TypedFunction(fn)
 
 
 def function_from_address(signature: Any) -> Any:

@@ -39,7 +39,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fenics_sph import _checks
-from fenics_sph._numba_cache import function_address, jit_variants
+from fenics_sph._numba_cache import function_address, jit_variants, typed_function
 from fenics_sph.errors import InstabilityError
 from fenics_sph.io.particles_vtk import PartParticleWriter
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
@@ -228,6 +228,9 @@ class SPHPart:
         self.comm_seconds = 0.0
         self.name = name
         self.kernel = kernel
+        # the kernel functions as the pair loops take them, typed once (see typed_function)
+        self._theta = typed_function(kernel.theta)
+        self._dtheta = typed_function(kernel.dtheta)
         self.viscosity = viscosity if viscosity is not None else ArtificialViscosity()
         self.artificial_stress = artificial_stress
         self.density = DensityUpdate(density)
@@ -400,7 +403,7 @@ class SPHPart:
         rho = np.empty(n)
         omega = np.empty(n)
         _k.summation_density(
-            self.kernel.theta, self.kernel.dtheta, self.dim, self.kernel.support, ps.x, ps.m,
+            self._theta, self._dtheta, self.dim, self.kernel.support, ps.x, ps.m,
             ps.h, self._form_all, ps.active, nl.offsets, nl.indices, self._pack_end, rho, omega,
         )  # fmt: skip
         for pid in self._part_ids:
@@ -538,7 +541,7 @@ class SPHPart:
             self._gbuf = np.zeros((nt, npair, _k.vgrad_width(self.dim)))
         # half lists: each pair's kernel gradient once (the forces below use the same lists)
         nsing = _k.velocity_gradient_half(
-            self.kernel.dtheta, self.dim, support, pk, self._form_all, ps.active, self._half[0],
+            self._dtheta, self.dim, support, pk, self._form_all, ps.active, self._half[0],
             self._half[1], npair, self._need_b, self._gbuf,
             self._lgrad, self._cmat,
         )  # fmt: skip
@@ -565,7 +568,7 @@ class SPHPart:
         if self._fbuf.shape[:2] != (nt, npair):
             self._fbuf = np.zeros((nt, npair, _k.forces_width(self.dim)))
         _k.forces(
-            self.kernel.theta, self.kernel.dtheta, self.dim, support, pk, self._cmat,
+            self._theta, self._dtheta, self.dim, support, pk, self._cmat,
             self._form_all, ps.active, self._half[0], self._half[1], npair, visc.alpha, visc.beta,
             visc.eps, self._rstress, as_n, self._dp_all, self._fbuf, self._acc, self._edot,
             self._evisc, self._mu_max, self._adiss, self.conductivity.alpha, ps.e, ps.p,
@@ -1030,7 +1033,7 @@ class SPHPart:
             rho_prev = ps.rho[:n].copy()
             nl = self._nlist
             _k.summation_density(
-                self.kernel.theta, self.kernel.dtheta, self.dim, self.kernel.support, ps.x,
+                self._theta, self._dtheta, self.dim, self.kernel.support, ps.x,
                 ps.m, ps.h, self._form_all, ps.active, nl.offsets, nl.indices, self._pack_end,
                 ps.rho, self._omega,
             )  # fmt: skip
