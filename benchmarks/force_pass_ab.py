@@ -76,13 +76,23 @@ def load_revision(rev: str, folder: Path) -> Any:
     return mod
 
 
+def forces_kernel(mod: Any, args: list[Any]) -> Any:
+    """The force kernel of module ``mod`` the pass on ``args`` runs (by dimension, and plain)."""
+    dim = args[2]
+    if dim in mod._FORCES:  # before the plain fluid loop: one kernel a dimension
+        return mod._FORCES[dim]
+    plain = not (args[15] > 0.0 or args[23] > 0.0
+                 or np.any(args[6] & (mod.RENORMALIZED | mod.GRADH)))  # fmt: skip
+    return mod._FORCES[dim, bool(plain)]
+
+
 def caller(kern: Any, variant: str, args: list[Any]) -> Any:
     """A call of one force kernel (a jit_variants kernel or a plain dispatcher) on ``args``."""
     if hasattr(kern, "serial"):
         kern = kern.serial if variant == "serial" else kern.parallel
     (theta, dtheta, dim, support, pk, cmat, form, active, off, idx, n, alpha, beta, eps,
      rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint, pres,
-     econd) = args  # fmt: skip
+     econd) = args[:27]  # fmt: skip (then the force and velocity outputs, since 2026-12-24)
     acc = acc.copy()
     head = [theta, dtheta, support, pk, cmat, form, active, off, idx, n, alpha, beta, eps,
             rstress, as_n, as_dp]  # fmt: skip
@@ -93,6 +103,8 @@ def caller(kern: Any, variant: str, args: list[Any]) -> Any:
     else:
         tail = [np.zeros_like(buf), acc, edot.copy(), evisc.copy(), mu_max.copy(),
                 adiss.copy(), alpha_u, eint, pres, econd.copy()]  # fmt: skip
+        if n_params == 28:  # the force m a and the velocities written in the reduction
+            tail += [np.zeros_like(acc), np.zeros_like(acc)]
     call_args = head + tail
 
     def run() -> np.ndarray:
@@ -117,8 +129,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         other = load_revision(args.against, Path(tmp))
         runs = {
-            "this": caller(part_mod._k._FORCES[dim], args.variant, state),
-            args.against: caller(other._FORCES[dim], args.variant, state),
+            "this": caller(forces_kernel(part_mod._k, state), args.variant, state),
+            args.against: caller(forces_kernel(other, state), args.variant, state),
         }
         refs = {name: fn().copy() for name, fn in runs.items()}  # compile, and the results
         cpu: dict[str, list[float]] = {name: [] for name in runs}

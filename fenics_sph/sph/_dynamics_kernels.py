@@ -553,9 +553,10 @@ def _make_forces(DIM: int, PLAIN: bool):
     def kernel(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
         eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
-        pres, econd,
+        pres, econd, force, vlast,
     ):  # pragma: no cover - jitted  # fmt: skip
         use_as = as_n > 0.0
+        put_f = force.shape[0] > 0  # (the caller's m a and v rows: no passes of its own)
         use_cd = alpha_u > 0.0
         use_av = alpha > 0.0 or beta > 0.0
         nt = buf.shape[0]
@@ -855,6 +856,16 @@ def _make_forces(DIM: int, PLAIN: bool):
             evisc[i] = sv
             mu_max[i] = sm
             econd[i] = sc
+            if put_f:
+                mi = pk[i, PK_M]
+                force[i, 0] = mi * s0
+                vlast[i, 0] = pk[i, PK_V]
+                if DIM > 1:
+                    force[i, 1] = mi * s1
+                    vlast[i, 1] = pk[i, PK_V + 1]
+                if DIM > 2:
+                    force[i, 2] = mi * s2
+                    vlast[i, 2] = pk[i, PK_V + 2]
 
     return kernel
 
@@ -865,7 +876,7 @@ _FORCES = {(dim, plain): _make_forces(dim, plain) for dim in (1, 2, 3) for plain
 def forces(
     theta, dtheta, dim, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
     eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint, pres,
-    econd,
+    econd, force=None, vlast=None,
 ):  # fmt: skip
     """Accelerations and the artificial-viscosity/stress heating rates of the owned particles.
 
@@ -897,15 +908,23 @@ def forces(
         eint, pres: (n,) specific internal energies and pressures (owned and ghosts).
         econd: (n_owned,) output conduction heating rate per unit mass (not in ``edot``: it is
             no force's work and needs no pairing with velocities); sum_i m_i econd_i = 0.
+        force, vlast: None, or (>= n_owned, dim) outputs of the owned rows: the force
+            ``m_i acc_i`` (the packed mass times ``acc``, as ``m[:, None] * acc``) and the
+            packed velocity ``v_i`` (the driver's copy of the velocities the pass saw), written
+            in the reduction (two passes over the rows less for the caller).
     """
     if buf.shape[2] < forces_width(dim):
         raise ValueError(f"forces: {dim}D needs {forces_width(dim)} scratch slots a row, "
                          f"got {buf.shape[2]}")  # fmt: skip
+    if (force is None) != (vlast is None):
+        raise ValueError("forces: give both force and vlast, or neither")
+    if force is None:
+        force = vlast = np.empty((0, dim))
     plain = not (as_n > 0.0 or alpha_u > 0.0 or np.any(form & (RENORMALIZED | GRADH)))
     _FORCES[dim, bool(plain)](
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
         eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
-        pres, econd,
+        pres, econd, force, vlast,
     )  # fmt: skip
 
 

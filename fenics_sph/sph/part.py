@@ -572,10 +572,12 @@ class SPHPart:
             self._form_all, ps.active, self._half[0], self._half[1], npair, visc.alpha, visc.beta,
             visc.eps, self._rstress, as_n, self._dp_all, self._fbuf, self._acc, self._edot,
             self._evisc, self._mu_max, self._adiss, self.conductivity.alpha, ps.e, ps.p,
-            self._econd,
+            self._econd, self.f, self._vlast,
         )  # fmt: skip
-        self._vlast[:] = ps.v[:n]
-        np.multiply(ps.m[:n, None], self._acc, out=self.f)
+        # (the pass wrote f = m acc and the velocities of its listed rows; the others here)
+        if npair < n:
+            self._vlast[npair:] = ps.v[npair:n]
+            np.multiply(ps.m[npair:n, None], self._acc[npair:], out=self.f[npair:])
         self._check(t)
 
     # -- internals ---------------------------------------------------------------------------
