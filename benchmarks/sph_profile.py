@@ -39,6 +39,17 @@ def _timed(name: str, fn: Any) -> Any:
             SECONDS[name] += time.perf_counter() - tic
             CALLS[name] += 1
 
+    if hasattr(fn, "call_rows"):  # (a jit_variants kernel called with its rows)
+
+        def call_rows(rows: int, *args: Any) -> Any:
+            tic = time.perf_counter()
+            try:
+                return fn.call_rows(rows, *args)
+            finally:
+                SECONDS[name] += time.perf_counter() - tic
+                CALLS[name] += 1
+
+        wrapper.call_rows = call_rows  # type: ignore[attr-defined]
     return wrapper
 
 

@@ -40,11 +40,16 @@ def capture(n_target: int) -> dict[str, list[Any]]:
 
     def spy(name: str) -> Any:
         def fn(*args: Any) -> Any:
-            if name == "pack" and args[9] != 0:
-                return orig[name](*args)  # the full pack only
-            seen[name] = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
-            return orig[name](*args)
+            return call_rows(None, *args)
 
+        def call_rows(rows: int | None, *args: Any) -> Any:
+            call = orig[name] if rows is None else lambda *a: orig[name].call_rows(rows, *a)
+            if name == "pack" and args[9] != 0:
+                return call(*args)  # the full pack only
+            seen[name] = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
+            return call(*args)
+
+        fn.call_rows = call_rows  # type: ignore[attr-defined]
         return fn
 
     part = sph_step.dam_break(n_target, 1.3)

@@ -361,6 +361,21 @@ class _TwoVariantKernel:
     def __call__(self, *args: Any) -> Any:
         return self.variant(_work_size(args))(*args)
 
+    def call_rows(self, rows: int, *args: Any) -> Any:
+        """Call with the serial or parallel variant chosen by ``rows``, the rows it works on.
+
+        A call's work size is otherwise its largest array (a capacity): a pass over the few
+        hundred ghost rows of 20 000-row arrays ran in parallel, a thread wake-up for
+        microseconds of work. The NumPy twin is still chosen by the arrays (below
+        :func:`numpy_max` rows the kernel is never compiled), and ``rows`` only decides
+        between the compiled variants (the same source: they agree to round-off).
+        """
+        size = _work_size(args)
+        kernel = self.variant(size)
+        if kernel is not self.twin and rows < size:
+            kernel = self.variant(max(rows, _NUMPY_MAX[0], 1) if self.twin is not None else rows)
+        return kernel(*args)
+
 
 def jit_variants(
     signature: Any = None,

@@ -605,11 +605,14 @@ class SPHPart:
         ps = self.ps
         n = self._n
         end = self._pack_end
+        # (serial or parallel by the rows packed: after the state update only the ghosts')
         if end < n and start < end:
-            _k.pack(ps.x, ps.v, shift, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, start, end, pk)
+            _k.pack.call_rows(end - start, ps.x, ps.v, shift, ps.m, ps.h, ps.rho, ps.cs, ps.s,
+                              ps.p, start, end, pk)  # fmt: skip
         if end < n:
             start = max(start, n)
-        _k.pack(ps.x, ps.v, shift, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, start, ps.n, pk)
+        _k.pack.call_rows(ps.n - start, ps.x, ps.v, shift, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p,
+                          start, ps.n, pk)  # fmt: skip
 
     def _packed(self, n_all: int) -> np.ndarray:
         if self._pk.shape[0] != n_all:
