@@ -34,6 +34,7 @@ PASSES = {
         sim._kinetic,
         sim._power,
         sim._add_weight,
+        sim._drift_power,
     ),
 }
 

@@ -92,6 +92,12 @@ def _drift_np(x, v, dt, n):
     x[:n] += dt * v[:n, : x.shape[1]]
 
 
+def _drift_power_np(x, v, m, g, dt, n):
+    power = _power_np(v, m, g, n)
+    _drift_np(x, v, dt, n)
+    return power
+
+
 @numpy_twin(_kinetic_np)
 @jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
 def _kinetic(v, f, m, half, n):  # pragma: no cover - jitted
@@ -178,6 +184,26 @@ def _drift(x, v, dt, n):  # pragma: no cover - jitted
     for i in numba.prange(n):
         for c in range(dim):
             x[i, c] += dt * v[i, c]
+
+
+@numpy_twin(_drift_power_np)
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
+def _drift_power(x, v, m, g, dt, n):  # pragma: no cover - jitted
+    """x[:n] += dt v[:n] in place, returning the power of gravity sum_i m_i v_i . g (one pass).
+
+    :func:`_power` and :func:`_drift` in one loop (both read the same v): one pass over the
+    rows and, on more threads, one parallel region a step less. Serial, the sum is _power's
+    (the same order); the positions are _drift's bit for bit.
+    """
+    dim = v.shape[1]
+    acc = 0.0
+    for i in numba.prange(n):
+        w = 0.0
+        for c in range(dim):
+            w += v[i, c] * g[c]
+            x[i, c] += dt * v[i, c]
+        acc += m[i] * w
+    return acc
 
 
 #: what a part must offer (the names of :class:`~fenics_sph.parts.Part`), for error messages
@@ -597,10 +623,8 @@ class Simulation:
                 if rot is not None and w0 is not None:
                     q += _free_offset(rot.omega, w0, rot.moment, rot.inertia, kick, n)
                 self._ke_pending[k] += change * q
-        # work of gravity over the drift: m g . (x^{n+1} - x^n)
-        self.external_work += dt_new * self._gravity_power()
-        for part in self.parts:
-            _drift(part.x, part.v, dt_new, int(part.n_owned))
+        # work of gravity over the drift: m g . (x^{n+1} - x^n), in the drift's own pass
+        self.external_work += dt_new * self._drift_all(dt_new)
         self.t += dt_new
         self.step_count += 1
         self._dt_prev = dt_new
@@ -625,12 +649,16 @@ class Simulation:
         for c in self.contacts:
             c.check_energy_jump(self.t, ref)
 
-    def _gravity_power(self) -> float:
+    def _drift_all(self, dt: float) -> float:
+        """Drift every part by ``dt``; the power of gravity at the velocities it drifted with."""
         if not np.any(self.gravity):
+            for part in self.parts:
+                _drift(part.x, part.v, dt, int(part.n_owned))
             return 0.0
         total = 0.0
         for part in self.parts:
-            total += self._part_sum(part, _power(part.v, part.m, self.gravity, int(part.n_owned)))
+            p = _drift_power(part.x, part.v, part.m, self.gravity, dt, int(part.n_owned))
+            total += self._part_sum(part, p)
         return total
 
     def _start(self) -> None:
