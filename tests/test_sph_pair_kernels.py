@@ -204,6 +204,31 @@ def test_half_list_forces_match_the_pair_oracle(dim, shuffle, forms, all_threads
     assert np.abs(mu_max - mu_ref).max() <= 1e-12 * mu_ref.max()
     assert not np.any(spill)  # the scratch is left zero for the next step
     assert not np.any(acc[~active[:no]])
+    # with the force and velocity outputs: m acc and v, and the count of first_bad's sweep
+    def pass_with_outputs(pk_, eint):
+        f_out, v_out = np.full((no, dim), np.nan), np.full((no, dim), np.nan)
+        nbad = K.forces(CUBIC_SPLINE.theta, CUBIC_SPLINE.dtheta, dim, CUBIC_SPLINE.support, pk_,
+                        cmat, form, active, off, idx, no, alpha, beta, 0.01,
+                        np.zeros((n, 3, 3)), 0.0, np.ones(n), spill, np.zeros((no, dim)),
+                        np.zeros(no), np.zeros(no), np.zeros(no), np.zeros((no, dim)), 0.0,
+                        eint, p, np.zeros(no), f_out, v_out)  # fmt: skip
+        return nbad, f_out, v_out
+
+    nbad, f_out, v_out = pass_with_outputs(pk, np.zeros(n))
+    assert nbad == 0
+    np.testing.assert_array_equal(f_out, m[:no, None] * acc)
+    np.testing.assert_array_equal(v_out, v[:no, :dim])
+    for col, row, bad in ((K.PK_RHO, 3, -1.0), (K.PK_RHO, 5, np.inf), (K.PK_V, 7, np.nan),
+                          (K.PK_X + dim - 1, 2, -np.inf)):  # fmt: skip
+        pk_bad = pk.copy()
+        pk_bad[row, col] = bad
+        assert pass_with_outputs(pk_bad, np.zeros(n))[0] >= 1, (col, row, bad)
+    e_bad = np.zeros(n)
+    e_bad[no - 1] = np.nan
+    assert pass_with_outputs(pk, e_bad)[0] == 1
+    e_bad[no - 1] = 0.0
+    e_bad[no] = np.nan  # a ghost's: not swept
+    assert pass_with_outputs(pk, e_bad)[0] == 0
 
 
 def test_pair_heat_books_minus_the_leapfrog_work_of_the_dissipative_forces():

@@ -525,6 +525,9 @@ def half_lists(offsets, indices, n_owned):
     return off, idx
 
 
+_BIG = 1.7976931348623157e308  # DBL_MAX
+
+
 def forces_width(dim: int) -> int:
     """Scratch slots per row of the force pass.
 
@@ -560,6 +563,7 @@ def _make_forces(DIM: int, PLAIN: bool):
         use_cd = alpha_u > 0.0
         use_av = alpha > 0.0 or beta > 0.0
         nt = buf.shape[0]
+        nbad = 0
         # buf arrives zeroed (the reduction below zeroes what it reads): one parallel region less
         for i in numba.prange(n_owned):
             if not active[i]:
@@ -858,14 +862,29 @@ def _make_forces(DIM: int, PLAIN: bool):
             econd[i] = sc
             if put_f:
                 mi = pk[i, PK_M]
-                force[i, 0] = mi * s0
+                f0 = mi * s0
+                force[i, 0] = f0
                 vlast[i, 0] = pk[i, PK_V]
+                # first_bad's sweep on the packed row (x, v, rho as the state has them) and f:
+                # |a| <= DBL_MAX is false for inf and NaN, and folds under no flag the kernels set
+                rho_i = pk[i, PK_RHO]
+                good = (rho_i > 0.0) & (rho_i <= _BIG) & (abs(eint[i]) <= _BIG)
+                good &= (abs(pk[i, 0]) <= _BIG) & (abs(pk[i, PK_V]) <= _BIG) & (abs(f0) <= _BIG)
                 if DIM > 1:
-                    force[i, 1] = mi * s1
+                    f1 = mi * s1
+                    force[i, 1] = f1
                     vlast[i, 1] = pk[i, PK_V + 1]
+                    good &= (abs(pk[i, 1]) <= _BIG) & (abs(pk[i, PK_V + 1]) <= _BIG)
+                    good &= abs(f1) <= _BIG
                 if DIM > 2:
-                    force[i, 2] = mi * s2
+                    f2 = mi * s2
+                    force[i, 2] = f2
                     vlast[i, 2] = pk[i, PK_V + 2]
+                    good &= (abs(pk[i, 2]) <= _BIG) & (abs(pk[i, PK_V + 2]) <= _BIG)
+                    good &= abs(f2) <= _BIG
+                if not good:
+                    nbad += 1
+        return nbad
 
     return kernel
 
@@ -912,6 +931,13 @@ def forces(
             ``m_i acc_i`` (the packed mass times ``acc``, as ``m[:, None] * acc``) and the
             packed velocity ``v_i`` (the driver's copy of the velocities the pass saw), written
             in the reduction (two passes over the rows less for the caller).
+
+    Returns:
+        With ``force``: the number of owned rows (active or not) whose packed x, v or rho,
+        whose ``eint`` or whose force is not finite, or whose rho is not positive, the sweep
+        of :func:`first_bad` on the state the pass read (for the rows the state update packed,
+        the driver's own x, v, rho: 0 means first_bad finds nothing, and it need not run).
+        Without: 0.
     """
     if buf.shape[2] < forces_width(dim):
         raise ValueError(f"forces: {dim}D needs {forces_width(dim)} scratch slots a row, "
@@ -921,7 +947,7 @@ def forces(
     if force is None:
         force = vlast = np.empty((0, dim))
     plain = not (as_n > 0.0 or alpha_u > 0.0 or np.any(form & (RENORMALIZED | GRADH)))
-    _FORCES[dim, bool(plain)](
+    return _FORCES[dim, bool(plain)](
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
         eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
         pres, econd, force, vlast,

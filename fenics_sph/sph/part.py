@@ -567,7 +567,7 @@ class SPHPart:
         self._pack(0.0, n if dt_prev > 0.0 else 0, pk)
         if self._fbuf.shape[:2] != (nt, npair):
             self._fbuf = np.zeros((nt, npair, _k.forces_width(self.dim)))
-        _k.forces(
+        nbad = _k.forces(
             self._theta, self._dtheta, self.dim, support, pk, self._cmat,
             self._form_all, ps.active, self._half[0], self._half[1], npair, visc.alpha, visc.beta,
             visc.eps, self._rstress, as_n, self._dp_all, self._fbuf, self._acc, self._edot,
@@ -578,7 +578,9 @@ class SPHPart:
         if npair < n:
             self._vlast[npair:] = ps.v[npair:n]
             np.multiply(ps.m[npair:n, None], self._acc[npair:], out=self.f[npair:])
-        self._check(t)
+        # the pass swept its rows as first_bad does (the rows after them are inactive, and the
+        # active ones' packed x, v and rho are the state's): only a hit needs first_bad's scan
+        self._check(t, scan=nbad != 0 or npair < self.active_extent)
 
     # -- internals ---------------------------------------------------------------------------
     def _pair_heat(self, dt: float) -> None:
@@ -1160,10 +1162,16 @@ class SPHPart:
             self._book_eroded(gone)
             act &= keep
 
-    def _check(self, t: float) -> None:
+    def _check(self, t: float, scan: bool = True) -> None:
+        """Raise (on every rank) if an active particle has a bad state or force.
+
+        ``scan``: run :func:`first_bad` (False: the force pass's sweep found nothing).
+        """
         ps = self.ps
-        i_state, i_force = _k.first_bad(ps.x, ps.v, ps.rho, ps.e, self.f, ps.active,
-                                        self.active_extent)  # fmt: skip
+        i_state = i_force = -1
+        if scan:
+            i_state, i_force = _k.first_bad(ps.x, ps.v, ps.rho, ps.e, self.f, ps.active,
+                                            self.active_extent)  # fmt: skip
         i = i_state if i_state >= 0 else i_force
         info = None
         if i >= 0:
