@@ -1146,6 +1146,8 @@ class SPHPart:
             )
 
     def _deactivate(self) -> None:
+        if self.box is None and not np.isfinite(self.maxv):
+            return  # (nothing can deactivate a particle: no mask passes a step)
         ps = self.ps
         n = self._n
         act = ps.active[:n]
