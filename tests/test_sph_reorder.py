@@ -157,10 +157,10 @@ def test_a_reserve_of_inactive_rows_stays_put_and_the_run_is_the_same():
         windows = []
         permute = part._permute
 
-        def record(perm, lo=0, hi=None):
+        def record(perm, lo=0, hi=None, *rest):
             windows.append((lo, hi, int(part.ps.active[:n].sum()), part._stale_seen))
             part._stale_seen = False
-            permute(perm, lo, hi)
+            permute(perm, lo, hi, *rest)
 
         part._permute = record
         part._stale_seen = True

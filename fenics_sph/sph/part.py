@@ -523,7 +523,7 @@ class SPHPart:
         self._steps += 1
         self._t_now = float(t)
         if self._needs_rebuild():
-            self._rebuild()
+            self._rebuild(in_step=True)
         else:
             self._refresh_ghost_kinematics()
         ps = self.ps
@@ -673,7 +673,9 @@ class SPHPart:
             grow = float(np.max(h - self._built_h)) if n else 0.0
         return dmax, grow
 
-    def _rebuild(self, migrate: bool = True, keep_listed: bool = False) -> None:
+    def _rebuild(
+        self, migrate: bool = True, keep_listed: bool = False, in_step: bool = False
+    ) -> None:
         """Migrate (a distributed part), reorder, and build the ghosts and neighbour lists.
 
         Only the owned particles active now are listed (``keep_listed``: those the last build
@@ -681,7 +683,9 @@ class SPHPart:
         ghost and has no mirror image, so a reserve of inactive particles (the cells of an
         adaptive part, see :mod:`fenics_sph.coupling.adaptive`) costs nothing in the search or
         the pair loops. Its rows stay owned, migrate with their rank and keep their state;
-        :meth:`activate` brings particles in at the next build.
+        :meth:`activate` brings particles in at the next build. ``in_step``: the build of a
+        :meth:`compute_forces`, whose passes rewrite the forces before anything reads them (see
+        :meth:`_permute`).
         """
         ps = self.ps
         if self.distributed and migrate:
@@ -693,7 +697,7 @@ class SPHPart:
         self._stale = False
         self._last_perm = None
         if self.reorder and n > 1:
-            self._sort_cells()
+            self._sort_cells(in_step)
         listed = self._listed
         rows = None if listed.all() else np.flatnonzero(listed)
         self._rows = rows
@@ -799,7 +803,7 @@ class SPHPart:
         self.ps.active[np.asarray(rows, dtype=np.int64)] = True
         self._stale = True
 
-    def _sort_cells(self) -> None:
+    def _sort_cells(self, in_step: bool = False) -> None:
         """Store the owned particles in Morton order of the list radius's cells.
 
         Neighbours in space then sit near in memory, and the pair loops read their rows from
@@ -827,10 +831,12 @@ class SPHPart:
                                    if rows.size else rows, rest])  # fmt: skip
         moved = np.flatnonzero(perm != np.arange(n))
         if moved.size:
-            self._permute(perm, int(moved[0]), int(moved[-1]) + 1)
+            self._permute(perm, int(moved[0]), int(moved[-1]) + 1, in_step)
             self._last_perm = perm
 
-    def _permute(self, perm: np.ndarray, lo: int = 0, hi: int | None = None) -> None:
+    def _permute(
+        self, perm: np.ndarray, lo: int = 0, hi: int | None = None, in_step: bool = False
+    ) -> None:
         """Owned row k becomes the former row ``perm[k]`` in every per-particle array.
 
         The particle fields, the part's own per-particle state (:attr:`_STATE`, the forces
@@ -840,14 +846,23 @@ class SPHPart:
         themselves). An adaptive part's reserve of inactive rows stays after the listed
         block, and a rebuild with no new particle moves the listed block only (permuting
         every row of a 32 000-particle reserve took 7 of the 12 ms of each rebuild).
+
+        Left out, as the passes after a rebuild write them before any read: L and the
+        accelerations (the velocity-gradient and force passes write every listed row, the
+        rebuild zeroes the others); ``in_step`` (a :meth:`compute_forces`' rebuild), also the
+        forces and mu max (a restart's come from the checkpoint: they move); and C while no
+        particle is renormalised or grad-h (the identity on every owned row). A third of the
+        columns moved (a 2D dam-break rebuild: about 0.8 of its 2 ms of permuting).
         """
         n = self._n
         hi = n if hi is None else hi
         perm = perm[lo:hi]
         ps = self.ps
         refs: list[tuple[Any, str]] = [(ps, k) for k in ps.array_fields()]
-        refs += [(self, k) for k in (*self._STATE, "f", "_acc", "_lgrad", "_mu_max", "_cmat",
-                                     "_fstatus")]  # fmt: skip
+        own = ["_fstatus"] + ([] if in_step else ["f", "_mu_max"])
+        if self._need_b or self._gradh:
+            own.append("_cmat")
+        refs += [(self, k) for k in (*self._STATE, *own)]
         refs += self._extra
         # gathered into one reused scratch buffer, then copied back: ``arr[:n][perm]`` gave
         # every array a fresh allocation, whose first touch (page faults) cost a third of this
