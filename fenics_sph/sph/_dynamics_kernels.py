@@ -1146,7 +1146,13 @@ def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim)
             vv = 0.0
             for c in range(dim):
                 vv += v[i, c] * v[i, c]
-            c = math.sqrt(cs[i] * cs[i] + 4.0 / 3.0 * shear[i] / rho[i])
+            ci = cs[i]
+            if shear[i] == 0.0 and 1e-150 <= ci <= 1e150:
+                # a fluid's: sqrt(fl(c^2)) is c exactly (no over- or underflow), without the
+                # square root and the division by rho (a third of the pass's time)
+                c = ci
+            else:
+                c = math.sqrt(ci * ci + 4.0 / 3.0 * shear[i] / rho[i])
             sig = c + math.sqrt(vv) + 1.2 * (alpha * c + beta * mu_max[i])
             if sig > 0.0 and h[i] / sig < best:
                 best = h[i] / sig
