@@ -35,6 +35,7 @@ PASSES = {
         sim._power,
         sim._add_weight,
         sim._drift_power,
+        sim._kick_keep,
     ),
 }
 

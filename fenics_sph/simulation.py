@@ -73,6 +73,11 @@ def _kick_np(v, f, m, kick, n):
     v[:n] += kick * f[:n, : v.shape[1]] / m[:n, None]
 
 
+def _kick_keep_np(v, f, m, kick, n, v0):
+    v0[:n] = v[:n]
+    _kick_np(v, f, m, kick, n)
+
+
 def _free_offset_np(v, v0, f, m, kick, n):
     dim = v.shape[1]
     fn = f[:n, :dim]
@@ -141,6 +146,21 @@ def _kick(v, f, m, kick, n):  # pragma: no cover - jitted
     dim = v.shape[1]
     for i in numba.prange(n):
         for c in range(dim):
+            v[i, c] += kick * f[i, c] / m[i]
+
+
+@numpy_twin(_kick_keep_np)
+@jit_variants(threaded_min_size=THREADED_PARTICLE_MIN)
+def _kick_keep(v, f, m, kick, n, v0):  # pragma: no cover - jitted
+    """:func:`_kick`, keeping the velocities before it in ``v0[:n]`` (one pass, not two).
+
+    The velocities v^{n-1/2} that the walls' work and the kinetic-energy offset need were a
+    NumPy copy (and an allocation) a step before the kick; the kick is _kick's bit for bit.
+    """
+    dim = v.shape[1]
+    for i in numba.prange(n):
+        for c in range(dim):
+            v0[i, c] = v[i, c]
             v[i, c] += kick * f[i, c] / m[i]
 
 
@@ -379,6 +399,7 @@ class Simulation:
         self._ke_offset = 0.0  # see kinetic_energy
         # this rank's share of the offset since the last fold, a part each (no collective a step)
         self._ke_pending = [0.0] * len(self.parts)
+        self._v_keep: dict[int, np.ndarray] = {}
         self.wall_forces: list[np.ndarray] = [np.zeros(self.dim) for _ in self.walls]
         self._ke = 0.0
         self._t_end: float | None = None
@@ -597,14 +618,17 @@ class Simulation:
         change = (dt_new * dt_new - self._dt_prev * self._dt_prev) / 8.0
         # v^{n-1/2}, for the work of the walls (see below) and that offset
         keep = bool(self.walls) or change != 0.0
-        v_old = [np.array(p.v[self._owned(p)], copy=True) for p in self.parts] if keep else []
+        v_old = [self._kept_velocities(k, p) for k, p in enumerate(self.parts)] if keep else []
         w_old: list[np.ndarray | None] = []
         if change != 0.0:
             for p, r in zip(self.parts, self._rotations, strict=True):
                 w_old.append(None if r is None else np.array(r.omega[self._owned(p)], copy=True))
-        for part, rot in zip(self.parts, self._rotations, strict=True):
+        for k, (part, rot) in enumerate(zip(self.parts, self._rotations, strict=True)):
             s = self._owned(part)
-            _kick(part.v, part.f, part.m, kick, s.stop)
+            if keep:  # (v_old[k] gets the velocities in the kick's own pass)
+                _kick_keep(part.v, part.f, part.m, kick, s.stop, v_old[k])
+            else:
+                _kick(part.v, part.f, part.m, kick, s.stop)
             if rot is not None:  # shells: I d(omega)/dt = moment
                 _kick(rot.omega, rot.moment, rot.inertia, kick, s.stop)
             part.constrain(self.t, part.v[s])
@@ -635,6 +659,14 @@ class Simulation:
             self._keep_good()
         for fn in self._callbacks:
             fn(self)
+
+    def _kept_velocities(self, k: int, part: Part) -> np.ndarray:
+        """The reused (n_owned, dim) buffer of part ``k``'s velocities before the kick."""
+        shape = part.v[self._owned(part)].shape
+        buf = self._v_keep.get(k)
+        if buf is None or buf.shape != shape:
+            buf = self._v_keep[k] = np.empty(shape)
+        return buf
 
     def _check_contacts(self) -> None:
         """Stop when a contact created or lost more than 1 % of the total energy in the step.

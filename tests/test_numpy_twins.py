@@ -88,6 +88,7 @@ def test_driver_passes(dim):
         (sim_mod._kinetic, lambda: (v.copy(), f.copy(), m.copy(), 0.37, n)),
         (sim_mod._power, lambda: (v.copy(), m.copy(), g.copy(), n)),
         (sim_mod._kick, lambda: (v.copy(), f.copy(), m.copy(), 1e-3, n)),
+        (sim_mod._kick_keep, lambda: (v.copy(), f.copy(), m.copy(), 1e-3, n, np.zeros_like(v))),
         (sim_mod._add_weight, lambda: (f.copy(), m.copy(), g.copy(), n)),
         (sim_mod._drift, lambda: (v.copy(), f.copy(), 2e-3, n)),
         (sim_mod._drift_power, lambda: (f.copy(), v.copy(), m.copy(), g.copy(), 2e-3, n)),
