@@ -123,10 +123,12 @@ def main() -> None:
         return lambda: fk(*a)
 
     def vgrad_call(nt: int, offsets: Any = ga[6]) -> Any:
-        a = list(ga)
+        a = list(ga[:13])  # (not the step's heat booking, see velocity_gradient_half)
         a[6] = offsets
         a[10] = np.zeros((nt, n, gw))
         del a[1]
+        e2, e1 = np.empty((0, dim)), np.empty(0)
+        a += [False, e2, e2, e2, 0.0, 1.0, e1, e1, e1]
         return lambda: gk(*a)
 
     def variant(name: str, par: bool) -> Any:

@@ -286,8 +286,9 @@ def _make_velocity_gradient(DIM: int, NEED_B: bool):
 
     @jit_variants()
     def kernel(
-        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
-    ):  # pragma: no cover - jitted
+        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat,
+        heat, adiss, vlast, vel, kick, dt, edot, evisc, mass,
+    ):  # pragma: no cover - jitted  # fmt: skip
         for i in numba.prange(n_owned):
             if not active[i]:
                 continue
@@ -397,6 +398,8 @@ def _make_velocity_gradient(DIM: int, NEED_B: bool):
                 buf[tid, i, B22] += b22
         nt = buf.shape[0]
         nsing = 0
+        vsum = 0.0
+        rk = kick / dt if heat else 0.0
         for i in numba.prange(n_owned):
             # the threads' sums gathered in thread 0's row, every row zeroed after use
             for t in range(1, nt):
@@ -442,7 +445,17 @@ def _make_velocity_gradient(DIM: int, NEED_B: bool):
                     lgrad[i, a, e] = val * irho
             for c in range(NB):
                 buf[0, i, c] = 0.0
-        return nsing
+            if heat:  # pair_heat's row (the same arithmetic), then the viscous power's term
+                ch = 0.0
+                for k in range(adiss.shape[1]):
+                    ch += adiss[i, k] * (vel[i, k] - vlast[i, k])
+                ch *= -0.5 * kick / dt
+                share = min(max(evisc[i] / edot[i], 0.0), 1.0) if edot[i] != 0.0 else 1.0
+                edot[i] = rk * edot[i] + ch
+                evisc[i] = rk * evisc[i] + share * ch
+                if act:
+                    vsum += mass[i] * evisc[i]
+        return nsing, vsum
 
     return kernel
 
@@ -455,7 +468,8 @@ _VELOCITY_GRADIENT = {
 
 
 def velocity_gradient_half(
-    dtheta, dim, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
+    dtheta, dim, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat,
+    heat=None,
 ):
     """Velocity gradient L_i (and renormalisation matrices C_i) of the owned particles.
 
@@ -486,15 +500,32 @@ def velocity_gradient_half(
             of the others; the caller makes it the identity, and with ``need_b`` False it is
             not written at all.
 
+        heat: None, or ``(adiss, vlast, v, kick, dt, edot, evisc, m, out)``: the driver's
+            :func:`pair_heat` of the rows ``[0, n_owned)`` in the same pass (after the rows' L:
+            it reads none of this pass's inputs), and ``out[0]`` = sum over the active rows of
+            ``m_i evisc_i`` after it (the viscous power, :func:`masked_dot` in the same order
+            on one thread): two serial passes a step less.
+
     Returns:
         The number of renormalised particles whose B matrix was singular (C set to identity).
     """
     if buf.shape[2] < vgrad_width(dim):
         raise ValueError(f"velocity_gradient_half: {dim}D needs {vgrad_width(dim)} scratch "
                          f"slots a row, got {buf.shape[2]}")  # fmt: skip
-    return _VELOCITY_GRADIENT[dim, bool(need_b)](
-        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
-    )
+    if heat is None:
+        e2, e1 = np.empty((0, dim)), np.empty(0)
+        heat = (e2, e2, e2, 0.0, 1.0, e1, e1, e1, None)
+        on = False
+    else:
+        on = True
+    adiss, vlast, v, kick, dt, edot, evisc, m, out = heat
+    nsing, vsum = _VELOCITY_GRADIENT[dim, bool(need_b)](
+        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat,
+        on, adiss, vlast, v, kick, dt, edot, evisc, m,
+    )  # fmt: skip
+    if out is not None:
+        out[0] = vsum
+    return nsing
 
 
 @jit_variants()

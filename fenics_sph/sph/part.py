@@ -328,6 +328,7 @@ class SPHPart:
         self._adiss = np.zeros((n, self.dim))
         self._vlast = np.array(ps.v[:n], dtype=np.float64, copy=True)
         self._dt_last = 0.0
+        self._vsum = np.zeros(1)  # (the viscous power of the velocity-gradient pass)
         self._cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
         self._gradh = bool(np.any(self.form & _k.GRADH))
         self._omega = np.ones(n)
@@ -539,18 +540,26 @@ class SPHPart:
         npair = self._pack_end
         if self._gbuf.shape[:2] != (nt, npair):
             self._gbuf = np.zeros((nt, npair, _k.vgrad_width(self.dim)))
+        # the heat of the last pass booked in the same pass (see _pair_heat), with the viscous
+        # power of its rows (a serial pass each, before)
+        heat = None
+        if (dt_prev > 0.0 and self._adiss.shape[0] == n and self._vlast.shape[0] == n
+                and self.active_extent == npair):  # fmt: skip
+            heat = (self._adiss, self._vlast, ps.v, 0.5 * (self._dt_last + dt_prev), dt_prev,
+                    self._edot, self._evisc, ps.m, self._vsum)  # fmt: skip
         # half lists: each pair's kernel gradient once (the forces below use the same lists)
         nsing = _k.velocity_gradient_half(
             self._dtheta, self.dim, support, pk, self._form_all, ps.active, self._half[0],
             self._half[1], npair, self._need_b, self._gbuf,
-            self._lgrad, self._cmat,
+            self._lgrad, self._cmat, heat,
         )  # fmt: skip
         self.n_singular = int(nsing)
         if dt_prev > 0.0:
-            self._pair_heat(dt_prev)
+            if heat is None:
+                self._pair_heat(dt_prev)
             if self.conductivity.alpha > 0.0:
                 self._edot += self._econd  # (no force's work: booked over dt as it is)
-            self._advance(dt_prev)
+            self._advance(dt_prev, None if heat is None else float(self._vsum[0]))
         self._dt_last = dt_prev
         self._refresh_ghost_state()
         if self.artificial_stress is not None:
@@ -1044,7 +1053,8 @@ class SPHPart:
             gh = (self.form[:n] & _k.GRADH) != 0
             self._cmat[:n][gh] = np.eye(3)[None] / self._omega[:n][gh, None, None]
 
-    def _advance(self, dt: float) -> None:
+    def _advance(self, dt: float, visc_power: float | None = None) -> None:
+        """The state update over ``dt``; ``visc_power``: sum of m evisc, if known already."""
         ps = self.ps
         n = self._n
         act = ps.active[:n]
@@ -1086,7 +1096,9 @@ class SPHPart:
                 )  # fmt: skip
         ps.eps_p[:n] = self.hist[:, 0]
         # not np.dot: BLAS threads spin after the call and halve the next Numba kernel's cores
-        self.viscous_energy += dt * _k.masked_dot(ps.m, self._evisc, act, self.active_extent)
+        if visc_power is None:
+            visc_power = _k.masked_dot(ps.m, self._evisc, act, self.active_extent)
+        self.viscous_energy += dt * visc_power
         if self._failure:
             self._fail(dt)
         self._deactivate()
