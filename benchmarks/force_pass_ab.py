@@ -90,9 +90,10 @@ def caller(kern: Any, variant: str, args: list[Any]) -> Any:
     """A call of one force kernel (a jit_variants kernel or a plain dispatcher) on ``args``."""
     if hasattr(kern, "serial"):
         kern = kern.serial if variant == "serial" else kern.parallel
+    # (then, since 2026-12-24, the force and velocity outputs)
     (theta, dtheta, dim, support, pk, cmat, form, active, off, idx, n, alpha, beta, eps,
      rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint, pres,
-     econd) = args[:27]  # fmt: skip (then the force and velocity outputs, since 2026-12-24)
+     econd) = args[:27]  # fmt: skip
     acc = acc.copy()
     head = [theta, dtheta, support, pk, cmat, form, active, off, idx, n, alpha, beta, eps,
             rstress, as_n, as_dp]  # fmt: skip
@@ -124,7 +125,6 @@ def main() -> None:
     args = ap.parse_args()
     numba.set_num_threads(1)
     state = capture(args.n)
-    dim = state[2]
     pairs = state[9].size
     with tempfile.TemporaryDirectory() as tmp:
         other = load_revision(args.against, Path(tmp))

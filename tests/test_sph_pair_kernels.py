@@ -204,6 +204,7 @@ def test_half_list_forces_match_the_pair_oracle(dim, shuffle, forms, all_threads
     assert np.abs(mu_max - mu_ref).max() <= 1e-12 * mu_ref.max()
     assert not np.any(spill)  # the scratch is left zero for the next step
     assert not np.any(acc[~active[:no]])
+
     # with the force and velocity outputs: m acc and v, and the count of first_bad's sweep
     def pass_with_outputs(pk_, eint):
         f_out, v_out = np.full((no, dim), np.nan), np.full((no, dim), np.nan)

@@ -470,7 +470,7 @@ _VELOCITY_GRADIENT = {
 def velocity_gradient_half(
     dtheta, dim, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat,
     heat=None,
-):
+):  # fmt: skip
     """Velocity gradient L_i (and renormalisation matrices C_i) of the owned particles.
 
     L_i = sum_j (m_j / rho_i) (v_j - v_i) (x) C_i g_ij over half lists, each pair's kernel
