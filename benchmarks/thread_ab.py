@@ -40,11 +40,16 @@ def capture(n_target: int) -> dict[str, list[Any]]:
 
     def spy(name: str) -> Any:
         def fn(*args: Any) -> Any:
-            if name == "pack" and args[9] != 0:
-                return orig[name](*args)  # the full pack only
-            seen[name] = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
-            return orig[name](*args)
+            return call_rows(None, *args)
 
+        def call_rows(rows: int | None, *args: Any) -> Any:
+            call = orig[name] if rows is None else lambda *a: orig[name].call_rows(rows, *a)
+            if name == "pack" and args[9] != 0:
+                return call(*args)  # the full pack only
+            seen[name] = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
+            return call(*args)
+
+        fn.call_rows = call_rows  # type: ignore[attr-defined]
         return fn
 
     part = sph_step.dam_break(n_target, 1.3)
@@ -118,10 +123,12 @@ def main() -> None:
         return lambda: fk(*a)
 
     def vgrad_call(nt: int, offsets: Any = ga[6]) -> Any:
-        a = list(ga)
+        a = list(ga[:13])  # (not the step's heat booking, see velocity_gradient_half)
         a[6] = offsets
         a[10] = np.zeros((nt, n, gw))
         del a[1]
+        e2, e1 = np.empty((0, dim)), np.empty(0)
+        a += [False, e2, e2, e2, 0.0, 1.0, e1, e1, e1]
         return lambda: gk(*a)
 
     def variant(name: str, par: bool) -> Any:

@@ -286,8 +286,9 @@ def _make_velocity_gradient(DIM: int, NEED_B: bool):
 
     @jit_variants()
     def kernel(
-        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
-    ):  # pragma: no cover - jitted
+        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat,
+        heat, adiss, vlast, vel, kick, dt, edot, evisc, mass,
+    ):  # pragma: no cover - jitted  # fmt: skip
         for i in numba.prange(n_owned):
             if not active[i]:
                 continue
@@ -397,6 +398,8 @@ def _make_velocity_gradient(DIM: int, NEED_B: bool):
                 buf[tid, i, B22] += b22
         nt = buf.shape[0]
         nsing = 0
+        vsum = 0.0
+        rk = kick / dt if heat else 0.0
         for i in numba.prange(n_owned):
             # the threads' sums gathered in thread 0's row, every row zeroed after use
             for t in range(1, nt):
@@ -442,7 +445,17 @@ def _make_velocity_gradient(DIM: int, NEED_B: bool):
                     lgrad[i, a, e] = val * irho
             for c in range(NB):
                 buf[0, i, c] = 0.0
-        return nsing
+            if heat:  # pair_heat's row (the same arithmetic), then the viscous power's term
+                ch = 0.0
+                for k in range(adiss.shape[1]):
+                    ch += adiss[i, k] * (vel[i, k] - vlast[i, k])
+                ch *= -0.5 * kick / dt
+                share = min(max(evisc[i] / edot[i], 0.0), 1.0) if edot[i] != 0.0 else 1.0
+                edot[i] = rk * edot[i] + ch
+                evisc[i] = rk * evisc[i] + share * ch
+                if act:
+                    vsum += mass[i] * evisc[i]
+        return nsing, vsum
 
     return kernel
 
@@ -455,8 +468,9 @@ _VELOCITY_GRADIENT = {
 
 
 def velocity_gradient_half(
-    dtheta, dim, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
-):
+    dtheta, dim, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat,
+    heat=None,
+):  # fmt: skip
     """Velocity gradient L_i (and renormalisation matrices C_i) of the owned particles.
 
     L_i = sum_j (m_j / rho_i) (v_j - v_i) (x) C_i g_ij over half lists, each pair's kernel
@@ -486,15 +500,32 @@ def velocity_gradient_half(
             of the others; the caller makes it the identity, and with ``need_b`` False it is
             not written at all.
 
+        heat: None, or ``(adiss, vlast, v, kick, dt, edot, evisc, m, out)``: the driver's
+            :func:`pair_heat` of the rows ``[0, n_owned)`` in the same pass (after the rows' L:
+            it reads none of this pass's inputs), and ``out[0]`` = sum over the active rows of
+            ``m_i evisc_i`` after it (the viscous power, :func:`masked_dot` in the same order
+            on one thread): two serial passes a step less.
+
     Returns:
         The number of renormalised particles whose B matrix was singular (C set to identity).
     """
     if buf.shape[2] < vgrad_width(dim):
         raise ValueError(f"velocity_gradient_half: {dim}D needs {vgrad_width(dim)} scratch "
                          f"slots a row, got {buf.shape[2]}")  # fmt: skip
-    return _VELOCITY_GRADIENT[dim, bool(need_b)](
-        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat
-    )
+    if heat is None:
+        e2, e1 = np.empty((0, dim)), np.empty(0)
+        heat = (e2, e2, e2, 0.0, 1.0, e1, e1, e1, None)
+        on = False
+    else:
+        on = True
+    adiss, vlast, v, kick, dt, edot, evisc, m, out = heat
+    nsing, vsum = _VELOCITY_GRADIENT[dim, bool(need_b)](
+        dtheta, support, pk, form, active, offsets, indices, n_owned, need_b, buf, lgrad, cmat,
+        on, adiss, vlast, v, kick, dt, edot, evisc, m,
+    )  # fmt: skip
+    if out is not None:
+        out[0] = vsum
+    return nsing
 
 
 @jit_variants()
@@ -525,6 +556,9 @@ def half_lists(offsets, indices, n_owned):
     return off, idx
 
 
+_BIG = 1.7976931348623157e308  # DBL_MAX
+
+
 def forces_width(dim: int) -> int:
     """Scratch slots per row of the force pass.
 
@@ -553,12 +587,14 @@ def _make_forces(DIM: int, PLAIN: bool):
     def kernel(
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
         eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
-        pres, econd,
+        pres, econd, force, vlast,
     ):  # pragma: no cover - jitted  # fmt: skip
         use_as = as_n > 0.0
+        put_f = force.shape[0] > 0  # (the caller's m a and v rows: no passes of its own)
         use_cd = alpha_u > 0.0
         use_av = alpha > 0.0 or beta > 0.0
         nt = buf.shape[0]
+        nbad = 0
         # buf arrives zeroed (the reduction below zeroes what it reads): one parallel region less
         for i in numba.prange(n_owned):
             if not active[i]:
@@ -855,6 +891,31 @@ def _make_forces(DIM: int, PLAIN: bool):
             evisc[i] = sv
             mu_max[i] = sm
             econd[i] = sc
+            if put_f:
+                mi = pk[i, PK_M]
+                f0 = mi * s0
+                force[i, 0] = f0
+                vlast[i, 0] = pk[i, PK_V]
+                # first_bad's sweep on the packed row (x, v, rho as the state has them) and f:
+                # |a| <= DBL_MAX is false for inf and NaN, and folds under no flag the kernels set
+                rho_i = pk[i, PK_RHO]
+                good = (rho_i > 0.0) & (rho_i <= _BIG) & (abs(eint[i]) <= _BIG)
+                good &= (abs(pk[i, 0]) <= _BIG) & (abs(pk[i, PK_V]) <= _BIG) & (abs(f0) <= _BIG)
+                if DIM > 1:
+                    f1 = mi * s1
+                    force[i, 1] = f1
+                    vlast[i, 1] = pk[i, PK_V + 1]
+                    good &= (abs(pk[i, 1]) <= _BIG) & (abs(pk[i, PK_V + 1]) <= _BIG)
+                    good &= abs(f1) <= _BIG
+                if DIM > 2:
+                    f2 = mi * s2
+                    force[i, 2] = f2
+                    vlast[i, 2] = pk[i, PK_V + 2]
+                    good &= (abs(pk[i, 2]) <= _BIG) & (abs(pk[i, PK_V + 2]) <= _BIG)
+                    good &= abs(f2) <= _BIG
+                if not good:
+                    nbad += 1
+        return nbad
 
     return kernel
 
@@ -865,7 +926,7 @@ _FORCES = {(dim, plain): _make_forces(dim, plain) for dim in (1, 2, 3) for plain
 def forces(
     theta, dtheta, dim, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
     eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint, pres,
-    econd,
+    econd, force=None, vlast=None,
 ):  # fmt: skip
     """Accelerations and the artificial-viscosity/stress heating rates of the owned particles.
 
@@ -897,15 +958,30 @@ def forces(
         eint, pres: (n,) specific internal energies and pressures (owned and ghosts).
         econd: (n_owned,) output conduction heating rate per unit mass (not in ``edot``: it is
             no force's work and needs no pairing with velocities); sum_i m_i econd_i = 0.
+        force, vlast: None, or (>= n_owned, dim) outputs of the owned rows: the force
+            ``m_i acc_i`` (the packed mass times ``acc``, as ``m[:, None] * acc``) and the
+            packed velocity ``v_i`` (the driver's copy of the velocities the pass saw), written
+            in the reduction (two passes over the rows less for the caller).
+
+    Returns:
+        With ``force``: the number of owned rows (active or not) whose packed x, v or rho,
+        whose ``eint`` or whose force is not finite, or whose rho is not positive, the sweep
+        of :func:`first_bad` on the state the pass read (for the rows the state update packed,
+        the driver's own x, v, rho: 0 means first_bad finds nothing, and it need not run).
+        Without: 0.
     """
     if buf.shape[2] < forces_width(dim):
         raise ValueError(f"forces: {dim}D needs {forces_width(dim)} scratch slots a row, "
                          f"got {buf.shape[2]}")  # fmt: skip
+    if (force is None) != (vlast is None):
+        raise ValueError("forces: give both force and vlast, or neither")
+    if force is None:
+        force = vlast = np.empty((0, dim))
     plain = not (as_n > 0.0 or alpha_u > 0.0 or np.any(form & (RENORMALIZED | GRADH)))
-    _FORCES[dim, bool(plain)](
+    return _FORCES[dim, bool(plain)](
         theta, dtheta, support, pk, cmat, form, active, offsets, indices, n_owned, alpha, beta,
         eps_visc, rstress, as_n, as_dp, buf, acc, edot, evisc, mu_max, adiss, alpha_u, eint,
-        pres, econd,
+        pres, econd, force, vlast,
     )  # fmt: skip
 
 
@@ -1101,7 +1177,13 @@ def particle_dt(h, cs, shear, rho, v, mu_max, alpha, beta, active, n_owned, dim)
             vv = 0.0
             for c in range(dim):
                 vv += v[i, c] * v[i, c]
-            c = math.sqrt(cs[i] * cs[i] + 4.0 / 3.0 * shear[i] / rho[i])
+            ci = cs[i]
+            if shear[i] == 0.0 and 1e-150 <= ci <= 1e150:
+                # a fluid's: sqrt(fl(c^2)) is c exactly (no over- or underflow), without the
+                # square root and the division by rho (a third of the pass's time)
+                c = ci
+            else:
+                c = math.sqrt(ci * ci + 4.0 / 3.0 * shear[i] / rho[i])
             sig = c + math.sqrt(vv) + 1.2 * (alpha * c + beta * mu_max[i])
             if sig > 0.0 and h[i] / sig < best:
                 best = h[i] / sig

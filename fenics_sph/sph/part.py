@@ -39,7 +39,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fenics_sph import _checks
-from fenics_sph._numba_cache import function_address, jit_variants
+from fenics_sph._numba_cache import function_address, jit_variants, typed_function
 from fenics_sph.errors import InstabilityError
 from fenics_sph.io.particles_vtk import PartParticleWriter
 from fenics_sph.materials.eos import PRESSURE_SIGNATURE
@@ -228,6 +228,9 @@ class SPHPart:
         self.comm_seconds = 0.0
         self.name = name
         self.kernel = kernel
+        # the kernel functions as the pair loops take them, typed once (see typed_function)
+        self._theta = typed_function(kernel.theta)
+        self._dtheta = typed_function(kernel.dtheta)
         self.viscosity = viscosity if viscosity is not None else ArtificialViscosity()
         self.artificial_stress = artificial_stress
         self.density = DensityUpdate(density)
@@ -325,6 +328,7 @@ class SPHPart:
         self._adiss = np.zeros((n, self.dim))
         self._vlast = np.array(ps.v[:n], dtype=np.float64, copy=True)
         self._dt_last = 0.0
+        self._vsum = np.zeros(1)  # (the viscous power of the velocity-gradient pass)
         self._cmat = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
         self._gradh = bool(np.any(self.form & _k.GRADH))
         self._omega = np.ones(n)
@@ -400,7 +404,7 @@ class SPHPart:
         rho = np.empty(n)
         omega = np.empty(n)
         _k.summation_density(
-            self.kernel.theta, self.kernel.dtheta, self.dim, self.kernel.support, ps.x, ps.m,
+            self._theta, self._dtheta, self.dim, self.kernel.support, ps.x, ps.m,
             ps.h, self._form_all, ps.active, nl.offsets, nl.indices, self._pack_end, rho, omega,
         )  # fmt: skip
         for pid in self._part_ids:
@@ -520,7 +524,7 @@ class SPHPart:
         self._steps += 1
         self._t_now = float(t)
         if self._needs_rebuild():
-            self._rebuild()
+            self._rebuild(in_step=True)
         else:
             self._refresh_ghost_kinematics()
         ps = self.ps
@@ -536,18 +540,26 @@ class SPHPart:
         npair = self._pack_end
         if self._gbuf.shape[:2] != (nt, npair):
             self._gbuf = np.zeros((nt, npair, _k.vgrad_width(self.dim)))
+        # the heat of the last pass booked in the same pass (see _pair_heat), with the viscous
+        # power of its rows (a serial pass each, before)
+        heat = None
+        if (dt_prev > 0.0 and self._adiss.shape[0] == n and self._vlast.shape[0] == n
+                and self.active_extent == npair):  # fmt: skip
+            heat = (self._adiss, self._vlast, ps.v, 0.5 * (self._dt_last + dt_prev), dt_prev,
+                    self._edot, self._evisc, ps.m, self._vsum)  # fmt: skip
         # half lists: each pair's kernel gradient once (the forces below use the same lists)
         nsing = _k.velocity_gradient_half(
-            self.kernel.dtheta, self.dim, support, pk, self._form_all, ps.active, self._half[0],
+            self._dtheta, self.dim, support, pk, self._form_all, ps.active, self._half[0],
             self._half[1], npair, self._need_b, self._gbuf,
-            self._lgrad, self._cmat,
+            self._lgrad, self._cmat, heat,
         )  # fmt: skip
         self.n_singular = int(nsing)
         if dt_prev > 0.0:
-            self._pair_heat(dt_prev)
+            if heat is None:
+                self._pair_heat(dt_prev)
             if self.conductivity.alpha > 0.0:
                 self._edot += self._econd  # (no force's work: booked over dt as it is)
-            self._advance(dt_prev)
+            self._advance(dt_prev, None if heat is None else float(self._vsum[0]))
         self._dt_last = dt_prev
         self._refresh_ghost_state()
         if self.artificial_stress is not None:
@@ -564,16 +576,20 @@ class SPHPart:
         self._pack(0.0, n if dt_prev > 0.0 else 0, pk)
         if self._fbuf.shape[:2] != (nt, npair):
             self._fbuf = np.zeros((nt, npair, _k.forces_width(self.dim)))
-        _k.forces(
-            self.kernel.theta, self.kernel.dtheta, self.dim, support, pk, self._cmat,
+        nbad = _k.forces(
+            self._theta, self._dtheta, self.dim, support, pk, self._cmat,
             self._form_all, ps.active, self._half[0], self._half[1], npair, visc.alpha, visc.beta,
             visc.eps, self._rstress, as_n, self._dp_all, self._fbuf, self._acc, self._edot,
             self._evisc, self._mu_max, self._adiss, self.conductivity.alpha, ps.e, ps.p,
-            self._econd,
+            self._econd, self.f, self._vlast,
         )  # fmt: skip
-        self._vlast[:] = ps.v[:n]
-        np.multiply(ps.m[:n, None], self._acc, out=self.f)
-        self._check(t)
+        # (the pass wrote f = m acc and the velocities of its listed rows; the others here)
+        if npair < n:
+            self._vlast[npair:] = ps.v[npair:n]
+            np.multiply(ps.m[npair:n, None], self._acc[npair:], out=self.f[npair:])
+        # the pass swept its rows as first_bad does (the rows after them are inactive, and the
+        # active ones' packed x, v and rho are the state's): only a hit needs first_bad's scan
+        self._check(t, scan=nbad != 0 or npair < self.active_extent)
 
     # -- internals ---------------------------------------------------------------------------
     def _pair_heat(self, dt: float) -> None:
@@ -600,11 +616,14 @@ class SPHPart:
         ps = self.ps
         n = self._n
         end = self._pack_end
+        # (serial or parallel by the rows packed: after the state update only the ghosts')
         if end < n and start < end:
-            _k.pack(ps.x, ps.v, shift, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, start, end, pk)
+            _k.pack.call_rows(end - start, ps.x, ps.v, shift, ps.m, ps.h, ps.rho, ps.cs, ps.s,
+                              ps.p, start, end, pk)  # fmt: skip
         if end < n:
             start = max(start, n)
-        _k.pack(ps.x, ps.v, shift, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p, start, ps.n, pk)
+        _k.pack.call_rows(ps.n - start, ps.x, ps.v, shift, ps.m, ps.h, ps.rho, ps.cs, ps.s, ps.p,
+                          start, ps.n, pk)  # fmt: skip
 
     def _packed(self, n_all: int) -> np.ndarray:
         if self._pk.shape[0] != n_all:
@@ -663,7 +682,9 @@ class SPHPart:
             grow = float(np.max(h - self._built_h)) if n else 0.0
         return dmax, grow
 
-    def _rebuild(self, migrate: bool = True, keep_listed: bool = False) -> None:
+    def _rebuild(
+        self, migrate: bool = True, keep_listed: bool = False, in_step: bool = False
+    ) -> None:
         """Migrate (a distributed part), reorder, and build the ghosts and neighbour lists.
 
         Only the owned particles active now are listed (``keep_listed``: those the last build
@@ -671,7 +692,9 @@ class SPHPart:
         ghost and has no mirror image, so a reserve of inactive particles (the cells of an
         adaptive part, see :mod:`fenics_sph.coupling.adaptive`) costs nothing in the search or
         the pair loops. Its rows stay owned, migrate with their rank and keep their state;
-        :meth:`activate` brings particles in at the next build.
+        :meth:`activate` brings particles in at the next build. ``in_step``: the build of a
+        :meth:`compute_forces`, whose passes rewrite the forces before anything reads them (see
+        :meth:`_permute`).
         """
         ps = self.ps
         if self.distributed and migrate:
@@ -683,7 +706,7 @@ class SPHPart:
         self._stale = False
         self._last_perm = None
         if self.reorder and n > 1:
-            self._sort_cells()
+            self._sort_cells(in_step)
         listed = self._listed
         rows = None if listed.all() else np.flatnonzero(listed)
         self._rows = rows
@@ -789,7 +812,7 @@ class SPHPart:
         self.ps.active[np.asarray(rows, dtype=np.int64)] = True
         self._stale = True
 
-    def _sort_cells(self) -> None:
+    def _sort_cells(self, in_step: bool = False) -> None:
         """Store the owned particles in Morton order of the list radius's cells.
 
         Neighbours in space then sit near in memory, and the pair loops read their rows from
@@ -817,10 +840,12 @@ class SPHPart:
                                    if rows.size else rows, rest])  # fmt: skip
         moved = np.flatnonzero(perm != np.arange(n))
         if moved.size:
-            self._permute(perm, int(moved[0]), int(moved[-1]) + 1)
+            self._permute(perm, int(moved[0]), int(moved[-1]) + 1, in_step)
             self._last_perm = perm
 
-    def _permute(self, perm: np.ndarray, lo: int = 0, hi: int | None = None) -> None:
+    def _permute(
+        self, perm: np.ndarray, lo: int = 0, hi: int | None = None, in_step: bool = False
+    ) -> None:
         """Owned row k becomes the former row ``perm[k]`` in every per-particle array.
 
         The particle fields, the part's own per-particle state (:attr:`_STATE`, the forces
@@ -830,14 +855,23 @@ class SPHPart:
         themselves). An adaptive part's reserve of inactive rows stays after the listed
         block, and a rebuild with no new particle moves the listed block only (permuting
         every row of a 32 000-particle reserve took 7 of the 12 ms of each rebuild).
+
+        Left out, as the passes after a rebuild write them before any read: L and the
+        accelerations (the velocity-gradient and force passes write every listed row, the
+        rebuild zeroes the others); ``in_step`` (a :meth:`compute_forces`' rebuild), also the
+        forces and mu max (a restart's come from the checkpoint: they move); and C while no
+        particle is renormalised or grad-h (the identity on every owned row). A third of the
+        columns moved (a 2D dam-break rebuild: about 0.8 of its 2 ms of permuting).
         """
         n = self._n
         hi = n if hi is None else hi
         perm = perm[lo:hi]
         ps = self.ps
         refs: list[tuple[Any, str]] = [(ps, k) for k in ps.array_fields()]
-        refs += [(self, k) for k in (*self._STATE, "f", "_acc", "_lgrad", "_mu_max", "_cmat",
-                                     "_fstatus")]  # fmt: skip
+        own = ["_fstatus"] + ([] if in_step else ["f", "_mu_max"])
+        if self._need_b or self._gradh:
+            own.append("_cmat")
+        refs += [(self, k) for k in (*self._STATE, *own)]
         refs += self._extra
         # gathered into one reused scratch buffer, then copied back: ``arr[:n][perm]`` gave
         # every array a fresh allocation, whose first touch (page faults) cost a third of this
@@ -1019,7 +1053,8 @@ class SPHPart:
             gh = (self.form[:n] & _k.GRADH) != 0
             self._cmat[:n][gh] = np.eye(3)[None] / self._omega[:n][gh, None, None]
 
-    def _advance(self, dt: float) -> None:
+    def _advance(self, dt: float, visc_power: float | None = None) -> None:
+        """The state update over ``dt``; ``visc_power``: sum of m evisc, if known already."""
         ps = self.ps
         n = self._n
         act = ps.active[:n]
@@ -1030,7 +1065,7 @@ class SPHPart:
             rho_prev = ps.rho[:n].copy()
             nl = self._nlist
             _k.summation_density(
-                self.kernel.theta, self.kernel.dtheta, self.dim, self.kernel.support, ps.x,
+                self._theta, self._dtheta, self.dim, self.kernel.support, ps.x,
                 ps.m, ps.h, self._form_all, ps.active, nl.offsets, nl.indices, self._pack_end,
                 ps.rho, self._omega,
             )  # fmt: skip
@@ -1061,7 +1096,9 @@ class SPHPart:
                 )  # fmt: skip
         ps.eps_p[:n] = self.hist[:, 0]
         # not np.dot: BLAS threads spin after the call and halve the next Numba kernel's cores
-        self.viscous_energy += dt * _k.masked_dot(ps.m, self._evisc, act, self.active_extent)
+        if visc_power is None:
+            visc_power = _k.masked_dot(ps.m, self._evisc, act, self.active_extent)
+        self.viscous_energy += dt * visc_power
         if self._failure:
             self._fail(dt)
         self._deactivate()
@@ -1136,6 +1173,8 @@ class SPHPart:
             )
 
     def _deactivate(self) -> None:
+        if self.box is None and not np.isfinite(self.maxv):
+            return  # (nothing can deactivate a particle: no mask passes a step)
         ps = self.ps
         n = self._n
         act = ps.active[:n]
@@ -1152,10 +1191,16 @@ class SPHPart:
             self._book_eroded(gone)
             act &= keep
 
-    def _check(self, t: float) -> None:
+    def _check(self, t: float, scan: bool = True) -> None:
+        """Raise (on every rank) if an active particle has a bad state or force.
+
+        ``scan``: run :func:`first_bad` (False: the force pass's sweep found nothing).
+        """
         ps = self.ps
-        i_state, i_force = _k.first_bad(ps.x, ps.v, ps.rho, ps.e, self.f, ps.active,
-                                        self.active_extent)  # fmt: skip
+        i_state = i_force = -1
+        if scan:
+            i_state, i_force = _k.first_bad(ps.x, ps.v, ps.rho, ps.e, self.f, ps.active,
+                                            self.active_extent)  # fmt: skip
         i = i_state if i_state >= 0 else i_force
         info = None
         if i >= 0:
