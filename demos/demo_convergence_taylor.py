@@ -443,6 +443,7 @@ def run_sph(dx: float) -> dict[str, float]:
         "hourglass": en["hourglass"], "energy_ratio": en["energy_ratio"],
         "max_plastic_strain": float(part.ps.eps_p.max()), "steps": res.steps,
         "wall_images": part.n_wall_images, "wall_switches": getattr(part, "contact_switches", 0),
+        "wall_crushed": getattr(part, "wall_crushed", 0),
         "wall_held_final": int(part.wall_contact.sum()),
         "dt_scale_min": float(part.dt_scale.min()),
         "seconds": time.perf_counter() - tic,
@@ -567,7 +568,14 @@ for kind, r in rows:
                 "face_axis_fzz_bricks", "face_axis_frr_sph", "face_axis_frr_bricks"):  # fmt: skip
         if key in r:
             figures[f"{tag}_{key}"] = (r[key], "1")
-    for key in ("wall_images", "wall_switches", "wall_held_final", "dt_scale_min", "steps"):
+    for key in (
+        "wall_images",
+        "wall_switches",
+        "wall_crushed",
+        "wall_held_final",
+        "dt_scale_min",
+        "steps",
+    ):
         if key in r:
             figures[f"{tag}_{key}"] = (float(r[key]), "1")
     figures[f"{tag}_viscous_fraction"] = (r["viscous"] / r["ke0"], "1")

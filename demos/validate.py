@@ -337,7 +337,8 @@ continuum's face stays on the wall) does not release it. Tested
 0.935 / 0.958 of its speed (dx 5 / 2.5 mm), the energy within 1e-3; a column standing on the
 wall under gravity is never released; a copper bar's face core stays held through the ringing
 (released at the instantaneous tension, 92 of its 104 held particles leave within 6 us).
-Flag switches {_each("wall_switches")} at {per} mm, particles held at the end
+Flag switches {_each("wall_switches")} at {per} mm, of them releases of a held particle whose
+centre reached the wall {_each("wall_crushed")}; particles held at the end
 {_each("wall_held_final")}.
 Commands: `python demos/validate.py --only taylor` (runs `demos/demo_convergence_taylor.py
 --sph-dx ""` for the bricks, then `--sph-dx D --brick-n "" --reference-state

@@ -176,6 +176,24 @@ def test_ringing_face_is_held():
             assert part.wall_contact[held].sum() < 0.2 * held.size
 
 
+def test_centre_on_the_wall_is_released():
+    """A held particle whose centre reaches the wall is let go: the pair with its own image
+    would shrink to nothing and the time step with it (a copper Taylor bar at dx 0.8 mm with
+    the traction averaged over 5 transits instead of 10 stopped at 24.6 us so: a rim particle
+    under sustained tension drawn onto the wall, its step 1e-4 of the first)."""
+    part = TotalLagrangianSPHPart(_block(0.0), Material(Elastic(RHO, e=E, pr=0.3)), walls=[WALL])
+    held = part._held[part.wall_contact[part._held]]
+    assert held.size == 48 and part.wall_crushed == 0
+    i = held[np.argmin(part.X[held, 2])]  # a face particle, its centre dz / 2 off the wall
+    part.ps.x[i, 2] = 0.02 * part.X[i, 2]  # 2 % of its reference distance: still held
+    part._update_contact(1e-7)
+    assert part.wall_contact[i] and part.wall_crushed == 0
+    part.ps.x[i, 2] = 0.005 * part.X[i, 2]
+    part._update_contact(1e-7)
+    assert not part.wall_contact[i] and part.wall_crushed == 1
+    assert part.wall_contact.sum() == 47
+
+
 def test_column_bounce_on_ranks():
     """The part is replicated: the driver on every rank gives the one-rank run to round-off."""
     one, *_ = _bounce(0.005, comm=MPI.COMM_SELF)

@@ -80,6 +80,12 @@ here as the backstop on the centres). The wall completes that support:
     tension (``wall_filter = 0``, a diagnostic) the face layer leaves the wall while the bar
     still presses on it (92 of 104 held particles gone 6 us after the impact at dx 0.8 mm).
 
+  - a particle whose centre has reached the wall (within 1 % of its reference distance to
+    the plane: F_nn below 0.01) is released: the pair with its own image would shrink to
+    nothing and the stable step with it (a held rim particle under sustained tension is drawn
+    there while the averaged traction lags: the copper bar at dx 0.8 mm with ``wall_filter``
+    5 stopped so at 24.6 us). :attr:`wall_crushed` counts these releases.
+
   A released particle comes into contact again only after its surface point has left the
   wall;
 * pairs: a row in contact fits F (and dF/dt) to all its reference neighbours, the images
@@ -805,6 +811,8 @@ class TotalLagrangianSPHPart:
         self._armed = np.ones(self._n, np.bool_)
         #: how many times a particle came into or out of contact with the wall
         self.contact_switches = 0
+        #: how many times the wall released a held particle because its centre reached it
+        self.wall_crushed = 0
         self._snn_mean = np.zeros(self._n)
         self._update_contact(0.0)
         self.contact_switches = 0
@@ -881,7 +889,13 @@ class TotalLagrangianSPHPart:
         w = np.minimum(dt / tau, 1.0) if dt > 0.0 else np.zeros(b.size)
         mean = np.where(old, self._snn_mean[b] + w * (snn - self._snn_mean[b]), snn)
         self._snn_mean[b] = mean
-        hold = (mean <= 1.0e-6 * self._young[b]) & ~body_pull
+        # a particle whose centre has reached the wall (its images can no longer hold it: the
+        # pair with its own image shrinks to nothing, F_nn = gap / d_i below 1 %, a
+        # compression no solid reaches under the images' pressure; a held particle under
+        # sustained tension is drawn there while the averaged traction lags)
+        on_wall = (x3 - wall["p0"]) @ nrm < 0.01 * d
+        self.wall_crushed += int(np.count_nonzero(old & on_wall))
+        hold = (mean <= 1.0e-6 * self._young[b]) & ~body_pull & ~on_wall
         return self._switch(b, old, np.where(old, hold, arrive & armed), armed)
 
     def _switch(self, b: np.ndarray, old: np.ndarray, new: np.ndarray, armed: np.ndarray) -> bool:
