@@ -185,13 +185,20 @@ def test_centre_on_the_wall_is_released():
     held = part._held[part.wall_contact[part._held]]
     assert held.size == 48 and part.wall_crushed == 0
     i = held[np.argmin(part.X[held, 2])]  # a face particle, its centre dz / 2 off the wall
-    part.ps.x[i, 2] = 0.02 * part.X[i, 2]  # 2 % of its reference distance: still held
+    part.ps.x[i, 2] = 0.002 * part.X[i, 2]  # 0.2 % of its reference distance: still held
     part._update_contact(1e-7)
     assert part.wall_contact[i] and part.wall_crushed == 0
-    part.ps.x[i, 2] = 0.005 * part.X[i, 2]
+    part.ps.x[i, 2] = 0.0005 * part.X[i, 2]
     part._update_contact(1e-7)
     assert not part.wall_contact[i] and part.wall_crushed == 1
     assert part.wall_contact.sum() == 47
+    # for good: lifted off and back on the wall, it stays on the stonewall alone
+    part.ps.x[i, 2] = part.X[i, 2] + 1e-4
+    part._update_contact(1e-7)
+    part.ps.x[i, 2] = 0.5 * part.X[i, 2]
+    part.ps.v[i, 2] = -1.0
+    part._update_contact(1e-7)
+    assert not part.wall_contact[i] and part.wall_crushed == 1
 
 
 def test_column_bounce_on_ranks():

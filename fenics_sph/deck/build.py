@@ -1010,8 +1010,9 @@ def _tl_walls(deck: km.Deck, part: TotalLagrangianSPHPart, walls: list[Any], log
             log.note(card, kw, "total-Lagrangian SPH: the wall mirrors the particles it holds "
                      f"({new.n_wall_images} image rows), completing their kernel support, and "
                      "releases a body pulling on it as a whole, or a particle whose averaged "
-                     "normal stress is tensile; this differs from LS-DYNA's stonewall, which "
-                     "acts on the particle centres only (kept here as the backstop; "
+                     "normal stress is tensile or whose centre reaches it; this differs from "
+                     "LS-DYNA's stonewall, which acts on the particle centres only (kept here as "
+                     "the backstop; "
                      "build_simulation(wall_images=False) keeps only it)")  # fmt: skip
     return new
 

@@ -80,11 +80,12 @@ here as the backstop on the centres). The wall completes that support:
     tension (``wall_filter = 0``, a diagnostic) the face layer leaves the wall while the bar
     still presses on it (92 of 104 held particles gone 6 us after the impact at dx 0.8 mm).
 
-  - a particle whose centre has reached the wall (within 1 % of its reference distance to
-    the plane: F_nn below 0.01) is released: the pair with its own image would shrink to
-    nothing and the stable step with it (a held rim particle under sustained tension is drawn
-    there while the averaged traction lags: the copper bar at dx 0.8 mm with ``wall_filter``
-    5 stopped so at 24.6 us). :attr:`wall_crushed` counts these releases.
+  - a particle whose centre has reached the wall (within 1e-3 of its reference distance to
+    the plane: F_nn below 1e-3) is released for good (the stonewall on its centre only): the
+    pair with its own image would shrink to nothing and the stable step with it (a held rim
+    particle under sustained tension is drawn there while the averaged traction lags: the
+    copper bar at dx 0.8 mm with ``wall_filter`` 5 stopped so at 24.6 us; let back into
+    contact, such a particle is crushed again at once). :attr:`wall_crushed` counts them.
 
   A released particle comes into contact again only after its surface point has left the
   wall;
@@ -813,6 +814,7 @@ class TotalLagrangianSPHPart:
         self.contact_switches = 0
         #: how many times the wall released a held particle because its centre reached it
         self.wall_crushed = 0
+        self._crushed = np.zeros(self._n, np.bool_)
         self._snn_mean = np.zeros(self._n)
         self._update_contact(0.0)
         self.contact_switches = 0
@@ -890,12 +892,15 @@ class TotalLagrangianSPHPart:
         mean = np.where(old, self._snn_mean[b] + w * (snn - self._snn_mean[b]), snn)
         self._snn_mean[b] = mean
         # a particle whose centre has reached the wall (its images can no longer hold it: the
-        # pair with its own image shrinks to nothing, F_nn = gap / d_i below 1 %, a
+        # pair with its own image shrinks to nothing, F_nn = gap / d_i below 1e-3, a
         # compression no solid reaches under the images' pressure; a held particle under
-        # sustained tension is drawn there while the averaged traction lags)
-        on_wall = (x3 - wall["p0"]) @ nrm < 0.01 * d
-        self.wall_crushed += int(np.count_nonzero(old & on_wall))
+        # sustained tension is drawn there while the averaged traction lags) is released and
+        # stays on the stonewall alone
+        on_wall = old & ((x3 - wall["p0"]) @ nrm < 1.0e-3 * d)
+        self.wall_crushed += int(np.count_nonzero(on_wall))
+        self._crushed[b] |= on_wall  # for good: back in contact it would be crushed again
         hold = (mean <= 1.0e-6 * self._young[b]) & ~body_pull & ~on_wall
+        armed &= ~self._crushed[b]
         return self._switch(b, old, np.where(old, hold, arrive & armed), armed)
 
     def _switch(self, b: np.ndarray, old: np.ndarray, new: np.ndarray, armed: np.ndarray) -> bool:
@@ -1217,6 +1222,7 @@ class TotalLagrangianSPHPart:
             out["particles:wall_contact"] = self._contact.astype(np.int8)
             out["particles:wall_armed"] = self._armed.astype(np.int8)
             out["particles:wall_traction"] = self._snn_mean
+            out["particles:wall_crushed"] = self._crushed.astype(np.int8)
         return out
 
     def set_state(self, data: Any) -> None:
@@ -1244,6 +1250,8 @@ class TotalLagrangianSPHPart:
             self._contact[:] = np.asarray(r["wall_contact"]) != 0
             self._armed[:] = np.asarray(r["wall_armed"]) != 0
             self._snn_mean[:] = r["wall_traction"]
+            if "wall_crushed" in r:  # checkpoints before it: none released so
+                self._crushed[:] = np.asarray(r["wall_crushed"]) != 0
             self._select_pair_data()
         self._images_kinematics()
         self._images_state()
