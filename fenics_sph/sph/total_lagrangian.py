@@ -785,8 +785,13 @@ class TotalLagrangianSPHPart:
         x3 = np.zeros((self._n, 3))
         x3[:, : self.dim] = self._X[: self._n]
         self._dref = (x3 @ self._wall["n"] - self._wall["c"])[self._held]
-        self._held_pids, inv = np.unique(self.ps.part[self._held], return_inverse=True)
+        # the bodies (part ids) with held particles: each held particle's, and every particle
+        # of those bodies with its body (their momentum for the body's release)
+        pids, inv = np.unique(self.ps.part[self._held], return_inverse=True)
         self._held_body = inv.astype(np.int64)
+        part_n = self.ps.part[: self._n]
+        self._body_rows = np.flatnonzero(np.isin(part_n, pids))
+        self._body_of = np.searchsorted(pids, part_n[self._body_rows]).astype(np.int64)
         # the held particles' own pairs with the images (their energy's dependence on the wall,
         # :attr:`wall_reaction`) with the gradients of the fit in contact
         loc = np.full(nrow, -1, np.int64)
@@ -878,12 +883,9 @@ class TotalLagrangianSPHPart:
             total = np.bincount(body, weights=np.where(old, react, 0.0), minlength=nb)
             slack = np.bincount(body, weights=np.where(old, tol_r, 0.0), minlength=nb)
             # ... and moves away from it as a whole (its centre of mass)
-            pid = self._held_pids
-            allb = np.searchsorted(pid, ps.part[: self._n])
-            ok = (allb < pid.size) & (pid[np.minimum(allb, pid.size - 1)] == ps.part[: self._n])
-            v3a = np.zeros((self._n, 3))
-            v3a[:, :dim] = ps.v[: self._n]
-            mom = np.bincount(allb[ok], weights=(ps.m[: self._n] * (v3a @ nrm))[ok], minlength=nb)
+            sel = self._body_rows
+            w_mom = ps.m[sel] * (ps.v[sel] @ nrm[:dim])
+            mom = np.bincount(self._body_of, weights=w_mom, minlength=nb)
             body_pull = ((total < -slack) & (mom > 0.0))[body]
         # the traction's mean over the time tau a P wave takes across the kernel's support
         cp = np.sqrt(ps.cs[b] ** 2 + 4.0 / 3.0 * self._shear[b] / ps.rho[b])
